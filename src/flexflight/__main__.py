@@ -1,0 +1,5 @@
+import sys
+
+from flexflight.cli import main
+
+sys.exit(main())

@@ -1,0 +1,142 @@
+r"""Nonlinear structural dynamics with the generalised-alpha method.
+
+Second-order systems :math:`f_{in}(q,\dot q,\ddot q) + f_{int}(q) = f_{ext}(q)` are
+integrated with the generalised-alpha scheme of Chung & Hulbert (1993) in the form
+of Arnold & Brüls (2007): equilibrium is enforced at :math:`t_{n+1}`, and an
+auxiliary acceleration :math:`a` obeys
+
+.. math::
+
+    (1-\alpha_m) a_{n+1} + \alpha_m a_n &= (1-\alpha_f)\ddot q_{n+1} + \alpha_f \ddot q_n,\\
+    q_{n+1} &= q_n + h\dot q_n + h^2(\tfrac12-\beta) a_n + h^2\beta a_{n+1},\\
+    \dot q_{n+1} &= \dot q_n + h(1-\gamma) a_n + h\gamma a_{n+1},
+
+with :math:`\alpha_m = (2\rho_\infty-1)/(\rho_\infty+1)`,
+:math:`\alpha_f = \rho_\infty/(\rho_\infty+1)`, :math:`\gamma = \tfrac12+\alpha_f-\alpha_m`,
+:math:`\beta = \tfrac14(\gamma+\tfrac12)^2`: second-order accurate, unconditionally
+stable for linear problems, high-frequency dissipation set by the spectral radius
+:math:`\rho_\infty` (1: none). Supports with prescribed motion impose their
+displacement, velocity and acceleration on the fixed dofs every step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from flexflight.errors import NotConvergedError
+
+
+@dataclass(frozen=True, kw_only=True)
+class TimeHistory:
+    """States at the output times: ``q``, ``v``, ``a`` with shape (n_times, n_dof)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    iterations: np.ndarray
+    wall_s: float
+    system: object = None
+
+    def point_history(self, name: str) -> np.ndarray:
+        """Positions of a named point over time, (n_times, 3)."""
+        node = self.system.mesh.point_nodes[name]
+        return self.system.x0[node] + self.q[:, 6 * node: 6 * node + 3]
+
+
+def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v0=None, system=None,
+             tol: float = 1e-8, max_iterations: int = 30, load_factor=None, output_every: int = 1) -> TimeHistory:
+    """Integrate the nonlinear dynamics of ``model`` from rest (or ``q0``, ``v0``) to ``t_end``.
+
+    Parameters
+    ----------
+    dt : float
+        Time step [s].
+    rho_inf : float
+        Spectral radius at infinite frequency, 0 <= rho_inf <= 1.
+    load_factor : callable t -> float, optional
+        Multiplier of the model's loads (not gravity) over time; default 1.
+    tol : float
+        Relative residual tolerance of the Newton iterations of each step.
+    """
+    from flexflight.formulations import discretize
+
+    t_start = time.perf_counter()
+    system = discretize(model) if system is None else system
+    am = (2 * rho_inf - 1) / (rho_inf + 1)
+    af = rho_inf / (rho_inf + 1)
+    gam = 0.5 + af - am
+    beta = 0.25 * (gam + 0.5) ** 2
+    h = dt
+    free, fixed = system.free_dofs, system.fixed_dofs
+    n = system.n_dof
+    q = system.initial_state() if q0 is None else np.array(q0, float)
+    v = np.zeros(n) if v0 is None else np.array(v0, float)
+    qp, vp, ap = system.prescribed(0.0)
+    q[fixed], v[fixed] = qp, vp
+
+    lf = (lambda t: 1.0) if load_factor is None else load_factor
+
+    def external(qq, t):
+        if not model.loads and not np.any(model.gravity):
+            return np.zeros(n), None
+        return system.external(qq, load_scale=lf(t))
+
+    # consistent initial acceleration: M a = f_ext - f_int - f_in(q, v, 0)
+    acc = np.zeros(n)
+    acc[fixed] = ap
+    fi, _ = system.internal(q, tangent=False)
+    fe, _ = external(q, 0.0)
+    rhs = fe - fi - system.inertial_force(q, v, acc)
+    mmat = system.mass_matrix(q).tocsc()
+    acc[free] += spla.spsolve(mmat[free][:, free], rhs[free])
+    aux = acc.copy()
+
+    nsteps = int(round(t_end / dt))
+    ts, qs, vs, accs, iters = [0.0], [q.copy()], [v.copy()], [acc.copy()], [0]
+    cq = (1 - am) / ((1 - af) * beta * h * h)
+    cv = gam / (beta * h)
+    for k in range(1, nsteps + 1):
+        t = k * h
+        qp, vp, ap = system.prescribed(t)
+        # predictor with a_{n+1} = a_n (free dofs); prescribed dofs exact
+        aux_new = aux.copy()
+        q_new = q + h * v + h * h * ((0.5 - beta) * aux + beta * aux_new)
+        v_new = v + h * ((1 - gam) * aux + gam * aux_new)
+        acc_new = ((1 - am) * aux_new + am * aux - af * acc) / (1 - af)
+        q_new[fixed], v_new[fixed], acc_new[fixed] = qp, vp, ap
+        scale = None
+        for it in range(max_iterations + 1):
+            fi, ki = system.internal(q_new)
+            fe, ke = external(q_new, t)
+            r = (system.inertial_force(q_new, v_new, acc_new) + fi - fe)[free]
+            if scale is None:
+                scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(r), 1e-300)
+            rel = np.linalg.norm(r) / scale
+            if rel <= tol:
+                break
+            if it == max_iterations or not np.isfinite(rel):
+                raise NotConvergedError(f"time step {k} (t = {t:.6g} s) did not converge: residual {rel:.3e}",
+                                        iterations=it, residual=rel)
+            jac = ki + cq * system.mass_matrix(q_new)
+            if ke is not None:
+                jac = jac - ke
+            dq = spla.spsolve(jac.tocsc()[free][:, free], -r)
+            q_new[free] += dq
+            v_new[free] += cv * dq
+            acc_new[free] += cq * dq
+        # recover the auxiliary acceleration
+        aux_new = ((1 - af) * acc_new + af * acc - am * aux) / (1 - am)
+        q, v, acc, aux = q_new, v_new, acc_new, aux_new
+        if k % output_every == 0 or k == nsteps:
+            ts.append(t)
+            qs.append(q.copy())
+            vs.append(v.copy())
+            accs.append(acc.copy())
+            iters.append(it)
+    return TimeHistory(t=np.array(ts), q=np.array(qs), v=np.array(vs), a=np.array(accs),
+                       iterations=np.array(iters), wall_s=time.perf_counter() - t_start, system=system)

@@ -1,0 +1,95 @@
+"""Natural vibration modes about an equilibrium (undeformed, or preloaded by loads and gravity)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse  # noqa: F401
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModesResult:
+    """Frequencies (ascending, Hz), mode shapes over all dofs (columns) and the equilibrium used."""
+
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray
+    equilibrium: np.ndarray
+    preloaded: bool
+    system: object = None
+
+
+def modes(model, *, count: int = 10, preload: bool | None = None, system=None, static_tol: float = 1e-10) -> ModesResult:
+    """Natural frequencies and modes of ``model`` linearised about an equilibrium.
+
+    Parameters
+    ----------
+    count : int
+        Number of lowest modes returned.
+    preload : bool, optional
+        Linearise about the static equilibrium under the model's loads and gravity
+        (default: when the model has any, and a support). Otherwise about the
+        undeformed reference state.
+
+    The linearised problem is (K_t - K_load) phi = omega^2 M phi with the tangent
+    stiffness including geometric and load stiffness at the equilibrium and the
+    consistent mass matrix there. Follower loads make it non-symmetric; then a
+    general eigensolver is used and complex pairs are reported by their real
+    frequency (the imaginary parts are returned in ``shapes`` only).
+    Free-free models give (near-)zero rigid-body frequencies.
+    """
+    from flexflight.analysis.static import solve_static
+    from flexflight.formulations import discretize
+
+    system = discretize(model) if system is None else system
+    has_load = bool(model.loads) or bool(np.any(model.gravity))
+    if preload is None:
+        preload = has_load and len(system.fixed_dofs) > 0
+    q = solve_static(model, system=system, tol=static_tol).state if preload else system.initial_state()
+    free = system.free_dofs
+    _, ki = system.internal(q)
+    _, ke = system.external(q)
+    kmat = (ki - ke).tocsc()[free][:, free]
+    mmat = system.mass_matrix(q).tocsc()[free][:, free]
+    count = min(count, len(free) - 2) if len(free) > 2 else len(free)
+    lam, vec = _lowest_modes(kmat, mmat, count)
+    freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+    if np.iscomplexobj(vec) and np.abs(vec.imag).max() <= 1e-12 * np.abs(vec).max():
+        vec = vec.real
+    shapes = np.zeros((system.n_dof, len(freqs)), dtype=vec.dtype)
+    shapes[free] = vec
+    return ModesResult(frequencies_hz=freqs, shapes=shapes, equilibrium=q, preloaded=bool(preload), system=system)
+
+
+def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: int = 1500):
+    """Lowest ``count`` eigenpairs of K phi = lambda M phi by shift-and-invert about ``shift``.
+
+    Shift-and-invert keeps the lowest eigenvalues accurate even when M has tiny
+    entries (small rotary inertia), where a Cholesky reduction of M would lose
+    them to round-off; the negative shift keeps K - shift M regular for
+    free-free models. Non-symmetric K (follower preload) is handled by a general
+    eigensolver; eigenvalues are then ordered by real part.
+    """
+    n = kmat.shape[0]
+    kd = kmat - kmat.T
+    sym = abs(kd).max() <= 1e-10 * abs(kmat).max() if kd.nnz else True
+    if n <= dense_limit:
+        a = sla.solve((kmat - shift * mmat).toarray(), mmat.toarray())
+        mu, vec = sla.eig(a)
+    else:
+        import scipy.sparse.linalg as spla
+
+        op = spla.splu((kmat - shift * mmat).tocsc())
+        lin = spla.LinearOperator((n, n), matvec=lambda x: op.solve(mmat @ x), dtype=float)
+        mu, vec = spla.eigs(lin, k=min(count + 4, n - 2), which="LM")
+    keep = np.abs(mu) > 0
+    lam = shift + 1.0 / mu[keep]
+    vec = vec[:, keep]
+    if sym:
+        lam = lam.real
+    order = np.argsort(lam.real)[:count]
+    lam, vec = lam[order].real, vec[:, order]
+    # mass-normalise
+    norms = np.sqrt(np.abs(np.einsum("ij,ij->j", vec.conj(), mmat @ vec)))
+    return lam, vec / norms

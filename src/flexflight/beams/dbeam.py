@@ -1,0 +1,450 @@
+r"""Geometrically-exact displacement-based beams (d-beams), paper section II.A.
+
+Degrees of freedom per node: displacement :math:`u` and the Cartesian rotation
+vector :math:`\psi` of the rotation from the reference section frame to the
+current one, both in global axes (Géradin & Cardona 2001, ch. 5; Cardona &
+Géradin 1988). With :math:`Q = e^{\tilde\psi}`, the current section frame is
+:math:`\Lambda = Q\Lambda_0` and the material strains are
+
+.. math::
+
+    \Gamma = \Lambda_0^T\,(Q^T x' - x_0'),\qquad \kappa = \Lambda_0^T\,T^T(\psi)\,\psi',
+
+where primes are derivatives with respect to the reference arc length, :math:`x_0'`
+the interpolated reference tangent (so the undeformed element is strain free) and
+:math:`T` the tangent operator (:mod:`flexflight.rotations`). A uniform rigid
+rotation leaves both strains exactly zero. Stresses are
+:math:`(N, M) = C(\Gamma, \kappa)` with the 6x6 section stiffness.
+
+Elements have 2 or 3 nodes with Lagrange interpolation of :math:`(u, \psi)`. The
+strain energy is integrated with reduced Gauss quadrature (1 point for 2-noded, 2
+for 3-noded elements: no shear locking); inertia and distributed loads with full
+quadrature (2 and 3 points).
+
+The internal-force tangent is exact: material part :math:`B^T C B` plus the
+geometric part from the Hessians of :math:`n\cdot Q^T x'` and
+:math:`m\cdot T^T\psi'` (:func:`flexflight.rotations.form_hessian`). Follower and
+dead loads contribute their configuration dependence to the load stiffness.
+
+Inertia (kinetic energy with the 6x6 section mass matrix of Eq. (2), centre of
+mass offset included) gives generalised inertial forces
+
+.. math::
+
+    f_u = \Lambda(\dot P + \Omega\times P),\qquad
+    f_\psi = T\Lambda_0(\dot H + \Omega\times H + V\times P),
+
+with material velocities :math:`V = \Lambda^T\dot x`,
+:math:`\Omega = \Lambda_0^T T^T\dot\psi`. The mass matrix :math:`E^T M_s E` is
+exact; the velocity- and configuration-dependence of the inertial forces is left
+out of the time-integration iteration matrix (a modified Newton there; it is exact
+for the linearisation about rest used by :func:`flexflight.analysis.modes`).
+
+The total rotation vector is singular at :math:`|\psi| = 2\pi`: a node may rotate
+by less than a full turn from its reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+
+from flexflight.beams.mesh import Mesh, build_mesh, lagrange
+from flexflight.model import Model
+from flexflight.rotations import (
+    FORM_Q,
+    FORM_QT,
+    FORM_T,
+    FORM_TT,
+    form_apply,
+    form_hessian,
+    form_jacobian,
+    form_matrix,
+    skew,
+)
+
+NDOF_NODE = 6
+
+
+def _gauss(n: int):
+    x, w = np.polynomial.legendre.leggauss(n)
+    return x, w
+
+
+@dataclass(frozen=True)
+class DBeam:
+    """The d-beam formulation (pass it to an analysis)."""
+
+    code: str = "d"
+
+    def discretize(self, model: Model) -> "DBeamSystem":
+        return DBeamSystem(model)
+
+
+class _Quadrature:
+    """Shape functions, weights and reference frames at the Gauss points of every element."""
+
+    def __init__(self, mesh: Mesh, npts: int):
+        xi, w = _gauss(npts)
+        nn = mesh.nodes_per_element
+        n, dn = lagrange(nn, xi)
+        s0, s1 = mesh.element_s[:, 0], mesh.element_s[:, 1]
+        le = s1 - s0
+        self.n = n  # (ng, nn)
+        self.dn = dn[None, :, :] * (2.0 / le)[:, None, None]  # (ne, ng, nn) d/ds
+        self.wl = w[None, :] * (le / 2)[:, None]  # (ne, ng)
+        s_g = s0[:, None] + (xi[None, :] + 1) * le[:, None] / 2  # (ne, ng)
+        frames = np.empty(s_g.shape + (3, 3))
+        for im, geo in enumerate(mesh.geometries):
+            sel = mesh.element_member == im
+            frames[sel] = geo.frame(s_g[sel])
+        self.frame = frames  # Lambda_0 at Gauss points (ne, ng, 3, 3)
+
+
+class DBeamSystem:
+    """A discretised d-beam model: the workspace that analyses operate on.
+
+    State vector ``q`` (length ``n_dof``) holds, node by node, displacement (3)
+    and rotation vector (3). The reference configuration is ``q = 0``.
+    """
+
+    formulation = DBeam()
+
+    def __init__(self, model: Model):
+        self.model = model
+        self.mesh = mesh = build_mesh(model)
+        self.n_nodes = mesh.n_nodes
+        self.n_dof = NDOF_NODE * self.n_nodes
+        nn = mesh.nodes_per_element
+        conn = mesh.connectivity
+        ne = len(conn)
+        self.n_elements = ne
+        self.x0 = mesh.node_positions
+        # element dof indices (ne, 6 nn), node-major
+        self.edofs = (NDOF_NODE * conn[:, :, None] + np.arange(NDOF_NODE)[None, None, :]).reshape(ne, -1)
+        rows = np.repeat(self.edofs, 6 * nn, axis=1)
+        cols = np.tile(self.edofs, (1, 6 * nn))
+        self._rows, self._cols = rows.ravel(), cols.ravel()
+
+        secs = [model.sections[model.members[im].section] for im in mesh.element_member]
+        self.stiffness = np.array([s.stiffness for s in secs])  # (ne, 6, 6)
+        self.section_mass = np.array([s.mass_matrix for s in secs])  # (ne, 6, 6)
+        self.mass_per_length = np.array([s.mass_per_length for s in secs])
+        self.cg_offset = np.array([s.cg_offset for s in secs])
+
+        self.qk = _Quadrature(mesh, nn - 1)  # stiffness (reduced)
+        self.qm = _Quadrature(mesh, nn)  # mass and loads (full)
+        x0e = self.x0[conn]  # (ne, nn, 3)
+        self.x0p = np.einsum("egi,eik->egk", self.qk.dn, x0e)  # reference x' at stiffness points
+
+        self._setup_loads()
+        self._setup_supports()
+
+    # ------------------------------------------------------------------ helpers
+    def _gather(self, q: np.ndarray):
+        qe = q[self.edofs].reshape(self.n_elements, -1, NDOF_NODE)
+        return qe[..., :3], qe[..., 3:]
+
+    def _assemble_vector(self, fe: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.n_dof)
+        np.add.at(out, self.edofs.ravel(), fe.ravel())
+        return out
+
+    def _assemble_matrix(self, ke: np.ndarray) -> sp.csr_matrix:
+        return sp.csr_matrix((ke.ravel(), (self._rows, self._cols)), shape=(self.n_dof, self.n_dof))
+
+    def _expand(self, n: np.ndarray, dn: np.ndarray) -> np.ndarray:
+        """D matrix (ne, ng, 9, 6 nn) mapping element dofs to z = (x', psi, psi')."""
+        ne, ng, nn = dn.shape
+        d = np.zeros((ne, ng, 9, nn, NDOF_NODE))
+        eye = np.eye(3)
+        d[:, :, 0:3, :, 0:3] = dn[:, :, None, :, None] * eye[None, None, :, None, :]
+        d[:, :, 3:6, :, 3:6] = n[None, :, None, :, None] * eye[None, None, :, None, :]
+        d[:, :, 6:9, :, 3:6] = dn[:, :, None, :, None] * eye[None, None, :, None, :]
+        return d.reshape(ne, ng, 9, nn * NDOF_NODE)
+
+    @cached_property
+    def _dk(self):
+        return self._expand(self.qk.n, self.qk.dn)
+
+    # ------------------------------------------------------------------ strains
+    def strains(self, q: np.ndarray) -> np.ndarray:
+        """Material strains (Gamma, kappa) at the stiffness Gauss points, (ne, ng, 6)."""
+        u, psi = self._gather(q)
+        return self._strain_parts(u, psi)[0]
+
+    def _strain_parts(self, u, psi):
+        qk = self.qk
+        xe = self.x0[self.mesh.connectivity] + u
+        xp = np.einsum("egi,eik->egk", qk.dn, xe)
+        pg = np.einsum("gi,eik->egk", qk.n, psi)
+        pp = np.einsum("egi,eik->egk", qk.dn, psi)
+        lam0 = qk.frame
+        gam = np.einsum("egji,egj->egi", lam0, form_apply(FORM_QT, pg, xp) - self.x0p)
+        kap = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, pp))
+        return np.concatenate([gam, kap], axis=-1), xp, pg, pp
+
+    def strain_energy(self, q: np.ndarray) -> float:
+        eps = self.strains(q)
+        return 0.5 * float(np.einsum("eg,egi,eij,egj->", self.qk.wl, eps, self.stiffness, eps))
+
+    # ------------------------------------------------------------------ internal forces
+    def internal(self, q: np.ndarray, *, tangent: bool = True):
+        """Internal force vector and its exact tangent (sparse) at ``q``."""
+        u, psi = self._gather(q)
+        eps, xp, pg, pp = self._strain_parts(u, psi)
+        lam0 = self.qk.frame
+        lam0t = np.swapaxes(lam0, -1, -2)
+        sig = np.einsum("eij,egj->egi", self.stiffness, eps)
+        ne, ng = eps.shape[:2]
+        bz = np.zeros((ne, ng, 6, 9))
+        bz[..., 0:3, 0:3] = lam0t @ form_matrix(FORM_QT, pg)
+        bz[..., 0:3, 3:6] = lam0t @ form_jacobian(FORM_QT, pg, xp)
+        bz[..., 3:6, 3:6] = lam0t @ form_jacobian(FORM_TT, pg, pp)
+        bz[..., 3:6, 6:9] = lam0t @ form_matrix(FORM_TT, pg)
+        dk = self._dk
+        b = bz @ dk  # (ne, ng, 6, 6nn)
+        fe = np.einsum("eg,egki,egk->ei", self.qk.wl, b, sig)
+        f = self._assemble_vector(fe)
+        if not tangent:
+            return f, None
+        n_glob = np.einsum("egij,egj->egi", lam0, sig[..., :3])
+        m_glob = np.einsum("egij,egj->egi", lam0, sig[..., 3:])
+        gz = np.zeros((ne, ng, 9, 9))
+        jq = form_jacobian(FORM_Q, pg, n_glob)
+        jt = form_jacobian(FORM_T, pg, m_glob)
+        gz[..., 0:3, 3:6] = jq
+        gz[..., 3:6, 0:3] = np.swapaxes(jq, -1, -2)
+        gz[..., 3:6, 3:6] = form_hessian(FORM_QT, pg, xp, n_glob) + form_hessian(FORM_TT, pg, pp, m_glob)
+        gz[..., 6:9, 3:6] = jt
+        gz[..., 3:6, 6:9] = np.swapaxes(jt, -1, -2)
+        kz = np.einsum("egki,ekl,eglj->egij", bz, self.stiffness, bz) + gz
+        ke = np.einsum("eg,egia,egij,egjb->eab", self.qk.wl, dk, kz, dk, optimize=True)
+        return f, self._assemble_matrix(ke)
+
+    # ------------------------------------------------------------------ inertia
+    def _mass_point_kinematics(self, q):
+        u, psi = self._gather(q)
+        pg = np.einsum("gi,eik->egk", self.qm.n, psi)
+        lam = form_matrix(FORM_Q, pg) @ self.qm.frame
+        er = np.swapaxes(self.qm.frame, -1, -2) @ form_matrix(FORM_TT, pg)  # Lambda0^T T^T
+        return pg, lam, er
+
+    def mass_matrix(self, q: np.ndarray) -> sp.csr_matrix:
+        """Consistent mass matrix E^T M_s E at configuration ``q`` (symmetric)."""
+        pg, lam, er = self._mass_point_kinematics(q)
+        ne, ng = pg.shape[:2]
+        e6 = np.zeros((ne, ng, 6, 6))
+        e6[..., :3, :3] = np.swapaxes(lam, -1, -2)
+        e6[..., 3:, 3:] = er
+        mp = np.einsum("egki,ekl,eglj->egij", e6, self.section_mass, e6)
+        nn = self.mesh.nodes_per_element
+        n = self.qm.n
+        me = np.einsum("eg,ga,gb,egij->eaibj", self.qm.wl, n, n, mp).reshape(ne, 6 * nn, 6 * nn)
+        return self._assemble_matrix(me)
+
+    def inertial_force(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Generalised inertial forces at displacement q, velocity v, acceleration a."""
+        pg, lam, er = self._mass_point_kinematics(q)
+        n = self.qm.n
+        _, pd = self._gather(v)
+        ud, _ = self._gather(v)
+        uacc, pacc = self._gather(a)
+        xd = np.einsum("gi,eik->egk", n, ud)
+        xdd = np.einsum("gi,eik->egk", n, uacc)
+        psd = np.einsum("gi,eik->egk", n, pd)
+        psdd = np.einsum("gi,eik->egk", n, pacc)
+        lam0 = self.qm.frame
+        lamt = np.swapaxes(lam, -1, -2)
+        vel = np.einsum("egij,egj->egi", lamt, xd)
+        om = np.einsum("egij,egj->egi", er, psd)
+        omd = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, psdd)
+                        + np.einsum("egij,egj->egi", form_jacobian(FORM_TT, pg, psd), psd))
+        veld = np.einsum("egij,egj->egi", lamt, xdd) - np.cross(om, vel)
+        ms = self.section_mass[:, None]
+        mom = np.einsum("egij,egj->egi", ms[..., :3, :3], vel) + np.einsum("egij,egj->egi", ms[..., :3, 3:], om)
+        ang = np.einsum("egij,egj->egi", ms[..., 3:, :3], vel) + np.einsum("egij,egj->egi", ms[..., 3:, 3:], om)
+        momd = np.einsum("egij,egj->egi", ms[..., :3, :3], veld) + np.einsum("egij,egj->egi", ms[..., :3, 3:], omd)
+        angd = np.einsum("egij,egj->egi", ms[..., 3:, :3], veld) + np.einsum("egij,egj->egi", ms[..., 3:, 3:], omd)
+        fu = np.einsum("egij,egj->egi", lam, momd + np.cross(om, mom))
+        hr = angd + np.cross(om, ang) + np.cross(vel, mom)
+        fpsi = form_apply(FORM_T, pg, np.einsum("egij,egj->egi", lam0, hr))
+        fe = np.einsum("eg,ga,egk->eak", self.qm.wl, n, np.concatenate([fu, fpsi], axis=-1))
+        return self._assemble_vector(fe.reshape(self.n_elements, -1))
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        pg, lam, er = self._mass_point_kinematics(q)
+        n = self.qm.n
+        ud, pd = self._gather(v)
+        vel = np.einsum("egji,egj->egi", lam, np.einsum("gi,eik->egk", n, ud))
+        om = np.einsum("egij,egj->egi", er, np.einsum("gi,eik->egk", n, pd))
+        w6 = np.concatenate([vel, om], axis=-1)
+        return 0.5 * float(np.einsum("eg,egi,eij,egj->", self.qm.wl, w6, self.section_mass, w6))
+
+    # ------------------------------------------------------------------ loads
+    def _setup_loads(self):
+        model, mesh = self.model, self.mesh
+        member_index = {m.name: i for i, m in enumerate(model.members)}
+        pts = {"force_dead": [], "force_follower": [], "moment_dead": [], "moment_follower": []}
+        dist = {"force_dead": [], "force_follower": [], "moment_dead": [], "moment_follower": []}
+        for load in model.loads:
+            kind = "force" if load.kind.endswith("force") else "moment"
+            key = f"{kind}_{'follower' if load.follower else 'dead'}"
+            if load.kind.startswith("point"):
+                pts[key].append((mesh.point_nodes[load.target], np.asarray(load.value, float)))
+            else:
+                im = member_index[load.target]
+                for e in np.nonzero(mesh.element_member == im)[0]:
+                    dist[key].append((e, np.asarray(load.value, float)))
+        self._point_loads = {k: (np.array([n for n, _ in v], dtype=int), np.array([x for _, x in v]).reshape(-1, 3))
+                             for k, v in pts.items()}
+        self._dist_loads = {k: (np.array([n for n, _ in v], dtype=int), np.array([x for _, x in v]).reshape(-1, 3))
+                            for k, v in dist.items()}
+        self.gravity = np.asarray(model.gravity, float)
+
+    def external(self, q: np.ndarray, *, tangent: bool = True, load_scale: float = 1.0):
+        """Generalised external force and its load stiffness d f_ext / d q.
+
+        All applied loads are multiplied by ``load_scale``; gravity is always applied in full.
+        """
+        f = np.zeros(self.n_dof)
+        rows, cols, vals = [], [], []
+        psi_n = q.reshape(-1, NDOF_NODE)[:, 3:]
+
+        def add_point(nodes, vec, off, kblocks=None):
+            np.add.at(f, (NDOF_NODE * nodes[:, None] + off + np.arange(3)[None, :]).ravel(), load_scale * vec.ravel())
+            if kblocks is not None and tangent:
+                kblocks = load_scale * kblocks
+                r = NDOF_NODE * nodes[:, None, None] + off + np.arange(3)[None, :, None]
+                c = NDOF_NODE * nodes[:, None, None] + 3 + np.arange(3)[None, None, :]
+                rows.append(np.broadcast_to(r, kblocks.shape).ravel())
+                cols.append(np.broadcast_to(c, kblocks.shape).ravel())
+                vals.append(kblocks.ravel())
+
+        nodes, vec = self._point_loads["force_dead"]
+        if len(nodes):
+            add_point(nodes, vec, 0)
+        nodes, vec = self._point_loads["force_follower"]
+        if len(nodes):
+            p = psi_n[nodes]
+            add_point(nodes, form_apply(FORM_Q, p, vec), 0, form_jacobian(FORM_Q, p, vec))
+        nodes, vec = self._point_loads["moment_dead"]
+        if len(nodes):  # spatial moment M: generalised T^T M
+            p = psi_n[nodes]
+            add_point(nodes, form_apply(FORM_TT, p, vec), 3, form_jacobian(FORM_TT, p, vec))
+        nodes, vec = self._point_loads["moment_follower"]
+        if len(nodes):  # M = Q M0: generalised T^T Q M0 = T M0
+            p = psi_n[nodes]
+            add_point(nodes, form_apply(FORM_T, p, vec), 3, form_jacobian(FORM_T, p, vec))
+
+        # distributed loads and gravity at the full-quadrature points
+        n = self.qm.n
+        nn = self.mesh.nodes_per_element
+        _, psi = self._gather(q)
+        pg = np.einsum("gi,eik->egk", n, psi)
+        ne, ng = pg.shape[:2]
+        fg = np.zeros((ne, ng, 6))
+        kg = np.zeros((ne, ng, 6, 3))  # derivative wrt psi at the point
+        for key, (elems, vec) in self._dist_loads.items():
+            if not len(elems):
+                continue
+            p = pg[elems]
+            v = np.broadcast_to(load_scale * vec[:, None, :], p.shape)
+            if key == "force_dead":
+                np.add.at(fg, (elems, slice(None), slice(0, 3)), v)
+            elif key == "force_follower":
+                np.add.at(fg, (elems, slice(None), slice(0, 3)), form_apply(FORM_Q, p, v))
+                np.add.at(kg, (elems, slice(None), slice(0, 3)), form_jacobian(FORM_Q, p, v))
+            elif key == "moment_dead":
+                np.add.at(fg, (elems, slice(None), slice(3, 6)), form_apply(FORM_TT, p, v))
+                np.add.at(kg, (elems, slice(None), slice(3, 6)), form_jacobian(FORM_TT, p, v))
+            else:
+                np.add.at(fg, (elems, slice(None), slice(3, 6)), form_apply(FORM_T, p, v))
+                np.add.at(kg, (elems, slice(None), slice(3, 6)), form_jacobian(FORM_T, p, v))
+        if np.any(self.gravity):
+            wgt = self.mass_per_length[:, None, None] * self.gravity  # (ne, 1, 3)
+            fg[..., 0:3] += wgt
+            if np.any(self.cg_offset):
+                # moment of the weight about the reference line: (Q Lambda0 xi) x m g, generalised by T^T
+                b = np.einsum("egij,ej->egi", self.qm.frame, self.cg_offset)
+                rb = form_apply(FORM_Q, pg, b)
+                mom = np.cross(rb, np.broadcast_to(wgt, rb.shape))
+                fg[..., 3:6] += form_apply(FORM_TT, pg, mom)
+                dmom = -skew(np.broadcast_to(wgt, rb.shape)) @ form_jacobian(FORM_Q, pg, b)
+                kg[..., 3:6, :] += form_jacobian(FORM_TT, pg, mom) + form_matrix(FORM_TT, pg) @ dmom
+        fe = np.einsum("eg,ga,egk->eak", self.qm.wl, n, fg).reshape(ne, -1)
+        f += self._assemble_vector(fe)
+        if not tangent:
+            return f, None
+        # element block: d fe[a, k] / d psi_b = sum_g wl N_a N_b kg[k, :]
+        ke = np.zeros((ne, nn, 6, nn, 6))
+        ke[:, :, :, :, 3:6] = np.einsum("eg,ga,gb,egkj->eakbj", self.qm.wl, n, n, kg)
+        kmat = self._assemble_matrix(ke.reshape(ne, 6 * nn, 6 * nn))
+        if rows:
+            kmat = kmat + sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                        shape=(self.n_dof, self.n_dof))
+        return f, kmat
+
+    # ------------------------------------------------------------------ supports
+    def _setup_supports(self):
+        fixed, values, motions = [], [], []
+        for sup in self.model.supports:
+            node = self.mesh.point_nodes[sup.point]
+            base = NDOF_NODE * node
+            if sup.kind == "clamped":
+                idx = np.arange(base, base + 6)
+                val = np.zeros(6)
+            elif sup.kind == "pinned":
+                idx = np.arange(base, base + 3)
+                val = np.zeros(3)
+            else:
+                idx = np.arange(base, base + 6)
+                val = np.concatenate([sup.displacement, sup.rotation])
+            fixed.append(idx)
+            values.append(val)
+            motions.append((idx, sup.motion if sup.kind == "prescribed" else None))
+        self.fixed_dofs = np.concatenate(fixed) if fixed else np.zeros(0, dtype=int)
+        self.fixed_values = np.concatenate(values) if values else np.zeros(0)
+        self._motions = motions
+        mask = np.ones(self.n_dof, dtype=bool)
+        mask[self.fixed_dofs] = False
+        self.free_dofs = np.nonzero(mask)[0]
+        #: indices of the rotation-vector dofs, node by node (n_nodes * 3)
+        self.rotation_dofs = (NDOF_NODE * np.arange(self.n_nodes)[:, None] + 3 + np.arange(3)).ravel()
+
+    def prescribed(self, t: float):
+        """Values, velocities and accelerations of the fixed dofs at time t."""
+        q = self.fixed_values.copy()
+        v = np.zeros_like(q)
+        a = np.zeros_like(q)
+        pos = 0
+        for idx, motion in self._motions:
+            k = len(idx)
+            if motion is not None:
+                d, dd, ddd, r, rd, rdd = motion.evaluate(t)
+                q[pos:pos + k] += np.concatenate([d, r])[:k]
+                v[pos:pos + k] = np.concatenate([dd, rd])[:k]
+                a[pos:pos + k] = np.concatenate([ddd, rdd])[:k]
+            pos += k
+        return q, v, a
+
+    # ------------------------------------------------------------------ outputs
+    def initial_state(self) -> np.ndarray:
+        q = np.zeros(self.n_dof)
+        q[self.fixed_dofs] = self.prescribed(0.0)[0]
+        return q
+
+    def node_positions(self, q: np.ndarray) -> np.ndarray:
+        return self.x0 + q.reshape(-1, NDOF_NODE)[:, :3]
+
+    def point_positions(self, q: np.ndarray) -> dict:
+        pos = self.node_positions(q)
+        return {name: pos[i] for name, i in self.mesh.point_nodes.items()}
+
+    def linear_matrices(self):
+        """Mass and stiffness of the linearisation about the undeformed, unloaded state (symmetric)."""
+        q = np.zeros(self.n_dof)
+        return self.mass_matrix(q), self.internal(q)[1]

@@ -1,0 +1,238 @@
+"""What a user defines: sections, points, members, supports, loads, gravity.
+
+Frozen keyword-only dataclasses of numpy arrays, SI units throughout. No solver
+code lives here; `flexflight.model_io` reads these objects from TOML files and
+`flexflight.beams` turns them into discretisations.
+
+Conventions
+-----------
+* Section axes: x1 along the beam reference line (tangent), x2 and x3 span the
+  cross section. Strains are ordered (gamma_11, gamma_12, gamma_13, kappa_1,
+  kappa_2, kappa_3), i.e. extension, two shears, torsion and two bendings, and
+  stress resultants (F1, F2, F3, M1, M2, M3) in the same order.
+* A member's local x2 axis is the part of its ``orientation`` vector normal to
+  the tangent at the start of the member; x3 = x1 x x2.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+#: Formulation codes a member may name. The mapping from code to implementation
+#: lives in :mod:`flexflight.formulations`.
+FORMULATION_CODES = ("d",)
+
+SUPPORT_KINDS = ("clamped", "pinned", "prescribed")
+LOAD_KINDS = ("point_force", "point_moment", "distributed_force", "distributed_moment")
+
+
+def _frozen_array(a, shape=None, dtype=float) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"expected shape {shape}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True)
+class Section:
+    """Cross-section properties of a beam.
+
+    Parameters
+    ----------
+    stiffness : (6, 6) array
+        Symmetric positive-definite cross-section stiffness C with
+        (F, M) = C (gamma, kappa), in N and N m.
+    mass_per_length : float
+        Mass per unit length m [kg/m].
+    inertia : (3, 3) array
+        Mass moment of inertia per unit length about the reference line, in
+        section axes [kg m].
+    cg_offset : (3,) array
+        Centre of mass offset xi_cg from the reference line in section axes
+        [m]; the first component must be zero.
+    """
+
+    name: str
+    stiffness: np.ndarray
+    mass_per_length: float = 0.0
+    inertia: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros((3, 3))))
+    cg_offset: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+
+    def __post_init__(self):
+        object.__setattr__(self, "stiffness", _frozen_array(self.stiffness, (6, 6)))
+        object.__setattr__(self, "inertia", _frozen_array(self.inertia, (3, 3)))
+        object.__setattr__(self, "cg_offset", _frozen_array(self.cg_offset, (3,)))
+
+    @property
+    def compliance(self) -> np.ndarray:
+        """The 6x6 compliance matrix, inverse of :attr:`stiffness`."""
+        return np.linalg.inv(self.stiffness)
+
+    @property
+    def mass_matrix(self) -> np.ndarray:
+        """6x6 sectional mass matrix [[m I, -m xi~], [m xi~, J]] (paper Eq. 2)."""
+        from flexflight.rotations import skew
+
+        m = self.mass_per_length
+        xs = skew(self.cg_offset)
+        out = np.zeros((6, 6))
+        out[:3, :3] = m * np.eye(3)
+        out[:3, 3:] = -m * xs
+        out[3:, :3] = m * xs
+        out[3:, 3:] = self.inertia
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class Member:
+    """A beam member from one named point to another.
+
+    Parameters
+    ----------
+    name : str
+    start, end : str
+        Names of the end points.
+    section : str
+        Name of the section (constant along the member).
+    elements : int
+        Number of finite elements.
+    nodes_per_element : int
+        2 (linear) or 3 (quadratic) nodes per element.
+    formulation : str
+        One of :data:`FORMULATION_CODES`.
+    orientation : (3,) array
+        Reference vector fixing the section's x2 axis at the start of the member.
+    arc_center : (3,) array or None
+        Centre of a circular arc from ``start`` to ``end`` (the shorter arc); None
+        for a straight member.
+    twist : float
+        Pretwist of the section axes about the tangent from start to end [rad],
+        varying linearly along the arc length.
+    """
+
+    name: str
+    start: str
+    end: str
+    section: str
+    elements: int
+    nodes_per_element: int = 2
+    formulation: str = "d"
+    orientation: np.ndarray = field(default_factory=lambda: _frozen_array([0.0, 0.0, 1.0]))
+    arc_center: np.ndarray | None = None
+    twist: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "orientation", _frozen_array(self.orientation, (3,)))
+        if self.arc_center is not None:
+            object.__setattr__(self, "arc_center", _frozen_array(self.arc_center, (3,)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class HarmonicMotion:
+    """Harmonic motion of a support about its reference pose.
+
+    Translation d(t) = translation_amplitude * sin(2 pi f t + phase) [m] and rotation
+    vector r(t) = rotation_amplitude * sin(2 pi f t + phase) [rad].
+    """
+
+    frequency_hz: float
+    translation_amplitude: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    rotation_amplitude: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    phase: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "translation_amplitude", _frozen_array(self.translation_amplitude, (3,)))
+        object.__setattr__(self, "rotation_amplitude", _frozen_array(self.rotation_amplitude, (3,)))
+
+    def evaluate(self, t: float):
+        """Return (d, d_dot, d_ddot, r, r_dot, r_ddot) at time t."""
+        w = 2.0 * np.pi * self.frequency_hz
+        s, c = np.sin(w * t + self.phase), np.cos(w * t + self.phase)
+        a, b = self.translation_amplitude, self.rotation_amplitude
+        return a * s, a * w * c, -a * w * w * s, b * s, b * w * c, -b * w * w * s
+
+
+@dataclass(frozen=True, kw_only=True)
+class Support:
+    """A boundary condition at a named point.
+
+    ``clamped`` fixes position and rotation, ``pinned`` fixes position only, and
+    ``prescribed`` imposes a displacement and rotation (rotation vector, rad) on
+    the point, optionally plus a harmonic motion for dynamics.
+    """
+
+    name: str
+    point: str
+    kind: str
+    displacement: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    rotation: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    motion: HarmonicMotion | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "displacement", _frozen_array(self.displacement, (3,)))
+        object.__setattr__(self, "rotation", _frozen_array(self.rotation, (3,)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Load:
+    """An applied load.
+
+    ``point_force`` / ``point_moment`` act at ``target`` (a point name) in N / N m;
+    ``distributed_force`` / ``distributed_moment`` act along member ``target``
+    per unit length (N/m, N m/m). A ``follower`` load rotates with the section
+    it acts on; ``value`` is then its direction and size in the undeformed
+    configuration. A dead load keeps its global direction.
+    """
+
+    name: str
+    kind: str
+    target: str
+    value: np.ndarray
+    follower: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "value", _frozen_array(self.value, (3,)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Model:
+    """A structural model: the input of every analysis.
+
+    ``points`` maps names to undeformed positions [m]. Every named point is an
+    output point. ``source`` is the file the model was read from (for messages).
+    """
+
+    points: Mapping[str, np.ndarray]
+    sections: Mapping[str, Section]
+    members: tuple[Member, ...]
+    supports: tuple[Support, ...] = ()
+    loads: tuple[Load, ...] = ()
+    gravity: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        pts = {k: _frozen_array(v, (3,)) for k, v in self.points.items()}
+        object.__setattr__(self, "points", MappingProxyType(pts))
+        object.__setattr__(self, "sections", MappingProxyType(dict(self.sections)))
+        object.__setattr__(self, "members", tuple(self.members))
+        object.__setattr__(self, "supports", tuple(self.supports))
+        object.__setattr__(self, "loads", tuple(self.loads))
+        object.__setattr__(self, "gravity", _frozen_array(self.gravity, (3,)))
+
+    def with_formulation(self, code: str) -> "Model":
+        """Return a copy with every member's formulation replaced by ``code``."""
+        return dataclasses.replace(
+            self, members=tuple(dataclasses.replace(m, formulation=code) for m in self.members)
+        )
+
+    def scaled_loads(self, factor: float) -> "Model":
+        """Return a copy with every applied load (not gravity) multiplied by ``factor``."""
+        return dataclasses.replace(
+            self, loads=tuple(dataclasses.replace(l, value=l.value * factor) for l in self.loads)
+        )

@@ -1,0 +1,584 @@
+"""Read a :class:`flexflight.model.Model` from a TOML file.
+
+The file format is documented in ``docs/model-format.md``. Every problem with
+the input raises exactly one :class:`flexflight.errors.InputError` naming the
+file, the dotted key (e.g. ``members.bend.section``) and what was expected.
+
+Public functions
+----------------
+load_model(path)
+    Parse a TOML file and build the model.
+model_from_dict(data, source)
+    Build the model from an already-parsed TOML document.
+member_start_tangent(start, end, arc_center)
+    Unit tangent of a member at its start point (straight or circular arc).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from typing import Any, Iterable
+
+import numpy as np
+
+from flexflight.errors import InputError
+from flexflight.model import (
+    FORMULATION_CODES,
+    LOAD_KINDS,
+    SUPPORT_KINDS,
+    HarmonicMotion,
+    Load,
+    Member,
+    Model,
+    Section,
+    Support,
+)
+
+__all__ = ["load_model", "model_from_dict", "member_start_tangent"]
+
+#: Smallest angle [rad] accepted between a member's orientation vector and its
+#: start tangent, and between the radii to the two ends of an arc (and pi minus it).
+ANGLE_TOLERANCE = 1e-6
+#: Relative tolerance on the equality of the two radii of an arc.
+RADIUS_TOLERANCE = 1e-6
+#: Relative tolerance (of the largest absolute entry) on matrix asymmetry.
+SYMMETRY_TOLERANCE = 1e-9
+
+_TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads")
+_SHORTHAND_KEYS = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
+_SECTION_KEYS = _SHORTHAND_KEYS + ("stiffness", "compliance", "mass_per_length", "inertia", "cg_offset")
+_MEMBER_KEYS = (
+    "start", "end", "section", "elements", "nodes_per_element", "formulation",
+    "orientation", "arc_center", "twist_deg",
+)
+_SUPPORT_KEYS = ("point", "type", "displacement", "rotation", "motion")
+_PRESCRIBED_ONLY_KEYS = ("displacement", "rotation", "motion")
+_MOTION_KEYS = ("frequency_hz", "translation_amplitude", "rotation_amplitude", "phase_deg")
+_LOAD_KEYS = ("type", "point", "member", "value", "follower")
+_POINT_LOADS = ("point_force", "point_moment")
+_DISTRIBUTED_LOADS = ("distributed_force", "distributed_moment")
+_LOAD_UNITS = {
+    "point_force": "N",
+    "point_moment": "N m",
+    "distributed_force": "N/m",
+    "distributed_moment": "N m/m",
+}
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def member_start_tangent(start, end, arc_center=None) -> np.ndarray:
+    """Unit tangent at the start of a member.
+
+    For a straight member (``arc_center`` None) this is (end - start)/|end - start|.
+    For a circular arc about ``arc_center`` (the shorter arc from start to end)
+    it is the unit vector in the plane of (start - c, end - c), perpendicular to
+    (start - c) and pointing toward the end.
+
+    Raises ``ValueError`` for degenerate geometry (coincident ends, zero radius,
+    or start and end collinear with the centre).
+    """
+    p0 = np.asarray(start, dtype=float)
+    p1 = np.asarray(end, dtype=float)
+    if arc_center is None:
+        d = p1 - p0
+        n = np.linalg.norm(d)
+        if not n > 0.0:
+            raise ValueError("start and end coincide")
+        return d / n
+    c = np.asarray(arc_center, dtype=float)
+    a, b = p0 - c, p1 - c
+    ra, rb = np.linalg.norm(a), np.linalg.norm(b)
+    if not (ra > 0.0 and rb > 0.0):
+        raise ValueError("arc radius is zero")
+    ahat = a / ra
+    perp = b - np.dot(b, ahat) * ahat
+    angle = math.atan2(np.linalg.norm(np.cross(ahat, b / rb)), float(np.dot(ahat, b / rb)))
+    if angle <= ANGLE_TOLERANCE or angle >= math.pi - ANGLE_TOLERANCE:
+        raise ValueError("start and end are collinear with the arc centre")
+    return perp / np.linalg.norm(perp)
+
+
+def _angle_between(u: np.ndarray, v: np.ndarray) -> float:
+    """Angle in [0, pi] between two nonzero vectors."""
+    return math.atan2(float(np.linalg.norm(np.cross(u, v))), float(np.dot(u, v)))
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def load_model(path) -> Model:
+    """Read and validate a model from the TOML file at ``path``.
+
+    ``Model.source`` is ``str(path)``. Raises :class:`InputError` for a missing
+    or unreadable file (key ``<file>``), a TOML syntax error (key ``<toml>``) or
+    any schema violation.
+    """
+    source = str(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise InputError(source, "<file>", "a readable TOML file", exc.strerror or str(exc)) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise InputError(source, "<toml>", "a UTF-8 encoded TOML document", str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, "<toml>", "valid TOML syntax", str(exc)) from None
+    return model_from_dict(data, source)
+
+
+def model_from_dict(data: dict, source: str) -> Model:
+    """Validate a parsed TOML document and build the :class:`Model`.
+
+    ``source`` names the origin in error messages and becomes ``Model.source``.
+    """
+    return _Reader(source).model(data)
+
+
+class _Reader:
+    def __init__(self, source: str):
+        self.source = str(source)
+
+    # ----------------------------------------------------------------- primitives
+
+    def fail(self, key: str, expected: str, got: Any = None, *, has_got: bool | None = None):
+        raise InputError(self.source, key, expected, got, has_got=has_got)
+
+    def table(self, value, key: str, what: str = "a table") -> dict:
+        if not isinstance(value, dict):
+            self.fail(key, what, value, has_got=True)
+        return value
+
+    def check_keys(self, table: dict, key: str, allowed: Iterable[str], where: str | None = None):
+        allowed = tuple(allowed)
+        for k in table:
+            if k not in allowed:
+                where_ = where or (f"[{key}]" if key else "the top level")
+                self.fail(
+                    _join(key, k),
+                    f"a known key (allowed keys in {where_}: {', '.join(allowed)})",
+                    "unknown key",
+                    has_got=False,
+                )
+
+    def require(self, table: dict, key: str, name: str, expected: str):
+        if name not in table:
+            self.fail(_join(key, name), f"{expected} (required key is missing)")
+        return table[name]
+
+    def number(self, value, key: str, expected: str = "a finite number") -> float:
+        if not _is_number(value):
+            self.fail(key, expected, value, has_got=True)
+        x = float(value)
+        if not math.isfinite(x):
+            self.fail(key, expected, value, has_got=True)
+        return x
+
+    def string(self, value, key: str, expected: str = "a string") -> str:
+        if not isinstance(value, str):
+            self.fail(key, expected, value, has_got=True)
+        return value
+
+    def integer(self, value, key: str, expected: str) -> int:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            self.fail(key, expected, value, has_got=True)
+        return int(value)
+
+    def boolean(self, value, key: str, expected: str = "a boolean (true or false)") -> bool:
+        if not isinstance(value, (bool, np.bool_)):
+            self.fail(key, expected, value, has_got=True)
+        return bool(value)
+
+    def vector(self, value, key: str, unit: str = "") -> np.ndarray:
+        expected = "3 finite numbers [x1, x2, x3]" + (f" in {unit}" if unit else "")
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            self.fail(key, expected, value, has_got=True)
+        if not all(_is_number(v) and math.isfinite(float(v)) for v in value):
+            self.fail(key, expected, value, has_got=True)
+        return np.array([float(v) for v in value])
+
+    def matrix(self, value, key: str, n: int, unit: str = "") -> np.ndarray:
+        expected = f"a {n}x{n} array (list of {n} lists of {n} finite numbers)" + (f" in {unit}" if unit else "")
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            self.fail(key, expected, value, has_got=True)
+        for row in value:
+            if not isinstance(row, (list, tuple)) or len(row) != n:
+                self.fail(key, expected, value, has_got=True)
+            if not all(_is_number(v) and math.isfinite(float(v)) for v in row):
+                self.fail(key, expected, value, has_got=True)
+        return np.array([[float(v) for v in row] for row in value])
+
+    def symmetric(self, m: np.ndarray, key: str, what: str) -> np.ndarray:
+        scale = float(np.max(np.abs(m)))
+        asym = float(np.max(np.abs(m - m.T)))
+        if asym > SYMMETRY_TOLERANCE * scale:
+            self.fail(
+                key,
+                f"a symmetric {what} (largest asymmetry |A_ij - A_ji| must be below "
+                f"{SYMMETRY_TOLERANCE:g} of the largest entry {scale:.6g}; found {asym:.6g})",
+            )
+        return 0.5 * (m + m.T)
+
+    def positive_definite(self, m: np.ndarray, key: str, what: str):
+        try:
+            np.linalg.cholesky(m)
+        except np.linalg.LinAlgError:
+            eig = np.linalg.eigvalsh(m)
+            self.fail(
+                key,
+                f"a positive-definite {what} (its smallest eigenvalue is {eig.min():.6g})",
+            )
+
+    # ----------------------------------------------------------------- document
+
+    def model(self, data) -> Model:
+        data = self.table(data, "<toml>", "a TOML document (a table at the top level)")
+        self.check_keys(data, "", _TOP_KEYS)
+
+        for k in ("title", "description"):
+            if k in data:
+                self.string(data[k], k)
+        gravity = self.vector(data["gravity"], "gravity", "m/s^2") if "gravity" in data else np.zeros(3)
+
+        points = self.points(self.require(data, "", "points", "a table [points] of at least 2 named points"))
+        sections = self.sections(self.require(data, "", "sections", "a table [sections] of at least 1 section"))
+        members = self.members(
+            self.require(data, "", "members", "a table [members] of at least 1 member"), points, sections
+        )
+
+        used = {m.start for m in members} | {m.end for m in members}
+        for name in points:
+            if name not in used:
+                self.fail(_join("points", name), "a point that is the start or end of at least one member "
+                          "(this point is on no member)")
+
+        supports = self.supports(data.get("supports", {}), points) if "supports" in data else ()
+        loads = self.loads(data.get("loads", {}), points, [m.name for m in members]) if "loads" in data else ()
+
+        return Model(
+            points=points,
+            sections=sections,
+            members=tuple(members),
+            supports=tuple(supports),
+            loads=tuple(loads),
+            gravity=gravity,
+            source=self.source,
+        )
+
+    def names(self, table: dict, key: str):
+        for name, value in table.items():
+            if not name:
+                self.fail(key, "non-empty names", name, has_got=True)
+            yield name, value
+
+    # ----------------------------------------------------------------- points
+
+    def points(self, value) -> dict[str, np.ndarray]:
+        table = self.table(value, "points", "a table of named points: name = [x, y, z] in m")
+        if len(table) < 2:
+            self.fail("points", "at least 2 points", f"{len(table)} point(s)", has_got=True)
+        return {name: self.vector(v, _join("points", name), "m") for name, v in self.names(table, "points")}
+
+    # ----------------------------------------------------------------- sections
+
+    def sections(self, value) -> dict[str, Section]:
+        table = self.table(value, "sections", "a table of sections, [sections.NAME]")
+        if len(table) < 1:
+            self.fail("sections", "at least 1 section", "an empty table", has_got=True)
+        return {name: self.section(name, v) for name, v in self.names(table, "sections")}
+
+    def section(self, name: str, value) -> Section:
+        key = _join("sections", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _SECTION_KEYS)
+
+        given_short = [k for k in _SHORTHAND_KEYS if k in t]
+        forms = (["EA, GA2, GA3, GJ, EI2, EI3"] if given_short else []) + [
+            k for k in ("stiffness", "compliance") if k in t
+        ]
+        if len(forms) != 1:
+            self.fail(
+                key,
+                "exactly one of: all six of EA, GA2, GA3, GJ, EI2, EI3; stiffness (6x6); compliance (6x6)",
+                "none" if not forms else " and ".join(forms),
+                has_got=True,
+            )
+
+        if given_short:
+            units = ("N", "N", "N", "N m^2", "N m^2", "N m^2")
+            diag = []
+            for k, unit in zip(_SHORTHAND_KEYS, units):
+                kk = _join(key, k)
+                if k not in t:
+                    self.fail(kk, f"a positive number in {unit} (all six of EA, GA2, GA3, GJ, EI2, EI3 "
+                                  "are required for the diagonal form)")
+                x = self.number(t[k], kk, f"a positive number in {unit}")
+                if not x > 0.0:
+                    self.fail(kk, f"a positive number in {unit}", t[k], has_got=True)
+                diag.append(x)
+            stiffness = np.diag(diag)
+        elif "stiffness" in t:
+            kk = _join(key, "stiffness")
+            m = self.matrix(t["stiffness"], kk, 6, "N, N m, N m^2")
+            stiffness = self.symmetric(m, kk, "6x6 stiffness matrix")
+            self.positive_definite(stiffness, kk, "6x6 stiffness matrix")
+        else:
+            kk = _join(key, "compliance")
+            m = self.matrix(t["compliance"], kk, 6, "1/N, 1/(N m), 1/(N m^2)")
+            compliance = self.symmetric(m, kk, "6x6 compliance matrix")
+            self.positive_definite(compliance, kk, "6x6 compliance matrix")
+            stiffness = np.linalg.inv(compliance)
+            stiffness = 0.5 * (stiffness + stiffness.T)
+
+        mass = 0.0
+        if "mass_per_length" in t:
+            kk = _join(key, "mass_per_length")
+            mass = self.number(t["mass_per_length"], kk, "a number >= 0 in kg/m")
+            if mass < 0.0:
+                self.fail(kk, "a number >= 0 in kg/m", t["mass_per_length"], has_got=True)
+
+        inertia = np.zeros((3, 3))
+        if "inertia" in t:
+            inertia = self.inertia(t["inertia"], _join(key, "inertia"))
+
+        cg = np.zeros(3)
+        if "cg_offset" in t:
+            kk = _join(key, "cg_offset")
+            cg = self.vector(t["cg_offset"], kk, "m")
+            if cg[0] != 0.0:
+                self.fail(kk, "a first (x1, along the beam) component of 0: the offset lies in the "
+                              "section plane", t["cg_offset"], has_got=True)
+
+        return Section(name=name, stiffness=stiffness, mass_per_length=mass, inertia=inertia, cg_offset=cg)
+
+    def inertia(self, value, key: str) -> np.ndarray:
+        expected = ("3 numbers >= 0 (diagonal) or a 3x3 symmetric positive semi-definite array, in kg m")
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        if isinstance(value, (list, tuple)) and len(value) == 3 and all(
+            not isinstance(v, (list, tuple)) for v in value
+        ):
+            d = self.vector(value, key, "kg m")
+            if np.any(d < 0.0):
+                self.fail(key, expected, value, has_got=True)
+            return np.diag(d)
+        if not (isinstance(value, (list, tuple)) and len(value) == 3):
+            self.fail(key, expected, value, has_got=True)
+        m = self.matrix(value, key, 3, "kg m")
+        m = self.symmetric(m, key, "3x3 inertia matrix")
+        eig = np.linalg.eigvalsh(m)
+        scale = float(np.max(np.abs(m)))
+        if eig.min() < -1e-12 * scale:
+            self.fail(key, f"a positive semi-definite 3x3 inertia matrix in kg m (its smallest eigenvalue "
+                           f"is {eig.min():.6g})")
+        return m
+
+    # ----------------------------------------------------------------- members
+
+    def members(self, value, points: dict, sections: dict) -> list[Member]:
+        table = self.table(value, "members", "a table of members, [members.NAME]")
+        if len(table) < 1:
+            self.fail("members", "at least 1 member", "an empty table", has_got=True)
+        return [self.member(name, v, points, sections) for name, v in self.names(table, "members")]
+
+    def point_ref(self, t: dict, key: str, name: str, points: dict) -> str:
+        kk = _join(key, name)
+        p = self.string(self.require(t, key, name, "the name of a point"), kk, "the name of a point")
+        if p not in points:
+            self.fail(kk, f"the name of a point in [points] ({', '.join(points)})", p, has_got=True)
+        return p
+
+    def member(self, name: str, value, points: dict, sections: dict) -> Member:
+        key = _join("members", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _MEMBER_KEYS)
+
+        start = self.point_ref(t, key, "start", points)
+        end = self.point_ref(t, key, "end", points)
+        if end == start:
+            self.fail(_join(key, "end"), "a point different from start", end, has_got=True)
+
+        kk = _join(key, "section")
+        sec = self.string(self.require(t, key, "section", "the name of a section"), kk, "the name of a section")
+        if sec not in sections:
+            self.fail(kk, f"the name of a section in [sections] ({', '.join(sections)})", sec, has_got=True)
+
+        kk = _join(key, "elements")
+        elements = self.integer(self.require(t, key, "elements", "an integer >= 1"), kk, "an integer >= 1")
+        if elements < 1:
+            self.fail(kk, "an integer >= 1", t["elements"], has_got=True)
+
+        npe = 2
+        if "nodes_per_element" in t:
+            kk = _join(key, "nodes_per_element")
+            npe = self.integer(t["nodes_per_element"], kk, "the integer 2 or 3")
+            if npe not in (2, 3):
+                self.fail(kk, "the integer 2 or 3", t["nodes_per_element"], has_got=True)
+
+        formulation = "d"
+        if "formulation" in t:
+            kk = _join(key, "formulation")
+            expected = f"one of the formulation codes {', '.join(map(repr, FORMULATION_CODES))}"
+            formulation = self.string(t["formulation"], kk, expected)
+            if formulation not in FORMULATION_CODES:
+                self.fail(kk, expected, formulation, has_got=True)
+
+        p0, p1 = points[start], points[end]
+        scale = max(1.0, float(np.max(np.abs(p0))), float(np.max(np.abs(p1))))
+        if np.linalg.norm(p1 - p0) <= 1e-12 * scale:
+            self.fail(_join(key, "end"), f"a point at a different position from start {start!r} "
+                                         f"({end!r} is at the same position)")
+
+        center = None
+        if "arc_center" in t:
+            kk = _join(key, "arc_center")
+            center = self.vector(t["arc_center"], kk, "m")
+            ra, rb = np.linalg.norm(p0 - center), np.linalg.norm(p1 - center)
+            if not ra > 0.0:
+                self.fail(kk, "an arc centre away from the start point (radius > 0)", t["arc_center"], has_got=True)
+            if abs(ra - rb) > RADIUS_TOLERANCE * max(ra, rb):
+                self.fail(kk, f"a centre equidistant from start and end (relative tolerance {RADIUS_TOLERANCE:g}; "
+                              f"radius is {ra:.9g} m to start, {rb:.9g} m to end)")
+            angle = _angle_between(p0 - center, p1 - center)
+            if angle <= ANGLE_TOLERANCE or angle >= math.pi - ANGLE_TOLERANCE:
+                self.fail(kk, "a centre not collinear with start and end (arc angle strictly between "
+                              f"0 and 180 degrees; found {math.degrees(angle):.9g} degrees)")
+
+        kk = _join(key, "orientation")
+        orientation = self.vector(
+            self.require(t, key, "orientation", "3 numbers: a reference vector for the section x2 axis"), kk
+        )
+        if not np.linalg.norm(orientation) > 0.0:
+            self.fail(kk, "a nonzero vector", t["orientation"], has_got=True)
+        tangent = member_start_tangent(p0, p1, center)
+        angle = _angle_between(orientation, tangent)
+        if min(angle, math.pi - angle) <= ANGLE_TOLERANCE:
+            self.fail(kk, f"a vector not parallel to the member's start tangent {_fmt(tangent)}",
+                      t["orientation"], has_got=True)
+
+        twist = 0.0
+        if "twist_deg" in t:
+            twist = math.radians(self.number(t["twist_deg"], _join(key, "twist_deg"), "a finite number in degrees"))
+
+        return Member(
+            name=name, start=start, end=end, section=sec, elements=elements, nodes_per_element=npe,
+            formulation=formulation, orientation=orientation, arc_center=center, twist=twist,
+        )
+
+    # ----------------------------------------------------------------- supports
+
+    def supports(self, value, points: dict) -> list[Support]:
+        table = self.table(value, "supports", "a table of supports, [supports.NAME]")
+        out: list[Support] = []
+        seen: dict[str, str] = {}
+        for name, v in self.names(table, "supports"):
+            s = self.support(name, v, points)
+            if s.point in seen:
+                self.fail(_join("supports", name, "point"),
+                          f"a point without another support (supports.{seen[s.point]} is already at it)",
+                          s.point, has_got=True)
+            seen[s.point] = name
+            out.append(s)
+        return out
+
+    def support(self, name: str, value, points: dict) -> Support:
+        key = _join("supports", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _SUPPORT_KEYS)
+        point = self.point_ref(t, key, "point", points)
+        kk = _join(key, "type")
+        expected = f"one of {', '.join(map(repr, SUPPORT_KINDS))}"
+        kind = self.string(self.require(t, key, "type", expected), kk, expected)
+        if kind not in SUPPORT_KINDS:
+            self.fail(kk, expected, kind, has_got=True)
+
+        disp, rot, motion = np.zeros(3), np.zeros(3), None
+        if kind != "prescribed":
+            for k in _PRESCRIBED_ONLY_KEYS:
+                if k in t:
+                    self.fail(_join(key, k),
+                              f"no {k!r} for a {kind!r} support ({', '.join(_PRESCRIBED_ONLY_KEYS)} are only "
+                              f"allowed with type = 'prescribed'; allowed keys here: point, type)")
+        else:
+            if "displacement" in t:
+                disp = self.vector(t["displacement"], _join(key, "displacement"), "m")
+            if "rotation" in t:
+                rot = self.vector(t["rotation"], _join(key, "rotation"), "rad (rotation vector)")
+            if "motion" in t:
+                motion = self.motion(t["motion"], _join(key, "motion"))
+        return Support(name=name, point=point, kind=kind, displacement=disp, rotation=rot, motion=motion)
+
+    def motion(self, value, key: str) -> HarmonicMotion:
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _MOTION_KEYS)
+        kk = _join(key, "frequency_hz")
+        f = self.number(self.require(t, key, "frequency_hz", "a positive number in Hz"), kk, "a positive number in Hz")
+        if not f > 0.0:
+            self.fail(kk, "a positive number in Hz", t["frequency_hz"], has_got=True)
+        ta = self.vector(t["translation_amplitude"], _join(key, "translation_amplitude"), "m") \
+            if "translation_amplitude" in t else np.zeros(3)
+        ra = self.vector(t["rotation_amplitude"], _join(key, "rotation_amplitude"), "rad") \
+            if "rotation_amplitude" in t else np.zeros(3)
+        phase = math.radians(self.number(t["phase_deg"], _join(key, "phase_deg"), "a finite number in degrees")) \
+            if "phase_deg" in t else 0.0
+        return HarmonicMotion(frequency_hz=f, translation_amplitude=ta, rotation_amplitude=ra, phase=phase)
+
+    # ----------------------------------------------------------------- loads
+
+    def loads(self, value, points: dict, members: list[str]) -> list[Load]:
+        table = self.table(value, "loads", "a table of loads, [loads.NAME]")
+        return [self.load(name, v, points, members) for name, v in self.names(table, "loads")]
+
+    def load(self, name: str, value, points: dict, members: list[str]) -> Load:
+        key = _join("loads", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _LOAD_KEYS)
+        kk = _join(key, "type")
+        expected = f"one of {', '.join(map(repr, LOAD_KINDS))}"
+        kind = self.string(self.require(t, key, "type", expected), kk, expected)
+        if kind not in LOAD_KINDS:
+            self.fail(kk, expected, kind, has_got=True)
+
+        if kind in _POINT_LOADS:
+            wanted, other = "point", "member"
+        else:
+            wanted, other = "member", "point"
+        if other in t:
+            self.fail(_join(key, other),
+                      f"no {other!r} for a {kind!r} load (it acts on a {wanted}; use {wanted!r})",
+                      t[other], has_got=True)
+        if wanted == "point":
+            target = self.point_ref(t, key, "point", points)
+        else:
+            kk = _join(key, "member")
+            target = self.string(self.require(t, key, "member", "the name of a member"), kk, "the name of a member")
+            if target not in members:
+                self.fail(kk, f"the name of a member in [members] ({', '.join(members)})", target, has_got=True)
+
+        val = self.vector(self.require(t, key, "value", f"3 numbers in {_LOAD_UNITS.get(kind, '')}"),
+                          _join(key, "value"), _LOAD_UNITS.get(kind, ""))
+        follower = self.boolean(t["follower"], _join(key, "follower")) if "follower" in t else False
+        return Load(name=name, kind=kind, target=target, value=val, follower=follower)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _join(*parts: str) -> str:
+    return ".".join(p for p in parts if p)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
