@@ -43,7 +43,7 @@ _NTERMS = 9
 def skew(v: np.ndarray) -> np.ndarray:
     """Skew-symmetric matrix :math:`\\tilde v` with :math:`\\tilde v u = v \\times u`."""
     v = np.asarray(v)
-    out = np.zeros(v.shape + (3,), dtype=v.dtype)
+    out = np.zeros(v.shape + (3,), dtype=np.result_type(v.dtype, float))
     out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
     out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
@@ -63,49 +63,57 @@ def unskew(a: np.ndarray) -> np.ndarray:
 #   j = 1: sin(phi)/phi, j = 2: (1 - cos phi)/phi^2, j = 3: (phi - sin phi)/phi^3
 
 
-def _series(j: int, s: np.ndarray, order: int) -> np.ndarray:
-    """order-th s-derivative of c_j by its Taylor series."""
-    out = np.zeros_like(s)
-    for k in range(order, _NTERMS):
-        coef = (-1) ** k / factorial(2 * k + j) * factorial(k) / factorial(k - order)
-        out = out + coef * s ** (k - order)
+def _series_matrix() -> np.ndarray:
+    """(NTERMS, 9) matrix mapping powers s^0..s^(N-1) to (c_j, c_j', c_j'') for j = 1, 2, 3."""
+    mat = np.zeros((_NTERMS, 9))
+    for jj, j in enumerate((1, 2, 3)):
+        for order in range(3):
+            for k in range(order, _NTERMS):
+                mat[k - order, 3 * jj + order] = (-1) ** k / factorial(2 * k + j) * factorial(k) / factorial(k - order)
+    return mat
+
+
+_SERIES = _series_matrix()
+
+
+def coefficients(s: np.ndarray) -> np.ndarray:
+    """All rotation coefficients at s = phi^2: array (..., 9) holding, for j = 1, 2, 3,
+    (c_j, dc_j/ds, d2c_j/ds2) with c_1 = sin(phi)/phi, c_2 = (1 - cos phi)/phi^2,
+    c_3 = (phi - sin phi)/phi^3.
+
+    Taylor series below s = 0.1 (one matrix product over the powers of s), closed forms
+    above. Complex s is accepted (complex-step differentiation); the switch uses Re s.
+    """
+    s = np.asarray(s)
+    out = np.empty(s.shape + (9,), dtype=np.result_type(s.dtype, float))
+    small = s.real < _SERIES_SWITCH
+    if np.any(small):
+        ss = s[small]
+        powers = ss[..., None] ** np.arange(_NTERMS)
+        out[small] = powers @ _SERIES
+    if not np.all(small):
+        phi = np.sqrt(s[~small])
+        sn, cs = np.sin(phi), np.cos(phi)
+        p2, p3 = phi * phi, phi * phi * phi
+        p4, p5 = p2 * p2, p2 * p3
+        f = (sn / phi, (1 - cs) / p2, (phi - sn) / p3)
+        f1 = (cs / phi - sn / p2, sn / p2 - 2 * (1 - cs) / p3, (1 - cs) / p3 - 3 * (phi - sn) / p4)
+        f2 = (-sn / phi - 2 * cs / p2 + 2 * sn / p3,
+              cs / p2 - 4 * sn / p3 + 6 * (1 - cs) / p4,
+              sn / p3 - 6 * (1 - cs) / p4 + 12 * (phi - sn) / p5)
+        big = np.empty(phi.shape + (9,), dtype=out.dtype)
+        for jj in range(3):
+            big[..., 3 * jj] = f[jj]
+            big[..., 3 * jj + 1] = f1[jj] / (2 * phi)
+            big[..., 3 * jj + 2] = (f2[jj] - f1[jj] / phi) / (4 * p2)
+        out[~small] = big
     return out
 
 
-def _closed(j: int, phi: np.ndarray):
-    """c_j and its first two phi-derivatives in closed form (phi > 0)."""
-    sn, cs = np.sin(phi), np.cos(phi)
-    if j == 1:
-        f = sn / phi
-        f1 = cs / phi - sn / phi**2
-        f2 = -sn / phi - 2 * cs / phi**2 + 2 * sn / phi**3
-    elif j == 2:
-        f = (1 - cs) / phi**2
-        f1 = sn / phi**2 - 2 * (1 - cs) / phi**3
-        f2 = cs / phi**2 - 4 * sn / phi**3 + 6 * (1 - cs) / phi**4
-    else:
-        f = (phi - sn) / phi**3
-        f1 = (1 - cs) / phi**3 - 3 * (phi - sn) / phi**4
-        f2 = sn / phi**3 - 6 * (1 - cs) / phi**4 + 12 * (phi - sn) / phi**5
-    return f, f1, f2
-
-
 def coefficient(j: int, s: np.ndarray):
-    """Return (c_j, dc_j/ds, d2c_j/ds2) at s = phi^2 (arrays of the shape of s)."""
-    s = np.asarray(s, dtype=float)
-    small = s < _SERIES_SWITCH
-    out = [np.empty_like(s) for _ in range(3)]
-    if np.any(small):
-        ss = s[small]
-        for order in range(3):
-            out[order][small] = _series(j, ss, order)
-    if np.any(~small):
-        phi = np.sqrt(s[~small])
-        f, f1, f2 = _closed(j, phi)
-        out[0][~small] = f
-        out[1][~small] = f1 / (2 * phi)
-        out[2][~small] = (f2 - f1 / phi) / (4 * phi**2)
-    return tuple(out)
+    """Return (c_j, dc_j/ds, d2c_j/ds2) at s = phi^2 for j in (1, 2, 3)."""
+    c = coefficients(s)
+    return c[..., 3 * (j - 1)], c[..., 3 * (j - 1) + 1], c[..., 3 * (j - 1) + 2]
 
 
 # Forms F = I + c1 psi~ + c2 psi~^2 as (sign1, j1, sign2, j2): c1 = sign1 * c_j1, c2 = c_j2
@@ -115,11 +123,11 @@ FORM_T = (1.0, 2, 3)  # T
 FORM_TT = (-1.0, 2, 3)  # T^T
 
 
-def _coeffs(form, s):
+def _coeffs(form, s, coef=None):
     sign, j1, j2 = form
-    a, a_s, a_ss = coefficient(j1, s)
-    b, b_s, b_ss = coefficient(j2, s)
-    return (sign * a, sign * a_s, sign * a_ss), (b, b_s, b_ss)
+    c = coefficients(s) if coef is None else coef
+    i1, i2 = 3 * (j1 - 1), 3 * (j2 - 1)
+    return (sign * c[..., i1], sign * c[..., i1 + 1], sign * c[..., i1 + 2]), (c[..., i2], c[..., i2 + 1], c[..., i2 + 2])
 
 
 def _dot(a, b):
@@ -130,25 +138,28 @@ def _outer(a, b):
     return a[..., :, None] * b[..., None, :]
 
 
-def form_matrix(form, psi: np.ndarray) -> np.ndarray:
-    """The 3x3 matrix F(psi) of a form (e.g. ``FORM_Q`` gives exp(psi~))."""
-    psi = np.asarray(psi, dtype=float)
-    (c1, _, _), (c2, _, _) = _coeffs(form, _dot(psi, psi))
+def form_matrix(form, psi: np.ndarray, coef=None) -> np.ndarray:
+    """The 3x3 matrix F(psi) of a form (e.g. ``FORM_Q`` gives exp(psi~)).
+
+    ``coef`` may pass ``coefficients(psi . psi)`` computed once for several forms.
+    """
+    psi = np.asarray(psi)
+    (c1, _, _), (c2, _, _) = _coeffs(form, _dot(psi, psi), coef)
     ps = skew(psi)
     return np.eye(3) + c1[..., None, None] * ps + c2[..., None, None] * (ps @ ps)
 
 
-def form_apply(form, psi: np.ndarray, v: np.ndarray) -> np.ndarray:
+def form_apply(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
     """F(psi) v = (1 - c2 s) v + c1 psi x v + c2 psi (psi . v)."""
     s = _dot(psi, psi)
-    (c1, _, _), (c2, _, _) = _coeffs(form, s)
+    (c1, _, _), (c2, _, _) = _coeffs(form, s, coef)
     return (1 - c2 * s)[..., None] * v + c1[..., None] * np.cross(psi, v) + (c2 * _dot(psi, v))[..., None] * psi
 
 
-def form_jacobian(form, psi: np.ndarray, v: np.ndarray) -> np.ndarray:
+def form_jacobian(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
     """d(F(psi) v)/d psi for fixed v, shape (..., 3, 3)."""
     s = _dot(psi, psi)
-    (c1, c1s, _), (c2, c2s, _) = _coeffs(form, s)
+    (c1, c1s, _), (c2, c2s, _) = _coeffs(form, s, coef)
     ds = -c2 - s * c2s
     pv = _dot(psi, v)
     e = lambda a: a[..., None, None]  # noqa: E731
@@ -162,10 +173,10 @@ def form_jacobian(form, psi: np.ndarray, v: np.ndarray) -> np.ndarray:
     return jac
 
 
-def form_hessian(form, psi: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+def form_hessian(form, psi: np.ndarray, v: np.ndarray, w: np.ndarray, coef=None) -> np.ndarray:
     """Hessian of the scalar w . F(psi) v with respect to psi (v, w fixed), symmetric (..., 3, 3)."""
     s = _dot(psi, psi)
-    (c1, c1s, c1ss), (c2, c2s, c2ss) = _coeffs(form, s)
+    (c1, c1s, c1ss), (c2, c2s, c2ss) = _coeffs(form, s, coef)
     ds = -c2 - s * c2s
     dss = -2 * c2s - s * c2ss
     a = _dot(w, v)

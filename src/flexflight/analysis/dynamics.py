@@ -113,7 +113,8 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
         for it in range(max_iterations + 1):
             fi, ki = system.internal(q_new)
             fe, ke = external(q_new, t)
-            r = (system.inertial_force(q_new, v_new, acc_new) + fi - fe)[free]
+            fin, kin, cin = system.inertial(q_new, v_new, acc_new)
+            r = (fin + fi - fe)[free]
             if scale is None:
                 scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(r), 1e-300)
             rel = np.linalg.norm(r) / scale
@@ -122,7 +123,7 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
             if it == max_iterations or not np.isfinite(rel):
                 raise NotConvergedError(f"time step {k} (t = {t:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
-            jac = ki + cq * system.mass_matrix(q_new)
+            jac = ki + kin + cv * cin + cq * system.mass_matrix(q_new)
             if ke is not None:
                 jac = jac - ke
             dq = spla.spsolve(jac.tocsc()[free][:, free], -r)

@@ -59,6 +59,7 @@ from flexflight.rotations import (
     FORM_QT,
     FORM_T,
     FORM_TT,
+    coefficients,
     form_apply,
     form_hessian,
     form_jacobian,
@@ -183,9 +184,10 @@ class DBeamSystem:
         pg = np.einsum("gi,eik->egk", qk.n, psi)
         pp = np.einsum("egi,eik->egk", qk.dn, psi)
         lam0 = qk.frame
-        gam = np.einsum("egji,egj->egi", lam0, form_apply(FORM_QT, pg, xp) - self.x0p)
-        kap = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, pp))
-        return np.concatenate([gam, kap], axis=-1), xp, pg, pp
+        cf = coefficients(np.einsum("egk,egk->eg", pg, pg))
+        gam = np.einsum("egji,egj->egi", lam0, form_apply(FORM_QT, pg, xp, cf) - self.x0p)
+        kap = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, pp, cf))
+        return np.concatenate([gam, kap], axis=-1), xp, pg, pp, cf
 
     def strain_energy(self, q: np.ndarray) -> float:
         eps = self.strains(q)
@@ -195,16 +197,16 @@ class DBeamSystem:
     def internal(self, q: np.ndarray, *, tangent: bool = True):
         """Internal force vector and its exact tangent (sparse) at ``q``."""
         u, psi = self._gather(q)
-        eps, xp, pg, pp = self._strain_parts(u, psi)
+        eps, xp, pg, pp, cf = self._strain_parts(u, psi)
         lam0 = self.qk.frame
         lam0t = np.swapaxes(lam0, -1, -2)
         sig = np.einsum("eij,egj->egi", self.stiffness, eps)
         ne, ng = eps.shape[:2]
         bz = np.zeros((ne, ng, 6, 9))
-        bz[..., 0:3, 0:3] = lam0t @ form_matrix(FORM_QT, pg)
-        bz[..., 0:3, 3:6] = lam0t @ form_jacobian(FORM_QT, pg, xp)
-        bz[..., 3:6, 3:6] = lam0t @ form_jacobian(FORM_TT, pg, pp)
-        bz[..., 3:6, 6:9] = lam0t @ form_matrix(FORM_TT, pg)
+        bz[..., 0:3, 0:3] = lam0t @ form_matrix(FORM_QT, pg, cf)
+        bz[..., 0:3, 3:6] = lam0t @ form_jacobian(FORM_QT, pg, xp, cf)
+        bz[..., 3:6, 3:6] = lam0t @ form_jacobian(FORM_TT, pg, pp, cf)
+        bz[..., 3:6, 6:9] = lam0t @ form_matrix(FORM_TT, pg, cf)
         dk = self._dk
         b = bz @ dk  # (ne, ng, 6, 6nn)
         fe = np.einsum("eg,egki,egk->ei", self.qk.wl, b, sig)
@@ -214,11 +216,11 @@ class DBeamSystem:
         n_glob = np.einsum("egij,egj->egi", lam0, sig[..., :3])
         m_glob = np.einsum("egij,egj->egi", lam0, sig[..., 3:])
         gz = np.zeros((ne, ng, 9, 9))
-        jq = form_jacobian(FORM_Q, pg, n_glob)
-        jt = form_jacobian(FORM_T, pg, m_glob)
+        jq = form_jacobian(FORM_Q, pg, n_glob, cf)
+        jt = form_jacobian(FORM_T, pg, m_glob, cf)
         gz[..., 0:3, 3:6] = jq
         gz[..., 3:6, 0:3] = np.swapaxes(jq, -1, -2)
-        gz[..., 3:6, 3:6] = form_hessian(FORM_QT, pg, xp, n_glob) + form_hessian(FORM_TT, pg, pp, m_glob)
+        gz[..., 3:6, 3:6] = form_hessian(FORM_QT, pg, xp, n_glob, cf) + form_hessian(FORM_TT, pg, pp, m_glob, cf)
         gz[..., 6:9, 3:6] = jt
         gz[..., 3:6, 6:9] = np.swapaxes(jt, -1, -2)
         kz = np.einsum("egki,ekl,eglj->egij", bz, self.stiffness, bz) + gz
@@ -229,13 +231,14 @@ class DBeamSystem:
     def _mass_point_kinematics(self, q):
         u, psi = self._gather(q)
         pg = np.einsum("gi,eik->egk", self.qm.n, psi)
-        lam = form_matrix(FORM_Q, pg) @ self.qm.frame
-        er = np.swapaxes(self.qm.frame, -1, -2) @ form_matrix(FORM_TT, pg)  # Lambda0^T T^T
-        return pg, lam, er
+        cf = coefficients(np.einsum("egk,egk->eg", pg, pg))
+        lam = form_matrix(FORM_Q, pg, cf) @ self.qm.frame
+        er = np.swapaxes(self.qm.frame, -1, -2) @ form_matrix(FORM_TT, pg, cf)  # Lambda0^T T^T
+        return pg, lam, er, cf
 
     def mass_matrix(self, q: np.ndarray) -> sp.csr_matrix:
         """Consistent mass matrix E^T M_s E at configuration ``q`` (symmetric)."""
-        pg, lam, er = self._mass_point_kinematics(q)
+        pg, lam, er, cf = self._mass_point_kinematics(q)
         ne, ng = pg.shape[:2]
         e6 = np.zeros((ne, ng, 6, 6))
         e6[..., :3, :3] = np.swapaxes(lam, -1, -2)
@@ -246,37 +249,81 @@ class DBeamSystem:
         me = np.einsum("eg,ga,gb,egij->eaibj", self.qm.wl, n, n, mp).reshape(ne, 6 * nn, 6 * nn)
         return self._assemble_matrix(me)
 
-    def inertial_force(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Generalised inertial forces at displacement q, velocity v, acceleration a."""
-        pg, lam, er = self._mass_point_kinematics(q)
+    def _inertial_elements(self, u, psi, ud, pd, uacc, pacc, elems):
+        """Element inertial forces (len(elems), 6 nn) from element-gathered kinematics.
+
+        ``elems`` selects the element data (frames, section mass, weights) of each row,
+        so rows may repeat an element (used by the complex-step tangent).
+        """
         n = self.qm.n
-        _, pd = self._gather(v)
-        ud, _ = self._gather(v)
-        uacc, pacc = self._gather(a)
+        lam0 = self.qm.frame[elems]
+        pg = np.einsum("gi,eik->egk", n, psi)
+        cf = coefficients(np.einsum("egk,egk->eg", pg, pg))
+        lam = form_matrix(FORM_Q, pg, cf) @ lam0
+        er = np.swapaxes(lam0, -1, -2) @ form_matrix(FORM_TT, pg, cf)
         xd = np.einsum("gi,eik->egk", n, ud)
         xdd = np.einsum("gi,eik->egk", n, uacc)
         psd = np.einsum("gi,eik->egk", n, pd)
         psdd = np.einsum("gi,eik->egk", n, pacc)
-        lam0 = self.qm.frame
         lamt = np.swapaxes(lam, -1, -2)
         vel = np.einsum("egij,egj->egi", lamt, xd)
         om = np.einsum("egij,egj->egi", er, psd)
-        omd = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, psdd)
-                        + np.einsum("egij,egj->egi", form_jacobian(FORM_TT, pg, psd), psd))
+        omd = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, psdd, cf)
+                        + np.einsum("egij,egj->egi", form_jacobian(FORM_TT, pg, psd, cf), psd))
         veld = np.einsum("egij,egj->egi", lamt, xdd) - np.cross(om, vel)
-        ms = self.section_mass[:, None]
-        mom = np.einsum("egij,egj->egi", ms[..., :3, :3], vel) + np.einsum("egij,egj->egi", ms[..., :3, 3:], om)
-        ang = np.einsum("egij,egj->egi", ms[..., 3:, :3], vel) + np.einsum("egij,egj->egi", ms[..., 3:, 3:], om)
-        momd = np.einsum("egij,egj->egi", ms[..., :3, :3], veld) + np.einsum("egij,egj->egi", ms[..., :3, 3:], omd)
-        angd = np.einsum("egij,egj->egi", ms[..., 3:, :3], veld) + np.einsum("egij,egj->egi", ms[..., 3:, 3:], omd)
-        fu = np.einsum("egij,egj->egi", lam, momd + np.cross(om, mom))
-        hr = angd + np.cross(om, ang) + np.cross(vel, mom)
-        fpsi = form_apply(FORM_T, pg, np.einsum("egij,egj->egi", lam0, hr))
-        fe = np.einsum("eg,ga,egk->eak", self.qm.wl, n, np.concatenate([fu, fpsi], axis=-1))
-        return self._assemble_vector(fe.reshape(self.n_elements, -1))
+        ms = self.section_mass[elems][:, None]
+        w6 = np.concatenate([vel, om], axis=-1)
+        w6d = np.concatenate([veld, omd], axis=-1)
+        ph = np.einsum("egij,egj->egi", ms, w6)  # (P, H)
+        phd = np.einsum("egij,egj->egi", ms, w6d)
+        mom, ang = ph[..., :3], ph[..., 3:]
+        fu = np.einsum("egij,egj->egi", lam, phd[..., :3] + np.cross(om, mom))
+        hr = phd[..., 3:] + np.cross(om, ang) + np.cross(vel, mom)
+        fpsi = form_apply(FORM_T, pg, np.einsum("egij,egj->egi", lam0, hr), cf)
+        fe = np.einsum("eg,ga,egk->eak", self.qm.wl[elems], n, np.concatenate([fu, fpsi], axis=-1))
+        return fe.reshape(len(elems), -1)
+
+    def inertial_force(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Generalised inertial forces at displacement q, velocity v, acceleration a."""
+        u, psi = self._gather(q)
+        ud, pd = self._gather(v)
+        uacc, pacc = self._gather(a)
+        fe = self._inertial_elements(u, psi, ud, pd, uacc, pacc, np.arange(self.n_elements))
+        return self._assemble_vector(fe)
+
+    def inertial(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        """Inertial forces and their exact derivatives with respect to q and v (sparse).
+
+        The derivatives are obtained element by element by complex-step
+        differentiation of the analytic inertial forces (exact to round-off; every
+        operation in the chain is complex-analytic), in one vectorised evaluation.
+        """
+        ne = self.n_elements
+        nd = self.edofs.shape[1]
+        qe, ve, ae = (x[self.edofs] for x in (q, v, a))
+        h = 1e-30
+        # rows: (element, which in {q, v}, dof); perturb one dof of q or v per row
+        elems = np.repeat(np.arange(ne), 2 * nd)
+        pert = np.zeros((ne, 2, nd, 2, nd), dtype=complex)
+        idx = np.arange(nd)
+        pert[:, 0, idx, 0, idx] = 1j * h
+        pert[:, 1, idx, 1, idx] = 1j * h
+        pert = pert.reshape(ne * 2 * nd, 2, nd)
+        qc = np.repeat(qe, 2 * nd, axis=0) + pert[:, 0]
+        vc = np.repeat(ve, 2 * nd, axis=0) + pert[:, 1]
+        ac = np.repeat(ae, 2 * nd, axis=0).astype(complex)
+        sh = lambda x: x.reshape(len(elems), -1, NDOF_NODE)  # noqa: E731
+        qc, vc, ac = sh(qc), sh(vc), sh(ac)
+        fe = self._inertial_elements(qc[..., :3], qc[..., 3:], vc[..., :3], vc[..., 3:], ac[..., :3], ac[..., 3:],
+                                     elems)
+        d = (fe.imag / h).reshape(ne, 2, nd, nd)  # [e, which, perturbed dof, force dof]
+        f = self._assemble_vector(fe.real.reshape(ne, 2 * nd, nd)[:, 0])
+        kq = self._assemble_matrix(np.swapaxes(d[:, 0], 1, 2))
+        cv = self._assemble_matrix(np.swapaxes(d[:, 1], 1, 2))
+        return f, kq, cv
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
-        pg, lam, er = self._mass_point_kinematics(q)
+        pg, lam, er, cf = self._mass_point_kinematics(q)
         n = self.qm.n
         ud, pd = self._gather(v)
         vel = np.einsum("egji,egj->egi", lam, np.einsum("gi,eik->egk", n, ud))
