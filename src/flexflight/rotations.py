@@ -20,7 +20,7 @@ with :math:`\alpha = \sin\phi/\phi`, :math:`\beta = (1-\cos\phi)/\phi^2`,
 :math:`H^1(\kappa,\Delta s) = \Delta s\,T(\kappa\Delta s)`.
 
 The coefficients are evaluated as functions of :math:`s=\phi^2` with Taylor series
-for :math:`s<0.1` and closed forms above, so values and their first two
+for :math:`s<1` and closed forms above, so values and their first two
 s-derivatives are continuous to round-off across the switch.
 
 Every matrix of the form :math:`F(\psi) = I + c_1(s)\tilde\psi + c_2(s)\tilde\psi^2`
@@ -36,8 +36,8 @@ from math import factorial
 
 import numpy as np
 
-_SERIES_SWITCH = 0.1  # switch from Taylor series to closed form at phi^2 = 0.1
-_NTERMS = 9
+_SERIES_SWITCH = 1.0  # switch from Taylor series to closed form at phi^2 = 1
+_NTERMS = 14
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -81,7 +81,7 @@ def coefficients(s: np.ndarray) -> np.ndarray:
     (c_j, dc_j/ds, d2c_j/ds2) with c_1 = sin(phi)/phi, c_2 = (1 - cos phi)/phi^2,
     c_3 = (phi - sin phi)/phi^3.
 
-    Taylor series below s = 0.1 (one matrix product over the powers of s), closed forms
+    Taylor series below s = 1 (one matrix product over the powers of s), closed forms
     above. Complex s is accepted (complex-step differentiation); the switch uses Re s.
     """
     s = np.asarray(s)

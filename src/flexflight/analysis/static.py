@@ -50,7 +50,9 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
     max(||lam f_ext||, ||r_0||) over the free dofs, r_0 the residual at the start
     of the step; or, once ||r|| <= sqrt(tol) * scale, a Newton update at round-off
     level (||dq|| <= 1e-13 ||q||): the residual has then reached the floor set by
-    the conditioning of the discrete equations.
+    the conditioning of the discrete equations; or ||r|| below the round-off level
+    eps * max|diag K| * max(|x|, |q|, 1 m) of the internal forces themselves (an
+    unloaded structure moved rigidly, where there is no force scale).
     An update whose largest nodal rotation increment exceeds
     ``max_rotation_increment`` [rad] is scaled down to it (early iterations only,
     in practice).
@@ -66,11 +68,14 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
         r = (fi - lam * fe)[free]
         if scale is None:
             scale = max(np.linalg.norm(lam * fe[free]), np.linalg.norm(r), 1e-300)
-        rel = np.linalg.norm(r) / scale
+            x_size = max(np.abs(getattr(system, "x0", 0.0)).max(initial=1.0), np.abs(q).max(initial=0.0))
+            floor = np.finfo(float).eps * np.abs(ki.diagonal()).max() * x_size
+        rnorm = np.linalg.norm(r)
+        rel = rnorm / scale
         history.append(rel)
         if not np.isfinite(rel):
             return q, False, it, history
-        if rel <= tol or (small_update and rel <= np.sqrt(tol)):
+        if rel <= tol or (small_update and rel <= np.sqrt(tol)) or rnorm <= floor:
             return q, True, it, history
         if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 1e-2 * history[0]):
             # out of iterations, diverging, or not in Newton's quadratic basin after 12 iterations

@@ -480,8 +480,22 @@ class DBeamSystem:
 
     # ------------------------------------------------------------------ outputs
     def initial_state(self) -> np.ndarray:
+        """Starting state: the reference, moved rigidly with the support if there is exactly one.
+
+        With a single support whose pose is prescribed, every node starts displaced by that
+        rigid motion (a good Newton start; exact when nothing else loads the structure).
+        """
         q = np.zeros(self.n_dof)
-        q[self.fixed_dofs] = self.prescribed(0.0)[0]
+        qp = self.prescribed(0.0)[0]
+        supports = self.model.supports
+        if len(supports) == 1 and supports[0].kind == "prescribed" and np.any(qp):
+            node = self.mesh.point_nodes[supports[0].point]
+            d, r = qp[:3], qp[3:6]
+            rot = form_matrix(FORM_Q, r)
+            qn = q.reshape(-1, NDOF_NODE)
+            qn[:, :3] = (self.x0 - self.x0[node]) @ rot.T + self.x0[node] + d - self.x0
+            qn[:, 3:] = r
+        q[self.fixed_dofs] = qp
         return q
 
     def node_positions(self, q: np.ndarray) -> np.ndarray:
