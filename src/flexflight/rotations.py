@@ -221,7 +221,7 @@ def tangent_inverse(psi: np.ndarray) -> np.ndarray:
     psi = np.asarray(psi, dtype=float)
     s = _dot(psi, psi)
     phi = np.sqrt(s)
-    small = s < _SERIES_SWITCH
+    small = s < 0.1  # five series terms are exact to round-off below phi^2 = 0.1
     coef = np.empty_like(s)
     # (1 - (phi/2) cot(phi/2)) / phi^2 = 1/12 + phi^2/720 + phi^4/30240 + phi^6/1209600 + ...
     ss = s[small]
