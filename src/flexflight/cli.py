@@ -34,7 +34,7 @@ def _cmd_static(args) -> int:
     from flexflight.analysis.static import solve_static
 
     model = _load(args.file, args.formulation)
-    res = solve_static(model, tol=args.tol)
+    res = solve_static(model, tol=args.tol, max_iterations=args.max_iterations)
     out = {
         "converged": res.converged,
         "iterations": res.iterations,
@@ -106,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file")
     s.add_argument("--formulation", help="override every member's formulation (d)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance (default 1e-10)")
+    s.add_argument("--max-iterations", type=int, default=40, help="Newton iterations per load step (default 40)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=_cmd_static)
 
@@ -125,9 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "count", 1) is not None and getattr(args, "count", 1) < 1:
-        print("flexflight: error: command line: --count: expected an integer >= 1", file=sys.stderr)
-        return 2
+    for opt in ("count", "max_iterations"):
+        if getattr(args, opt, 1) < 1:
+            print(f"flexflight: error: command line: --{opt.replace('_', '-')}: expected an integer >= 1",
+                  file=sys.stderr)
+            return 2
     try:
         return args.func(args)
     except FlexflightError as exc:

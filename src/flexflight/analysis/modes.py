@@ -11,9 +11,15 @@ import scipy.sparse  # noqa: F401
 
 @dataclass(frozen=True, kw_only=True)
 class ModesResult:
-    """Frequencies (ascending, Hz), mode shapes over all dofs (columns) and the equilibrium used."""
+    """Frequencies (ascending, Hz), mode shapes over all dofs (columns) and the equilibrium used.
+
+    ``eigenvalues`` are the omega^2 [rad^2/s^2] of the linearised problem; they are
+    complex for a non-symmetric (follower-loaded) system past a flutter point, where
+    ``frequencies_hz`` reports sqrt(max(Re omega^2, 0)) / 2 pi.
+    """
 
     frequencies_hz: np.ndarray
+    eigenvalues: np.ndarray
     shapes: np.ndarray
     equilibrium: np.ndarray
     preloaded: bool
@@ -54,15 +60,16 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     mmat = system.mass_matrix(q).tocsc()[free][:, free]
     count = min(count, len(free) - 2) if len(free) > 2 else len(free)
     lam, vec = _lowest_modes(kmat, mmat, count)
-    freqs = np.sqrt(np.clip(lam, 0.0, None)) / (2 * np.pi)
+    freqs = np.sqrt(np.clip(lam.real, 0.0, None)) / (2 * np.pi)
     if np.iscomplexobj(vec) and np.abs(vec.imag).max() <= 1e-12 * np.abs(vec).max():
         vec = vec.real
     shapes = np.zeros((system.n_dof, len(freqs)), dtype=vec.dtype)
     shapes[free] = vec
-    return ModesResult(frequencies_hz=freqs, shapes=shapes, equilibrium=q, preloaded=bool(preload), system=system)
+    return ModesResult(frequencies_hz=freqs, eigenvalues=lam, shapes=shapes, equilibrium=q, preloaded=bool(preload),
+                       system=system)
 
 
-def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: int = 1500):
+def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: int = 3000):
     """Lowest ``count`` eigenpairs of K phi = lambda M phi by shift-and-invert about ``shift``.
 
     Shift-and-invert keeps the lowest eigenvalues accurate even when M has tiny
@@ -74,22 +81,37 @@ def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: i
     n = kmat.shape[0]
     kd = kmat - kmat.T
     sym = abs(kd).max() <= 1e-10 * abs(kmat).max() if kd.nnz else True
-    if n <= dense_limit:
-        a = sla.solve((kmat - shift * mmat).toarray(), mmat.toarray())
+    shifted = kmat - shift * mmat
+    done = False
+    if sym and n <= dense_limit:
+        # symmetric-definite pencil (M, K - shift M): mu = 1 / (lambda - shift), largest mu first.
+        # K - shift M is indefinite past a buckling load: then fall through to the general solver.
+        k = min(count + 4, n)
+        try:
+            mu, vec = sla.eigh(mmat.toarray(), shifted.toarray(), subset_by_index=[n - k, n - 1])
+            done = True
+        except np.linalg.LinAlgError:
+            pass
+    if done:
+        pass
+    elif n <= 300:
+        a = sla.solve(shifted.toarray(), mmat.toarray())
         mu, vec = sla.eig(a)
     else:
         import scipy.sparse.linalg as spla
 
-        op = spla.splu((kmat - shift * mmat).tocsc())
+        op = spla.splu(shifted.tocsc())
         lin = spla.LinearOperator((n, n), matvec=lambda x: op.solve(mmat @ x), dtype=float)
-        mu, vec = spla.eigs(lin, k=min(count + 4, n - 2), which="LM")
+        mu, vec = spla.eigs(lin, k=min(count + 6, n - 2), which="LM")
     keep = np.abs(mu) > 0
     lam = shift + 1.0 / mu[keep]
     vec = vec[:, keep]
     if sym:
         lam = lam.real
     order = np.argsort(lam.real)[:count]
-    lam, vec = lam[order].real, vec[:, order]
+    lam, vec = lam[order], vec[:, order]
+    if np.all(np.abs(lam.imag) <= 1e-9 * np.abs(lam)):
+        lam = lam.real
     # mass-normalise
     norms = np.sqrt(np.abs(np.einsum("ij,ij->j", vec.conj(), mmat @ vec)))
     return lam, vec / norms

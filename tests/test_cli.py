@@ -1,0 +1,79 @@
+"""The CLI contract (DESIGN.md): one JSON object with --json, exit 2 bad input, exit 3 not converged."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexflight.cli import main
+from flexflight.paths import validation_file
+
+
+def run(args, capsys):
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_static_json_contract(capsys):
+    code, out, _ = run(["static", str(validation_file("bend45_dead.toml")), "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert set(data) >= {"converged", "iterations", "load_steps", "wall_s", "points"}
+    assert data["converged"] is True and data["load_steps"] == 1
+    assert np.allclose(data["points"]["tip"], [22.33, 58.84, 40.08], atol=0.4)
+    assert data["points"]["root"] == [0.0, 0.0, 0.0]
+
+
+def test_static_formulation_override(capsys):
+    code, out, _ = run(["static", str(validation_file("bend45_dead.toml")), "--formulation", "d", "--json"], capsys)
+    assert code == 0 and json.loads(out)["converged"]
+    code, out, err = run(["static", str(validation_file("bend45_dead.toml")), "--formulation", "x"], capsys)
+    assert code == 2 and out == "" and "--formulation" in err
+
+
+def test_modes_json_ascending(capsys):
+    code, out, _ = run(["modes", str(validation_file("cantilever_modes.toml")), "--count", "5", "--json"], capsys)
+    assert code == 0
+    f = json.loads(out)["frequencies_hz"]
+    assert len(f) == 5 and f == sorted(f)
+
+
+def test_not_converged_exit_3_prints_no_result(capsys):
+    code, out, err = run(["static", str(validation_file("bend45_dead.toml")), "--max-iterations", "1", "--json"], capsys)
+    assert code == 3
+    assert out == ""
+    assert "did not converge" in err
+
+
+@pytest.mark.parametrize("content,key", [
+    ("[points]\na = [0, 0, 0]\nb = [1, 0, 0]\n", "sections"),
+    ("bogus = 1\n", "bogus"),
+])
+def test_bad_input_exit_2_names_file_and_key(tmp_path, capsys, content, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(content)
+    code, out, err = run(["static", str(path), "--json"], capsys)
+    assert code == 2 and out == ""
+    assert "bad.toml" in err and key in err
+
+
+def test_missing_file_exit_2(tmp_path, capsys):
+    code, out, err = run(["static", str(tmp_path / "none.toml")], capsys)
+    assert code == 2 and "none.toml" in err
+
+
+def test_validate_json(capsys):
+    code, out, _ = run(["validate", "--json"], capsys)
+    data = json.loads(out)
+    assert code == 0 and data["passed"]
+    for case in data["cases"]:
+        assert set(case) >= {"case", "quantity", "value", "reference", "tolerance", "source", "passed"}
+        assert case["passed"]
+
+
+def test_python_dash_m_entry_point():
+    out = subprocess.run([sys.executable, "-m", "flexflight", "--version"], capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("flexflight")
