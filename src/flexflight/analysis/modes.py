@@ -38,9 +38,10 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
         (default: when the model has any, and a support). Otherwise about the
         undeformed reference state.
 
-    The linearised problem is (K_t - K_load) phi = omega^2 M phi with the tangent
-    stiffness including geometric and load stiffness at the equilibrium and the
-    consistent mass matrix there. Follower loads make it non-symmetric; then a
+    The linearised problem is K phi = omega^2 M phi as the discretisation provides it
+    (``system.modal_matrices``): for d-beams the tangent stiffness including
+    geometric and load stiffness at the equilibrium and the consistent mass matrix;
+    for i-beams the reduced form of the paper's Eq. (32). Follower loads make it non-symmetric; then a
     general eigensolver is used and complex pairs are reported by their real
     frequency (the imaginary parts are returned in ``shapes`` only).
     Free-free models give (near-)zero rigid-body frequencies.
@@ -53,18 +54,14 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     if preload is None:
         preload = has_load and len(system.fixed_dofs) > 0
     q = solve_static(model, system=system, tol=static_tol).state if preload else system.initial_state()
-    free = system.free_dofs
-    _, ki = system.internal(q)
-    _, ke = system.external(q)
-    kmat = (ki - ke).tocsc()[free][:, free]
-    mmat = system.mass_matrix(q).tocsc()[free][:, free]
-    count = min(count, len(free) - 2) if len(free) > 2 else len(free)
+    kmat, mmat = system.modal_matrices(q)
+    n = kmat.shape[0]
+    count = min(count, n - 2) if n > 2 else n
     lam, vec = _lowest_modes(kmat, mmat, count)
     freqs = np.sqrt(np.clip(lam.real, 0.0, None)) / (2 * np.pi)
     if np.iscomplexobj(vec) and np.abs(vec.imag).max() <= 1e-12 * np.abs(vec).max():
         vec = vec.real
-    shapes = np.zeros((system.n_dof, len(freqs)), dtype=vec.dtype)
-    shapes[free] = vec
+    shapes = system.expand_mode_shapes(vec, lam)
     return ModesResult(frequencies_hz=freqs, eigenvalues=lam, shapes=shapes, equilibrium=q, preloaded=bool(preload),
                        system=system)
 

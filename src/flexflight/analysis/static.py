@@ -31,12 +31,10 @@ class StaticResult:
 
 
 def _tangent_predictor(system, q, lam, dlam):
-    """Euler predictor q + dlam dq/dlam from (K_t - lam K_load) dq/dlam = f_ext at the converged q."""
+    """Euler predictor q + dlam dq/dlam, from J dq/dlam = -dr/dlam at the converged q."""
     free = system.free_dofs
-    _, ki = system.internal(q)
-    fe, ke = system.external(q)
-    jac = (ki - lam * ke).tocsc()[free][:, free]
-    dq = spla.spsolve(jac, fe[free])
+    _, jac, dr_dlam, _ = system.static_residual(q, lam)
+    dq = spla.spsolve(jac, -dr_dlam)
     out = q.copy()
     if np.all(np.isfinite(dq)):
         out[free] += dlam * dq
@@ -44,18 +42,18 @@ def _tangent_predictor(system, q, lam, dlam):
 
 
 def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
-    """Newton iterations on r(q) = f_int(q) - lam f_ext(q) over the free dofs.
+    """Newton iterations on the static residual r(q, lam) over the free unknowns.
 
-    Returns (q, converged, iterations, history). Convergence: ||r_free|| <= tol *
-    max(||lam f_ext||, ||r_0||) over the free dofs, r_0 the residual at the start
-    of the step; or, once ||r|| <= sqrt(tol) * scale, a Newton update at round-off
-    level (||dq|| <= 1e-13 ||q||): the residual has then reached the floor set by
-    the conditioning of the discrete equations; or ||r|| below the round-off level
-    eps * max|diag K| * max(|x|, |q|, 1 m) of the internal forces themselves (an
-    unloaded structure moved rigidly, where there is no force scale).
+    ``system.static_residual(q, lam)`` returns (r, J, dr/dlam, floor) on the free
+    unknowns, ``floor`` being the round-off level of r. Returns (q, converged,
+    iterations, history). Convergence: ||r|| <= tol * max(||dr/dlam|| lam, ||r_0||),
+    r_0 the residual at the start of the step; or, once ||r|| <= sqrt(tol) * scale,
+    a Newton update at round-off level (||dq|| <= 1e-13 ||q||): the residual has then
+    reached the floor set by the conditioning of the discrete equations; or ||r||
+    below ``floor`` (an unloaded structure moved rigidly has no force scale).
     An update whose largest nodal rotation increment exceeds
-    ``max_rotation_increment`` [rad] is scaled down to it (early iterations only,
-    in practice).
+    ``max_rotation_increment`` [rad] is scaled down to it (d-beams; early
+    iterations only, in practice).
     """
     free = system.free_dofs
     rot_free = getattr(system, "rotation_dofs", None)
@@ -63,13 +61,9 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
     scale = None
     small_update = False
     for it in range(max_iterations + 1):
-        fi, ki = system.internal(q)
-        fe, ke = system.external(q)
-        r = (fi - lam * fe)[free]
+        r, jac, dr_dlam, floor = system.static_residual(q, lam)
         if scale is None:
-            scale = max(np.linalg.norm(lam * fe[free]), np.linalg.norm(r), 1e-300)
-            x_size = max(np.abs(getattr(system, "x0", 0.0)).max(initial=1.0), np.abs(q).max(initial=0.0))
-            floor = np.finfo(float).eps * np.abs(ki.diagonal()).max() * x_size
+            scale = max(np.linalg.norm(lam * dr_dlam), np.linalg.norm(r), 1e-300)
         rnorm = np.linalg.norm(r)
         rel = rnorm / scale
         history.append(rel)
@@ -80,7 +74,6 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
         if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 1e-2 * history[0]):
             # out of iterations, diverging, or not in Newton's quadratic basin after 12 iterations
             return q, False, it, history
-        jac = (ki - lam * ke).tocsc()[free][:, free]
         try:
             dq = spla.spsolve(jac, -r)
         except RuntimeError:
@@ -88,7 +81,7 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
         if not np.all(np.isfinite(dq)):
             return q, False, it, history
         if rot_free is not None and max_rotation_increment:
-            step = np.zeros(system.n_dof)
+            step = np.zeros(len(q))
             step[free] = dq
             big = np.max(np.linalg.norm(step[rot_free].reshape(-1, 3), axis=1), initial=0.0)
             if big > max_rotation_increment:
@@ -132,7 +125,7 @@ def solve_static(model, *, system=None, tol: float = 1e-10, max_iterations: int 
 
     t0 = time.perf_counter()
     system = discretize(model) if system is None else system
-    if len(system.free_dofs) == system.n_dof or not len(system.fixed_dofs):
+    if not model.supports:
         from flexflight.errors import InputError
 
         raise InputError(model.source, "supports", "at least one support for a static analysis")

@@ -435,6 +435,30 @@ class DBeamSystem:
                                         shape=(self.n_dof, self.n_dof))
         return f, kmat
 
+    def static_residual(self, q: np.ndarray, lam: float):
+        """Static residual f_int - lam f_ext on the free dofs, its Jacobian, d r / d lam and round-off floor."""
+        free = self.free_dofs
+        fi, ki = self.internal(q)
+        fe, ke = self.external(q)
+        r = (fi - lam * fe)[free]
+        jac = (ki - lam * ke).tocsc()[free][:, free]
+        floor = np.finfo(float).eps * np.abs(ki.diagonal()).max() * max(np.abs(self.x0).max(initial=1.0),
+                                                                         np.abs(q).max(initial=0.0))
+        return r, jac, -fe[free], floor
+
+    def modal_matrices(self, q: np.ndarray):
+        """Tangent stiffness (internal minus load stiffness) and mass on the free dofs at ``q``."""
+        free = self.free_dofs
+        _, ki = self.internal(q)
+        _, ke = self.external(q)
+        return (ki - ke).tocsc()[free][:, free], self.mass_matrix(q).tocsc()[free][:, free]
+
+    def expand_mode_shapes(self, vec: np.ndarray, eigenvalues=None) -> np.ndarray:
+        """Mode shapes over all dofs (zero at the supports) from free-dof eigenvectors."""
+        shapes = np.zeros((self.n_dof, vec.shape[1]), dtype=vec.dtype)
+        shapes[self.free_dofs] = vec
+        return shapes
+
     # ------------------------------------------------------------------ supports
     def _setup_supports(self):
         fixed, values, motions = [], [], []
