@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from flexflight.beams.dbeam import DBeam
+from flexflight.beams.ibeam import IBeam
 
-FORMULATIONS = {"d": DBeam()}
+FORMULATIONS = {"d": DBeam(), "i": IBeam()}
 
 
 def discretize(model):

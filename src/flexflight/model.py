@@ -25,7 +25,7 @@ import numpy as np
 
 #: Formulation codes a member may name. The mapping from code to implementation
 #: lives in :mod:`flexflight.formulations`.
-FORMULATION_CODES = ("d",)
+FORMULATION_CODES = ("d", "i")
 
 SUPPORT_KINDS = ("clamped", "pinned", "prescribed")
 LOAD_KINDS = ("point_force", "point_moment", "distributed_force", "distributed_moment")

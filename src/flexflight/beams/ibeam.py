@@ -1,0 +1,594 @@
+r"""Intrinsic beams (i-beams), paper section II.C, Eq. (21)-(34).
+
+States are the velocities :math:`(V, \Omega)` and internal forces :math:`(F, M)` in
+the local deformed frame; positions and rotations are outputs, recovered from the
+strains (Eq. 8 and 12). The two fields are staggered: velocities live at the nodes
+and forces at the element midpoints. This is the finite-volume reading of the weak
+form (22)-(23) -- velocity weights piecewise constant on the dual cells around the
+nodes, force weights piecewise constant on the elements -- and it is the
+finite-difference scheme of Hodges (2003) that the paper names as equivalent. With
+:math:`\Delta s` the element length, :math:`K = k + \kappa` (initial plus elastic
+curvature), :math:`\tau = t + \gamma` (reference tangent, ``e1`` for straight and
+circular members, plus strain) and :math:`h = \Delta s/2`:
+
+* each element adds to the momentum equations of its first node ``a`` and last
+  node ``b`` (its frame at the node, turned into the node's frame by the constant
+  master-slave rotation)
+
+  .. math::
+
+     f_{a,b} = \pm F + h\,K\times F,\qquad m_{a,b} = \pm M + h\,(K\times M + \tau\times F),
+
+  i.e. :math:`\int (F' + \tilde K F)\,ds` and :math:`\int (M' + \tilde K M +
+  \tilde\tau F)\,ds` over the dual cell with first-order transport between the
+  element's midpoint and node frames;
+* the compatibility equations of each element are
+
+  .. math::
+
+     C\,\frac{d}{dt}\{F; M\} = \Big\{\frac{V_b - V_a}{\Delta s} + K\times\bar V + \tau\times\bar\Omega;\;
+     \frac{\Omega_b - \Omega_a}{\Delta s} + K\times\bar\Omega\Big\},
+
+  with :math:`\bar{(\ )}` the mean of the two nodes and C the 6x6 compliance;
+* the nodal momentum equations are
+  :math:`\mathcal M_i\,\frac{d}{dt}\{V; \Omega\} + \{\Omega\times P;\ \Omega\times H +
+  V\times P\} = \sum f, m + Q_{ext}` with the lumped sectional mass of the dual cell.
+
+Mass and compliance matrices are constant; all nonlinearities are quadratic, as the
+paper says. The semi-discrete system conserves the quadratic energy
+:math:`\tfrac12\sum_i \{V,\Omega\}^T\mathcal M_i\{V,\Omega\} + \tfrac12\sum_e \Delta s\,\{F,M\}^T C\{F,M\}`
+exactly (the stiffness terms cancel in pairs, the gyroscopic ones vanish), so the
+implicit mid-point rule conserves it too.
+
+Trees of members are assembled master-slave: a node's states are in the frame of
+the element that reaches it from the root; other elements at the node see them
+through a constant rotation. One support, clamped or with prescribed motion, is the
+root; its velocities (the aircraft's v_a, omega_a at the wing root) are inputs.
+
+Dead loads and gravity depend on the nodal orientations recovered from the strains;
+their derivatives with respect to the curvatures of every element between the node
+and the root are included in the Jacobian (``dead_load_jacobian=True``; the paper
+had not done this yet).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from flexflight.beams.mesh import build_mesh
+from flexflight.errors import InputError
+from flexflight.model import Model
+from flexflight.rotations import FORM_Q, FORM_T, form_matrix, log_so3, skew, tangent_inverse
+
+NS = 6  # states per node (V, Omega) and per element (F, M)
+
+
+@dataclass(frozen=True)
+class IBeam:
+    """The intrinsic-beam formulation (pass it to an analysis)."""
+
+    code: str = "i"
+    dead_load_jacobian: bool = True
+
+    def discretize(self, model: Model) -> "IBeamSystem":
+        return IBeamSystem(model, dead_load_jacobian=self.dead_load_jacobian)
+
+
+def _blk(rows, cols, blocks, shape):
+    """Sparse matrix from 3x3 (or larger) blocks at (row0, col0) offsets."""
+    blocks = np.asarray(blocks)
+    nb, br, bc = blocks.shape
+    r = rows[:, None, None] + np.arange(br)[None, :, None]
+    c = cols[:, None, None] + np.arange(bc)[None, None, :]
+    return sp.coo_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
+                                           np.broadcast_to(c, blocks.shape).ravel())), shape=shape)
+
+
+class IBeamSystem:
+    """A discretised intrinsic-beam model.
+
+    State vector ``x = [V, Omega at every non-root node (6 each); F, M at every element
+    (6 each)]`` in local frames. ``order = 1``: a first-order system
+    ``E dx/dt = r(x, t)`` with constant ``E``.
+    """
+
+    order = 1
+    formulation = IBeam()
+
+    def __init__(self, model: Model, *, dead_load_jacobian: bool = True):
+        self.model = model
+        self.dead_load_jacobian = dead_load_jacobian
+        if len(model.supports) != 1 or model.supports[0].kind == "pinned":
+            raise InputError(model.source, "supports",
+                             "exactly one clamped or prescribed support for intrinsic beams (an open tree on one root)",
+                             [f"{s.name} ({s.kind})" for s in model.supports])
+        mesh = build_mesh(model)
+        self.mesh = mesh
+        nn = mesh.nodes_per_element
+        # split higher-order elements into two-noded segments
+        segs, seg_member, seg_s = [], [], []
+        for e, con in enumerate(mesh.connectivity):
+            s0, s1 = mesh.element_s[e]
+            ss = np.linspace(s0, s1, nn)
+            for k in range(nn - 1):
+                segs.append((con[k], con[k + 1]))
+                seg_member.append(mesh.element_member[e])
+                seg_s.append((ss[k], ss[k + 1]))
+        conn = np.array(segs, dtype=int)
+        emember = np.array(seg_member)
+        es = np.array(seg_s)
+        self.connectivity = conn
+        ne = len(conn)
+        nnode = mesh.n_nodes
+        self.n_elements, self.n_nodes = ne, nnode
+        self.x0 = mesh.node_positions
+
+        # element reference frames at both ends
+        fr_a = np.empty((ne, 3, 3))
+        fr_b = np.empty((ne, 3, 3))
+        for im, geo in enumerate(mesh.geometries):
+            sel = emember == im
+            fr_a[sel] = geo.frame(es[sel, 0])
+            fr_b[sel] = geo.frame(es[sel, 1])
+        ds = es[:, 1] - es[:, 0]
+        self.ds = ds
+        self.k0 = log_so3(np.swapaxes(fr_a, -1, -2) @ fr_b) / ds[:, None]  # initial curvature, element frame
+        # reference tangent t = H1(k ds)^-1 Lambda_a^T (X_b - X_a) (e1 for straight and circular members)
+        chord = np.einsum("eji,ej->ei", fr_a, self.x0[conn[:, 1]] - self.x0[conn[:, 0]])
+        self.t0 = np.einsum("eij,ej->ei", tangent_inverse(self.k0 * ds[:, None]), chord / ds[:, None])
+
+        # tree from the single support
+        root = mesh.point_nodes[model.supports[0].point]
+        self.root = root
+        adj = [[] for _ in range(nnode)]
+        for e, (a, b) in enumerate(conn):
+            adj[a].append(e)
+            adj[b].append(e)
+        parent_elem = -np.ones(nnode, dtype=int)
+        parent_node = -np.ones(nnode, dtype=int)
+        order = [root]
+        seen = np.zeros(nnode, dtype=bool)
+        seen[root] = True
+        used = np.zeros(ne, dtype=bool)
+        queue = deque([root])
+        while queue:
+            n = queue.popleft()
+            for e in adj[n]:
+                if used[e]:
+                    continue
+                used[e] = True
+                other = conn[e, 1] if conn[e, 0] == n else conn[e, 0]
+                if seen[other]:
+                    raise InputError(model.source, "members",
+                                     "an open tree of members (intrinsic beams cannot close a loop)")
+                seen[other] = True
+                parent_elem[other], parent_node[other] = e, n
+                order.append(other)
+                queue.append(other)
+        if not seen.all():
+            raise InputError(model.source, "members", "every member connected to the support")
+        self.parent_elem, self.parent_node = parent_elem, parent_node
+        self.bfs_order = np.array(order)
+        # master frame of each node: the parent element's frame at that node (root: first element)
+        node_frame = np.empty((nnode, 3, 3))
+        for n in range(nnode):
+            e = parent_elem[n] if n != root else adj[root][0]
+            node_frame[n] = fr_a[e] if conn[e, 0] == n else fr_b[e]
+        self.node_frame0 = node_frame
+        # constant rotations element end frame -> node master frame: R = Lambda_node^T Lambda_elem_end
+        self.rot_a = np.swapaxes(node_frame[conn[:, 0]], -1, -2) @ fr_a
+        self.rot_b = np.swapaxes(node_frame[conn[:, 1]], -1, -2) @ fr_b
+        # direction: +1 if the element's first node is its parent (nearer the root)
+        child = np.where(parent_elem[conn[:, 1]] == np.arange(ne), conn[:, 1], conn[:, 0])
+        self.elem_child = child
+        self.elem_sign = np.where(child == conn[:, 1], 1.0, -1.0)
+
+        # state layout
+        free_nodes = np.array([n for n in range(nnode) if n != root], dtype=int)
+        self.free_nodes = free_nodes
+        node_slot = -np.ones(nnode, dtype=int)
+        node_slot[free_nodes] = np.arange(len(free_nodes))
+        self.node_slot = node_slot
+        self.n_v = NS * len(free_nodes)
+        self.n_state = self.n_v + NS * ne
+        self.n_dof = self.n_state
+
+        # sections: compliance and mass
+        secs = [model.sections[model.members[m].section] for m in emember]
+        self.compliance = np.array([s.compliance for s in secs])
+        self.compliance = 0.5 * (self.compliance + np.swapaxes(self.compliance, -1, -2))
+        smass = np.array([s.mass_matrix for s in secs])
+        # lumped nodal mass: sum over attached elements of (ds/2) R6 M_s R6^T
+        node_mass = np.zeros((nnode, 6, 6))
+        for rot, idx in ((self.rot_a, conn[:, 0]), (self.rot_b, conn[:, 1])):
+            r6 = np.zeros((ne, 6, 6))
+            r6[:, :3, :3] = rot
+            r6[:, 3:, 3:] = rot
+            np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
+        self.node_mass = node_mass
+        self._setup_loads()
+        self._build_constant_matrices()
+
+    # ------------------------------------------------------------------ layout helpers
+    def _split(self, x):
+        nf = len(self.free_nodes)
+        vn = np.zeros((self.n_nodes, NS))
+        vn[self.free_nodes] = x[: self.n_v].reshape(nf, NS)
+        fm = x[self.n_v:].reshape(self.n_elements, NS)
+        return vn, fm
+
+    def _build_constant_matrices(self):
+        nf = len(self.free_nodes)
+        blocks_m = self.node_mass[self.free_nodes]
+        mass = sp.block_diag(list(blocks_m), format="csr") if nf else sp.csr_matrix((0, 0))
+        comp = sp.block_diag(list(self.compliance * 1.0), format="csr")
+        self.E = sp.block_diag([mass, comp], format="csc")
+        self._mass_free = mass
+
+    # ------------------------------------------------------------------ loads
+    def _setup_loads(self):
+        model, mesh = self.model, self.mesh
+        nnode = self.n_nodes
+        follower = np.zeros((nnode, 6))
+        dead = np.zeros((nnode, 6))  # global force, global moment
+        member_index = {m.name: i for i, m in enumerate(model.members)}
+        seg_member = np.array([mesh.element_member[e] for e in range(len(mesh.connectivity))
+                               for _ in range(mesh.nodes_per_element - 1)])
+        for load in model.loads:
+            off = 0 if load.kind.endswith("force") else 3
+            if load.kind.startswith("point"):
+                nodes = np.array([mesh.point_nodes[load.target]])
+                weights = np.array([1.0])
+            else:
+                sel = np.nonzero(seg_member == member_index[load.target])[0]
+                nodes = self.connectivity[sel].ravel()
+                weights = np.repeat(0.5 * self.ds[sel], 2)
+            for n, w in zip(nodes, weights):
+                if load.follower:  # constant in the local frame: its initial components there
+                    follower[n, off:off + 3] += w * self.node_frame0[n].T @ load.value
+                else:
+                    dead[n, off:off + 3] += w * load.value
+        self.follower_load = follower
+        self.dead_load = dead
+        self.gravity = np.asarray(model.gravity, float)
+        self.has_dead = bool(np.any(dead) or np.any(self.gravity))
+
+    # ------------------------------------------------------------------ kinematics (output equation)
+    def strains(self, x):
+        """Element strains (gamma, kappa), (ne, 6)."""
+        _, fm = self._split(x)
+        return np.einsum("eij,ej->ei", self.compliance, fm)
+
+    def _relative_transforms(self, eps):
+        """Per non-root node: rotation parent-master -> node-master frame and offset (parent frame)."""
+        conn = self.connectivity
+        kk = self.k0 + eps[:, 3:]
+        psi = kk * self.ds[:, None]
+        h0 = form_matrix(FORM_Q, psi)
+        h1 = self.ds[:, None, None] * form_matrix(FORM_T, psi)
+        tau = self.t0 + eps[:, :3]
+        d_ab = np.einsum("eij,ej->ei", h1, tau)  # a -> b offset, frame of element at a
+        sgn = self.elem_sign
+        # from parent end to child end, in element frame at parent end
+        rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
+        off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("eji,ej->ei", h0, d_ab))
+        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)  # elem end -> node master (parent)
+        rot_chi = np.where(sgn[:, None, None] > 0, self.rot_b, self.rot_a)
+        node_rel = rot_par @ rel_rot @ np.swapaxes(rot_chi, -1, -2)
+        node_off = np.einsum("eij,ej->ei", rot_par, off)
+        return node_rel, node_off, h0, psi
+
+    def kinematics(self, x, root_rotation=None, root_position=None):
+        """Global frames (n_nodes, 3, 3) and positions (n_nodes, 3) of the nodes, from the strains.
+
+        Pointer jumping over the tree (log2 depth vectorised passes, no loop over elements).
+        """
+        eps = self.strains(x)
+        node_rel, node_off, _, _ = self._relative_transforms(eps)
+        nnode = self.n_nodes
+        rot = np.empty((nnode, 3, 3))
+        off = np.empty((nnode, 3))
+        anc = self.parent_node.copy()
+        pe = self.parent_elem
+        nonroot = anc >= 0
+        rot[nonroot] = node_rel[pe[nonroot]]
+        off[nonroot] = node_off[pe[nonroot]]
+        r0 = self.node_frame0[self.root] if root_rotation is None else root_rotation
+        x0 = self.x0[self.root] if root_position is None else root_position
+        rot[self.root] = r0
+        off[self.root] = x0
+        anc[self.root] = self.root
+        done = ~nonroot
+        while not done.all():
+            a = anc
+            # compose with the ancestor's transform where the ancestor is not yet resolved to the root
+            new_rot = rot[a] @ rot
+            new_off = off[a] + np.einsum("nij,nj->ni", rot[a], off)
+            upd = ~done
+            rot[upd] = new_rot[upd]
+            off[upd] = new_off[upd]
+            done_new = done | done[a]
+            anc = np.where(upd, anc[a], anc)
+            done = done_new
+        return rot, off
+
+    # ------------------------------------------------------------------ residual and Jacobian
+    def root_velocity(self, t: float):
+        """(V, Omega) of the root in its local frame at time t, and its global rotation and position."""
+        sup = self.model.supports[0]
+        lam0 = self.node_frame0[self.root]
+        x0 = self.x0[self.root] + sup.displacement
+        r = sup.rotation.copy()
+        v = np.zeros(6)
+        if sup.kind == "prescribed" and sup.motion is not None:
+            d, dd, _, rr, rd, _ = sup.motion.evaluate(t)
+            x0 = x0 + d
+            r = r + rr
+            rot = form_matrix(FORM_Q, r) @ lam0
+            v[:3] = rot.T @ dd
+            v[3:] = lam0.T @ (form_matrix(FORM_T, r).T @ rd)
+        else:
+            rot = form_matrix(FORM_Q, r) @ lam0
+        return v, rot, x0
+
+    def rhs(self, x, t: float = 0.0, *, jacobian: bool = True, include_inertia: bool = True, load_scale=1.0,
+            frames=None):
+        """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc)."""
+        conn, ne = self.connectivity, self.n_elements
+        vn, fm = self._split(x)
+        vroot, root_rot, root_pos = self.root_velocity(t)
+        vn[self.root] = vroot
+        comp = self.compliance
+        eps = np.einsum("eij,ej->ei", comp, fm)
+        F, M = fm[:, :3], fm[:, 3:]
+        K = self.k0 + eps[:, 3:]
+        tau = self.t0 + eps[:, :3]
+        h = 0.5 * self.ds[:, None]
+        kf = np.cross(K, F)
+        km = np.cross(K, M)
+        tf = np.cross(tau, F)
+        fa = F + h * kf
+        fb = -F + h * kf
+        ma = M + h * (km + tf)
+        mb = -M + h * (km + tf)
+        ra, rb = self.rot_a, self.rot_b
+        node_rhs = np.zeros((self.n_nodes, 6))
+        np.add.at(node_rhs, (conn[:, 0], slice(0, 3)), np.einsum("eij,ej->ei", ra, fa))
+        np.add.at(node_rhs, (conn[:, 0], slice(3, 6)), np.einsum("eij,ej->ei", ra, ma))
+        np.add.at(node_rhs, (conn[:, 1], slice(0, 3)), np.einsum("eij,ej->ei", rb, fb))
+        np.add.at(node_rhs, (conn[:, 1], slice(3, 6)), np.einsum("eij,ej->ei", rb, mb))
+        # compatibility
+        va = np.einsum("eji,ej->ei", ra, vn[conn[:, 0], :3])
+        vb = np.einsum("eji,ej->ei", rb, vn[conn[:, 1], :3])
+        wa = np.einsum("eji,ej->ei", ra, vn[conn[:, 0], 3:])
+        wb = np.einsum("eji,ej->ei", rb, vn[conn[:, 1], 3:])
+        vbar, wbar = 0.5 * (va + vb), 0.5 * (wa + wb)
+        inv_ds = (1.0 / self.ds)[:, None]
+        cg = (vb - va) * inv_ds + np.cross(K, vbar) + np.cross(tau, wbar)
+        ck = (wb - wa) * inv_ds + np.cross(K, wbar)
+        # gyroscopic terms and external loads at the nodes
+        mass = self.node_mass
+        ph = np.einsum("nij,nj->ni", mass, vn)
+        P, H = ph[:, :3], ph[:, 3:]
+        Vn, Wn = vn[:, :3], vn[:, 3:]
+        if include_inertia:
+            node_rhs[:, :3] -= np.cross(Wn, P)
+            node_rhs[:, 3:] -= np.cross(Wn, H) + np.cross(Vn, P)
+        node_rhs += load_scale * self.follower_load
+        need_frames = self.has_dead
+        if need_frames:
+            if frames is None:
+                frames, _ = self.kinematics(x, root_rot, root_pos)
+            gl = load_scale * self.dead_load
+            loc_f = np.einsum("nji,nj->ni", frames, gl[:, :3])
+            loc_m = np.einsum("nji,nj->ni", frames, gl[:, 3:])
+            node_rhs[:, :3] += loc_f
+            node_rhs[:, 3:] += loc_m
+            if np.any(self.gravity):
+                gloc = np.einsum("nji,j->ni", frames, self.gravity)
+                node_rhs += np.einsum("nij,nj->ni", mass[:, :, :3], gloc)
+        fn = self.free_nodes
+        out = np.concatenate([node_rhs[fn].ravel(), np.concatenate([cg, ck], axis=1).ravel()])
+        if not jacobian:
+            return out, None
+
+        # ---------------- Jacobian
+        nv = self.n_v
+        n = self.n_state
+        slot = self.node_slot
+        erow = nv + NS * np.arange(ne)  # element state offsets
+        cgf, cgm = comp[:, :3, :3], comp[:, :3, 3:]
+        ckf, ckm = comp[:, 3:, :3], comp[:, 3:, 3:]
+        eye = np.broadcast_to(np.eye(3), (ne, 3, 3))
+        Ks, Fs, Ms, Ts = skew(K), skew(F), skew(M), skew(tau)
+        h3 = h[:, :, None]
+        dfa_dF = eye + h3 * (Ks - Fs @ ckf)
+        dfa_dM = h3 * (-Fs @ ckm)
+        dma_dF = h3 * (-Ms @ ckf + Ts - Fs @ cgf)
+        dma_dM = eye + h3 * (Ks - Ms @ ckm - Fs @ cgm)
+        dfb_dF = dfa_dF - 2 * eye
+        dma_dMb = dma_dM - 2 * eye
+        mats = []
+        for rot, node, dF_f, dM_f, dF_m, dM_m in ((ra, conn[:, 0], dfa_dF, dfa_dM, dma_dF, dma_dM),
+                                                  (rb, conn[:, 1], dfb_dF, dfa_dM, dma_dF, dma_dMb)):
+            ok = slot[node] >= 0
+            r0 = NS * slot[node[ok]]
+            c0 = erow[ok]
+            blocks = np.zeros((ok.sum(), 6, 6))
+            blocks[:, :3, :3] = rot[ok] @ dF_f[ok]
+            blocks[:, :3, 3:] = rot[ok] @ dM_f[ok]
+            blocks[:, 3:, :3] = rot[ok] @ dF_m[ok]
+            blocks[:, 3:, 3:] = rot[ok] @ dM_m[ok]
+            mats.append(_blk(r0, c0, blocks, (n, n)))
+        # compatibility wrt node velocities
+        Vbs, Wbs = skew(vbar), skew(wbar)
+        for rot, node, sgn in ((ra, conn[:, 0], -1.0), (rb, conn[:, 1], 1.0)):
+            ok = slot[node] >= 0
+            rt = np.swapaxes(rot[ok], -1, -2)
+            blocks = np.zeros((ok.sum(), 6, 6))
+            dd = sgn * eye[ok] * inv_ds[ok][:, :, None] + 0.5 * Ks[ok]
+            blocks[:, :3, :3] = dd @ rt
+            blocks[:, :3, 3:] = 0.5 * Ts[ok] @ rt
+            blocks[:, 3:, 3:] = dd @ rt
+            mats.append(_blk(erow[ok], NS * slot[node[ok]], blocks, (n, n)))
+        # compatibility wrt element forces
+        blocks = np.zeros((ne, 6, 6))
+        blocks[:, :3, :3] = -Vbs @ ckf - Wbs @ cgf
+        blocks[:, :3, 3:] = -Vbs @ ckm - Wbs @ cgm
+        blocks[:, 3:, :3] = -Wbs @ ckf
+        blocks[:, 3:, 3:] = -Wbs @ ckm
+        mats.append(_blk(erow, erow, blocks, (n, n)))
+        # gyroscopic
+        if include_inertia and len(fn):
+            m_ = mass[fn]
+            Ws, Vs, Pss, Hss = skew(Wn[fn]), skew(Vn[fn]), skew(P[fn]), skew(H[fn])
+            blocks = np.zeros((len(fn), 6, 6))
+            blocks[:, :3, :3] = -(Ws @ m_[:, :3, :3])
+            blocks[:, :3, 3:] = -(Ws @ m_[:, :3, 3:] - Pss)
+            blocks[:, 3:, :3] = -(Ws @ m_[:, 3:, :3] + Vs @ m_[:, :3, :3] - Pss)
+            blocks[:, 3:, 3:] = -(Ws @ m_[:, 3:, 3:] - Hss + Vs @ m_[:, :3, 3:])
+            rows = NS * np.arange(len(fn))
+            mats.append(_blk(rows, rows, blocks, (n, n)))
+        if need_frames and self.dead_load_jacobian:
+            mats.append(self._dead_load_jacobian(x, frames, eps, load_scale))
+        jac = mats[0]
+        for m_ in mats[1:]:
+            jac = jac + m_
+        return out, jac.tocsc()
+
+    def _dead_load_jacobian(self, x, frames, eps, load_scale):
+        """d(local dead loads)/d(F, M) through the orientations of every ancestor element.
+
+        For a node i and an element n between it and the root, with A the global frame of
+        n at its parent end and psi_n = K_n ds_n: d(C_i^T f)/d psi_n = C_i^T f~ A T(s psi_n) s,
+        s = +-1 the traversal direction; then d psi / d(F, M) = ds [C_kf, C_km].
+        """
+        n = self.n_state
+        gl = load_scale * self.dead_load
+        fglob, mglob = gl[:, :3], gl[:, 3:]
+        grav = np.any(self.gravity)
+        mass = self.node_mass
+        loaded = np.nonzero(np.any(fglob != 0, axis=1) | np.any(mglob != 0, axis=1)
+                            | (grav & (mass[:, 0, 0] > 0)))[0]
+        loaded = loaded[self.node_slot[loaded] >= 0]
+        if not len(loaded):
+            return sp.csc_matrix((n, n))
+        # ancestor elements of each loaded node
+        pairs_node, pairs_elem = [], []
+        for i in loaded:
+            k = i
+            while k != self.root:
+                pairs_node.append(i)
+                pairs_elem.append(self.parent_elem[k])
+                k = self.parent_node[k]
+        pn = np.array(pairs_node)
+        pe = np.array(pairs_elem)
+        psi = (self.k0 + eps[:, 3:]) * self.ds[:, None]
+        sgn = self.elem_sign[pe]
+        par_node = self.parent_node[self.elem_child[pe]]
+        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a[pe], self.rot_b[pe])
+        a_frame = frames[par_node] @ rot_par
+        tmat = form_matrix(FORM_T, sgn[:, None] * psi[pe]) * sgn[:, None, None]
+        ci_t = np.swapaxes(frames[pn], -1, -2)
+        at = a_frame @ tmat
+        # d(C_i^T f)/d psi for the dead forces and moments (fixed global vectors)
+        dforce = ci_t @ skew(fglob[pn]) @ at
+        dmom = ci_t @ skew(mglob[pn]) @ at
+        if grav:
+            # gravity: local force m C^T g, local moment S x C^T g (S fixed in the local frame)
+            dg = ci_t @ skew(np.broadcast_to(self.gravity, (len(pn), 3))) @ at
+            dforce = dforce + mass[pn, 0, 0][:, None, None] * dg
+            dmom = dmom + mass[pn, 3:, :3] @ dg
+        # psi = (k + kappa) ds; kappa = C_kf F + C_km M
+        dpsi = self.ds[pe][:, None, None] * self.compliance[pe][:, 3:, :]  # (np, 3, 6)
+        blocks = np.zeros((len(pn), 6, 6))
+        blocks[:, :3, :] = dforce @ dpsi
+        blocks[:, 3:, :] = dmom @ dpsi
+        rows = NS * self.node_slot[pn]
+        cols = self.n_v + NS * pe
+        return _blk(rows, cols, blocks, (n, n)).tocsc()
+
+    # ------------------------------------------------------------------ analysis hooks
+    @property
+    def free_dofs(self):
+        """Unknowns of the static problem: the element forces (velocities are zero)."""
+        return np.arange(self.n_v, self.n_state)
+
+    @property
+    def fixed_dofs(self):
+        return np.arange(self.n_v)
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.n_state)
+
+    def static_residual(self, x, lam: float):
+        """Static equations (momentum with V = Omega = 0) on the element forces."""
+        x = x.copy()
+        x[: self.n_v] = 0.0
+        r, jac = self.rhs(x, 0.0, include_inertia=False, load_scale=lam)
+        rows = slice(0, self.n_v)
+        free = self.free_dofs
+        res = -r[rows]
+        j = -jac[rows][:, free]
+        # d r / d lam: the loads at lam = 1 (loads are linear in lam)
+        r1, _ = self.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=1.0)
+        r0, _ = self.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=0.0)
+        dr = -(r1 - r0)[rows]
+        floor = 1e3 * np.finfo(float).eps * max(np.abs(x).max(initial=0.0), 1.0) * max(1.0, np.abs(self.k0).max())
+        return res, j.tocsc(), dr, floor
+
+    def point_positions(self, x) -> dict:
+        _, rot, pos = self.root_velocity(0.0)
+        _, p = self.kinematics(x, rot, pos)
+        return {name: p[i] for name, i in self.mesh.point_nodes.items()}
+
+    def node_positions(self, x, t: float = 0.0) -> np.ndarray:
+        _, rot, pos = self.root_velocity(t)
+        return self.kinematics(x, rot, pos)[1]
+
+    def modal_matrices(self, x):
+        """Paper Eq. (32): omega^2 M phi_V = -D T1^-1 T_gamma phi_V about an equilibrium at rest.
+
+        With the first-order system split into velocity (v) and force (f) blocks,
+        E_v dv/dt = J_vf f, E_f df/dt = J_fv v (+ J_ff f, zero at rest), eliminating f
+        gives -E_v d2v/dt2 = -J_vf E_f^-1 J_fv v.
+        """
+        x = x.copy()
+        x[: self.n_v] = 0.0
+        _, jac = self.rhs(x, 0.0)
+        nv = self.n_v
+        jvf = jac[:nv][:, nv:]
+        jfv = jac[nv:][:, :nv]
+        ef = self.E[nv:][:, nv:]
+        import scipy.sparse.linalg as spla
+
+        lu = spla.splu(ef.tocsc())
+        kmat = -(jvf @ sp.csc_matrix(lu.solve(jfv.toarray())))
+        return sp.csc_matrix(kmat), self._mass_free.tocsc()
+
+    def expand_mode_shapes(self, vec, eigenvalues=None):
+        """Full-state mode shapes: velocity part phi_V and force part (i/omega) T1^-1 T_gamma phi_V (Eq. 33)."""
+        nv = self.n_v
+        shapes = np.zeros((self.n_state, vec.shape[1]), dtype=complex)
+        shapes[:nv] = vec
+        if eigenvalues is not None:
+            _, jac = self.rhs(np.zeros(self.n_state), 0.0)
+            jfv = jac[nv:][:, :nv]
+            import scipy.sparse.linalg as spla
+
+            lu = spla.splu(self.E[nv:][:, nv:].tocsc())
+            omega = np.sqrt(np.asarray(eigenvalues, dtype=complex))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                shapes[nv:] = lu.solve((jfv @ vec).astype(complex)) * np.where(omega != 0, -1j / omega, 0)
+        return shapes
+
+    def energy(self, x) -> float:
+        """Kinetic plus complementary strain energy (the conserved quadratic invariant)."""
+        vn, fm = self._split(x)
+        ke = 0.5 * np.einsum("ni,nij,nj->", vn, self.node_mass, vn)
+        se = 0.5 * np.einsum("e,ei,eij,ej->", self.ds, fm, self.compliance, fm)
+        return float(ke + se)
