@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from flexflight.errors import NotConvergedError
@@ -45,12 +46,18 @@ class TimeHistory:
     def point_history(self, name: str) -> np.ndarray:
         """Positions of a named point over time, (n_times, 3)."""
         node = self.system.mesh.point_nodes[name]
+        if getattr(self.system, "order", 2) == 1:
+            return np.array([self.system.node_positions(x, t)[node] for x, t in zip(self.q, self.t)])
         return self.system.x0[node] + self.q[:, 6 * node: 6 * node + 3]
 
 
 def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v0=None, system=None,
              tol: float = 1e-8, max_iterations: int = 30, load_factor=None, output_every: int = 1) -> TimeHistory:
     """Integrate the nonlinear dynamics of ``model`` from rest (or ``q0``, ``v0``) to ``t_end``.
+
+    Second-order discretisations (d-beams) use generalised-alpha; first-order ones
+    (i-beams, states x = ``q0``) the implicit mid-point rule, which conserves the
+    quadratic energy of the intrinsic equations (``rho_inf`` and ``v0`` do not apply).
 
     Parameters
     ----------
@@ -67,6 +74,10 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     t_start = time.perf_counter()
     system = discretize(model) if system is None else system
+    if getattr(system, "order", 2) == 1:
+        return _implicit_midpoint(model, system, t_end=t_end, dt=dt, x0=q0, tol=tol,
+                                  max_iterations=max_iterations, load_factor=load_factor,
+                                  output_every=output_every, t_start=t_start)
     am = (2 * rho_inf - 1) / (rho_inf + 1)
     af = rho_inf / (rho_inf + 1)
     gam = 0.5 + af - am
@@ -141,3 +152,63 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
             iters.append(it)
     return TimeHistory(t=np.array(ts), q=np.array(qs), v=np.array(vs), a=np.array(accs),
                        iterations=np.array(iters), wall_s=time.perf_counter() - t_start, system=system)
+
+
+def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, load_factor, output_every, t_start):
+    r"""Implicit mid-point rule for E dx/dt = r(x, t):
+    :math:`E (x_{n+1} - x_n)/h = r((x_n + x_{n+1})/2, t_n + h/2)`, solved by Newton with the
+    exact Jacobian :math:`E/h - J/2`. Symplectic, second order, and it conserves every
+    quadratic invariant of the continuous system (here the energy of the intrinsic
+    equations without loads or damping).
+    """
+    h = dt
+    x = system.initial_state() if x0 is None else np.array(x0, float)
+    lf = (lambda t: 1.0) if load_factor is None else load_factor
+    e_mat = system.E
+    nsteps = int(round(t_end / dt))
+    ts, xs, iters = [0.0], [x.copy()], [0]
+    lu = None
+    for k in range(1, nsteps + 1):
+        tm = (k - 0.5) * h
+        x_new = x.copy()
+        scale = None
+        prev = None
+        for it in range(max_iterations + 1):
+            xm = 0.5 * (x + x_new)
+            # simplified Newton: the iteration matrix is refactorised only when the
+            # contraction of the residual degrades (or at the first step)
+            need_jac = lu is None
+            r, jac = system.rhs(xm, tm, load_scale=lf(tm), jacobian=need_jac)
+            g = e_mat @ (x_new - x) / h - r
+            gnorm = np.linalg.norm(g)
+            if scale is None:
+                scale = max(np.linalg.norm(r), np.linalg.norm(e_mat @ x) / h, 1e-300)
+            rel = gnorm / scale
+            if rel <= tol:
+                break
+            if it == max_iterations or not np.isfinite(rel):
+                raise NotConvergedError(f"time step {k} (t = {k * h:.6g} s) did not converge: residual {rel:.3e}",
+                                        iterations=it, residual=rel)
+            if prev is not None and gnorm > 0.25 * prev and not need_jac:
+                r, jac = system.rhs(xm, tm, load_scale=lf(tm))
+                need_jac = True
+            if need_jac:
+                lu = spla.splu(_iteration_matrix(e_mat, jac, h))
+            x_new = x_new - lu.solve(g)
+            prev = gnorm
+        x = x_new
+        if k % output_every == 0 or k == nsteps:
+            ts.append(k * h)
+            xs.append(x.copy())
+            iters.append(it)
+    xs = np.array(xs)
+    return TimeHistory(t=np.array(ts), q=xs, v=np.zeros((0,)), a=np.zeros((0,)), iterations=np.array(iters),
+                       wall_s=time.perf_counter() - t_start, system=system)
+
+
+def _iteration_matrix(e_mat, jac, h):
+    """E/h - J/2 in csc form (on the Jacobian's cached pattern when it carries E there)."""
+    e_data = getattr(jac, "_flexflight_e_data", None)
+    if e_data is not None:
+        return sp.csc_matrix((e_data / h - 0.5 * jac.data, jac.indices, jac.indptr), shape=jac.shape)
+    return (e_mat / h - 0.5 * jac).tocsc()

@@ -210,6 +210,8 @@ class IBeamSystem:
             r6[:, 3:, 3:] = rot
             np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
         self.node_mass = node_mass
+        self._patterns = {}
+        self._pairs = {}
         self._setup_loads()
         self._build_constant_matrices()
 
@@ -423,7 +425,7 @@ class IBeamSystem:
             blocks[:, :3, 3:] = rot[ok] @ dM_f[ok]
             blocks[:, 3:, :3] = rot[ok] @ dF_m[ok]
             blocks[:, 3:, 3:] = rot[ok] @ dM_m[ok]
-            mats.append(_blk(r0, c0, blocks, (n, n)))
+            mats.append((r0, c0, blocks))
         # compatibility wrt node velocities
         Vbs, Wbs = skew(vbar), skew(wbar)
         for rot, node, sgn in ((ra, conn[:, 0], -1.0), (rb, conn[:, 1], 1.0)):
@@ -434,14 +436,14 @@ class IBeamSystem:
             blocks[:, :3, :3] = dd @ rt
             blocks[:, :3, 3:] = 0.5 * Ts[ok] @ rt
             blocks[:, 3:, 3:] = dd @ rt
-            mats.append(_blk(erow[ok], NS * slot[node[ok]], blocks, (n, n)))
+            mats.append((erow[ok], NS * slot[node[ok]], blocks))
         # compatibility wrt element forces
         blocks = np.zeros((ne, 6, 6))
         blocks[:, :3, :3] = -Vbs @ ckf - Wbs @ cgf
         blocks[:, :3, 3:] = -Vbs @ ckm - Wbs @ cgm
         blocks[:, 3:, :3] = -Wbs @ ckf
         blocks[:, 3:, 3:] = -Wbs @ ckm
-        mats.append(_blk(erow, erow, blocks, (n, n)))
+        mats.append((erow, erow, blocks))
         # gyroscopic
         if include_inertia and len(fn):
             m_ = mass[fn]
@@ -452,13 +454,55 @@ class IBeamSystem:
             blocks[:, 3:, :3] = -(Ws @ m_[:, 3:, :3] + Vs @ m_[:, :3, :3] - Pss)
             blocks[:, 3:, 3:] = -(Ws @ m_[:, 3:, 3:] - Hss + Vs @ m_[:, :3, 3:])
             rows = NS * np.arange(len(fn))
-            mats.append(_blk(rows, rows, blocks, (n, n)))
+            mats.append((rows, rows, blocks))
         if need_frames and self.dead_load_jacobian:
-            mats.append(self._dead_load_jacobian(x, frames, eps, load_scale))
-        jac = mats[0]
-        for m_ in mats[1:]:
-            jac = jac + m_
-        return out, jac.tocsc()
+            part = self._dead_load_jacobian(x, frames, eps, load_scale)
+            if part is not None:
+                mats.append(part)
+        return out, self._assemble(mats, include_inertia)
+
+    def _assemble(self, parts, key):
+        """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.
+
+        Duplicate entries are summed with one ``bincount`` into the cached pattern, so a
+        Jacobian costs one vectorised pass instead of building and adding sparse matrices.
+        """
+        key = (key,) + tuple(len(p[0]) for p in parts)
+        cache = self._patterns.get(key)
+        if cache is None:
+            rows, cols = [], []
+            for r0, c0, blocks in parts:
+                nb, br, bc = blocks.shape
+                rr = r0[:, None, None] + np.arange(br)[None, :, None] + 0 * np.arange(bc)[None, None, :]
+                cc = c0[:, None, None] + 0 * np.arange(br)[None, :, None] + np.arange(bc)[None, None, :]
+                rows.append(rr.ravel())
+                cols.append(cc.ravel())
+            rows, cols = np.concatenate(rows), np.concatenate(cols)
+            n = self.n_state
+            lin = cols.astype(np.int64) * n + rows  # column-major order for csc
+            uniq, inverse = np.unique(lin, return_inverse=True)
+            indices = (uniq % n).astype(np.int32)
+            colidx = (uniq // n).astype(np.int64)
+            indptr = np.zeros(n + 1, dtype=np.int32)
+            np.add.at(indptr, colidx + 1, 1)
+            indptr = np.cumsum(indptr).astype(np.int32)
+            # E on the same pattern (its blocks are a subset of the node-node and element-element blocks)
+            e_coo = self.E.tocoo()
+            e_lin = e_coo.col.astype(np.int64) * n + e_coo.row
+            pos = np.searchsorted(uniq, e_lin)
+            if np.any(pos >= len(uniq)) or np.any(uniq[np.minimum(pos, len(uniq) - 1)] != e_lin):
+                e_data = None
+            else:
+                e_data = np.zeros(len(uniq))
+                np.add.at(e_data, pos, e_coo.data)
+            cache = (inverse, indices, indptr, len(uniq), e_data)
+            self._patterns[key] = cache
+        inverse, indices, indptr, nnz, e_data = cache
+        vals = np.concatenate([p[2].ravel() for p in parts])
+        data = np.bincount(inverse, weights=vals, minlength=nnz)
+        mat = sp.csc_matrix((data, indices, indptr), shape=(self.n_state, self.n_state))
+        mat._flexflight_e_data = e_data  # E on this pattern, for iteration matrices E/h - J/2
+        return mat
 
     def _dead_load_jacobian(self, x, frames, eps, load_scale):
         """d(local dead loads)/d(F, M) through the orientations of every ancestor element.
@@ -467,7 +511,6 @@ class IBeamSystem:
         n at its parent end and psi_n = K_n ds_n: d(C_i^T f)/d psi_n = C_i^T f~ A T(s psi_n) s,
         s = +-1 the traversal direction; then d psi / d(F, M) = ds [C_kf, C_km].
         """
-        n = self.n_state
         gl = load_scale * self.dead_load
         fglob, mglob = gl[:, :3], gl[:, 3:]
         grav = np.any(self.gravity)
@@ -476,17 +519,8 @@ class IBeamSystem:
                             | (grav & (mass[:, 0, 0] > 0)))[0]
         loaded = loaded[self.node_slot[loaded] >= 0]
         if not len(loaded):
-            return sp.csc_matrix((n, n))
-        # ancestor elements of each loaded node
-        pairs_node, pairs_elem = [], []
-        for i in loaded:
-            k = i
-            while k != self.root:
-                pairs_node.append(i)
-                pairs_elem.append(self.parent_elem[k])
-                k = self.parent_node[k]
-        pn = np.array(pairs_node)
-        pe = np.array(pairs_elem)
+            return None
+        pn, pe = self._ancestor_pairs(tuple(loaded))
         psi = (self.k0 + eps[:, 3:]) * self.ds[:, None]
         sgn = self.elem_sign[pe]
         par_node = self.parent_node[self.elem_child[pe]]
@@ -510,7 +544,20 @@ class IBeamSystem:
         blocks[:, 3:, :] = dmom @ dpsi
         rows = NS * self.node_slot[pn]
         cols = self.n_v + NS * pe
-        return _blk(rows, cols, blocks, (n, n)).tocsc()
+        return rows, cols, blocks
+
+    def _ancestor_pairs(self, loaded):
+        """(node, element) pairs: every element on the path from each loaded node to the root (cached)."""
+        if loaded not in self._pairs:
+            pairs_node, pairs_elem = [], []
+            for i in loaded:
+                k = i
+                while k != self.root:
+                    pairs_node.append(i)
+                    pairs_elem.append(self.parent_elem[k])
+                    k = self.parent_node[k]
+            self._pairs[loaded] = (np.array(pairs_node, dtype=int), np.array(pairs_elem, dtype=int))
+        return self._pairs[loaded]
 
     # ------------------------------------------------------------------ analysis hooks
     @property
@@ -582,8 +629,10 @@ class IBeamSystem:
 
             lu = spla.splu(self.E[nv:][:, nv:].tocsc())
             omega = np.sqrt(np.asarray(eigenvalues, dtype=complex))
+            rhs = jfv @ vec
+            sol = lu.solve(np.ascontiguousarray(rhs.real)) + 1j * lu.solve(np.ascontiguousarray(rhs.imag))
             with np.errstate(divide="ignore", invalid="ignore"):
-                shapes[nv:] = lu.solve((jfv @ vec).astype(complex)) * np.where(omega != 0, -1j / omega, 0)
+                shapes[nv:] = sol * np.where(omega != 0, -1j / np.where(omega != 0, omega, 1), 0)
         return shapes
 
     def energy(self, x) -> float:
