@@ -53,7 +53,7 @@ def bend_model(nodes_per_element, *, elements=3, stiffness=None, loads=ALL_LOADS
                       cg_offset=cg_offset)
     member = Member(name="bend", start="root", end="tip", section="s", elements=elements,
                     nodes_per_element=nodes_per_element, orientation=[0.0, 0.0, 1.0], arc_center=ARC_CENTER,
-                    twist=twist)
+                    twist=twist, formulation="d")
     return Model(points=POINTS, sections={"s": section}, members=(member,),
                  supports=(Support(name="clamp", point="root", kind="clamped"),), loads=tuple(loads),
                  gravity=gravity)

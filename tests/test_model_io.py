@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from flexflight.errors import InputError
-from flexflight.model import HarmonicMotion, Load, Member, Model, Section, Support
+from flexflight.model import DEFAULT_FORMULATION, HarmonicMotion, Load, Member, Model, Section, Support
 from flexflight.model_io import load_model, member_start_tangent, model_from_dict
 
 S2 = math.sqrt(0.5)
@@ -135,7 +135,7 @@ def test_valid_model_round_trips(tmp_path):
     bend, stub = model.members
     assert isinstance(bend, Member)
     assert (bend.name, bend.start, bend.end, bend.section, bend.elements) == ("bend", "root", "tip", "square", 8)
-    assert (bend.nodes_per_element, bend.formulation, bend.twist) == (2, "d", 0.0)
+    assert (bend.nodes_per_element, bend.formulation, bend.twist) == (2, DEFAULT_FORMULATION, 0.0)
     assert isinstance(bend.orientation, np.ndarray) and isinstance(bend.arc_center, np.ndarray)
     np.testing.assert_array_equal(bend.orientation, [0.0, 0.0, 1.0])
     np.testing.assert_array_equal(bend.arc_center, [100.0, 0.0, 0.0])
@@ -174,7 +174,7 @@ def test_minimal_model_defaults():
     np.testing.assert_array_equal(model.gravity, np.zeros(3))
     np.testing.assert_array_equal(model.sections["s"].stiffness, np.eye(6))
     m = model.members[0]
-    assert (m.nodes_per_element, m.formulation, m.twist, m.arc_center) == (2, "d", 0.0, None)
+    assert (m.nodes_per_element, m.formulation, m.twist, m.arc_center) == (2, DEFAULT_FORMULATION, 0.0, None)
 
 
 def test_slightly_asymmetric_stiffness_is_symmetrised():

@@ -27,6 +27,10 @@ import numpy as np
 #: lives in :mod:`flexflight.formulations`.
 FORMULATION_CODES = ("d", "i")
 
+#: formulation of a member whose file does not name one: intrinsic beams, the paper's
+#: recommendation for wings (geometrically nonlinear, quadratic, constant matrices)
+DEFAULT_FORMULATION = "i"
+
 SUPPORT_KINDS = ("clamped", "pinned", "prescribed")
 LOAD_KINDS = ("point_force", "point_moment", "distributed_force", "distributed_moment")
 
@@ -122,7 +126,7 @@ class Member:
     section: str
     elements: int
     nodes_per_element: int = 2
-    formulation: str = "d"
+    formulation: str = DEFAULT_FORMULATION
     orientation: np.ndarray = field(default_factory=lambda: _frozen_array([0.0, 0.0, 1.0]))
     arc_center: np.ndarray | None = None
     twist: float = 0.0

@@ -24,6 +24,7 @@ import numpy as np
 
 from flexflight.errors import InputError
 from flexflight.model import (
+    DEFAULT_FORMULATION,
     FORMULATION_CODES,
     LOAD_KINDS,
     SUPPORT_KINDS,
@@ -423,7 +424,7 @@ class _Reader:
             if npe not in (2, 3):
                 self.fail(kk, "the integer 2 or 3", t["nodes_per_element"], has_got=True)
 
-        formulation = "d"
+        formulation = DEFAULT_FORMULATION
         if "formulation" in t:
             kk = _join(key, "formulation")
             expected = f"one of the formulation codes {', '.join(map(repr, FORMULATION_CODES))}"
