@@ -27,10 +27,16 @@ class Check:
     tolerance: float
     source: str
     unit: str = ""
+    #: "within": |value - reference| <= tolerance; "at_most": value <= reference + tolerance
+    comparison: str = "within"
 
     @property
     def passed(self) -> bool:
-        return bool(np.isfinite(self.value) and abs(self.value - self.reference) <= self.tolerance)
+        if not np.isfinite(self.value):
+            return False
+        if self.comparison == "at_most":
+            return bool(self.value <= self.reference + self.tolerance)
+        return bool(abs(self.value - self.reference) <= self.tolerance)
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -82,12 +88,13 @@ def tip_moment_circle(formulation: str = "d") -> list[Check]:
 
 
 def bending_frequencies(model, count: int = 4, plane_axis: int = 2) -> np.ndarray:
-    """Lowest ``count`` frequencies of modes whose translations are mainly along ``plane_axis``."""
+    """Lowest ``count`` frequencies of modes whose translations are mainly along global axis ``plane_axis``."""
     res = modes(model, count=4 * count + 4)
-    shapes = np.abs(res.shapes)
-    along = np.sum(shapes[plane_axis::6] ** 2, axis=0)
-    total = sum(np.sum(shapes[k::6] ** 2, axis=0) for k in range(3))
-    sel = along > 0.99 * total
+    trans = np.abs(res.system.modal_translations(res.equilibrium, res.shapes)) ** 2  # (nodes, 3, modes)
+    along = trans[:, plane_axis].sum(axis=0)
+    total = trans.sum(axis=(0, 1))
+    # bending modes translate; torsional ones (translation ~ round-off) are left out
+    sel = (along > 0.99 * total) & (total > 1e-8 * total.max())
     return res.frequencies_hz[sel][:count]
 
 
@@ -109,13 +116,92 @@ def cantilever_modes(formulation: str = "d") -> list[Check]:
                   src, "Hz") for i in range(4)]
 
 
-#: every validation case, in the order they are reported
-CASES = (bend45_dead, tip_moment_circle, cantilever_modes)
+def bend45_follower(formulation: str = "i") -> list[Check]:
+    """45-degree bend, 3000 N follower tip load, 8 elements: the paper's convergence claim.
+
+    Paper (Sec. IV.A): the intrinsic model "obtains a solution without the need of
+    applying the force in steps and with no more than 8 iterations for a result with a
+    relative error smaller than 1e-8".
+    """
+    model = load_model(validation_file("bend45_follower.toml")).with_formulation(formulation)
+    res = solve_static(model, tol=1e-8)
+    src = "paper Sec. IV.A (i-beams, 8 elements)"
+    name = f"bend45_follower/{formulation}"
+    return [Check(name, "load steps", float(res.load_steps), 1.0, 0.0, src, "", "at_most"),
+            Check(name, "Newton iterations", float(res.iterations), 8.0, 0.0, src, "", "at_most"),
+            Check(name, "final residual", float(res.residual_history[-1][-1]), 1e-8, 0.0, src, "", "at_most")]
 
 
-def run_all(formulations=("d",)) -> list[Check]:
+def heavy_elastica_deflection(load_parameter: float) -> float:
+    """Tip deflection / length of an inextensible cantilever sagging under its own weight.
+
+    Solves EI theta'' = -q (L - s) cos(theta), theta(0) = 0, theta'(L) = 0 for
+    alpha = q L^3 / EI (scipy's collocation BVP solver, tolerance 1e-10) and integrates
+    sin(theta): the classical heavy elastica (e.g. Frisch-Fay, *Flexible Bars*, 1962).
+    """
+    from scipy.integrate import solve_bvp
+
+    def rhs(s, y):
+        return np.vstack([y[1], -load_parameter * (1 - s) * np.cos(y[0])])
+
+    s = np.linspace(0, 1, 401)
+    sol = solve_bvp(rhs, lambda ya, yb: np.array([ya[0], yb[1]]), s, np.zeros((2, s.size)), tol=1e-10)
+    ss = np.linspace(0, 1, 20001)
+    return float(np.trapezoid(np.sin(sol.sol(ss)[0]), ss))
+
+
+def pai_horizontal(formulation: str = "i") -> list[Check]:
+    """Pai's titanium strip sagging under its own weight: tip deflection / length.
+
+    Reference: the exact heavy elastica of the stated beam (alpha = m g L^3 / EI = 2.228),
+    26.289 %. Discretisation error of 40 elements is O(h^2), measured 1e-5 relative;
+    shear and extension add < 1e-5. Tolerance 1e-3 relative. The paper quotes 27.06 % for
+    its 40-element i-beam: that is the elastica at a 3.3 % larger alpha (e.g. E = 123 GPa),
+    not reproducible from the stated data; see docs/validation/pai.md.
+    """
+    model = load_model(validation_file("pai_horizontal.toml")).with_formulation(formulation)
+    res = solve_static(model)
+    length = float(np.linalg.norm(model.points["tip"] - model.points["root"]))
+    sec = next(iter(model.sections.values()))
+    alpha = sec.mass_per_length * float(np.linalg.norm(model.gravity)) * length**3 / sec.stiffness[4, 4]
+    ref = 100 * heavy_elastica_deflection(alpha)
+    value = -100 * float(res.points["tip"][2] - model.points["tip"][2]) / length
+    return [Check(f"pai_horizontal/{formulation}", "tip deflection", value, ref, 1e-3 * ref,
+                  "exact heavy elastica (paper: 27.06 %)", "% of L")]
+
+
+PAI_FREQUENCIES_HZ = (1.41, 10.44, 29.72, 58.28)  # Pai et al. 2000, measured, with gravity (via the paper)
+
+
+def pai_upright(formulation: str = "i") -> list[Check]:
+    """Pai's strip standing on its base under gravity: first four out-of-plane frequencies.
+
+    Reference: the measured resonant frequencies 1.41, 10.44, 29.72, 58.28 Hz. Tolerance
+    3 %: the beam model uses nominal properties; f scales as t sqrt(E / rho), so a 1 %
+    thickness and 3 % modulus uncertainty alone give about +-2 % (mode 1, the most
+    gravity-sensitive, also depends on the clamp).
+    """
+    model = load_model(validation_file("pai_upright.toml")).with_formulation(formulation)
+    f = bending_frequencies(model, 4, plane_axis=1)  # out of plane: the thickness direction, y
+    src = "Pai et al. 2000 experiment (paper Sec. IV.B)"
+    return [Check(f"pai_upright/{formulation}", f"f{i + 1}", float(f[i]), ref, 0.03 * ref, src, "Hz")
+            for i, ref in enumerate(PAI_FREQUENCIES_HZ)]
+
+
+#: every validation case and the formulations it is run with, in the order reported
+CASES = (
+    (bend45_dead, ("d", "i")),
+    (bend45_follower, ("i",)),
+    (tip_moment_circle, ("d", "i")),
+    (cantilever_modes, ("d",)),
+    (pai_horizontal, ("d", "i")),
+    (pai_upright, ("d", "i")),
+)
+
+
+def run_all() -> list[Check]:
     checks = []
-    for form in formulations:
-        for case in CASES:
+    for case, formulations in CASES:
+        for form in formulations:
             checks.extend(case(form))
     return checks

@@ -459,6 +459,10 @@ class DBeamSystem:
         shapes[self.free_dofs] = vec
         return shapes
 
+    def modal_translations(self, q, shapes) -> np.ndarray:
+        """Global translational components (n_nodes, 3, n_modes) of mode shapes."""
+        return shapes.reshape(self.n_nodes, NDOF_NODE, -1)[:, :3]
+
     # ------------------------------------------------------------------ supports
     def _setup_supports(self):
         fixed, values, motions = [], [], []

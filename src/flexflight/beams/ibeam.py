@@ -218,7 +218,7 @@ class IBeamSystem:
     # ------------------------------------------------------------------ layout helpers
     def _split(self, x):
         nf = len(self.free_nodes)
-        vn = np.zeros((self.n_nodes, NS))
+        vn = np.zeros((self.n_nodes, NS), dtype=x.dtype)
         vn[self.free_nodes] = x[: self.n_v].reshape(nf, NS)
         fm = x[self.n_v:].reshape(self.n_elements, NS)
         return vn, fm
@@ -292,8 +292,8 @@ class IBeamSystem:
         eps = self.strains(x)
         node_rel, node_off, _, _ = self._relative_transforms(eps)
         nnode = self.n_nodes
-        rot = np.empty((nnode, 3, 3))
-        off = np.empty((nnode, 3))
+        rot = np.empty((nnode, 3, 3), dtype=eps.dtype)
+        off = np.empty((nnode, 3), dtype=eps.dtype)
         anc = self.parent_node.copy()
         pe = self.parent_elem
         nonroot = anc >= 0
@@ -634,6 +634,66 @@ class IBeamSystem:
             with np.errstate(divide="ignore", invalid="ignore"):
                 shapes[nv:] = sol * np.where(omega != 0, -1j / np.where(omega != 0, omega, 1), 0)
         return shapes
+
+    def linear_system(self, x):
+        """Linearisation about the state ``x`` (paper Eq. 34) as plain arrays.
+
+        Returns (A, B, C, D, state_names, input_names, output_names) with
+        dx/dt = A x + B u, y = C x + D u. Inputs: the root's velocities (V, Omega in its
+        local frame; the aircraft's v_a, omega_a for a wing) and a follower force and
+        moment at every named point (local frame); outputs: the positions of the named
+        points relative to the root (the output equation g(x) of Eq. 28, linearised by
+        complex-step differentiation, exact to round-off).
+        """
+        nv, n = self.n_v, self.n_state
+        r0, jac = self.rhs(x, 0.0)
+        e_inv = np.linalg.inv(self.E.toarray())
+        a_mat = e_inv @ jac.toarray()
+        # root velocity inputs: r is affine in them, so differences are exact
+        sup_v = np.zeros((n, 6))
+        for j in range(6):
+            vr = np.zeros(6)
+            vr[j] = 1.0
+            sup_v[:, j] = self._rhs_with_root_velocity(x, vr) - self._rhs_with_root_velocity(x, np.zeros(6))
+        names = list(self.mesh.point_nodes)
+        b_load = np.zeros((n, 6 * len(names)))
+        for k, name in enumerate(names):
+            node = self.mesh.point_nodes[name]
+            if self.node_slot[node] >= 0:
+                b_load[NS * self.node_slot[node]: NS * self.node_slot[node] + 6, 6 * k: 6 * k + 6] = np.eye(6)
+        b_mat = e_inv @ np.hstack([sup_v, b_load])
+        h = 1e-30
+        c_mat = np.zeros((3 * len(names), n))
+        idx = np.array([self.mesh.point_nodes[nm] for nm in names])
+        for j in range(nv, n):  # positions depend on the forces (strains) only
+            xc = x.astype(complex)
+            xc[j] += 1j * h
+            c_mat[:, j] = (self.kinematics(xc)[1][idx].imag / h).ravel()
+        d_mat = np.zeros((c_mat.shape[0], b_mat.shape[1]))
+        slot_names = [f"{nm}.{q}" for nm in (f"node{i}" for i in self.free_nodes) for q in ("Vx", "Vy", "Vz", "Wx", "Wy", "Wz")]
+        state_names = slot_names + [f"elem{e}.{q}" for e in range(self.n_elements)
+                                    for q in ("F1", "F2", "F3", "M1", "M2", "M3")]
+        input_names = [f"root.{q}" for q in ("V1", "V2", "V3", "W1", "W2", "W3")] + [
+            f"{nm}.{q}" for nm in names for q in ("f1", "f2", "f3", "m1", "m2", "m3")]
+        output_names = [f"{nm}.{q}" for nm in names for q in ("x", "y", "z")]
+        return a_mat, b_mat, c_mat, d_mat, state_names, input_names, output_names
+
+    def _rhs_with_root_velocity(self, x, vroot):
+        saved = self.root_velocity
+        try:
+            self.root_velocity = lambda t: (vroot, saved(t)[1], saved(t)[2])
+            return self.rhs(x, 0.0, jacobian=False)[0]
+        finally:
+            del self.root_velocity
+
+    def modal_translations(self, x, shapes) -> np.ndarray:
+        """Global translational components (n_nodes, 3, n_modes) of velocity mode shapes about ``x``."""
+        frames, _ = self.kinematics(x)
+        nf = len(self.free_nodes)
+        v = np.zeros((self.n_nodes, 3, shapes.shape[1]), dtype=shapes.dtype)
+        loc = shapes[: self.n_v].reshape(nf, NS, -1)[:, :3]
+        v[self.free_nodes] = np.einsum("nij,njm->nim", frames[self.free_nodes], loc)
+        return v
 
     def energy(self, x) -> float:
         """Kinetic plus complementary strain energy (the conserved quadratic invariant)."""
