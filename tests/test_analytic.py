@@ -60,7 +60,7 @@ def _eb_reference(model):
 def test_cantilever_frequency_convergence_order(nodes, order):
     # 2-noded (linear, reduced integration) elements: eigenvalue error O(h^2);
     # 3-noded (quadratic): O(h^4). Fit slope of log error vs log h for modes 1-4.
-    # meshes kept above the 1e-7 floor set by shear and rotary inertia (EI/(GA L^2) = 1e-7)
+    # meshes kept well above the floor set by shear and rotary inertia (2.6e-7 ... 7.9e-6, modes 1-4)
     meshes = [4, 6, 8, 12] if nodes == 3 else [8, 16, 32, 64]
     errs = []
     for ne in meshes:

@@ -50,6 +50,13 @@ def skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (broadcasting); numpy's cross without its axis juggling overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def unskew(a: np.ndarray) -> np.ndarray:
     """Axial vector of the skew-symmetric part of ``a``."""
     a = np.asarray(a)
@@ -153,7 +160,7 @@ def form_apply(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
     """F(psi) v = (1 - c2 s) v + c1 psi x v + c2 psi (psi . v)."""
     s = _dot(psi, psi)
     (c1, _, _), (c2, _, _) = _coeffs(form, s, coef)
-    return (1 - c2 * s)[..., None] * v + c1[..., None] * np.cross(psi, v) + (c2 * _dot(psi, v))[..., None] * psi
+    return (1 - c2 * s)[..., None] * v + c1[..., None] * cross(psi, v) + (c2 * _dot(psi, v))[..., None] * psi
 
 
 def form_jacobian(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
@@ -165,7 +172,7 @@ def form_jacobian(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray
     e = lambda a: a[..., None, None]  # noqa: E731
     jac = (
         e(2 * ds) * _outer(v, psi)
-        + e(2 * c1s) * _outer(np.cross(psi, v), psi)
+        + e(2 * c1s) * _outer(cross(psi, v), psi)
         - e(c1) * skew(v)
         + e(2 * c2s * pv) * _outer(psi, psi)
         + e(c2) * (pv[..., None, None] * np.eye(3) + _outer(psi, v))
@@ -180,7 +187,7 @@ def form_hessian(form, psi: np.ndarray, v: np.ndarray, w: np.ndarray, coef=None)
     ds = -c2 - s * c2s
     dss = -2 * c2s - s * c2ss
     a = _dot(w, v)
-    p = np.cross(v, w)
+    p = cross(v, w)
     pw, pv, pp = _dot(w, psi), _dot(v, psi), _dot(psi, p)
     u = pv[..., None] * w + pw[..., None] * v
     e = lambda x: x[..., None, None]  # noqa: E731

@@ -51,7 +51,7 @@ EB_BETA_L = (1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349)  # cantile
 def bend45_dead(formulation: str = "d") -> list[Check]:
     """45-degree bend, 300 N dead tip load, 20 elements: tip within 0.4 m per component.
 
-    0.4 m is about 2 % of the tip displacement (~ 40 m in z), the spread among the
+    0.4 m is about 1 % of the 42.5 m tip displacement and above the spread among the
     published solutions in the paper's Table 1 (Simo & Vu-Quoc vs Géradin & Cardona:
     up to 0.27 m).
     """
@@ -66,10 +66,11 @@ def bend45_dead(formulation: str = "d") -> list[Check]:
 def tip_moment_circle(formulation: str = "d") -> list[Check]:
     """Cantilever under a tip moment M bends into an arc of radius EI/M (exact).
 
-    With 2-noded elements every element's chord is its reference length while the
-    exact arc's chord is shorter by the factor sinc(theta_e/2), theta_e = L_e/R: the
-    discretisation error of the tip position is ~ R theta_e^2 / 24 (5.8e-4 R for 40
-    elements over 270 degrees). Tolerance: 2e-3 R.
+    With 2-noded d-beam elements every element's chord is its reference length while
+    the exact arc's chord is shorter by the factor sinc(theta_e/2), theta_e = L_e/R: the
+    discretisation error of the tip position is ~ |x_tip| theta_e^2 / 24 (8.2e-4 R for 40
+    elements over 270 degrees, measured). Tolerance: 2e-3 R. (i-beams integrate constant
+    curvature exactly: error at round-off.)
     """
     model = load_model(validation_file("tip_moment_circle.toml")).with_formulation(formulation)
     res = solve_static(model)
@@ -101,9 +102,10 @@ def bending_frequencies(model, count: int = 4, plane_axis: int = 2) -> np.ndarra
 def cantilever_modes(formulation: str = "d") -> list[Check]:
     """First four Euler-Bernoulli cantilever frequencies (bending in x-z).
 
-    32 three-noded elements: the mesh-convergence study (tests/test_convergence.py)
-    measures an O(h^4) error below 3e-5 relative at this mesh for the fourth mode;
-    shear/rotary-inertia corrections are < 1e-6. Tolerance: 1e-4 relative.
+    32 three-noded elements: the mesh-convergence study (tests/test_analytic.py)
+    measures an O(h^4) error of 2.1e-5 relative at this mesh for the fourth mode;
+    shear/rotary-inertia corrections are -2.6e-7 ... -7.9e-6 (modes 1-4).
+    Tolerance: 1e-4 relative.
     """
     model = load_model(validation_file("cantilever_modes.toml")).with_formulation(formulation)
     sec = next(iter(model.sections.values()))

@@ -168,17 +168,19 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
     nsteps = int(round(t_end / dt))
     ts, xs, iters = [0.0], [x.copy()], [0]
     lu = None
+    last_iterations = 0
     for k in range(1, nsteps + 1):
         tm = (k - 0.5) * h
-        x_new = x.copy()
+        # explicit predictor from the last step's rate, then simplified Newton: the
+        # iteration matrix is refactorised at the start of a step when the previous
+        # step needed more than 3 iterations, and whenever the contraction degrades
+        x_new = x + (x - xs_prev) if k > 1 else x.copy()
         scale = None
         prev = None
+        refresh = lu is None or last_iterations > 3
         for it in range(max_iterations + 1):
             xm = 0.5 * (x + x_new)
-            # simplified Newton: the iteration matrix is refactorised only when the
-            # contraction of the residual degrades (or at the first step)
-            need_jac = lu is None
-            r, jac = system.rhs(xm, tm, load_scale=lf(tm), jacobian=need_jac)
+            r, jac = system.rhs(xm, tm, load_scale=lf(tm), jacobian=refresh)
             g = e_mat @ (x_new - x) / h - r
             gnorm = np.linalg.norm(g)
             if scale is None:
@@ -189,13 +191,16 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
             if it == max_iterations or not np.isfinite(rel):
                 raise NotConvergedError(f"time step {k} (t = {k * h:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
-            if prev is not None and gnorm > 0.25 * prev and not need_jac:
+            if prev is not None and gnorm > 0.1 * prev and not refresh:
                 r, jac = system.rhs(xm, tm, load_scale=lf(tm))
-                need_jac = True
-            if need_jac:
+                refresh = True
+            if refresh:
                 lu = spla.splu(_iteration_matrix(e_mat, jac, h))
+                refresh = False
             x_new = x_new - lu.solve(g)
             prev = gnorm
+        last_iterations = it
+        xs_prev = x
         x = x_new
         if k % output_every == 0 or k == nsteps:
             ts.append(k * h)
@@ -212,3 +217,36 @@ def _iteration_matrix(e_mat, jac, h):
     if e_data is not None:
         return sp.csc_matrix((e_data / h - 0.5 * jac.data, jac.indices, jac.indptr), shape=jac.shape)
     return (e_mat / h - 0.5 * jac).tocsc()
+
+
+class LinearizedFirstOrder:
+    """The linearisation of a first-order system about ``x_eq`` (paper Eq. 30/34), to simulate.
+
+    ``rhs(x, t) = r(x_eq, t) + J(x_eq) (x - x_eq)``: the time-dependent support motion
+    enters exactly (the intrinsic equations are affine in the root velocities at a fixed
+    state), the state dependence is linear. Outputs (positions) are recovered with the
+    system's own nonlinear output equation.
+    """
+
+    order = 1
+
+    def __init__(self, system, x_eq):
+        self.system = system
+        self.x_eq = np.array(x_eq, float)
+        self.E = system.E
+        _, self._jac = system.rhs(self.x_eq, 0.0)
+        self.mesh = system.mesh
+
+    def rhs(self, x, t=0.0, *, jacobian=True, load_scale=1.0, **_):
+        r0, _ = self.system.rhs(self.x_eq, t, jacobian=False, load_scale=load_scale)
+        r = r0 + self._jac @ (x - self.x_eq)
+        return r, (self._jac if jacobian else None)
+
+    def initial_state(self):
+        return self.x_eq.copy()
+
+    def node_positions(self, x, t=0.0):
+        return self.system.node_positions(x, t)
+
+    def __getattr__(self, name):
+        return getattr(self.system, name)

@@ -55,6 +55,7 @@ import scipy.sparse as sp
 from flexflight.beams.mesh import Mesh, build_mesh, lagrange
 from flexflight.model import Model
 from flexflight.rotations import (
+    cross,
     FORM_Q,
     FORM_QT,
     FORM_T,
@@ -270,15 +271,15 @@ class DBeamSystem:
         om = np.einsum("egij,egj->egi", er, psd)
         omd = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, psdd, cf)
                         + np.einsum("egij,egj->egi", form_jacobian(FORM_TT, pg, psd, cf), psd))
-        veld = np.einsum("egij,egj->egi", lamt, xdd) - np.cross(om, vel)
+        veld = np.einsum("egij,egj->egi", lamt, xdd) - cross(om, vel)
         ms = self.section_mass[elems][:, None]
         w6 = np.concatenate([vel, om], axis=-1)
         w6d = np.concatenate([veld, omd], axis=-1)
         ph = np.einsum("egij,egj->egi", ms, w6)  # (P, H)
         phd = np.einsum("egij,egj->egi", ms, w6d)
         mom, ang = ph[..., :3], ph[..., 3:]
-        fu = np.einsum("egij,egj->egi", lam, phd[..., :3] + np.cross(om, mom))
-        hr = phd[..., 3:] + np.cross(om, ang) + np.cross(vel, mom)
+        fu = np.einsum("egij,egj->egi", lam, phd[..., :3] + cross(om, mom))
+        hr = phd[..., 3:] + cross(om, ang) + cross(vel, mom)
         fpsi = form_apply(FORM_T, pg, np.einsum("egij,egj->egi", lam0, hr), cf)
         fe = np.einsum("eg,ga,egk->eak", self.qm.wl[elems], n, np.concatenate([fu, fpsi], axis=-1))
         return fe.reshape(len(elems), -1)
@@ -418,7 +419,7 @@ class DBeamSystem:
                 # moment of the weight about the reference line: (Q Lambda0 xi) x m g, generalised by T^T
                 b = np.einsum("egij,ej->egi", self.qm.frame, self.cg_offset)
                 rb = form_apply(FORM_Q, pg, b)
-                mom = np.cross(rb, np.broadcast_to(wgt, rb.shape))
+                mom = cross(rb, np.broadcast_to(wgt, rb.shape))
                 fg[..., 3:6] += form_apply(FORM_TT, pg, mom)
                 dmom = -skew(np.broadcast_to(wgt, rb.shape)) @ form_jacobian(FORM_Q, pg, b)
                 kg[..., 3:6, :] += form_jacobian(FORM_TT, pg, mom) + form_matrix(FORM_TT, pg) @ dmom

@@ -62,7 +62,7 @@ import scipy.sparse as sp
 from flexflight.beams.mesh import build_mesh
 from flexflight.errors import InputError
 from flexflight.model import Model
-from flexflight.rotations import FORM_Q, FORM_T, form_matrix, log_so3, skew, tangent_inverse
+from flexflight.rotations import FORM_Q, FORM_T, cross, form_matrix, log_so3, skew, tangent_inverse
 
 NS = 6  # states per node (V, Omega) and per element (F, M)
 
@@ -350,9 +350,9 @@ class IBeamSystem:
         K = self.k0 + eps[:, 3:]
         tau = self.t0 + eps[:, :3]
         h = 0.5 * self.ds[:, None]
-        kf = np.cross(K, F)
-        km = np.cross(K, M)
-        tf = np.cross(tau, F)
+        kf = cross(K, F)
+        km = cross(K, M)
+        tf = cross(tau, F)
         fa = F + h * kf
         fb = -F + h * kf
         ma = M + h * (km + tf)
@@ -370,16 +370,16 @@ class IBeamSystem:
         wb = np.einsum("eji,ej->ei", rb, vn[conn[:, 1], 3:])
         vbar, wbar = 0.5 * (va + vb), 0.5 * (wa + wb)
         inv_ds = (1.0 / self.ds)[:, None]
-        cg = (vb - va) * inv_ds + np.cross(K, vbar) + np.cross(tau, wbar)
-        ck = (wb - wa) * inv_ds + np.cross(K, wbar)
+        cg = (vb - va) * inv_ds + cross(K, vbar) + cross(tau, wbar)
+        ck = (wb - wa) * inv_ds + cross(K, wbar)
         # gyroscopic terms and external loads at the nodes
         mass = self.node_mass
         ph = np.einsum("nij,nj->ni", mass, vn)
         P, H = ph[:, :3], ph[:, 3:]
         Vn, Wn = vn[:, :3], vn[:, 3:]
         if include_inertia:
-            node_rhs[:, :3] -= np.cross(Wn, P)
-            node_rhs[:, 3:] -= np.cross(Wn, H) + np.cross(Vn, P)
+            node_rhs[:, :3] -= cross(Wn, P)
+            node_rhs[:, 3:] -= cross(Wn, H) + cross(Vn, P)
         node_rhs += load_scale * self.follower_load
         need_frames = self.has_dead
         if need_frames:
