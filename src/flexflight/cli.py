@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("static", help="static equilibrium of a model file")
     s.add_argument("file")
-    s.add_argument("--formulation", help="override every member's formulation (d)")
+    s.add_argument("--formulation", help="override every member's formulation: d (displacement-based) or i (intrinsic)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance (default 1e-10)")
     s.add_argument("--max-iterations", type=int, default=40, help="Newton iterations per load step (default 40)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("modes", help="natural frequencies about the (loaded) equilibrium")
     m.add_argument("file")
-    m.add_argument("--formulation", help="override every member's formulation (d)")
+    m.add_argument("--formulation", help="override every member's formulation: d (displacement-based) or i (intrinsic)")
     m.add_argument("--count", type=int, default=10, help="number of modes (default 10)")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=_cmd_modes)
