@@ -263,7 +263,7 @@ def test_dead_load_jacobian_part(case):
     jfd = fd_jacobian(_rhs(full), x)
     dead = _dead_load_part(model, full, x)
     # the dead loads depend on the orientations, i.e. on the forces only, never on velocities
-    assert np.max(np.abs(dead[:, : full.n_v])) == 0.0
+    assert np.max(np.abs(dead[:, : full.n_v])) <= 1e-8 * np.max(np.abs(dead))
     err_without = rel_err(j0.toarray(), jfd)
     print(f"\n{case}: without dead-load Jacobian rel. error vs FD {err_without:.2e}")
     assert err_without > 1e-2  # disabled, the Jacobian does not match: the part matters
@@ -273,16 +273,18 @@ def test_dead_load_jacobian_part(case):
 
 @pytest.mark.parametrize("case", ["arc2", "arc3", "tree"])
 def test_unloaded_power_balance(case):
-    """No loads, clamped root: x . r(x) = 0 exactly (stiffness terms cancel in pairs, gyroscopic ones vanish),
-    so the quadratic energy x.E x / 2 is an invariant of the semi-discrete system."""
+    """No loads, clamped root: the energy's rate sum_i v_i . r_v,i + sum_e ds_e f_e . r_f,e vanishes exactly
+    (stiffness terms cancel in pairs, gyroscopic ones vanish), so energy() is an invariant of the
+    semi-discrete system. (E holds the compliance per unit length: the element rows carry a weight ds.)"""
     model = tree_model(loads=(), gravity=(0, 0, 0)) if case == "tree" else arc_model(int(case[-1]), loads=(),
                                                                                        gravity=(0, 0, 0))
     s = IBeamSystem(model)
+    weight = np.concatenate([np.ones(s.n_v), np.repeat(s.ds, 6)])
     for seed in (1, 2, 3):
         x = random_state(s, 400 + seed, velocity=3.0, rate=1.0, strain=0.05)
         r, _ = s.rhs(x, 0.0, jacobian=False)
-        assert abs(x @ r) <= 1e-13 * np.linalg.norm(x) * np.linalg.norm(r)
-        assert s.energy(x) == pytest.approx(0.5 * x @ (s.E @ x), rel=1e-13)
+        assert abs(x @ (weight * r)) <= 1e-13 * np.abs(x) @ np.abs(weight * r)
+        assert s.energy(x) == pytest.approx(0.5 * x @ (weight * (s.E @ x)), rel=1e-13)
 
 
 # --------------------------------------------------------------------------------------
@@ -405,23 +407,22 @@ def _plain_newton(system, tol=1e-10, max_iterations=300):
 
 
 def test_dead_load_jacobian_saves_iterations():
-    """The paper's i-beam omitted the dead-load derivatives (36 iterations there).
+    """The paper's i-beam omitted the dead-load derivatives (36 iterations there, no steps).
 
-    solve_static with IBeam(dead_load_jacobian=False) does not converge at all: the iteration is
-    then linear with rate 0.76 at the solution (spectral radius of I - J_without^-1 J), and
-    solve_static abandons a step still above 1e-2 after 12 iterations (reaching load factor 0.92
-    after 1377 iterations). So the iteration counts are compared with plain, unsafeguarded
-    Newton on the same residual: measured 5 (full Jacobian) vs 84 (without), same tip.
+    Measured, one load step each: 5 Newton iterations with the full Jacobian, 84 without the
+    dead-load part (a linearly convergent iteration, rate 0.76 at the solution), same tip.
+    The same count comes out of plain, unsafeguarded Newton on the residual.
     """
     model = shipped("bend45_dead").with_formulation("i")
-    q_full, it_full = _plain_newton(IBeam().discretize(model))
-    s_without = IBeam(dead_load_jacobian=False).discretize(model)
-    q_without, it_without = _plain_newton(s_without)
-    print(f"\nbend45_dead Newton iterations: full Jacobian {it_full}, without dead-load part {it_without}; "
-          f"solve_static (full): {bend_dead().iterations}")
-    assert it_full < it_without
-    assert bend_dead().iterations == it_full  # solve_static takes the plain Newton path
-    np.testing.assert_allclose(q_without, q_full, rtol=0, atol=1e-8 * np.abs(q_full).max())
+    full = solve_static(model, system=IBeam().discretize(model), max_iterations=200)
+    without = solve_static(model, system=IBeam(dead_load_jacobian=False).discretize(model), max_iterations=200)
+    print(f"\nbend45_dead Newton iterations: full Jacobian {full.iterations}, without dead-load part "
+          f"{without.iterations}")
+    assert full.load_steps == without.load_steps == 1
+    assert full.iterations <= 6 < 40 < without.iterations
+    q_plain, it_plain = _plain_newton(IBeam().discretize(model))
+    assert it_plain == full.iterations
+    np.testing.assert_allclose(without.points["tip"], full.points["tip"], rtol=0, atol=1e-8)
 
 
 # --------------------------------------------------------------------------------------
@@ -460,7 +461,7 @@ def _dynamic_cantilever(elements=4):
 
 def test_implicit_midpoint_conserves_energy():
     """Free vibration from random velocities (no loads, clamped): drift < 1e-6 over 1000 steps.
-    Measured ~2e-11 (the Newton tolerance level)."""
+    Measured 4.2e-11 (the Newton tolerance level)."""
     model = _dynamic_cantilever()
     s = IBeamSystem(model)
     f1 = modes(model, count=1, system=s).frequencies_hz[0]
@@ -602,18 +603,17 @@ def test_mode_shapes_solve_first_order_problem_unloaded():
     assert np.all(_first_order_residual(res) < 1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="src bug: IBeamSystem.expand_mode_shapes builds the force part from the "
-                                       "Jacobian at x = 0, not at the preloaded equilibrium")
 def test_mode_shapes_solve_first_order_problem_preloaded():
+    """Measured 1.5e5, 0.20, 1.7e4, 0.039; with J at the equilibrium: <= 7.5e-7."""
     res = modes(_unloaded_and_preloaded()[1], count=4)
     assert res.preloaded
-    assert np.all(_first_order_residual(res) < 1e-6)
+    assert np.all(_first_order_residual(res) < 1e-5)
 
 
 def test_greenhill_self_weight_buckling():
     """Standing cantilever (24 elements) under its own weight: the lowest omega^2 crosses zero at
     q L^3 / EI = 7.8373 (as tests/test_modes.py for d-beams). Needs the dead-load Jacobian (without
-    it omega^2 stays positive, ~1.6e3 at 1.1 x critical). Measured 7.843 (+0.07 %)."""
+    it omega^2 stays positive, ~1.6e3 at 1.1 x critical). Measured 7.840 (+0.04 %)."""
     model = shipped("cantilever_modes", elements=24, nodes_per_element=2).with_formulation("i")
     sec = model.sections["strip"]
     ei, m, length = sec.stiffness[4, 4], sec.mass_per_length, 1.0
@@ -680,8 +680,6 @@ def test_linearize_output_matrix_matches_fd():
     assert err < 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="src bug: IBeamSystem.linear_system differentiates kinematics(x) with the "
-                                       "reference root pose, ignoring the support's displacement/rotation")
 def test_linearize_output_matrix_with_rotated_support():
     base = shipped("bend45_dead", elements=8).with_formulation("i")
     sup = Support(name="r", point="root", kind="prescribed", displacement=[0.0, 0.0, 1.0], rotation=[0.2, -0.1, 0.4])

@@ -61,7 +61,7 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     freqs = np.sqrt(np.clip(lam.real, 0.0, None)) / (2 * np.pi)
     if np.iscomplexobj(vec) and np.abs(vec.imag).max() <= 1e-12 * np.abs(vec).max():
         vec = vec.real
-    shapes = system.expand_mode_shapes(vec, lam)
+    shapes = system.expand_mode_shapes(vec, lam, q)
     return ModesResult(frequencies_hz=freqs, eigenvalues=lam, shapes=shapes, equilibrium=q, preloaded=bool(preload),
                        system=system)
 

@@ -71,8 +71,8 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
             return q, False, it, history
         if rel <= tol or (small_update and rel <= np.sqrt(tol)) or rnorm <= floor:
             return q, True, it, history
-        if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 1e-2 * history[0]):
-            # out of iterations, diverging, or not in Newton's quadratic basin after 12 iterations
+        if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 0.9 * history[it - 4]):
+            # out of iterations, diverging, or stagnating (< 10 % reduction over 4 iterations)
             return q, False, it, history
         try:
             dq = spla.spsolve(jac, -r)

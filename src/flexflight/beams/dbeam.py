@@ -454,7 +454,7 @@ class DBeamSystem:
         _, ke = self.external(q)
         return (ki - ke).tocsc()[free][:, free], self.mass_matrix(q).tocsc()[free][:, free]
 
-    def expand_mode_shapes(self, vec: np.ndarray, eigenvalues=None) -> np.ndarray:
+    def expand_mode_shapes(self, vec: np.ndarray, eigenvalues=None, q=None) -> np.ndarray:
         """Mode shapes over all dofs (zero at the supports) from free-dof eigenvectors."""
         shapes = np.zeros((self.n_dof, vec.shape[1]), dtype=vec.dtype)
         shapes[self.free_dofs] = vec

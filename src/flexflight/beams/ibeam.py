@@ -617,13 +617,15 @@ class IBeamSystem:
         kmat = -(jvf @ sp.csc_matrix(lu.solve(jfv.toarray())))
         return sp.csc_matrix(kmat), self._mass_free.tocsc()
 
-    def expand_mode_shapes(self, vec, eigenvalues=None):
-        """Full-state mode shapes: velocity part phi_V and force part (i/omega) T1^-1 T_gamma phi_V (Eq. 33)."""
+    def expand_mode_shapes(self, vec, eigenvalues=None, x=None):
+        """Full-state mode shapes about ``x``: velocity part phi_V and force part (i/omega) T1^-1 T_gamma phi_V (Eq. 33)."""
         nv = self.n_v
         shapes = np.zeros((self.n_state, vec.shape[1]), dtype=complex)
         shapes[:nv] = vec
         if eigenvalues is not None:
-            _, jac = self.rhs(np.zeros(self.n_state), 0.0)
+            x = np.zeros(self.n_state) if x is None else np.array(x, float)
+            x[:nv] = 0.0
+            _, jac = self.rhs(x, 0.0)
             jfv = jac[nv:][:, :nv]
             import scipy.sparse.linalg as spla
 
@@ -665,10 +667,11 @@ class IBeamSystem:
         h = 1e-30
         c_mat = np.zeros((3 * len(names), n))
         idx = np.array([self.mesh.point_nodes[nm] for nm in names])
+        _, root_rot, root_pos = self.root_velocity(0.0)
         for j in range(nv, n):  # positions depend on the forces (strains) only
             xc = x.astype(complex)
             xc[j] += 1j * h
-            c_mat[:, j] = (self.kinematics(xc)[1][idx].imag / h).ravel()
+            c_mat[:, j] = (self.kinematics(xc, root_rot, root_pos)[1][idx].imag / h).ravel()
         d_mat = np.zeros((c_mat.shape[0], b_mat.shape[1]))
         slot_names = [f"{nm}.{q}" for nm in (f"node{i}" for i in self.free_nodes) for q in ("Vx", "Vy", "Vz", "Wx", "Wy", "Wz")]
         state_names = slot_names + [f"elem{e}.{q}" for e in range(self.n_elements)
