@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
+import numpy as np
 
-from flexflight.model_io import load_model
-from flexflight.paths import validation_file
+from flexflight.paths import load_validation as shipped  # noqa: F401  (the shipped cases, any mesh)
 
 
-def shipped(name: str, **member_changes):
-    """Load ``scenarios/validation/<name>.toml``, optionally changing every member's fields."""
-    model = load_model(validation_file(f"{name}.toml"))
-    if member_changes:
-        model = dataclasses.replace(
-            model, members=tuple(dataclasses.replace(m, **member_changes) for m in model.members))
-    return model
+def fd_jacobian(fun, x, h=1e-6):
+    """Central-difference Jacobian of the vector function fun at x (columns = d/dx_i)."""
+    cols = []
+    for i in range(len(x)):
+        e = np.zeros_like(x)
+        e[i] = h
+        cols.append((fun(x + e) - fun(x - e)) / (2 * h))
+    return np.column_stack(cols)

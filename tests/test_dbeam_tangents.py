@@ -22,6 +22,7 @@ from flexflight.analysis.static import solve_static
 from flexflight.beams.dbeam import DBeamSystem
 from flexflight.model import Load, Member, Model, Section, Support
 from flexflight.rotations import exp_so3
+from helpers import fd_jacobian
 
 C45, S45 = np.cos(np.pi / 4), np.sin(np.pi / 4)
 POINTS = {"root": [0.0, 0.0, 0.0], "tip": [100.0 - 100.0 * C45, 100.0 * S45, 0.0]}
@@ -66,16 +67,6 @@ def system(nodes_per_element) -> DBeamSystem:
 
 def random_state(sys_, seed, scale=0.3):
     return scale * np.random.default_rng(seed).normal(size=sys_.n_dof)
-
-
-def fd_jacobian(fun, x, h=1e-6):
-    """Central-difference Jacobian of the vector function fun at x (columns = d/dx_i)."""
-    cols = []
-    for i in range(len(x)):
-        e = np.zeros_like(x)
-        e[i] = h
-        cols.append((fun(x + e) - fun(x - e)) / (2 * h))
-    return np.column_stack(cols)
 
 
 def rel_err(a, b):

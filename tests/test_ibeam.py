@@ -34,7 +34,7 @@ from flexflight.analysis.static import solve_static
 from flexflight.beams.ibeam import IBeam, IBeamSystem
 from flexflight.model import HarmonicMotion, Load, Member, Model, Section, Support
 from flexflight.rotations import exp_so3, tangent
-from helpers import shipped
+from helpers import shipped, fd_jacobian
 
 C45, S45 = np.cos(np.pi / 4), np.sin(np.pi / 4)
 ARC_POINTS = {"root": [0.0, 0.0, 0.0], "tip": [100.0 - 100.0 * C45, 100.0 * S45, 0.0]}
@@ -147,16 +147,6 @@ def random_state(sys_, seed, *, velocity=1.0, rate=0.1, strain=0.01):
     eps = strain * rng.normal(size=(sys_.n_elements, 6))
     x[sys_.n_v:] = np.linalg.solve(sys_.compliance, eps[..., None])[..., 0].ravel()
     return x
-
-
-def fd_jacobian(fun, x, h=1e-6):
-    """Central-difference Jacobian of the vector function fun at x (columns = d/dx_i)."""
-    cols = []
-    for i in range(len(x)):
-        e = np.zeros_like(x)
-        e[i] = h
-        cols.append((fun(x + e) - fun(x - e)) / (2 * h))
-    return np.column_stack(cols)
 
 
 def rel_err(a, b):

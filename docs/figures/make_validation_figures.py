@@ -27,7 +27,6 @@ vary between runs; everything else is reproducible.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
@@ -38,8 +37,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexflight.analysis.static import solve_static  # noqa: E402
-from flexflight.model_io import load_model  # noqa: E402
-from flexflight.paths import validation_file  # noqa: E402
+from flexflight.paths import load_validation as shipped  # noqa: E402
 from flexflight.validation import EB_BETA_L, SIMO_VU_QUOC_TIP, bending_frequencies  # noqa: E402
 
 FIG_DIR = Path(__file__).resolve().parent
@@ -59,15 +57,6 @@ TABLE1_STYLE = {
     "paper d-beam": dict(marker="s", s=80, color="tab:orange"),
     "paper i-beam": dict(marker="D", s=70, color="tab:green"),
 }
-
-
-def shipped(name: str, **member_changes):
-    """The shipped ``scenarios/validation/<name>.toml``, optionally with every member changed."""
-    model = load_model(validation_file(f"{name}.toml"))
-    if member_changes:
-        model = dataclasses.replace(
-            model, members=tuple(dataclasses.replace(m, **member_changes) for m in model.members))
-    return model
 
 
 def section_of(model):
@@ -400,7 +389,7 @@ def cantilever_modes():
     for nn, meshes in studies.items():
         for ne, row in zip(meshes, rel[nn]):
             print(f"| {nn} | {ne} | " + " | ".join(f"{x:+.3e}" for x in row) + " |")
-    print(f"| 3 | 32 (shipped) | " + " | ".join(f"{x:+.3e}" for x in shipped_rel) + " |")
+    print("| 3 | 32 (shipped) | " + " | ".join(f"{x:+.3e}" for x in shipped_rel) + " |")
     print("shipped-mesh frequencies [Hz]:", ", ".join(f"{x:.6f}" for x in f))
 
     # First-order effect of shear flexibility and rotary inertia (Timoshenko vs Euler-Bernoulli),

@@ -13,7 +13,6 @@ import json
 import sys
 import time
 
-import numpy as np
 
 from flexflight.errors import FlexflightError, InputError
 

@@ -20,3 +20,20 @@ def scenarios_dir() -> Path:
 def validation_file(name: str) -> Path:
     """Path of ``scenarios/validation/<name>``."""
     return scenarios_dir() / "validation" / name
+
+
+def load_validation(name: str, **member_changes):
+    """Load the shipped ``scenarios/validation/<name>.toml``, optionally changing fields of every member.
+
+    ``load_validation("bend45_dead", elements=80, nodes_per_element=3)`` is the shipped case
+    on another mesh: tests, benchmarks and figure scripts all start from the one file.
+    """
+    import dataclasses
+
+    from flexflight.model_io import load_model
+
+    model = load_model(validation_file(f"{name}.toml"))
+    if member_changes:
+        model = dataclasses.replace(
+            model, members=tuple(dataclasses.replace(m, **member_changes) for m in model.members))
+    return model

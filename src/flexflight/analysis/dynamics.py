@@ -169,12 +169,13 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
     ts, xs, iters = [0.0], [x.copy()], [0]
     lu = None
     last_iterations = 0
+    x_prev = x
     for k in range(1, nsteps + 1):
         tm = (k - 0.5) * h
         # explicit predictor from the last step's rate, then simplified Newton: the
         # iteration matrix is refactorised at the start of a step when the previous
         # step needed more than 3 iterations, and whenever the contraction degrades
-        x_new = x + (x - xs_prev) if k > 1 else x.copy()
+        x_new = 2 * x - x_prev
         scale = None
         prev = None
         refresh = lu is None or last_iterations > 3
@@ -200,7 +201,7 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
             x_new = x_new - lu.solve(g)
             prev = gnorm
         last_iterations = it
-        xs_prev = x
+        x_prev = x
         x = x_new
         if k % output_every == 0 or k == nsteps:
             ts.append(k * h)

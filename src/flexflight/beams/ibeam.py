@@ -78,16 +78,6 @@ class IBeam:
         return IBeamSystem(model, dead_load_jacobian=self.dead_load_jacobian)
 
 
-def _blk(rows, cols, blocks, shape):
-    """Sparse matrix from 3x3 (or larger) blocks at (row0, col0) offsets."""
-    blocks = np.asarray(blocks)
-    nb, br, bc = blocks.shape
-    r = rows[:, None, None] + np.arange(br)[None, :, None]
-    c = cols[:, None, None] + np.arange(bc)[None, None, :]
-    return sp.coo_matrix((blocks.ravel(), (np.broadcast_to(r, blocks.shape).ravel(),
-                                           np.broadcast_to(c, blocks.shape).ravel())), shape=shape)
-
-
 class IBeamSystem:
     """A discretised intrinsic-beam model.
 
@@ -267,7 +257,6 @@ class IBeamSystem:
 
     def _relative_transforms(self, eps):
         """Per non-root node: rotation parent-master -> node-master frame and offset (parent frame)."""
-        conn = self.connectivity
         kk = self.k0 + eps[:, 3:]
         psi = kk * self.ds[:, None]
         h0 = form_matrix(FORM_Q, psi)
@@ -400,7 +389,6 @@ class IBeamSystem:
 
         # ---------------- Jacobian
         nv = self.n_v
-        n = self.n_state
         slot = self.node_slot
         erow = nv + NS * np.arange(ne)  # element state offsets
         cgf, cgm = comp[:, :3, :3], comp[:, :3, 3:]
