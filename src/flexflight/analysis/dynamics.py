@@ -181,7 +181,7 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
         refresh = lu is None or last_iterations > 3
         for it in range(max_iterations + 1):
             xm = 0.5 * (x + x_new)
-            r, jac = system.rhs(xm, tm, load_scale=lf(tm), jacobian=refresh)
+            r, jac = system.rhs(xm, tm, load_scale=lf(tm), jacobian=refresh, dead_load_jacobian=False)
             g = e_mat @ (x_new - x) / h - r
             gnorm = np.linalg.norm(g)
             if scale is None:
@@ -193,7 +193,7 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
                 raise NotConvergedError(f"time step {k} (t = {k * h:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
             if prev is not None and gnorm > 0.1 * prev and not refresh:
-                r, jac = system.rhs(xm, tm, load_scale=lf(tm))
+                r, jac = system.rhs(xm, tm, load_scale=lf(tm), dead_load_jacobian=False)
                 refresh = True
             if refresh:
                 lu = spla.splu(_iteration_matrix(e_mat, jac, h))
@@ -238,7 +238,7 @@ class LinearizedFirstOrder:
         _, self._jac = system.rhs(self.x_eq, 0.0)
         self.mesh = system.mesh
 
-    def rhs(self, x, t=0.0, *, jacobian=True, load_scale=1.0, **_):
+    def rhs(self, x, t=0.0, *, jacobian=True, load_scale=1.0, **_):  # noqa: D401
         r0, _ = self.system.rhs(self.x_eq, t, jacobian=False, load_scale=load_scale)
         r = r0 + self._jac @ (x - self.x_eq)
         return r, (self._jac if jacobian else None)

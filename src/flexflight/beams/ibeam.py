@@ -327,8 +327,14 @@ class IBeamSystem:
         return v, rot, x0
 
     def rhs(self, x, t: float = 0.0, *, jacobian: bool = True, include_inertia: bool = True, load_scale=1.0,
-            frames=None):
-        """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc)."""
+            frames=None, dead_load_jacobian: bool | None = None):
+        """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc).
+
+        ``dead_load_jacobian`` overrides the system's setting for this call: time
+        integrators leave the orientation dependence of dead loads out of their iteration
+        matrix (its cost grows with nodes x depth; E/h dominates it at any sensible step).
+        """
+        with_dead = self.dead_load_jacobian if dead_load_jacobian is None else dead_load_jacobian
         conn, ne = self.connectivity, self.n_elements
         vn, fm = self._split(x)
         vroot, root_rot, root_pos = self.root_velocity(t)
@@ -443,11 +449,11 @@ class IBeamSystem:
             blocks[:, 3:, 3:] = -(Ws @ m_[:, 3:, 3:] - Hss + Vs @ m_[:, :3, 3:])
             rows = NS * np.arange(len(fn))
             mats.append((rows, rows, blocks))
-        if need_frames and self.dead_load_jacobian:
+        if need_frames and with_dead:
             part = self._dead_load_jacobian(x, frames, eps, load_scale)
             if part is not None:
                 mats.append(part)
-        return out, self._assemble(mats, include_inertia)
+        return out, self._assemble(mats, (include_inertia, bool(need_frames and with_dead)))
 
     def _assemble(self, parts, key):
         """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.
