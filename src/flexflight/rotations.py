@@ -97,7 +97,8 @@ def coefficients(s: np.ndarray) -> np.ndarray:
     if np.any(small):
         ss = s[small]
         powers = ss[..., None] ** np.arange(_NTERMS)
-        out[small] = powers @ _SERIES
+        # einsum, not @: a tall-thin product that BLAS would spread over threads for nothing
+        out[small] = np.einsum("ik,kj->ij", powers, _SERIES, optimize=False)
     if not np.all(small):
         phi = np.sqrt(s[~small])
         sn, cs = np.sin(phi), np.cos(phi)

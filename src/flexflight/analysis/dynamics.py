@@ -109,6 +109,10 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     nsteps = int(round(t_end / dt))
     ts, qs, vs, accs, iters = [0.0], [q.copy()], [v.copy()], [acc.copy()], [0]
+    # round-off level of the internal forces (stiff axial terms times positions): a residual
+    # below it cannot be reduced further
+    k0 = system.internal(q)[1]
+    floor = 10 * np.finfo(float).eps * np.abs(k0.diagonal()).max() * max(np.abs(system.x0).max(initial=1.0), 1.0)
     cq = (1 - am) / ((1 - af) * beta * h * h)
     cv = gam / (beta * h)
     for k in range(1, nsteps + 1):
@@ -120,20 +124,22 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
         v_new = v + h * ((1 - gam) * aux + gam * aux_new)
         acc_new = ((1 - am) * aux_new + am * aux - af * acc) / (1 - af)
         q_new[fixed], v_new[fixed], acc_new[fixed] = qp, vp, ap
-        scale = None
         for it in range(max_iterations + 1):
-            fi, ki = system.internal(q_new)
-            fe, ke = external(q_new, t)
-            fin, kin, cin = system.inertial(q_new, v_new, acc_new)
+            fi, _ = system.internal(q_new, tangent=False)
+            fe, _ = external(q_new, t)
+            fin = system.inertial_force(q_new, v_new, acc_new)
             r = (fin + fi - fe)[free]
-            if scale is None:
-                scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(r), 1e-300)
+            # relative to the force levels of this iterate (not to the predictor's residual)
+            scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(fin[free]), 1e-300)
             rel = np.linalg.norm(r) / scale
-            if rel <= tol:
+            if rel <= tol or np.linalg.norm(r) <= floor:
                 break
             if it == max_iterations or not np.isfinite(rel):
                 raise NotConvergedError(f"time step {k} (t = {t:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
+            _, ki = system.internal(q_new)
+            _, ke = external(q_new, t)
+            _, kin, cin = system.inertial(q_new, v_new, acc_new)
             jac = ki + kin + cv * cin + cq * system.mass_matrix(q_new)
             if ke is not None:
                 jac = jac - ke

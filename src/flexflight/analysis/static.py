@@ -50,7 +50,9 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
     r_0 the residual at the start of the step; or, once ||r|| <= sqrt(tol) * scale,
     a Newton update at round-off level (||dq|| <= 1e-13 ||q||): the residual has then
     reached the floor set by the conditioning of the discrete equations; or ||r||
-    below ``floor`` (an unloaded structure moved rigidly has no force scale).
+    below ``floor`` (an unloaded structure moved rigidly has no force scale); or, below
+    1e-4, a residual that has stopped falling (three iterations without halving it:
+    round-off, for stiff, badly conditioned beams; the residual history shows it).
     An update whose largest nodal rotation increment exceeds
     ``max_rotation_increment`` [rad] is scaled down to it (d-beams; early
     iterations only, in practice).
@@ -69,7 +71,8 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
         history.append(rel)
         if not np.isfinite(rel):
             return q, False, it, history
-        if rel <= tol or (small_update and rel <= np.sqrt(tol)) or rnorm <= floor:
+        stalled = (it >= 3 and rel <= 1e-4 and min(history[-3:]) > 0.5 * history[-4])
+        if rel <= tol or (small_update and rel <= np.sqrt(tol)) or rnorm <= floor or stalled:
             return q, True, it, history
         if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 0.9 * history[it - 4]):
             # out of iterations, diverging, or stagnating (< 10 % reduction over 4 iterations)

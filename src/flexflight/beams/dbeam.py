@@ -389,6 +389,12 @@ class DBeamSystem:
             add_point(nodes, form_apply(FORM_T, p, vec), 3, form_jacobian(FORM_T, p, vec))
 
         # distributed loads and gravity at the full-quadrature points
+        if not np.any(self.gravity) and not any(len(e) for e, _ in self._dist_loads.values()):
+            kmat = None
+            if tangent:
+                kmat = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                     shape=(self.n_dof, self.n_dof)) if rows else sp.csr_matrix((self.n_dof,) * 2)
+            return f, kmat
         n = self.qm.n
         nn = self.mesh.nodes_per_element
         _, psi = self._gather(q)
