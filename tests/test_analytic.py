@@ -81,3 +81,26 @@ def test_shipped_cantilever_frequencies_within_1e4():
     model = shipped("cantilever_modes")
     f = bending_frequencies(model, 4, plane_axis=2)
     assert np.all(np.abs(f / _eb_reference(model) - 1) < 1e-4)
+
+
+@pytest.mark.parametrize("elements", [8, 80, 320])
+def test_stiff_cantilever_small_tip_load_linear_limit(elements):
+    """Tip deflection under a small tip force: P L^3 / (3 EI) (shear adds P L / GA = 1e-10 m).
+
+    A badly conditioned case (EA L_e^2 / EI up to 1e7 x n^-2): the residual's round-off floor lies
+    far above 1e-10 of the load, so convergence is judged on the Newton update. Two-noded
+    elements with one-point integration under-estimate the tip deflection by 1/(4 n^2)
+    relative; the geometric nonlinearity at 3e-4 rad is ~1e-7.
+    """
+    import dataclasses
+
+    from flexflight.model import Load
+
+    model = shipped("cantilever_modes", elements=elements, nodes_per_element=2, formulation="d")
+    ei = model.sections["strip"].stiffness[4, 4]
+    force = 0.1
+    model = dataclasses.replace(model, loads=(Load(name="p", kind="point_force", target="tip", value=[0, 0, force]),))
+    res = solve_static(model)
+    exact = force / (3 * ei)
+    assert res.converged and res.load_steps == 1 and res.iterations <= 6
+    assert res.points["tip"][2] == pytest.approx(exact * (1 - 1 / (4 * elements**2)), rel=2e-6)

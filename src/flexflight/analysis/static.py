@@ -47,12 +47,12 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
     ``system.static_residual(q, lam)`` returns (r, J, dr/dlam, floor) on the free
     unknowns, ``floor`` being the round-off level of r. Returns (q, converged,
     iterations, history). Convergence: ||r|| <= tol * max(||dr/dlam|| lam, ||r_0||),
-    r_0 the residual at the start of the step; or, once ||r|| <= sqrt(tol) * scale,
-    a Newton update at round-off level (||dq|| <= 1e-13 ||q||): the residual has then
-    reached the floor set by the conditioning of the discrete equations; or ||r||
-    below ``floor`` (an unloaded structure moved rigidly has no force scale); or, below
-    1e-4, a residual that has stopped falling (three iterations without halving it:
-    round-off, for stiff, badly conditioned beams; the residual history shows it).
+    r_0 the residual at the start of the step; or a Newton update below 1e-10 ||q|| (the
+    solution is then known to ten digits) with ||r|| <= 1e-2 scale: the residual has
+    reached the floor set by the conditioning of the discrete equations, which for stiff
+    axial terms (EA L_e^2 / EI ~ 1e7) lies far above 1e-10 of the load; or ||r|| below
+    ``floor`` (an unloaded structure moved rigidly has no force scale). The residual
+    history records where each solve stopped.
     An update whose largest nodal rotation increment exceeds
     ``max_rotation_increment`` [rad] is scaled down to it (d-beams; early
     iterations only, in practice).
@@ -71,8 +71,7 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
         history.append(rel)
         if not np.isfinite(rel):
             return q, False, it, history
-        stalled = (it >= 3 and rel <= 1e-4 and min(history[-3:]) > 0.5 * history[-4])
-        if rel <= tol or (small_update and rel <= np.sqrt(tol)) or rnorm <= floor or stalled:
+        if rel <= tol or (small_update and rel <= 1e-2) or rnorm <= floor:
             return q, True, it, history
         if it == max_iterations or rel > 1e12 or (it >= 12 and rel > 0.9 * history[it - 4]):
             # out of iterations, diverging, or stagnating (< 10 % reduction over 4 iterations)
@@ -89,7 +88,7 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
             big = np.max(np.linalg.norm(step[rot_free].reshape(-1, 3), axis=1), initial=0.0)
             if big > max_rotation_increment:
                 dq = dq * (max_rotation_increment / big)
-        small_update = np.linalg.norm(dq) <= 1e-13 * max(np.linalg.norm(q), 1e-300)
+        small_update = np.linalg.norm(dq) <= 1e-10 * max(np.linalg.norm(q), 1e-300)
         q = q.copy()
         q[free] += dq
     return q, False, max_iterations, history
