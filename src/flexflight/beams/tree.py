@@ -1,0 +1,258 @@
+"""The tree of constant-strain elements shared by the strain-based and intrinsic beams.
+
+Both formulations describe a member as two-noded elements of constant strain and
+curvature whose geometry follows in closed form (paper Eq. 8 and 12): this module holds
+what they share -- the mesh split into two-noded elements, the tree from the single
+support (the root) with master-slave node frames, the reference curvature and tangent of
+each element, the lumped nodal masses, the loads per node, the support motion, and the
+output equation (node frames and positions from the element strains).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from flexflight.beams.mesh import build_mesh
+from flexflight.errors import InputError
+from flexflight.model import Model
+from flexflight.rotations import FORM_Q, FORM_T, form_matrix, log_so3, tangent_inverse
+
+NS = 6
+
+
+class BeamTree:
+    """Reference geometry, tree structure, masses and loads of a one-support beam tree.
+
+    Attributes
+    ----------
+    connectivity : (ne, 2) node indices of the two-noded elements
+    ds, k0, t0 : element lengths, initial curvatures and reference tangents (element frame)
+    root, parent_elem, parent_node, elem_child, elem_sign : the tree from the support
+    node_frame0 : (n_nodes, 3, 3) master frame of each node in the reference state
+    rot_a, rot_b : constant rotations element-end frame -> node master frame
+    node_mass : (n_nodes, 6, 6) lumped sectional mass of each node's dual cell (local frame)
+    follower_load, dead_load : (n_nodes, 6) loads per node (local, global)
+    """
+
+    def __init__(self, model: Model):
+        self.model = model
+        if len(model.supports) != 1 or model.supports[0].kind == "pinned":
+            raise InputError(model.source, "supports",
+                             "exactly one clamped or prescribed support for intrinsic beams (an open tree on one root)",
+                             [f"{s.name} ({s.kind})" for s in model.supports])
+        mesh = build_mesh(model)
+        self.mesh = mesh
+        nn = mesh.nodes_per_element
+        # split higher-order elements into two-noded segments
+        segs, seg_member, seg_s = [], [], []
+        for e, con in enumerate(mesh.connectivity):
+            s0, s1 = mesh.element_s[e]
+            ss = np.linspace(s0, s1, nn)
+            for k in range(nn - 1):
+                segs.append((con[k], con[k + 1]))
+                seg_member.append(mesh.element_member[e])
+                seg_s.append((ss[k], ss[k + 1]))
+        conn = np.array(segs, dtype=int)
+        emember = np.array(seg_member)
+        es = np.array(seg_s)
+        self.connectivity = conn
+        ne = len(conn)
+        nnode = mesh.n_nodes
+        self.n_elements, self.n_nodes = ne, nnode
+        self.x0 = mesh.node_positions
+
+        # element reference frames at both ends
+        fr_a = np.empty((ne, 3, 3))
+        fr_b = np.empty((ne, 3, 3))
+        for im, geo in enumerate(mesh.geometries):
+            sel = emember == im
+            fr_a[sel] = geo.frame(es[sel, 0])
+            fr_b[sel] = geo.frame(es[sel, 1])
+        ds = es[:, 1] - es[:, 0]
+        self.ds = ds
+        self.k0 = log_so3(np.swapaxes(fr_a, -1, -2) @ fr_b) / ds[:, None]  # initial curvature, element frame
+        # reference tangent t = H1(k ds)^-1 Lambda_a^T (X_b - X_a) (e1 for straight and circular members)
+        chord = np.einsum("eji,ej->ei", fr_a, self.x0[conn[:, 1]] - self.x0[conn[:, 0]])
+        self.t0 = np.einsum("eij,ej->ei", tangent_inverse(self.k0 * ds[:, None]), chord / ds[:, None])
+
+        # tree from the single support
+        root = mesh.point_nodes[model.supports[0].point]
+        self.root = root
+        adj = [[] for _ in range(nnode)]
+        for e, (a, b) in enumerate(conn):
+            adj[a].append(e)
+            adj[b].append(e)
+        parent_elem = -np.ones(nnode, dtype=int)
+        parent_node = -np.ones(nnode, dtype=int)
+        order = [root]
+        seen = np.zeros(nnode, dtype=bool)
+        seen[root] = True
+        used = np.zeros(ne, dtype=bool)
+        queue = deque([root])
+        while queue:
+            n = queue.popleft()
+            for e in adj[n]:
+                if used[e]:
+                    continue
+                used[e] = True
+                other = conn[e, 1] if conn[e, 0] == n else conn[e, 0]
+                if seen[other]:
+                    raise InputError(model.source, "members",
+                                     "an open tree of members (intrinsic beams cannot close a loop)")
+                seen[other] = True
+                parent_elem[other], parent_node[other] = e, n
+                order.append(other)
+                queue.append(other)
+        if not seen.all():
+            raise InputError(model.source, "members", "every member connected to the support")
+        self.parent_elem, self.parent_node = parent_elem, parent_node
+        self.bfs_order = np.array(order)
+        # master frame of each node: the parent element's frame at that node (root: first element)
+        node_frame = np.empty((nnode, 3, 3))
+        for n in range(nnode):
+            e = parent_elem[n] if n != root else adj[root][0]
+            node_frame[n] = fr_a[e] if conn[e, 0] == n else fr_b[e]
+        self.node_frame0 = node_frame
+        # constant rotations element end frame -> node master frame: R = Lambda_node^T Lambda_elem_end
+        self.rot_a = np.swapaxes(node_frame[conn[:, 0]], -1, -2) @ fr_a
+        self.rot_b = np.swapaxes(node_frame[conn[:, 1]], -1, -2) @ fr_b
+        # direction: +1 if the element's first node is its parent (nearer the root)
+        child = np.where(parent_elem[conn[:, 1]] == np.arange(ne), conn[:, 1], conn[:, 0])
+        self.elem_child = child
+        self.elem_sign = np.where(child == conn[:, 1], 1.0, -1.0)
+
+        # state layout
+        free_nodes = np.array([n for n in range(nnode) if n != root], dtype=int)  # all but the root
+        self.free_nodes = free_nodes
+        node_slot = -np.ones(nnode, dtype=int)
+        node_slot[free_nodes] = np.arange(len(free_nodes))
+        self.node_slot = node_slot
+
+        # sections: compliance and mass
+        secs = [model.sections[model.members[m].section] for m in emember]
+        self.compliance = np.array([s.compliance for s in secs])
+        self.compliance = 0.5 * (self.compliance + np.swapaxes(self.compliance, -1, -2))
+        smass = np.array([s.mass_matrix for s in secs])
+        # lumped nodal mass: sum over attached elements of (ds/2) R6 M_s R6^T
+        node_mass = np.zeros((nnode, 6, 6))
+        for rot, idx in ((self.rot_a, conn[:, 0]), (self.rot_b, conn[:, 1])):
+            r6 = np.zeros((ne, 6, 6))
+            r6[:, :3, :3] = rot
+            r6[:, 3:, 3:] = rot
+            np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
+        self.node_mass = node_mass
+        self._pairs = {}
+        self._setup_loads()
+
+    def _setup_loads(self):
+        model, mesh = self.model, self.mesh
+        nnode = self.n_nodes
+        follower = np.zeros((nnode, 6))
+        dead = np.zeros((nnode, 6))  # global force, global moment
+        member_index = {m.name: i for i, m in enumerate(model.members)}
+        seg_member = np.array([mesh.element_member[e] for e in range(len(mesh.connectivity))
+                               for _ in range(mesh.nodes_per_element - 1)])
+        for load in model.loads:
+            off = 0 if load.kind.endswith("force") else 3
+            if load.kind.startswith("point"):
+                nodes = np.array([mesh.point_nodes[load.target]])
+                weights = np.array([1.0])
+            else:
+                sel = np.nonzero(seg_member == member_index[load.target])[0]
+                nodes = self.connectivity[sel].ravel()
+                weights = np.repeat(0.5 * self.ds[sel], 2)
+            for n, w in zip(nodes, weights):
+                if load.follower:  # constant in the local frame: its initial components there
+                    follower[n, off:off + 3] += w * self.node_frame0[n].T @ load.value
+                else:
+                    dead[n, off:off + 3] += w * load.value
+        self.follower_load = follower
+        self.dead_load = dead
+        self.gravity = np.asarray(model.gravity, float)
+        self.has_dead = bool(np.any(dead) or np.any(self.gravity))
+
+    def _relative_transforms(self, eps):
+        """Per non-root node: rotation parent-master -> node-master frame and offset (parent frame)."""
+        kk = self.k0 + eps[:, 3:]
+        psi = kk * self.ds[:, None]
+        h0 = form_matrix(FORM_Q, psi)
+        h1 = self.ds[:, None, None] * form_matrix(FORM_T, psi)
+        tau = self.t0 + eps[:, :3]
+        d_ab = np.einsum("eij,ej->ei", h1, tau)  # a -> b offset, frame of element at a
+        sgn = self.elem_sign
+        # from parent end to child end, in element frame at parent end
+        rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
+        off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("eji,ej->ei", h0, d_ab))
+        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)  # elem end -> node master (parent)
+        rot_chi = np.where(sgn[:, None, None] > 0, self.rot_b, self.rot_a)
+        node_rel = rot_par @ rel_rot @ np.swapaxes(rot_chi, -1, -2)
+        node_off = np.einsum("eij,ej->ei", rot_par, off)
+        return node_rel, node_off, h0, psi
+
+    def kinematics_from_strains(self, eps, root_rotation=None, root_position=None):
+        """Global frames (n_nodes, 3, 3) and positions (n_nodes, 3) of the nodes from element strains.
+
+        The output equation (paper Eq. 8 and 12): constant-strain elements integrated exactly
+        with H0/H1 along the tree, composed by pointer jumping (log2 depth vectorised passes,
+        no loop over elements). ``eps`` may be complex (complex-step differentiation).
+        """
+        node_rel, node_off, _, _ = self._relative_transforms(eps)
+        nnode = self.n_nodes
+        rot = np.empty((nnode, 3, 3), dtype=eps.dtype)
+        off = np.empty((nnode, 3), dtype=eps.dtype)
+        anc = self.parent_node.copy()
+        pe = self.parent_elem
+        nonroot = anc >= 0
+        rot[nonroot] = node_rel[pe[nonroot]]
+        off[nonroot] = node_off[pe[nonroot]]
+        r0 = self.node_frame0[self.root] if root_rotation is None else root_rotation
+        x0 = self.x0[self.root] if root_position is None else root_position
+        rot[self.root] = r0
+        off[self.root] = x0
+        anc[self.root] = self.root
+        done = ~nonroot
+        while not done.all():
+            a = anc
+            # compose with the ancestor's transform where the ancestor is not yet resolved to the root
+            new_rot = rot[a] @ rot
+            new_off = off[a] + np.einsum("nij,nj->ni", rot[a], off)
+            upd = ~done
+            rot[upd] = new_rot[upd]
+            off[upd] = new_off[upd]
+            done_new = done | done[a]
+            anc = np.where(upd, anc[a], anc)
+            done = done_new
+        return rot, off
+
+    def root_velocity(self, t: float):
+        """(V, Omega) of the root in its local frame at time t, and its global rotation and position."""
+        sup = self.model.supports[0]
+        lam0 = self.node_frame0[self.root]
+        x0 = self.x0[self.root] + sup.displacement
+        r = sup.rotation.copy()
+        v = np.zeros(6)
+        if sup.kind == "prescribed" and sup.motion is not None:
+            d, dd, _, rr, rd, _ = sup.motion.evaluate(t)
+            x0 = x0 + d
+            r = r + rr
+            rot = form_matrix(FORM_Q, r) @ lam0
+            v[:3] = rot.T @ dd
+            v[3:] = lam0.T @ (form_matrix(FORM_T, r).T @ rd)
+        else:
+            rot = form_matrix(FORM_Q, r) @ lam0
+        return v, rot, x0
+
+    def _ancestor_pairs(self, loaded):
+        """(node, element) pairs: every element on the path from each loaded node to the root (cached)."""
+        if loaded not in self._pairs:
+            pairs_node, pairs_elem = [], []
+            for i in loaded:
+                k = i
+                while k != self.root:
+                    pairs_node.append(i)
+                    pairs_elem.append(self.parent_elem[k])
+                    k = self.parent_node[k]
+            self._pairs[loaded] = (np.array(pairs_node, dtype=int), np.array(pairs_elem, dtype=int))
+        return self._pairs[loaded]
