@@ -105,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file")
     s.add_argument("--formulation", help="override every member's formulation: d (displacement-based) or i (intrinsic)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance (default 1e-10)")
-    s.add_argument("--max-iterations", type=int, default=40, help="Newton iterations per load step (default 40)")
+    s.add_argument("--max-iterations", type=int, default=None,
+                   help="iterations per load step (default: 40 for Newton, 400 for the s-beam fixed point)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.set_defaults(func=_cmd_static)
 
@@ -126,7 +127,7 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     for opt in ("count", "max_iterations"):
-        if getattr(args, opt, 1) < 1:
+        if (getattr(args, opt, 1) or 1) < 1:
             print(f"flexflight: error: command line: --{opt.replace('_', '-')}: expected an integer >= 1",
                   file=sys.stderr)
             return 2

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from flexflight.beams.dbeam import DBeam
 from flexflight.beams.ibeam import IBeam
+from flexflight.beams.sbeam import SBeam
 
-FORMULATIONS = {"d": DBeam(), "i": IBeam()}
+FORMULATIONS = {"d": DBeam(), "i": IBeam(), "s": SBeam()}
 
 
 def discretize(model):

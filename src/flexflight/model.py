@@ -25,7 +25,7 @@ import numpy as np
 
 #: Formulation codes a member may name. The mapping from code to implementation
 #: lives in :mod:`flexflight.formulations`.
-FORMULATION_CODES = ("d", "i")
+FORMULATION_CODES = ("d", "i", "s")
 
 #: formulation of a member whose file does not name one: intrinsic beams, the paper's
 #: recommendation for wings (geometrically nonlinear, quadratic, constant matrices)

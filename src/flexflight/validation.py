@@ -192,12 +192,12 @@ def pai_upright(formulation: str = "i") -> list[Check]:
 
 #: every validation case and the formulations it is run with, in the order reported
 CASES = (
-    (bend45_dead, ("d", "i")),
+    (bend45_dead, ("d", "i", "s")),
     (bend45_follower, ("i",)),
-    (tip_moment_circle, ("d", "i")),
+    (tip_moment_circle, ("d", "i", "s")),
     (cantilever_modes, ("d",)),
-    (pai_horizontal, ("d", "i")),
-    (pai_upright, ("d", "i")),
+    (pai_horizontal, ("d", "i", "s")),
+    (pai_upright, ("d", "i", "s")),
 )
 
 

@@ -74,6 +74,12 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     t_start = time.perf_counter()
     system = discretize(model) if system is None else system
+    if not getattr(system, "supports_dynamics", True):
+        from flexflight.errors import InputError
+
+        raise InputError(model.source, "members.*.formulation",
+                         "a formulation with nonlinear dynamics, 'd' or 'i' (s-beams: statics and modes so far)",
+                         system.formulation_code if hasattr(system, "formulation_code") else None)
     if getattr(system, "order", 2) == 1:
         return _implicit_midpoint(model, system, t_end=t_end, dt=dt, x0=q0, tol=tol,
                                   max_iterations=max_iterations, load_factor=load_factor,

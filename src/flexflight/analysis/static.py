@@ -94,7 +94,7 @@ def _newton(system, q, lam, *, tol, max_iterations, max_rotation_increment):
     return q, False, max_iterations, history
 
 
-def solve_static(model, *, system=None, tol: float = 1e-10, max_iterations: int = 40,
+def solve_static(model, *, system=None, tol: float = 1e-10, max_iterations: int | None = None,
                  max_rotation_increment: float = 1.0,
                  min_step: float = 1.0 / 1024, raise_on_failure: bool = True) -> StaticResult:
     """Static equilibrium of ``model`` under all its loads and gravity.
@@ -111,8 +111,9 @@ def solve_static(model, *, system=None, tol: float = 1e-10, max_iterations: int 
         Re-use an existing discretisation of ``model``.
     tol : float
         Relative residual tolerance.
-    max_iterations : int
-        Newton iterations allowed per load step.
+    max_iterations : int, optional
+        Iterations allowed per load step (default: the discretisation's
+        ``default_max_iterations``, 40 for Newton, more for fixed-point iterations).
     max_rotation_increment : float
         Cap on the largest nodal rotation change of one Newton update [rad].
     min_step : float
@@ -127,6 +128,8 @@ def solve_static(model, *, system=None, tol: float = 1e-10, max_iterations: int 
 
     t0 = time.perf_counter()
     system = discretize(model) if system is None else system
+    if max_iterations is None:
+        max_iterations = getattr(system, "default_max_iterations", 40)
     if not model.supports:
         from flexflight.errors import InputError
 

@@ -56,6 +56,7 @@ class BeamTree:
                 seg_s.append((ss[k], ss[k + 1]))
         conn = np.array(segs, dtype=int)
         emember = np.array(seg_member)
+        self.elem_member = emember  # member index of each two-noded element
         es = np.array(seg_s)
         self.connectivity = conn
         ne = len(conn)
@@ -174,53 +175,58 @@ class BeamTree:
         self.has_dead = bool(np.any(dead) or np.any(self.gravity))
 
     def _relative_transforms(self, eps):
-        """Per non-root node: rotation parent-master -> node-master frame and offset (parent frame)."""
-        kk = self.k0 + eps[:, 3:]
+        """Per element: rotation parent-master -> child-master node frame and offset (parent frame).
+
+        ``eps`` is (..., ne, 6); leading axes are a batch.
+        """
+        kk = self.k0 + eps[..., 3:]
         psi = kk * self.ds[:, None]
         h0 = form_matrix(FORM_Q, psi)
         h1 = self.ds[:, None, None] * form_matrix(FORM_T, psi)
-        tau = self.t0 + eps[:, :3]
-        d_ab = np.einsum("eij,ej->ei", h1, tau)  # a -> b offset, frame of element at a
+        tau = self.t0 + eps[..., :3]
+        d_ab = np.einsum("...ij,...j->...i", h1, tau)  # a -> b offset, frame of element at a
         sgn = self.elem_sign
         # from parent end to child end, in element frame at parent end
         rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
-        off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("eji,ej->ei", h0, d_ab))
+        off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("...ji,...j->...i", h0, d_ab))
         rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)  # elem end -> node master (parent)
         rot_chi = np.where(sgn[:, None, None] > 0, self.rot_b, self.rot_a)
         node_rel = rot_par @ rel_rot @ np.swapaxes(rot_chi, -1, -2)
-        node_off = np.einsum("eij,ej->ei", rot_par, off)
+        node_off = np.einsum("eij,...ej->...ei", rot_par, off)
         return node_rel, node_off, h0, psi
 
     def kinematics_from_strains(self, eps, root_rotation=None, root_position=None):
-        """Global frames (n_nodes, 3, 3) and positions (n_nodes, 3) of the nodes from element strains.
+        """Global frames (..., n_nodes, 3, 3) and positions (..., n_nodes, 3) of the nodes from strains.
 
         The output equation (paper Eq. 8 and 12): constant-strain elements integrated exactly
         with H0/H1 along the tree, composed by pointer jumping (log2 depth vectorised passes,
-        no loop over elements). ``eps`` may be complex (complex-step differentiation).
+        no loop over elements). ``eps`` is (..., ne, 6), leading axes a batch; it may be
+        complex (complex-step differentiation).
         """
+        eps = np.asarray(eps)
         node_rel, node_off, _, _ = self._relative_transforms(eps)
+        batch = eps.shape[:-2]
         nnode = self.n_nodes
-        rot = np.empty((nnode, 3, 3), dtype=eps.dtype)
-        off = np.empty((nnode, 3), dtype=eps.dtype)
+        rot = np.empty(batch + (nnode, 3, 3), dtype=node_rel.dtype)
+        off = np.empty(batch + (nnode, 3), dtype=node_rel.dtype)
         anc = self.parent_node.copy()
         pe = self.parent_elem
         nonroot = anc >= 0
-        rot[nonroot] = node_rel[pe[nonroot]]
-        off[nonroot] = node_off[pe[nonroot]]
-        r0 = self.node_frame0[self.root] if root_rotation is None else root_rotation
-        x0 = self.x0[self.root] if root_position is None else root_position
-        rot[self.root] = r0
-        off[self.root] = x0
+        rot[..., nonroot, :, :] = node_rel[..., pe[nonroot], :, :]
+        off[..., nonroot, :] = node_off[..., pe[nonroot], :]
+        rot[..., self.root, :, :] = self.node_frame0[self.root] if root_rotation is None else root_rotation
+        off[..., self.root, :] = self.x0[self.root] if root_position is None else root_position
         anc[self.root] = self.root
         done = ~nonroot
         while not done.all():
             a = anc
             # compose with the ancestor's transform where the ancestor is not yet resolved to the root
-            new_rot = rot[a] @ rot
-            new_off = off[a] + np.einsum("nij,nj->ni", rot[a], off)
+            rot_a = rot[..., a, :, :]
+            new_rot = rot_a @ rot
+            new_off = off[..., a, :] + np.einsum("...nij,...nj->...ni", rot_a, off)
             upd = ~done
-            rot[upd] = new_rot[upd]
-            off[upd] = new_off[upd]
+            rot[..., upd, :, :] = new_rot[..., upd, :, :]
+            off[..., upd, :] = new_off[..., upd, :]
             done_new = done | done[a]
             anc = np.where(upd, anc[a], anc)
             done = done_new
