@@ -15,7 +15,6 @@ from flexflight.analysis.dynamics import simulate
 from flexflight.analysis.modes import modes
 from flexflight.analysis.static import solve_static
 from flexflight.beams.sbeam import SBeam, SBeamSystem
-from flexflight.errors import InputError
 from helpers import fd_jacobian, shipped
 from test_ibeam import SIMO_VU_QUOC, arc_model, tree_model
 
@@ -140,7 +139,83 @@ def test_classical_no_shear_option_is_close_for_a_slender_bend():
     assert 0 < np.abs(with_shear.points["tip"] - without.points["tip"]).max() < 0.01
 
 
-def test_dynamics_is_refused_clearly():
-    model = shipped("cantilever_modes", elements=4).with_formulation("s")
-    with pytest.raises(InputError, match="formulation"):
-        simulate(model, t_end=0.01, dt=0.001)
+# --------------------------------------------------------------------------------------
+# dynamics (Eq. 19-20)
+
+
+@pytest.mark.parametrize("name", ["arc2", "tree"])
+def test_inertial_forces_satisfy_lagranges_equations(name):
+    """sum J^T (M dW/dt + gyro) = d/dt dT/d eps_dot - dT/d eps along eps(t) = eps + t eps_dot + t^2 eps_ddot / 2.
+
+    Nested central differences of the kinetic energy (steps 1e-5, 1e-6): agreement to 1e-5 is
+    their truncation/round-off level.
+    """
+    sys_ = SBeamSystem(MODELS[name]())
+    rng = np.random.default_rng(0)
+    e, ed, edd = (rng.normal(size=sys_.n_dof) * c for c in (0.02, 0.5, 2.0))
+
+    def dt_ded(e_, ed_):
+        return fd_jacobian(lambda x: np.array([sys_.kinetic_energy(e_, x)]), ed_)[0]
+
+    h = 1e-5
+    lhs = (dt_ded(e + h * ed + 0.5 * h**2 * edd, ed + h * edd) - dt_ded(e - h * ed + 0.5 * h**2 * edd, ed - h * edd)) / (
+        2 * h)
+    lagrange = lhs - fd_jacobian(lambda x: np.array([sys_.kinetic_energy(x, ed)]), e)[0]
+    fin = sys_.inertial_force(e, ed, edd, 0.0)
+    assert np.abs(fin - lagrange).max() <= 1e-5 * np.abs(lagrange).max()
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_analytic_kinematic_jacobian_matches_complex_step(name):
+    sys_ = SBeamSystem(MODELS[name]())
+    e = _random_strains(sys_, 5)
+    a, b = sys_.local_jacobian(e), sys_.kinematic_jacobian(e, local=True)
+    assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+
+
+def _soft_cantilever(elements):
+    model = shipped("cantilever_modes", elements=elements, nodes_per_element=2)
+    sec = dataclasses.replace(model.sections["strip"], stiffness=np.diag([1e5, 1e5, 1e5, 100.0, 100.0, 400.0]),
+                              inertia=np.diag([2e-4, 1e-4, 1e-4]))
+    return dataclasses.replace(model, sections={"strip": sec})
+
+
+def test_large_free_vibration_agrees_with_i_beams():
+    """20 % tip deflection released: s (generalised alpha on Eq. 20) and i (mid-point on Eq. 24) beams
+    share kinematics and lumped masses; their tips agree to 1e-4 m over a period (measured 7e-5 m)."""
+    from flexflight.model import Load
+
+    model = _soft_cantilever(10)
+    loaded = dataclasses.replace(model, loads=(Load(name="p", kind="point_force", target="tip",
+                                                    value=[0, 0, 60.0]),))
+    period = 1 / modes(model.with_formulation("i"), count=1).frequencies_hz[0]
+    tips = {}
+    for f in "si":
+        start = solve_static(loaded.with_formulation(f)).state
+        hist = simulate(model.with_formulation(f), t_end=period, dt=period / 150, rho_inf=1.0, q0=start)
+        tips[f] = hist.point_history("tip")
+        if f == "s":
+            sys_ = hist.system
+            energy = np.array([sys_.strain_energy(q) + sys_.kinetic_energy(q, v) for q, v in zip(hist.q, hist.v)])
+            assert (energy.max() - energy.min()) / energy[0] < 1e-3  # rho_inf = 1: no numerical damping
+    assert tips["s"][:, 2].min() < -0.18  # it swung through
+    assert np.abs(tips["s"] - tips["i"]).max() < 1e-4
+
+
+def test_moving_base_agrees_with_i_beams():
+    """Pai's strip on a 32 Hz base (V_base = 0.3414 m/s), 20 elements, one period from rest:
+    the tip out-of-plane motion of s- and i-beams agrees to 1 % (0.1 % measured at 40 elements
+    over three periods)."""
+    from flexflight.model import HarmonicMotion, Support
+
+    f = 32.0
+    motion = HarmonicMotion(frequency_hz=f, translation_amplitude=[0, 0.3414 / (2 * np.pi * f), 0], phase=np.pi / 2)
+    base = dataclasses.replace(shipped("pai_upright", elements=20),
+                               supports=(Support(name="base", point="root", kind="prescribed", motion=motion),))
+    tips = {}
+    for form in "si":
+        model = base.with_formulation(form)
+        eq = solve_static(model)
+        hist = simulate(model, t_end=1 / f, dt=0.01 / f, q0=eq.state, system=eq.system, rho_inf=1.0, tol=1e-10)
+        tips[form] = hist.point_history("tip")[:, 1]
+    assert np.abs(tips["s"] - tips["i"]).max() <= 0.01 * np.abs(tips["i"]).max()

@@ -46,9 +46,7 @@ class TimeHistory:
     def point_history(self, name: str) -> np.ndarray:
         """Positions of a named point over time, (n_times, 3)."""
         node = self.system.mesh.point_nodes[name]
-        if getattr(self.system, "order", 2) == 1:
-            return np.array([self.system.node_positions(x, t)[node] for x, t in zip(self.q, self.t)])
-        return self.system.x0[node] + self.q[:, 6 * node: 6 * node + 3]
+        return np.array([self.system.node_positions(x, t)[node] for x, t in zip(self.q, self.t)])
 
 
 def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v0=None, system=None,
@@ -98,27 +96,13 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     lf = (lambda t: 1.0) if load_factor is None else load_factor
 
-    def external(qq, t):
-        if not model.loads and not np.any(model.gravity):
-            return np.zeros(n), None
-        return system.external(qq, load_scale=lf(t))
-
     # consistent initial acceleration: M a = f_ext - f_int - f_in(q, v, 0)
-    acc = np.zeros(n)
-    acc[fixed] = ap
-    fi, _ = system.internal(q, tangent=False)
-    fe, _ = external(q, 0.0)
-    rhs = fe - fi - system.inertial_force(q, v, acc)
-    mmat = system.mass_matrix(q).tocsc()
-    acc[free] += spla.spsolve(mmat[free][:, free], rhs[free])
+    acc = system.initial_acceleration(q, v, 0.0, lf(0.0))
     aux = acc.copy()
 
     nsteps = int(round(t_end / dt))
     ts, qs, vs, accs, iters = [0.0], [q.copy()], [v.copy()], [acc.copy()], [0]
-    # round-off level of the internal forces (stiff axial terms times positions): a residual
-    # below it cannot be reduced further
-    k0 = system.internal(q)[1]
-    floor = 10 * np.finfo(float).eps * np.abs(k0.diagonal()).max() * max(np.abs(system.x0).max(initial=1.0), 1.0)
+    floor = system.residual_floor(q)
     cq = (1 - am) / ((1 - af) * beta * h * h)
     cv = gam / (beta * h)
     for k in range(1, nsteps + 1):
@@ -131,25 +115,16 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
         acc_new = ((1 - am) * aux_new + am * aux - af * acc) / (1 - af)
         q_new[fixed], v_new[fixed], acc_new[fixed] = qp, vp, ap
         for it in range(max_iterations + 1):
-            fi, _ = system.internal(q_new, tangent=False)
-            fe, _ = external(q_new, t)
-            fin = system.inertial_force(q_new, v_new, acc_new)
-            r = (fin + fi - fe)[free]
             # relative to the force levels of this iterate (not to the predictor's residual)
-            scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(fin[free]), 1e-300)
+            r, scale = system.dynamic_residual(q_new, v_new, acc_new, t, lf(t))
             rel = np.linalg.norm(r) / scale
             if rel <= tol or np.linalg.norm(r) <= floor:
                 break
             if it == max_iterations or not np.isfinite(rel):
                 raise NotConvergedError(f"time step {k} (t = {t:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
-            _, ki = system.internal(q_new)
-            _, ke = external(q_new, t)
-            _, kin, cin = system.inertial(q_new, v_new, acc_new)
-            jac = ki + kin + cv * cin + cq * system.mass_matrix(q_new)
-            if ke is not None:
-                jac = jac - ke
-            dq = spla.spsolve(jac.tocsc()[free][:, free], -r)
+            jac = system.dynamic_matrix(q_new, v_new, acc_new, t, lf(t), cq, cv)
+            dq = spla.spsolve(jac, -r)
             q_new[free] += dq
             v_new[free] += cv * dq
             acc_new[free] += cq * dq

@@ -51,6 +51,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from flexflight.beams.mesh import Mesh, build_mesh, lagrange
 from flexflight.model import Model
@@ -470,6 +471,49 @@ class DBeamSystem:
         """Global translational components (n_nodes, 3, n_modes) of mode shapes."""
         return shapes.reshape(self.n_nodes, NDOF_NODE, -1)[:, :3]
 
+    # ------------------------------------------------------------------ dynamics hooks
+    def _external_dyn(self, q, load_scale):
+        if not self.model.loads and not np.any(self.gravity):
+            return np.zeros(self.n_dof), None
+        return self.external(q, load_scale=load_scale)
+
+    def initial_acceleration(self, q, v, t, load_scale):
+        """Accelerations consistent with the equations of motion at (q, v, t)."""
+        free = self.free_dofs
+        acc = np.zeros(self.n_dof)
+        acc[self.fixed_dofs] = self.prescribed(t)[2]
+        fi, _ = self.internal(q, tangent=False)
+        fe, _ = self._external_dyn(q, load_scale)
+        rhs = fe - fi - self.inertial_force(q, v, acc)
+        mmat = self.mass_matrix(q).tocsc()
+        acc[free] += spla.spsolve(mmat[free][:, free], rhs[free])
+        return acc
+
+    def dynamic_residual(self, q, v, a, t, load_scale):
+        """Equations of motion f_in + f_int - f_ext on the free dofs, and their force scale."""
+        free = self.free_dofs
+        fi, _ = self.internal(q, tangent=False)
+        fe, _ = self._external_dyn(q, load_scale)
+        fin = self.inertial_force(q, v, a)
+        scale = max(np.linalg.norm(fe[free]), np.linalg.norm(fi[free]), np.linalg.norm(fin[free]), 1e-300)
+        return (fin + fi - fe)[free], scale
+
+    def dynamic_matrix(self, q, v, a, t, load_scale, cq, cv):
+        """Exact iteration matrix K + K_in + cv C_in + cq M - K_load on the free dofs."""
+        free = self.free_dofs
+        _, ki = self.internal(q)
+        _, ke = self._external_dyn(q, load_scale)
+        _, kin, cin = self.inertial(q, v, a)
+        jac = ki + kin + cv * cin + cq * self.mass_matrix(q)
+        if ke is not None:
+            jac = jac - ke
+        return jac.tocsc()[free][:, free]
+
+    def residual_floor(self, q):
+        """Round-off level of the internal forces (stiff axial terms times positions)."""
+        k0 = self.internal(q)[1]
+        return 10 * np.finfo(float).eps * np.abs(k0.diagonal()).max() * max(np.abs(self.x0).max(initial=1.0), 1.0)
+
     # ------------------------------------------------------------------ supports
     def _setup_supports(self):
         fixed, values, motions = [], [], []
@@ -533,7 +577,7 @@ class DBeamSystem:
         q[self.fixed_dofs] = qp
         return q
 
-    def node_positions(self, q: np.ndarray) -> np.ndarray:
+    def node_positions(self, q: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self.x0 + q.reshape(-1, NDOF_NODE)[:, :3]
 
     def point_positions(self, q: np.ndarray) -> dict:

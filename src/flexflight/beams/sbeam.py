@@ -53,7 +53,7 @@ import scipy.sparse as sp
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import FORM_T, cross, form_jacobian, form_matrix, unskew
+from flexflight.rotations import FORM_Q, FORM_T, cross, form_jacobian, form_matrix, skew, unskew
 
 _CSTEP = 1e-30
 
@@ -81,7 +81,7 @@ class SBeamSystem(BeamTree):
     """A discretised strain-based beam tree. State: the element strains, (ne * 6,)."""
 
     order = 2
-    supports_dynamics = False
+    supports_dynamics = True
 
     def __init__(self, model: Model, *, jacobian: str = "constant", shear: bool = True):
         super().__init__(model)
@@ -107,6 +107,7 @@ class SBeamSystem(BeamTree):
         nm = self.node_mass
         self._s_loc = np.stack([nm[:, 5, 1], nm[:, 3, 2], nm[:, 4, 0]], axis=1)
         self._m_node = nm[:, 0, 0]
+        self._dyn_cache = None
 
     # ------------------------------------------------------------------ loads
     def _nodal_loads(self, frames, lam):
@@ -125,30 +126,43 @@ class SBeamSystem(BeamTree):
         eps = np.asarray(eps)
         frames, pos = self.kinematics_from_strains(eps, *self._root_pose())
         f, m = self._nodal_loads(frames, lam)
-        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
-        batch = eps.shape[:-2]
-        ne = self.n_elements
-        fsub = np.zeros(batch + (ne, 3), dtype=f.dtype)
-        mtot = np.zeros(batch + (ne, 3), dtype=f.dtype)
-        np.add.at(fsub, (Ellipsis, pe, slice(None)), f[..., pn, :])
-        np.add.at(mtot, (Ellipsis, pe, slice(None)), m[..., pn, :] + cross(pos[..., pn, :], f[..., pn, :]))
-        rc = pos[..., self.elem_child, :]
-        msub = mtot - cross(rc, fsub)
+        return self._project(eps, frames, pos, f, m)
+
+    def _element_rates(self, eps, frames):
+        """Per element: the frame A at its root-side end and the maps of its strain increments.
+
+        Returns (A, G_gam, G_kap, D_kap): the far-end displacement is A (G_gam dgamma + G_kap dkappa)
+        and the rotation of everything beyond it is A D_kap dkappa (global), with
+        G_gam = D_kap = sigma ds T(sigma psi), G_kap = ds^2 J_T(sigma psi; tau).
+        """
         sgn = self.elem_sign
         par = self.parent_node[self.elem_child]
         rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)
         a_frame = frames[..., par, :, :] @ rot_par
-        af = np.einsum("...eji,...ej->...ei", a_frame, fsub)  # A^T F
-        am = np.einsum("...eji,...ej->...ei", a_frame, msub)  # A^T M
         psi = (self.k0 + eps[..., 3:]) * self.ds[:, None]
         spsi = sgn[:, None] * psi
         tau = self.t0 + eps[..., :3]
-        tmat = form_matrix(FORM_T, spsi)
-        jt = form_jacobian(FORM_T, spsi, tau)
-        ds = self.ds[:, None]
-        q_gam = sgn[:, None] * ds * np.einsum("...eji,...ej->...ei", tmat, af)
-        q_kap = ds**2 * np.einsum("...eji,...ej->...ei", jt, af) + sgn[:, None] * ds * np.einsum(
-            "...eji,...ej->...ei", tmat, am)
+        ds = self.ds[:, None, None]
+        g_gam = sgn[:, None, None] * ds * form_matrix(FORM_T, spsi)
+        g_kap = ds**2 * form_jacobian(FORM_T, spsi, tau)
+        return a_frame, g_gam, g_kap
+
+    def _project(self, eps, frames, pos, f, m):
+        """Generalised forces on the strains of global nodal forces f and moments m (virtual work)."""
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        batch = eps.shape[:-2]
+        ne = self.n_elements
+        dtype = np.result_type(f.dtype, eps.dtype)
+        fsub = np.zeros(batch + (ne, 3), dtype=dtype)
+        mtot = np.zeros(batch + (ne, 3), dtype=dtype)
+        np.add.at(fsub, (Ellipsis, pe, slice(None)), f[..., pn, :])
+        np.add.at(mtot, (Ellipsis, pe, slice(None)), m[..., pn, :] + cross(pos[..., pn, :], f[..., pn, :]))
+        msub = mtot - cross(pos[..., self.elem_child, :], fsub)
+        a_frame, g_gam, g_kap = self._element_rates(eps, frames)
+        af = np.einsum("...eji,...ej->...ei", a_frame, fsub)  # A^T F
+        am = np.einsum("...eji,...ej->...ei", a_frame, msub)  # A^T M
+        q_gam = np.einsum("...eji,...ej->...ei", g_gam, af)
+        q_kap = np.einsum("...eji,...ej->...ei", g_kap, af) + np.einsum("...eji,...ej->...ei", g_gam, am)
         return np.concatenate([q_gam, q_kap], axis=-1)
 
     def _root_pose(self):
@@ -186,21 +200,24 @@ class SBeamSystem(BeamTree):
         return {name: pos[i] for name, i in self.mesh.point_nodes.items()}
 
     def node_positions(self, eps_flat, t: float = 0.0) -> np.ndarray:
-        return self.kinematics_from_strains(eps_flat.reshape(self.n_elements, NS), *self._root_pose())[1]
+        x0, c0, _, _ = self._root_motion(t)
+        return self.kinematics_from_strains(eps_flat.reshape(self.n_elements, NS), c0, x0)[1]
 
     def strains(self, eps_flat):
         return eps_flat.reshape(self.n_elements, NS)
 
-    def kinematic_jacobian(self, eps_flat, *, local: bool = True):
+    def kinematic_jacobian(self, eps_flat, *, local: bool = True, t: float | None = None):
         """d(displacement, rotation) of every node / d(free strains): (n_nodes, 6, n_free).
 
-        In each node's local frame (``local``) or in global axes; by complex step.
+        In each node's local frame (``local``) or in global axes; by complex step; with the
+        root pose of time ``t`` (default: the static pose).
         """
         free = self.free_dofs
         nf = len(free)
         batch = np.repeat(eps_flat.reshape(1, -1).astype(complex), nf, axis=0)
         batch[np.arange(nf), free] += 1j * _CSTEP
-        frames, pos = self.kinematics_from_strains(batch.reshape(nf, self.n_elements, NS), *self._root_pose())
+        pose = self._root_pose() if t is None else self._root_motion(t)[1::-1]
+        frames, pos = self.kinematics_from_strains(batch.reshape(nf, self.n_elements, NS), *pose)
         c0 = frames.real[0]  # (n_nodes, 3, 3)
         dpos = pos.imag / _CSTEP  # (nf, n_nodes, 3)
         dframe = frames.imag / _CSTEP  # (nf, n_nodes, 3, 3)
@@ -216,9 +233,7 @@ class SBeamSystem(BeamTree):
     def modal_matrices(self, eps_flat):
         """Stiffness K_s - dQ/d eps and mass sum_i J_i^T M_i J_i on the free strains."""
         kmat = self._ks_free.toarray() - self.load_jacobian(eps_flat, 1.0)
-        jac = self.kinematic_jacobian(eps_flat, local=True)  # (n_nodes, 6, nf)
-        mmat = np.einsum("nai,nab,nbj->ij", jac, self.node_mass, jac)
-        return sp.csc_matrix(kmat), sp.csc_matrix(0.5 * (mmat + mmat.T))
+        return sp.csc_matrix(kmat), sp.csc_matrix(self.dynamic_mass_matrix(eps_flat))
 
     def expand_mode_shapes(self, vec, eigenvalues=None, q=None):
         shapes = np.zeros((self.n_dof, vec.shape[1]), dtype=vec.dtype)
@@ -230,6 +245,152 @@ class SBeamSystem(BeamTree):
         """Global translations (n_nodes, 3, n_modes) of strain mode shapes."""
         jac = self.kinematic_jacobian(eps_flat, local=False)
         return np.einsum("nai,im->nam", jac[:, :3], shapes[self.free_dofs])
+
+    # ------------------------------------------------------------------ dynamics (Eq. 19-20)
+    def _root_motion(self, t):
+        """Root pose and its rates at (possibly complex) time t: R0, C0, dR0/dt, omega0 (global)."""
+        sup = self.model.supports[0]
+        lam0 = self.node_frame0[self.root]
+        x0 = self.x0[self.root] + sup.displacement
+        r = sup.rotation.astype(complex) if np.iscomplexobj(t) else sup.rotation.copy()
+        v0 = np.zeros(3, dtype=r.dtype)
+        w0 = np.zeros(3, dtype=r.dtype)
+        if sup.kind == "prescribed" and sup.motion is not None:
+            d, dd, _, rr, rd, _ = sup.motion.evaluate(t)
+            x0 = x0 + d
+            r = r + rr
+            v0 = v0 + dd
+            w0 = form_matrix(FORM_T, r) @ rd  # spatial angular velocity of exp(r~)
+        return x0, form_matrix(FORM_Q, r) @ lam0, v0, w0
+
+    def node_velocities(self, eps, eps_dot, t):
+        """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time.
+
+        Analytic in all arguments (complex-safe): the root's rigid motion plus, for every element
+        between the node and the root, its strain rates carried through the tree.
+        """
+        x0, c0, v0, w0 = self._root_motion(t)
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        a_frame, g_gam, g_kap = self._element_rates(eps, frames)
+        ed = eps_dot
+        drc = np.einsum("...eij,...ej->...ei", a_frame,
+                        np.einsum("...eij,...ej->...ei", g_gam, ed[..., :3])
+                        + np.einsum("...eij,...ej->...ei", g_kap, ed[..., 3:]))
+        dth = np.einsum("...eij,...ej->...ei", a_frame, np.einsum("...eij,...ej->...ei", g_gam, ed[..., 3:]))
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        batch = eps.shape[:-2]
+        dtype = np.result_type(frames.dtype, ed.dtype)
+        v = np.zeros(batch + (self.n_nodes, 3), dtype=dtype)
+        w = np.zeros(batch + (self.n_nodes, 3), dtype=dtype)
+        lever = pos[..., pn, :] - pos[..., self.elem_child[pe], :]
+        np.add.at(v, (Ellipsis, pn, slice(None)), drc[..., pe, :] + cross(dth[..., pe, :], lever))
+        np.add.at(w, (Ellipsis, pn, slice(None)), dth[..., pe, :])
+        v = v + v0 + cross(w0, pos - x0)
+        w = w + w0
+        loc = np.concatenate([np.einsum("...nji,...nj->...ni", frames, v),
+                              np.einsum("...nji,...nj->...ni", frames, w)], axis=-1)
+        return loc, frames, pos
+
+    def inertial_force(self, eps_flat, eps_dot_flat, eps_ddot_flat, t: float):
+        """Generalised inertial forces sum_i J_i^T (M_i dW_i/dt + gyroscopic terms) on the strains.
+
+        dW/dt is the exact total time derivative of the local nodal velocities along
+        (eps_dot, eps_ddot, t), by one complex-step evaluation of the analytic velocity map.
+        """
+        ne = self.n_elements
+        eps, ed, edd = (a.reshape(ne, NS) for a in (eps_flat, eps_dot_flat, eps_ddot_flat))
+        loc, frames, pos = self.node_velocities(eps, ed, t)
+        locc, _, _ = self.node_velocities(eps + 1j * _CSTEP * ed, ed + 1j * _CSTEP * edd, t + 1j * _CSTEP)
+        wdot = locc.imag / _CSTEP
+        mass = self.node_mass
+        ph = np.einsum("nij,nj->ni", mass, loc)
+        vv, ww, pp, hh = loc[:, :3], loc[:, 3:], ph[:, :3], ph[:, 3:]
+        fin = np.einsum("nij,nj->ni", mass, wdot)
+        fin[:, :3] += cross(ww, pp)
+        fin[:, 3:] += cross(ww, hh) + cross(vv, pp)
+        f_glob = np.einsum("nij,nj->ni", frames, fin[:, :3])
+        m_glob = np.einsum("nij,nj->ni", frames, fin[:, 3:])
+        return self._project(eps, frames, pos, f_glob, m_glob).ravel()
+
+    def local_jacobian(self, eps_flat, t: float = 0.0):
+        """Analytic d(local displacement, rotation of every node)/d(free strains), (n_nodes, 6, n_free).
+
+        For node i and an element n on its path to the root (frame A at its root-side end):
+        d R_i = A G_gam d gamma + (A G_kap - (R_i - R_c)~ A G_gam) d kappa, d theta_i = A G_gam d kappa,
+        turned into node i's frame.
+        """
+        x0, c0, _, _ = self._root_motion(t)
+        eps = eps_flat.reshape(self.n_elements, NS)
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        a_frame, g_gam, g_kap = self._element_rates(eps, frames)
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        lever = pos[pn] - pos[self.elem_child[pe]]
+        ag = a_frame[pe] @ g_gam[pe]
+        blocks = np.zeros((len(pn), 6, 6))
+        blocks[:, :3, :3] = ag
+        blocks[:, :3, 3:] = a_frame[pe] @ g_kap[pe] - skew(lever) @ ag
+        blocks[:, 3:, 3:] = ag
+        ct = np.swapaxes(frames[pn], -1, -2)
+        blocks[:, :3] = ct @ blocks[:, :3]
+        blocks[:, 3:] = ct @ blocks[:, 3:]
+        jac = np.zeros((self.n_nodes, 6, self.n_elements, 6))
+        jac[pn, :, pe, :] = blocks
+        return jac.reshape(self.n_nodes, 6, self.n_dof)[:, :, self.free_dofs]
+
+    def dynamic_mass_matrix(self, eps_flat, t: float = 0.0):
+        """M_s(eps) = sum_i J_i^T M_i J_i on the free strains, with the root pose at time t."""
+        jac = self.local_jacobian(eps_flat, t)
+        mj = np.einsum("nab,nbj->naj", self.node_mass, jac)
+        mmat = jac.reshape(-1, jac.shape[-1]).T @ mj.reshape(-1, jac.shape[-1])
+        return 0.5 * (mmat + mmat.T)
+
+    def kinetic_energy(self, eps_flat, eps_dot_flat, t: float = 0.0) -> float:
+        loc, _, _ = self.node_velocities(eps_flat.reshape(-1, NS), eps_dot_flat.reshape(-1, NS), t)
+        return 0.5 * float(np.einsum("ni,nij,nj->", loc, self.node_mass, loc))
+
+    def loads_at(self, eps_flat, t: float, lam: float = 1.0):
+        """Generalised external loads with the root pose of time t."""
+        x0, c0, _, _ = self._root_motion(t)
+        eps = eps_flat.reshape(self.n_elements, NS)
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        f, m = self._nodal_loads(frames, lam)
+        return self._project(eps, frames, pos, f, m).ravel()
+
+    # generalised-alpha hooks (flexflight.analysis.simulate)
+    def prescribed(self, t):
+        """The held strains (shear, when neglected) stay zero; the root motion enters through t."""
+        z = np.zeros(len(self.fixed_dofs))
+        return z, z, z
+
+    def initial_acceleration(self, eps, eps_dot, t, load_scale):
+        free = self.free_dofs
+        rhs = self.loads_at(eps, t, load_scale) - self.K_s @ eps - self.inertial_force(eps, eps_dot,
+                                                                                      np.zeros_like(eps), t)
+        acc = np.zeros(self.n_dof)
+        acc[free] = np.linalg.solve(self.dynamic_mass_matrix(eps, t), rhs[free])
+        return acc
+
+    def dynamic_residual(self, eps, eps_dot, eps_ddot, t, load_scale):
+        """Eq. (20): M_s eps'' + gyroscopic and support-motion terms + K_s eps - Q = 0 (free strains)."""
+        free = self.free_dofs
+        fin = self.inertial_force(eps, eps_dot, eps_ddot, t)
+        fk = self.K_s @ eps
+        q = self.loads_at(eps, t, load_scale)
+        scale = max(np.linalg.norm(fin[free]), np.linalg.norm(fk[free]), np.linalg.norm(q[free]), 1e-300)
+        return (fin + fk - q)[free], scale
+
+    def dynamic_matrix(self, eps, eps_dot, eps_ddot, t, load_scale, cq, cv):
+        """Iteration matrix K_s + cq M_s(eps): constant stiffness plus the configuration's mass
+        (the gyroscopic and load derivatives are left out: a modified Newton). The mass matrix is
+        evaluated once per time step (at its first iteration) and reused within the step."""
+        key = (t, cq)
+        if self._dyn_cache is None or self._dyn_cache[0] != key:
+            mat = sp.csc_matrix(self._ks_free.toarray() + cq * self.dynamic_mass_matrix(eps, t))
+            self._dyn_cache = (key, mat)
+        return self._dyn_cache[1]
+
+    def residual_floor(self, eps):
+        return 0.0
 
     def strain_energy(self, eps_flat) -> float:
         return 0.5 * float(eps_flat @ (self.K_s @ eps_flat))
