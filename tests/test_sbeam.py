@@ -219,3 +219,28 @@ def test_moving_base_agrees_with_i_beams():
         hist = simulate(model, t_end=1 / f, dt=0.01 / f, q0=eq.state, system=eq.system, rho_inf=1.0, tol=1e-10)
         tips[form] = hist.point_history("tip")[:, 1]
     assert np.abs(tips["s"] - tips["i"]).max() <= 0.01 * np.abs(tips["i"]).max()
+
+
+def test_mass_at_nodes_or_centres_both_converge_and_bracket_euler_bernoulli():
+    """The paper's Fig. 5 variant (dynamic equations at the nodes) against element centres:
+    first frequency of the shipped cantilever, both O(h^2), from opposite sides (measured
+    -1.7e-4 and +2.6e-4 at 40 elements)."""
+    from flexflight.validation import EB_BETA_L
+
+    ref = EB_BETA_L[0] ** 2 * 10.0 / (2 * np.pi)
+    errs = {"nodes": [], "centres": []}
+    for ne in (10, 20, 40):
+        model = shipped("cantilever_modes", elements=ne, nodes_per_element=2).with_formulation("s")
+        for where in errs:
+            f1 = modes(model, count=1, system=SBeam(mass_at=where).discretize(model)).frequencies_hz[0]
+            errs[where].append(f1 / ref - 1)
+    assert errs["nodes"][-1] < 0 < errs["centres"][-1]
+    for where, e in errs.items():
+        slope = np.polyfit(np.log([1 / 10, 1 / 20, 1 / 40]), np.log(np.abs(e)), 1)[0]
+        assert abs(slope - 2) < 0.15, (where, slope)
+
+
+def test_statics_do_not_depend_on_where_the_mass_is():
+    model = shipped("bend45_dead").with_formulation("s")
+    tips = [solve_static(model, system=SBeam(mass_at=w).discretize(model)).points["tip"] for w in ("nodes", "centres")]
+    assert np.abs(tips[0] - tips[1]).max() < 1e-9

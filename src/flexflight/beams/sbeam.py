@@ -48,6 +48,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import dataclasses
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -72,9 +74,10 @@ class SBeam:
     code: str = "s"
     jacobian: str = "constant"
     shear: bool = True
+    mass_at: str = "nodes"
 
     def discretize(self, model: Model) -> "SBeamSystem":
-        return SBeamSystem(model, jacobian=self.jacobian, shear=self.shear)
+        return SBeamSystem(model, jacobian=self.jacobian, shear=self.shear, mass_at=self.mass_at)
 
 
 class SBeamSystem(BeamTree):
@@ -83,19 +86,28 @@ class SBeamSystem(BeamTree):
     order = 2
     supports_dynamics = True
 
-    def __init__(self, model: Model, *, jacobian: str = "constant", shear: bool = True):
-        super().__init__(model)
+    def __init__(self, model: Model, *, jacobian: str = "constant", shear: bool = True, mass_at: str = "nodes"):
         if jacobian not in ("full", "constant"):
             raise ValueError("jacobian must be 'full' or 'constant'")
-        self.jacobian, self.shear = jacobian, shear
-        # a fixed-point iteration converges linearly: allow it more iterations than Newton
-        self.default_max_iterations = 400 if jacobian == "constant" else 40
-        ne = self.n_elements
+        if mass_at not in ("nodes", "centres"):
+            raise ValueError("mass_at must be 'nodes' or 'centres'")
+        # "centres": an internal tree with every element split in two, the halves' strains tied
+        # (constant-strain element) and the element's mass at the shared midpoint node
+        self._rep = 2 if mass_at == "centres" else 1
+        inner = model if self._rep == 1 else dataclasses.replace(
+            model, members=tuple(dataclasses.replace(m, elements=2 * m.elements) for m in model.members))
+        super().__init__(inner)
+        self.model = model
+        self.jacobian, self.shear, self.mass_at = jacobian, shear, mass_at
+        rep = self._rep
+        ne = self.n_elements // rep  # strain elements (the unknowns)
+        self.n_strain_elements = ne
         self.n_dof = NS * ne
-        secs = [model.sections[model.members[m].section] for m in self.elem_member]
+        secs = [model.sections[model.members[m].section] for m in self.elem_member[::rep]]
         self.stiffness = np.array([s.stiffness for s in secs])
         self.stiffness = 0.5 * (self.stiffness + np.swapaxes(self.stiffness, -1, -2))
-        ks = self.ds[:, None, None] * self.stiffness
+        ds_strain = self.ds.reshape(ne, rep).sum(axis=1)
+        ks = ds_strain[:, None, None] * self.stiffness
         keep = np.ones((ne, NS), dtype=bool)
         if not shear:
             keep[:, 1:3] = False
@@ -103,11 +115,39 @@ class SBeamSystem(BeamTree):
         self.fixed_dofs = np.nonzero(~keep.ravel())[0]
         self.K_s = sp.block_diag(list(ks), format="csc")
         self._ks_free = self.K_s[self.free_dofs][:, self.free_dofs].tocsc()
+        if rep == 2:
+            # all of each element's mass at its midpoint node, in that node's frame
+            conn = self.connectivity
+            first, second = conn[0::2], conn[1::2]
+            mid = np.where((first[:, 1] == second[:, 0]) | (first[:, 1] == second[:, 1]), first[:, 1], first[:, 0])
+            end_is_b = conn[0::2, 1] == mid
+            rot = np.where(end_is_b[:, None, None], self.rot_b[0::2], self.rot_a[0::2])
+            r6 = np.zeros((ne, 6, 6))
+            r6[:, :3, :3] = rot
+            r6[:, 3:, 3:] = rot
+            smass = np.array([s.mass_matrix for s in secs])
+            node_mass = np.zeros_like(self.node_mass)
+            np.add.at(node_mass, mid, ds_strain[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
+            self.node_mass = node_mass
         # first mass moment of each node (local frame) from the lumped mass
         nm = self.node_mass
         self._s_loc = np.stack([nm[:, 5, 1], nm[:, 3, 2], nm[:, 4, 0]], axis=1)
         self._m_node = nm[:, 0, 0]
         self._dyn_cache = None
+        # a fixed-point iteration converges linearly: allow it more iterations than Newton
+        self.default_max_iterations = 400 if jacobian == "constant" else 40
+
+    def _fine(self, eps_flat):
+        """Strains of the unknowns (..., n_dof) -> strains of the tree's elements (..., ne, 6)."""
+        eps = np.asarray(eps_flat)
+        eps = eps.reshape(eps.shape[:-1] + (self.n_strain_elements, NS))
+        return np.repeat(eps, self._rep, axis=-2) if self._rep > 1 else eps
+
+    def _coarse(self, q):
+        """Generalised forces on the tree's elements (..., ne, 6) -> on the unknowns (..., ne_s * 6)."""
+        if self._rep > 1:
+            q = q.reshape(q.shape[:-2] + (self.n_strain_elements, self._rep, NS)).sum(axis=-2)
+        return q.reshape(q.shape[:-2] + (-1,))
 
     # ------------------------------------------------------------------ loads
     def _nodal_loads(self, frames, lam):
@@ -173,9 +213,9 @@ class SBeamSystem(BeamTree):
         """dQ/d eps on the free strains (dense), by complex step over all of them at once."""
         free = self.free_dofs
         nf = len(free)
-        batch = np.repeat(eps.reshape(1, -1).astype(complex), nf, axis=0)
+        batch = np.repeat(np.asarray(eps).reshape(1, -1).astype(complex), nf, axis=0)
         batch[np.arange(nf), free] += 1j * _CSTEP
-        q = self.generalized_loads(batch.reshape(nf, self.n_elements, NS), lam).reshape(nf, -1)
+        q = self._coarse(self.generalized_loads(self._fine(batch), lam))
         return (q.imag / _CSTEP)[:, free].T
 
     # ------------------------------------------------------------------ analysis hooks
@@ -184,8 +224,7 @@ class SBeamSystem(BeamTree):
 
     def static_residual(self, eps_flat, lam: float):
         """K_s eps - lam Q(eps) on the free strains; its Jacobian (full or constant), -Q and floor."""
-        eps = eps_flat.reshape(self.n_elements, NS)
-        q = self.generalized_loads(eps, 1.0).ravel()
+        q = self._coarse(self.generalized_loads(self._fine(eps_flat), 1.0))
         free = self.free_dofs
         r = (self.K_s @ eps_flat)[free] - lam * q[free]
         if self.jacobian == "constant":
@@ -196,15 +235,15 @@ class SBeamSystem(BeamTree):
         return r, jac, -q[free], floor
 
     def point_positions(self, eps_flat) -> dict:
-        _, pos = self.kinematics_from_strains(eps_flat.reshape(self.n_elements, NS), *self._root_pose())
+        _, pos = self.kinematics_from_strains(self._fine(eps_flat), *self._root_pose())
         return {name: pos[i] for name, i in self.mesh.point_nodes.items()}
 
     def node_positions(self, eps_flat, t: float = 0.0) -> np.ndarray:
         x0, c0, _, _ = self._root_motion(t)
-        return self.kinematics_from_strains(eps_flat.reshape(self.n_elements, NS), c0, x0)[1]
+        return self.kinematics_from_strains(self._fine(eps_flat), c0, x0)[1]
 
     def strains(self, eps_flat):
-        return eps_flat.reshape(self.n_elements, NS)
+        return np.asarray(eps_flat).reshape(self.n_strain_elements, NS)
 
     def kinematic_jacobian(self, eps_flat, *, local: bool = True, t: float | None = None):
         """d(displacement, rotation) of every node / d(free strains): (n_nodes, 6, n_free).
@@ -217,7 +256,7 @@ class SBeamSystem(BeamTree):
         batch = np.repeat(eps_flat.reshape(1, -1).astype(complex), nf, axis=0)
         batch[np.arange(nf), free] += 1j * _CSTEP
         pose = self._root_pose() if t is None else self._root_motion(t)[1::-1]
-        frames, pos = self.kinematics_from_strains(batch.reshape(nf, self.n_elements, NS), *pose)
+        frames, pos = self.kinematics_from_strains(self._fine(batch), *pose)
         c0 = frames.real[0]  # (n_nodes, 3, 3)
         dpos = pos.imag / _CSTEP  # (nf, n_nodes, 3)
         dframe = frames.imag / _CSTEP  # (nf, n_nodes, 3, 3)
@@ -297,8 +336,7 @@ class SBeamSystem(BeamTree):
         dW/dt is the exact total time derivative of the local nodal velocities along
         (eps_dot, eps_ddot, t), by one complex-step evaluation of the analytic velocity map.
         """
-        ne = self.n_elements
-        eps, ed, edd = (a.reshape(ne, NS) for a in (eps_flat, eps_dot_flat, eps_ddot_flat))
+        eps, ed, edd = (self._fine(a) for a in (eps_flat, eps_dot_flat, eps_ddot_flat))
         loc, frames, pos = self.node_velocities(eps, ed, t)
         locc, _, _ = self.node_velocities(eps + 1j * _CSTEP * ed, ed + 1j * _CSTEP * edd, t + 1j * _CSTEP)
         wdot = locc.imag / _CSTEP
@@ -310,7 +348,7 @@ class SBeamSystem(BeamTree):
         fin[:, 3:] += cross(ww, hh) + cross(vv, pp)
         f_glob = np.einsum("nij,nj->ni", frames, fin[:, :3])
         m_glob = np.einsum("nij,nj->ni", frames, fin[:, 3:])
-        return self._project(eps, frames, pos, f_glob, m_glob).ravel()
+        return self._coarse(self._project(eps, frames, pos, f_glob, m_glob))
 
     def local_jacobian(self, eps_flat, t: float = 0.0):
         """Analytic d(local displacement, rotation of every node)/d(free strains), (n_nodes, 6, n_free).
@@ -320,7 +358,7 @@ class SBeamSystem(BeamTree):
         turned into node i's frame.
         """
         x0, c0, _, _ = self._root_motion(t)
-        eps = eps_flat.reshape(self.n_elements, NS)
+        eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         a_frame, g_gam, g_kap = self._element_rates(eps, frames)
         pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
@@ -335,6 +373,8 @@ class SBeamSystem(BeamTree):
         blocks[:, 3:] = ct @ blocks[:, 3:]
         jac = np.zeros((self.n_nodes, 6, self.n_elements, 6))
         jac[pn, :, pe, :] = blocks
+        if self._rep > 1:
+            jac = jac.reshape(self.n_nodes, 6, self.n_strain_elements, self._rep, 6).sum(axis=3)
         return jac.reshape(self.n_nodes, 6, self.n_dof)[:, :, self.free_dofs]
 
     def dynamic_mass_matrix(self, eps_flat, t: float = 0.0):
@@ -345,16 +385,16 @@ class SBeamSystem(BeamTree):
         return 0.5 * (mmat + mmat.T)
 
     def kinetic_energy(self, eps_flat, eps_dot_flat, t: float = 0.0) -> float:
-        loc, _, _ = self.node_velocities(eps_flat.reshape(-1, NS), eps_dot_flat.reshape(-1, NS), t)
+        loc, _, _ = self.node_velocities(self._fine(eps_flat), self._fine(eps_dot_flat), t)
         return 0.5 * float(np.einsum("ni,nij,nj->", loc, self.node_mass, loc))
 
     def loads_at(self, eps_flat, t: float, lam: float = 1.0):
         """Generalised external loads with the root pose of time t."""
         x0, c0, _, _ = self._root_motion(t)
-        eps = eps_flat.reshape(self.n_elements, NS)
+        eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         f, m = self._nodal_loads(frames, lam)
-        return self._project(eps, frames, pos, f, m).ravel()
+        return self._coarse(self._project(eps, frames, pos, f, m))
 
     # generalised-alpha hooks (flexflight.analysis.simulate)
     def prescribed(self, t):
