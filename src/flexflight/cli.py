@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("static", help="static equilibrium of a model file")
     s.add_argument("file")
-    s.add_argument("--formulation", help="override every member's formulation: d (displacement-based) or i (intrinsic)")
+    s.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance (default 1e-10)")
     s.add_argument("--max-iterations", type=int, default=None,
                    help="iterations per load step (default: 40 for Newton, 400 for the s-beam fixed point)")
@@ -112,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("modes", help="natural frequencies about the (loaded) equilibrium")
     m.add_argument("file")
-    m.add_argument("--formulation", help="override every member's formulation: d (displacement-based) or i (intrinsic)")
+    m.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     m.add_argument("--count", type=int, default=10, help="number of modes (default 10)")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=_cmd_modes)
