@@ -29,18 +29,19 @@ def test_static_json_contract(capsys):
 
 def test_static_formulation_override(capsys):
     tips = {}
-    for form in ("d", "i"):
+    for form in ("d", "i", "s"):
         code, out, _ = run(["static", str(validation_file("bend45_dead.toml")), "--formulation", form, "--json"], capsys)
         data = json.loads(out)
         assert code == 0 and data["converged"]
         tips[form] = np.array(data["points"]["tip"])
     # two discretisations of the same beam (20 elements): they agree to ~1 cm (docs/validation)
     assert np.linalg.norm(tips["d"] - tips["i"]) < 0.02
+    assert np.linalg.norm(tips["s"] - tips["i"]) < 0.02
     code, out, err = run(["static", str(validation_file("bend45_dead.toml")), "--formulation", "x"], capsys)
     assert code == 2 and out == "" and "--formulation" in err
 
 
-@pytest.mark.parametrize("form", ["d", "i"])
+@pytest.mark.parametrize("form", ["d", "i", "s"])
 def test_modes_json_ascending(capsys, form):
     code, out, _ = run(["modes", str(validation_file("cantilever_modes.toml")), "--count", "5", "--formulation", form,
                         "--json"], capsys)

@@ -92,3 +92,17 @@ def test_mode_shapes_are_mass_normalised():
     mmat = res.system.mass_matrix(res.equilibrium).toarray()
     gram = res.shapes.T @ mmat @ res.shapes
     assert np.allclose(gram, np.eye(4), atol=1e-8)
+
+
+def test_modes_about_a_deformed_state_match_the_first_order_linearisation():
+    """Pai's strip sagging 26 % (i-beams): the reduced eigenproblem of modes() must give the
+    eigenvalues of the full first-order A = E^-1 J. Regression: a max-norm symmetry test let
+    the 1e8 axial entries hide a bending asymmetry and shifted f1 by 0.4 %."""
+    from flexflight.analysis.linearize import linearize
+
+    model = shipped("pai_horizontal", elements=20).with_formulation("i")
+    res = modes(model, count=3)
+    lin = linearize(model, system=res.system, equilibrium=res.equilibrium)
+    ev = lin.eigenvalues()
+    f_a = np.sort(np.abs(ev.imag[ev.imag > 1e-6])) / (2 * np.pi)
+    assert np.allclose(res.frequencies_hz, f_a[:3], rtol=1e-7)

@@ -244,3 +244,13 @@ def test_statics_do_not_depend_on_where_the_mass_is():
     model = shipped("bend45_dead").with_formulation("s")
     tips = [solve_static(model, system=SBeam(mass_at=w).discretize(model)).points["tip"] for w in ("nodes", "centres")]
     assert np.abs(tips[0] - tips[1]).max() < 1e-9
+
+
+def test_modes_about_the_sagged_equilibrium():
+    """Pai's strip sagging 26 % under its own weight: s-beam modes about the deformed state agree
+    with the i-beam's (same discretisation up to the preload's O(h^2) term)."""
+    model = shipped("pai_horizontal", elements=20)
+    rs = modes(model.with_formulation("s"), count=4)
+    ri = modes(model.with_formulation("i"), count=4)
+    assert rs.preloaded and ri.preloaded
+    assert np.allclose(rs.frequencies_hz, ri.frequencies_hz, rtol=2e-3)

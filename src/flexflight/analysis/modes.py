@@ -52,7 +52,7 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     system = discretize(model) if system is None else system
     has_load = bool(model.loads) or bool(np.any(model.gravity))
     if preload is None:
-        preload = has_load and len(system.fixed_dofs) > 0
+        preload = has_load and bool(model.supports)
     q = solve_static(model, system=system, tol=static_tol).state if preload else system.initial_state()
     kmat, mmat = system.modal_matrices(q)
     n = kmat.shape[0]
@@ -76,8 +76,7 @@ def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: i
     eigensolver; eigenvalues are then ordered by real part.
     """
     n = kmat.shape[0]
-    kd = kmat - kmat.T
-    sym = abs(kd).max() <= 1e-10 * abs(kmat).max() if kd.nnz else True
+    sym = _is_symmetric(kmat)
     shifted = kmat - shift * mmat
     done = False
     if sym and n <= dense_limit:
@@ -112,3 +111,17 @@ def _lowest_modes(kmat, mmat, count: int, *, shift: float = -1.0, dense_limit: i
     # mass-normalise
     norms = np.sqrt(np.abs(np.einsum("ij,ij->j", vec.conj(), mmat @ vec)))
     return lam, vec / norms
+
+
+def _is_symmetric(kmat, rtol: float = 1e-9) -> bool:
+    """Symmetry judged on the diagonally scaled matrix D^-1/2 K D^-1/2.
+
+    A plain max-norm test would let stiff axial entries (1e8 and more) hide an asymmetry
+    of the soft bending entries that changes the frequencies at the 1e-3 level.
+    """
+    kd = (kmat - kmat.T).tocoo()
+    if not kd.nnz:
+        return True
+    diag = np.abs(kmat.diagonal())
+    d = np.sqrt(np.where(diag > 0, diag, np.abs(kmat).max()))
+    return bool(np.max(np.abs(kd.data) / (d[kd.row] * d[kd.col])) <= rtol)
