@@ -7,15 +7,24 @@ horizontal strip with 8, 20 and 80 elements: iterations, load steps and median w
 of each s-beam iteration (``SBeam(jacobian="constant")`` and ``"full"``), d- and i-beams
 side by side in the same run, and the s/i time ratio (the paper: s-beams about an order
 of magnitude slower than i-beams, in a different implementation).
+
+Dynamics: time per step of Pai's strip on a 32 Hz moving base (gravity), 10/20/40
+elements: s-beams (generalised alpha on Eq. 20, rho_inf = 1) beside i-beams (implicit
+mid-point), same dt = 0.01/f, median of N runs of 50 steps.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 
+import numpy as np
+
+from flexflight.analysis.dynamics import simulate
 from flexflight.analysis.static import solve_static
+from flexflight.model import HarmonicMotion, Support
 from flexflight.beams.dbeam import DBeam
 from flexflight.beams.ibeam import IBeam
 from flexflight.beams.sbeam import SBeam
@@ -44,6 +53,31 @@ def main():
                 cells.append(f"{res.iterations:5d} {res.load_steps:5d} {1e3 * times[name]:9.1f}")
             best_s = min(times["s-constant"], times["s-full"])
             print(f"{case:18s} {ne:3d} " + " ".join(f"{c:>22s}" for c in cells) + f" {best_s / times['i']:6.2f}")
+    bench_dynamics(max(1, args.repeat // 2))
+
+
+def bench_dynamics(repeat: int, steps: int = 50):
+    f = 32.0
+    motion = HarmonicMotion(frequency_hz=f, translation_amplitude=[0.0, 0.3414 / (2 * np.pi * f), 0.0],
+                            phase=np.pi / 2)
+    print("\nDynamic step, Pai's strip on a 32 Hz moving base (median of %d runs of %d steps)" % (repeat, steps))
+    print(f"{'el':>4s} {'i ms/step':>10s} {'i its':>6s} {'s ms/step':>10s} {'s its':>6s} {'s/i':>6s}")
+    for ne in (10, 20, 40):
+        row = {}
+        for form in "is":
+            model = dataclasses.replace(load_validation("pai_upright", elements=ne).with_formulation(form),
+                                        supports=(Support(name="base", point="root", kind="prescribed",
+                                                          motion=motion),))
+            eq = solve_static(model)
+            times, its = [], []
+            for _ in range(repeat):
+                hist = simulate(model, t_end=steps * 0.01 / f, dt=0.01 / f, q0=eq.state, system=eq.system,
+                                rho_inf=1.0, tol=1e-10)
+                times.append(hist.wall_s / steps)
+                its.append(hist.iterations[1:].mean())
+            row[form] = (1e3 * statistics.median(times), float(np.mean(its)))
+        print(f"{ne:4d} {row['i'][0]:10.2f} {row['i'][1]:6.2f} {row['s'][0]:10.2f} {row['s'][1]:6.2f} "
+              f"{row['s'][0] / row['i'][0]:6.1f}")
 
 
 if __name__ == "__main__":
