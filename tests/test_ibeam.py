@@ -34,11 +34,10 @@ from flexflight.analysis.static import solve_static
 from flexflight.beams.ibeam import IBeam, IBeamSystem
 from flexflight.model import HarmonicMotion, Load, Member, Model, Section, Support
 from flexflight.rotations import exp_so3, tangent
-from helpers import shipped, fd_jacobian
+from helpers import fd_jacobian, shipped
+from test_dbeam_tangents import ALL_LOADS, ARC_CENTER, POINTS
 
-C45, S45 = np.cos(np.pi / 4), np.sin(np.pi / 4)
-ARC_POINTS = {"root": [0.0, 0.0, 0.0], "tip": [100.0 - 100.0 * C45, 100.0 * S45, 0.0]}
-ARC_CENTER = [100.0, 0.0, 0.0]
+ARC_POINTS = POINTS
 NODES = [2, 3]
 
 SIMO_VU_QUOC = np.array([22.33, 58.84, 40.08])
@@ -46,16 +45,7 @@ PAPER_IBEAM = np.array([22.25, 58.79, 40.17])  # paper Table 1, intrinsic elemen
 EB_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349])
 GREENHILL = 7.8373
 
-ARC_LOADS = (
-    Load(name="pfd", kind="point_force", target="tip", value=[1.0, 2.0, 3.0]),
-    Load(name="pff", kind="point_force", target="tip", value=[-2.0, 1.0, 0.5], follower=True),
-    Load(name="pmd", kind="point_moment", target="tip", value=[0.5, -1.0, 2.0]),
-    Load(name="pmf", kind="point_moment", target="tip", value=[1.5, 0.3, -0.7], follower=True),
-    Load(name="dfd", kind="distributed_force", target="bend", value=[0.2, -0.1, 0.3]),
-    Load(name="dff", kind="distributed_force", target="bend", value=[-0.3, 0.2, 0.1], follower=True),
-    Load(name="dmd", kind="distributed_moment", target="bend", value=[0.1, 0.4, -0.2]),
-    Load(name="dmf", kind="distributed_moment", target="bend", value=[-0.2, 0.1, 0.3], follower=True),
-)
+ARC_LOADS = ALL_LOADS  # every load kind on the bend (shared with the d-beam tangent tests)
 GRAVITY = (0.0, 0.0, -9.81)
 
 
