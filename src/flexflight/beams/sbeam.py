@@ -55,7 +55,7 @@ import scipy.sparse as sp
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import FORM_Q, FORM_T, cross, form_jacobian, form_matrix, skew, unskew
+from flexflight.rotations import FORM_T, cross, form_jacobian, form_matrix, skew, unskew
 
 _CSTEP = 1e-30
 
@@ -239,7 +239,7 @@ class SBeamSystem(BeamTree):
         return {name: pos[i] for name, i in self.mesh.point_nodes.items()}
 
     def node_positions(self, eps_flat, t: float = 0.0) -> np.ndarray:
-        x0, c0, _, _ = self._root_motion(t)
+        x0, c0, _, _ = self.root_motion(t)
         return self.kinematics_from_strains(self._fine(eps_flat), c0, x0)[1]
 
     def strains(self, eps_flat):
@@ -255,7 +255,7 @@ class SBeamSystem(BeamTree):
         nf = len(free)
         batch = np.repeat(eps_flat.reshape(1, -1).astype(complex), nf, axis=0)
         batch[np.arange(nf), free] += 1j * _CSTEP
-        pose = self._root_pose() if t is None else self._root_motion(t)[1::-1]
+        pose = self._root_pose() if t is None else self.root_motion(t)[1::-1]
         frames, pos = self.kinematics_from_strains(self._fine(batch), *pose)
         c0 = frames.real[0]  # (n_nodes, 3, 3)
         dpos = pos.imag / _CSTEP  # (nf, n_nodes, 3)
@@ -286,29 +286,13 @@ class SBeamSystem(BeamTree):
         return np.einsum("nai,im->nam", jac[:, :3], shapes[self.free_dofs])
 
     # ------------------------------------------------------------------ dynamics (Eq. 19-20)
-    def _root_motion(self, t):
-        """Root pose and its rates at (possibly complex) time t: R0, C0, dR0/dt, omega0 (global)."""
-        sup = self.model.supports[0]
-        lam0 = self.node_frame0[self.root]
-        x0 = self.x0[self.root] + sup.displacement
-        r = sup.rotation.astype(complex) if np.iscomplexobj(t) else sup.rotation.copy()
-        v0 = np.zeros(3, dtype=r.dtype)
-        w0 = np.zeros(3, dtype=r.dtype)
-        if sup.kind == "prescribed" and sup.motion is not None:
-            d, dd, _, rr, rd, _ = sup.motion.evaluate(t)
-            x0 = x0 + d
-            r = r + rr
-            v0 = v0 + dd
-            w0 = form_matrix(FORM_T, r) @ rd  # spatial angular velocity of exp(r~)
-        return x0, form_matrix(FORM_Q, r) @ lam0, v0, w0
-
     def node_velocities(self, eps, eps_dot, t):
         """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time.
 
         Analytic in all arguments (complex-safe): the root's rigid motion plus, for every element
         between the node and the root, its strain rates carried through the tree.
         """
-        x0, c0, v0, w0 = self._root_motion(t)
+        x0, c0, v0, w0 = self.root_motion(t)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         a_frame, g_gam, g_kap = self._element_rates(eps, frames)
         ed = eps_dot
@@ -357,7 +341,7 @@ class SBeamSystem(BeamTree):
         d R_i = A G_gam d gamma + (A G_kap - (R_i - R_c)~ A G_gam) d kappa, d theta_i = A G_gam d kappa,
         turned into node i's frame.
         """
-        x0, c0, _, _ = self._root_motion(t)
+        x0, c0, _, _ = self.root_motion(t)
         eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         a_frame, g_gam, g_kap = self._element_rates(eps, frames)
@@ -390,7 +374,7 @@ class SBeamSystem(BeamTree):
 
     def loads_at(self, eps_flat, t: float, lam: float = 1.0):
         """Generalised external loads with the root pose of time t."""
-        x0, c0, _, _ = self._root_motion(t)
+        x0, c0, _, _ = self.root_motion(t)
         eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         f, m = self._nodal_loads(frames, lam)

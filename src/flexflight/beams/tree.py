@@ -232,23 +232,32 @@ class BeamTree:
             done = done_new
         return rot, off
 
-    def root_velocity(self, t: float):
-        """(V, Omega) of the root in its local frame at time t, and its global rotation and position."""
+    def root_motion(self, t):
+        """Root pose and rates at time t (real, or complex for complex-step derivatives).
+
+        Returns (x0, C0, v0, w0): position, frame (columns = local axes), velocity and
+        angular velocity of the root, all global. The support's static ``displacement`` and
+        ``rotation`` plus, for a prescribed support, its harmonic ``motion``; with
+        C0 = exp(r~) Lambda0 the angular velocity is w0 = T(r) r_dot.
+        """
         sup = self.model.supports[0]
         lam0 = self.node_frame0[self.root]
         x0 = self.x0[self.root] + sup.displacement
-        r = sup.rotation.copy()
-        v = np.zeros(6)
+        r = sup.rotation.astype(complex) if np.iscomplexobj(t) else sup.rotation.copy()
+        v0 = np.zeros(3, dtype=r.dtype)
+        w0 = np.zeros(3, dtype=r.dtype)
         if sup.kind == "prescribed" and sup.motion is not None:
             d, dd, _, rr, rd, _ = sup.motion.evaluate(t)
             x0 = x0 + d
             r = r + rr
-            rot = form_matrix(FORM_Q, r) @ lam0
-            v[:3] = rot.T @ dd
-            v[3:] = lam0.T @ (form_matrix(FORM_T, r).T @ rd)
-        else:
-            rot = form_matrix(FORM_Q, r) @ lam0
-        return v, rot, x0
+            v0 = v0 + dd
+            w0 = form_matrix(FORM_T, r) @ rd
+        return x0, form_matrix(FORM_Q, r) @ lam0, v0, w0
+
+    def root_velocity(self, t: float):
+        """(V, Omega) of the root in its local frame at time t, and its global frame and position."""
+        x0, c0, v0, w0 = self.root_motion(t)
+        return np.concatenate([c0.T @ v0, c0.T @ w0]), c0, x0
 
     def _ancestor_pairs(self, loaded):
         """(node, element) pairs: every element on the path from each loaded node to the root (cached)."""
