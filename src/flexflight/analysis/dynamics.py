@@ -53,7 +53,9 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
              tol: float = 1e-8, max_iterations: int = 30, load_factor=None, output_every: int = 1) -> TimeHistory:
     """Integrate the nonlinear dynamics of ``model`` from rest (or ``q0``, ``v0``) to ``t_end``.
 
-    Second-order discretisations (d-beams) use generalised-alpha; first-order ones
+    Second-order discretisations (d-beams: displacements and rotation vectors; s-beams:
+    strains; ``q0``, ``v0`` in those coordinates) use generalised-alpha through the
+    discretisation's ``dynamic_residual`` / ``dynamic_matrix`` hooks; first-order ones
     (i-beams, states x = ``q0``) the implicit mid-point rule, which conserves the
     quadratic energy of the intrinsic equations (``rho_inf`` and ``v0`` do not apply).
 
@@ -72,12 +74,6 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     t_start = time.perf_counter()
     system = discretize(model) if system is None else system
-    if not getattr(system, "supports_dynamics", True):
-        from flexflight.errors import InputError
-
-        raise InputError(model.source, "members.*.formulation",
-                         "a formulation with nonlinear dynamics, 'd' or 'i' (s-beams: statics and modes so far)",
-                         system.formulation_code if hasattr(system, "formulation_code") else None)
     if getattr(system, "order", 2) == 1:
         return _implicit_midpoint(model, system, t_end=t_end, dt=dt, x0=q0, tol=tol,
                                   max_iterations=max_iterations, load_factor=load_factor,
@@ -225,7 +221,7 @@ class LinearizedFirstOrder:
         _, self._jac = system.rhs(self.x_eq, 0.0)
         self.mesh = system.mesh
 
-    def rhs(self, x, t=0.0, *, jacobian=True, load_scale=1.0, **_):  # noqa: D401
+    def rhs(self, x, t=0.0, *, jacobian=True, load_scale=1.0, **_):
         r0, _ = self.system.rhs(self.x_eq, t, jacobian=False, load_scale=load_scale)
         r = r0 + self._jac @ (x - self.x_eq)
         return r, (self._jac if jacobian else None)

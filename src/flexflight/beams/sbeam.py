@@ -1,4 +1,4 @@
-r"""Strain-based beams (s-beams), paper section II.B: statics and modes.
+r"""Strain-based beams (s-beams), paper section II.B: statics, modes and dynamics.
 
 The unknowns are the constant strains and curvatures of every element,
 :math:`\bar\varepsilon = (\bar\gamma, \bar\kappa)` (Eq. 16), shear included unless
@@ -84,7 +84,6 @@ class SBeamSystem(BeamTree):
     """A discretised strain-based beam tree. State: the element strains, (ne * 6,)."""
 
     order = 2
-    supports_dynamics = True
 
     def __init__(self, model: Model, *, jacobian: str = "constant", shear: bool = True, mass_at: str = "nodes"):
         if jacobian not in ("full", "constant"):
