@@ -97,7 +97,10 @@ def _cmd_validate(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from flexflight import __version__
 
-    p = argparse.ArgumentParser(prog="flexflight", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="flexflight",
+        description="Geometrically-nonlinear beams (d-, s- and i-beams) for flexible-aircraft analysis. "
+                    "Exit status: 0 ok, 1 a validation check failed, 2 bad input, 3 not converged.")
     p.add_argument("--version", action="version", version=f"flexflight {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
