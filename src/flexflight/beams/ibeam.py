@@ -314,9 +314,7 @@ class IBeamSystem(BeamTree):
         pn, pe = self._ancestor_pairs(tuple(loaded))
         psi = (self.k0 + eps[:, 3:]) * self.ds[:, None]
         sgn = self.elem_sign[pe]
-        par_node = self.parent_node[self.elem_child[pe]]
-        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a[pe], self.rot_b[pe])
-        a_frame = frames[par_node] @ rot_par
+        a_frame = self.element_root_frames(frames)[pe]
         tmat = form_matrix(FORM_T, sgn[:, None] * psi[pe]) * sgn[:, None, None]
         ci_t = np.swapaxes(frames[pn], -1, -2)
         at = a_frame @ tmat

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexflight.model import Member, Model
+from flexflight.model_io import member_start_tangent
 from flexflight.rotations import rotation_about
 
 
@@ -54,10 +55,9 @@ def member_geometry(model: Model, member: Member) -> MemberGeometry:
     """Build the exact reference geometry of ``member``."""
     a = np.asarray(model.points[member.start], dtype=float)
     b = np.asarray(model.points[member.end], dtype=float)
+    t = member_start_tangent(a, b, member.arc_center)
     if member.arc_center is None:
-        chord = b - a
-        length = float(np.linalg.norm(chord))
-        t = chord / length
+        length = float(np.linalg.norm(b - a))
         center = normal = None
         radius = np.inf
     else:
@@ -68,7 +68,6 @@ def member_geometry(model: Model, member: Member) -> MemberGeometry:
         normal /= np.linalg.norm(normal)
         angle = float(np.arctan2(np.linalg.norm(np.cross(ra, rb)), ra @ rb))
         length = radius * angle
-        t = np.cross(normal, ra) / radius
         center = c
     v = np.asarray(member.orientation, dtype=float)
     e2 = v - (v @ t) * t

@@ -175,9 +175,7 @@ class SBeamSystem(BeamTree):
         G_gam = D_kap = sigma ds T(sigma psi), G_kap = ds^2 J_T(sigma psi; tau).
         """
         sgn = self.elem_sign
-        par = self.parent_node[self.elem_child]
-        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)
-        a_frame = frames[..., par, :, :] @ rot_par
+        a_frame = self.element_root_frames(frames)
         psi = (self.k0 + eps[..., 3:]) * self.ds[:, None]
         spsi = sgn[:, None] * psi
         tau = self.t0 + eps[..., :3]

@@ -123,6 +123,9 @@ class BeamTree:
         child = np.where(parent_elem[conn[:, 1]] == np.arange(ne), conn[:, 1], conn[:, 0])
         self.elem_child = child
         self.elem_sign = np.where(child == conn[:, 1], 1.0, -1.0)
+        up = self.elem_sign[:, None, None] > 0
+        self.rot_par = np.where(up, self.rot_a, self.rot_b)  # element's root-side end -> that node's frame
+        self.rot_chi = np.where(up, self.rot_b, self.rot_a)  # element's far end -> that node's frame
 
         # state layout
         free_nodes = np.array([n for n in range(nnode) if n != root], dtype=int)  # all but the root
@@ -189,11 +192,13 @@ class BeamTree:
         # from parent end to child end, in element frame at parent end
         rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
         off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("...ji,...j->...i", h0, d_ab))
-        rot_par = np.where(sgn[:, None, None] > 0, self.rot_a, self.rot_b)  # elem end -> node master (parent)
-        rot_chi = np.where(sgn[:, None, None] > 0, self.rot_b, self.rot_a)
-        node_rel = rot_par @ rel_rot @ np.swapaxes(rot_chi, -1, -2)
-        node_off = np.einsum("eij,...ej->...ei", rot_par, off)
+        node_rel = self.rot_par @ rel_rot @ np.swapaxes(self.rot_chi, -1, -2)
+        node_off = np.einsum("eij,...ej->...ei", self.rot_par, off)
         return node_rel, node_off, h0, psi
+
+    def element_root_frames(self, frames):
+        """Global frame of every element at its root-side end, (..., ne, 3, 3), from node frames."""
+        return frames[..., self.parent_node[self.elem_child], :, :] @ self.rot_par
 
     def kinematics_from_strains(self, eps, root_rotation=None, root_position=None):
         """Global frames (..., n_nodes, 3, 3) and positions (..., n_nodes, 3) of the nodes from strains.
