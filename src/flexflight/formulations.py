@@ -10,14 +10,15 @@ FORMULATIONS = {"d": DBeam(), "i": IBeam(), "s": SBeam()}
 
 
 def discretize(model):
-    """Discretise ``model`` with the formulation its members name.
+    """Discretise ``model`` with the formulations its members name.
 
-    Every member must currently use the same formulation (mixed models come with
-    substructuring).
+    One formulation for every member: that formulation's system. Members of different
+    formulations, or any ``modal`` member: a :class:`flexflight.beams.coupled.CoupledSystem`
+    (a ``d`` or ``modal`` host carrying ``i``/``s`` branches, paper section III).
     """
     codes = {m.formulation for m in model.members}
-    if len(codes) != 1:
-        from flexflight.errors import InputError
+    if len(codes) == 1 and "modal" not in codes:
+        return FORMULATIONS[codes.pop()].discretize(model)
+    from flexflight.beams.coupled import CoupledSystem
 
-        raise InputError(model.source, "members.*.formulation", "one formulation for all members", sorted(codes))
-    return FORMULATIONS[codes.pop()].discretize(model)
+    return CoupledSystem(model)

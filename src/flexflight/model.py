@@ -25,7 +25,7 @@ import numpy as np
 
 #: Formulation codes a member may name. The mapping from code to implementation
 #: lives in :mod:`flexflight.formulations`.
-FORMULATION_CODES = ("d", "i", "s")
+FORMULATION_CODES = ("d", "i", "s", "modal")
 
 #: formulation of a member whose file does not name one: intrinsic beams, the paper's
 #: recommendation for wings (geometrically nonlinear, quadratic, constant matrices)
@@ -205,6 +205,20 @@ class Load:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SubstructureOptions:
+    """How members with formulation ``modal`` are reduced (Craig–Bampton).
+
+    ``modes``: fixed-interface vibration modes kept; ``load_vectors``: add one static
+    correction vector per distributed load on the substructure's interior (the linear
+    static response to it, mass-orthogonalised against the kept modes), which makes the
+    reduced statics exact for the model's own load shapes.
+    """
+
+    modes: int = 10
+    load_vectors: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
 class Model:
     """A structural model: the input of every analysis.
 
@@ -218,6 +232,7 @@ class Model:
     supports: tuple[Support, ...] = ()
     loads: tuple[Load, ...] = ()
     gravity: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    substructure: SubstructureOptions = field(default_factory=SubstructureOptions)
     source: str = "<memory>"
 
     def __post_init__(self):

@@ -33,6 +33,7 @@ from flexflight.model import (
     Member,
     Model,
     Section,
+    SubstructureOptions,
     Support,
 )
 
@@ -46,7 +47,9 @@ RADIUS_TOLERANCE = 1e-6
 #: Relative tolerance (of the largest absolute entry) on matrix asymmetry.
 SYMMETRY_TOLERANCE = 1e-9
 
-_TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads")
+_TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
+             "substructure")
+_SUBSTRUCTURE_KEYS = ("modes", "load_vectors")
 _SHORTHAND_KEYS = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
 _SECTION_KEYS = _SHORTHAND_KEYS + ("stiffness", "compliance", "mass_per_length", "inertia", "cg_offset")
 _MEMBER_KEYS = (
@@ -263,6 +266,18 @@ class _Reader:
 
         supports = self.supports(data.get("supports", {}), points) if "supports" in data else ()
         loads = self.loads(data.get("loads", {}), points, [m.name for m in members]) if "loads" in data else ()
+        substructure = SubstructureOptions()
+        if "substructure" in data:
+            t = self.table(data["substructure"], "substructure", "a table [substructure]")
+            self.check_keys(t, "substructure", _SUBSTRUCTURE_KEYS)
+            opts = {}
+            if "modes" in t:
+                opts["modes"] = self.integer(t["modes"], "substructure.modes", "a whole number of modes >= 0")
+                if opts["modes"] < 0:
+                    self.fail("substructure.modes", "a whole number of modes >= 0", opts["modes"], has_got=True)
+            if "load_vectors" in t:
+                opts["load_vectors"] = self.boolean(t["load_vectors"], "substructure.load_vectors")
+            substructure = SubstructureOptions(**opts)
 
         return Model(
             points=points,
@@ -271,6 +286,7 @@ class _Reader:
             supports=tuple(supports),
             loads=tuple(loads),
             gravity=gravity,
+            substructure=substructure,
             source=self.source,
         )
 

@@ -44,6 +44,7 @@ class ReducedSubstructure:
     boundary: np.ndarray
     interior: np.ndarray
     interior_frequencies_hz: np.ndarray
+    n_load_vectors: int = 0
 
     @property
     def n_modes(self) -> int:
@@ -60,7 +61,7 @@ class ReducedSubstructure:
         return f if count is None else f[:count]
 
 
-def craig_bampton(mass, stiffness, boundary, n_modes: int) -> ReducedSubstructure:
+def craig_bampton(mass, stiffness, boundary, n_modes: int, *, load_vectors=None) -> ReducedSubstructure:
     """Reduce symmetric (M, K) onto the ``boundary`` dofs plus ``n_modes`` fixed-interface modes.
 
     Parameters
@@ -71,6 +72,12 @@ def craig_bampton(mass, stiffness, boundary, n_modes: int) -> ReducedSubstructur
         Interface dof indices (kept physical).
     n_modes : int
         Fixed-interface modes kept (0: Guyan).
+    load_vectors : (n, k) array, optional
+        Load distributions on the substructure. Their fixed-interface static responses
+        :math:`K_{ii}^{-1} f_i`, mass-orthogonalised against the kept modes and each other,
+        are appended to the basis (static correction, "modal truncation augmentation"):
+        the reduced statics are then exact for any combination of these loads, whatever
+        the number of modes. Columns already represented are dropped.
     """
     m = _dense(mass)
     k = _dense(stiffness)
@@ -91,14 +98,27 @@ def craig_bampton(mass, stiffness, boundary, n_modes: int) -> ReducedSubstructur
         lam, phi = sla.eigh(kii, mii, subset_by_index=[0, n_modes - 1])
     else:
         lam, phi = np.zeros(0), np.zeros((len(i), 0))
-    t = np.zeros((n, len(b) + n_modes))
+    extra = np.zeros((len(i), 0))
+    if load_vectors is not None:
+        f = np.asarray(load_vectors, float).reshape(n, -1)[i]
+        g = sla.cho_solve(cho, f)
+        g = g - phi @ (phi.T @ (mii @ g))
+        if g.shape[1]:
+            gram = g.T @ mii @ g
+            w, v = np.linalg.eigh(0.5 * (gram + gram.T))
+            keep = w > 1e-10 * max(w.max(initial=0.0), 1e-300)
+            extra = g @ (v[:, keep] / np.sqrt(w[keep]))
+    nr = len(b) + n_modes + extra.shape[1]
+    t = np.zeros((n, nr))
     t[b, np.arange(len(b))] = 1.0
     t[np.ix_(i, np.arange(len(b)))] = psi
     t[np.ix_(i, len(b) + np.arange(n_modes))] = phi
+    t[np.ix_(i, len(b) + n_modes + np.arange(extra.shape[1]))] = extra
     m_r = t.T @ m @ t
     k_r = t.T @ k @ t
     return ReducedSubstructure(M=0.5 * (m_r + m_r.T), K=0.5 * (k_r + k_r.T), T=t, boundary=b, interior=i,
-                               interior_frequencies_hz=np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi))
+                               interior_frequencies_hz=np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi),
+                               n_load_vectors=extra.shape[1])
 
 
 def guyan(mass, stiffness, boundary) -> ReducedSubstructure:

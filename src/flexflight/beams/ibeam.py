@@ -124,17 +124,22 @@ class IBeamSystem(BeamTree):
 
     # ------------------------------------------------------------------ residual and Jacobian
     def rhs(self, x, t: float = 0.0, *, jacobian: bool = True, include_inertia: bool = True, load_scale=1.0,
-            frames=None, dead_load_jacobian: bool | None = None):
+            frames=None, dead_load_jacobian: bool | None = None, root_row: bool = False):
         """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc).
 
         ``dead_load_jacobian`` overrides the system's setting for this call: time
         integrators leave the orientation dependence of dead loads out of their iteration
         matrix (its cost grows with nodes x depth; E/h dominates it at any sensible step).
+        ``root_row=True`` appends a third output: the momentum balance of the root node (its
+        elements' forces, loads and gyroscopic terms, local frame), i.e. the load the beam
+        puts on whatever holds its root. Without the Jacobian, complex ``x`` and root poses
+        are allowed (complex-step differentiation).
         """
         with_dead = self.dead_load_jacobian if dead_load_jacobian is None else dead_load_jacobian
         conn, ne = self.connectivity, self.n_elements
-        vn, fm = self._split(x)
         vroot, root_rot, root_pos = self.root_velocity(t)
+        dtype = np.result_type(x, vroot, root_rot, root_pos)
+        vn, fm = self._split(np.asarray(x, dtype=dtype))
         vn[self.root] = vroot
         comp = self.compliance
         eps = np.einsum("eij,ej->ei", comp, fm)
@@ -150,7 +155,7 @@ class IBeamSystem(BeamTree):
         ma = M + h * (km + tf)
         mb = -M + h * (km + tf)
         ra, rb = self.rot_a, self.rot_b
-        node_rhs = np.zeros((self.n_nodes, 6))
+        node_rhs = np.zeros((self.n_nodes, 6), dtype=dtype)
         np.add.at(node_rhs, (conn[:, 0], slice(0, 3)), np.einsum("eij,ej->ei", ra, fa))
         np.add.at(node_rhs, (conn[:, 0], slice(3, 6)), np.einsum("eij,ej->ei", ra, ma))
         np.add.at(node_rhs, (conn[:, 1], slice(0, 3)), np.einsum("eij,ej->ei", rb, fb))
@@ -176,7 +181,7 @@ class IBeamSystem(BeamTree):
         need_frames = self.has_dead
         if need_frames:
             if frames is None:
-                frames, _ = self.kinematics(x, root_rot, root_pos)
+                frames, _ = self.kinematics(np.asarray(x, dtype=dtype), root_rot, root_pos)
             gl = load_scale * self.dead_load
             loc_f = np.einsum("nji,nj->ni", frames, gl[:, :3])
             loc_m = np.einsum("nji,nj->ni", frames, gl[:, 3:])
@@ -188,7 +193,7 @@ class IBeamSystem(BeamTree):
         fn = self.free_nodes
         out = np.concatenate([node_rhs[fn].ravel(), np.concatenate([cg, ck], axis=1).ravel()])
         if not jacobian:
-            return out, None
+            return (out, None, node_rhs[self.root].copy()) if root_row else (out, None)
 
         # ---------------- Jacobian
         nv = self.n_v
@@ -250,7 +255,8 @@ class IBeamSystem(BeamTree):
             part = self._dead_load_jacobian(x, frames, eps, load_scale)
             if part is not None:
                 mats.append(part)
-        return out, self._assemble(mats, (include_inertia, bool(need_frames and with_dead)))
+        jac = self._assemble(mats, (include_inertia, bool(need_frames and with_dead)))
+        return (out, jac, node_rhs[self.root].copy()) if root_row else (out, jac)
 
     def _assemble(self, parts, key):
         """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.

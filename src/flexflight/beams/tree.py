@@ -148,6 +148,8 @@ class BeamTree:
             np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
         self.node_mass = node_mass
         self._pairs = {}
+        #: (x0, C0, v0, w0) imposed on the root by a host structure (coupled models); None: the support's
+        self.root_override = None
         self._setup_loads()
 
     def _setup_loads(self):
@@ -212,8 +214,9 @@ class BeamTree:
         node_rel, node_off, _, _ = self._relative_transforms(eps)
         batch = eps.shape[:-2]
         nnode = self.n_nodes
-        rot = np.empty(batch + (nnode, 3, 3), dtype=node_rel.dtype)
-        off = np.empty(batch + (nnode, 3), dtype=node_rel.dtype)
+        dtype = np.result_type(node_rel, *(a for a in (root_rotation, root_position) if a is not None))
+        rot = np.empty(batch + (nnode, 3, 3), dtype=dtype)
+        off = np.empty(batch + (nnode, 3), dtype=dtype)
         anc = self.parent_node.copy()
         pe = self.parent_elem
         nonroot = anc >= 0
@@ -245,6 +248,8 @@ class BeamTree:
         ``rotation`` plus, for a prescribed support, its harmonic ``motion``; with
         C0 = exp(r~) Lambda0 the angular velocity is w0 = T(r) r_dot.
         """
+        if self.root_override is not None:
+            return self.root_override
         sup = self.model.supports[0]
         lam0 = self.node_frame0[self.root]
         x0 = self.x0[self.root] + sup.displacement
