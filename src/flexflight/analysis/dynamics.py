@@ -45,6 +45,8 @@ class TimeHistory:
 
     def point_history(self, name: str) -> np.ndarray:
         """Positions of a named point over time, (n_times, 3)."""
+        if hasattr(self.system, "dynamic_point_positions"):
+            return np.array([self.system.dynamic_point_positions(y)[name] for y in self.q])
         node = self.system.mesh.point_nodes[name]
         return np.array([self.system.node_positions(x, t)[node] for x, t in zip(self.q, self.t)])
 
@@ -58,6 +60,8 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
     discretisation's ``dynamic_residual`` / ``dynamic_matrix`` hooks; first-order ones
     (i-beams, states x = ``q0``) the implicit mid-point rule, which conserves the
     quadratic energy of the intrinsic equations (``rho_inf`` and ``v0`` do not apply).
+    Mixed models (host plus i-beam branches) take coupled implicit mid-point steps; their
+    state ``q0`` is [host q, host v, branch states] (``CoupledSystem.dynamic_state``).
 
     Parameters
     ----------
@@ -74,6 +78,9 @@ def simulate(model, *, t_end: float, dt: float, rho_inf: float = 0.9, q0=None, v
 
     t_start = time.perf_counter()
     system = discretize(model) if system is None else system
+    if hasattr(system, "step"):  # mixed model: coupled implicit mid-point steps
+        return _coupled(system, t_end=t_end, dt=dt, y0=q0, tol=tol, max_iterations=max_iterations,
+                        load_factor=load_factor, output_every=output_every, t_start=t_start)
     if getattr(system, "order", 2) == 1:
         return _implicit_midpoint(model, system, t_end=t_end, dt=dt, x0=q0, tol=tol,
                                   max_iterations=max_iterations, load_factor=load_factor,
@@ -193,6 +200,23 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
     xs = np.array(xs)
     return TimeHistory(t=np.array(ts), q=xs, v=np.zeros((0,)), a=np.zeros((0,)), iterations=np.array(iters),
                        wall_s=time.perf_counter() - t_start, system=system)
+
+
+def _coupled(system, *, t_end, dt, y0, tol, max_iterations, load_factor, output_every, t_start):
+    """Mixed models: :meth:`flexflight.beams.coupled.CoupledSystem.step` from ``y0`` (default: at rest)."""
+    y = system.dynamic_state() if y0 is None else np.array(y0, float)
+    lf = (lambda t: 1.0) if load_factor is None else load_factor
+    nsteps = int(round(t_end / dt))
+    ts, ys, iters = [0.0], [y.copy()], [0]
+    for k in range(nsteps):
+        t = k * dt
+        y, it = system.step(y, t, dt, load_scale=lf(t + 0.5 * dt), tol=tol, max_iterations=max_iterations)
+        if (k + 1) % output_every == 0 or k + 1 == nsteps:
+            ts.append((k + 1) * dt)
+            ys.append(y.copy())
+            iters.append(it)
+    return TimeHistory(t=np.array(ts), q=np.array(ys), v=np.zeros((0,)), a=np.zeros((0,)),
+                       iterations=np.array(iters), wall_s=time.perf_counter() - t_start, system=system)
 
 
 def _iteration_matrix(e_mat, jac, h):

@@ -44,7 +44,10 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     for i-beams the reduced form of the paper's Eq. (32). Follower loads make it non-symmetric; then a
     general eigensolver is used and complex pairs are reported by their real
     frequency (the imaginary parts are returned in ``shapes`` only).
-    Free-free models give (near-)zero rigid-body frequencies.
+    Free-free models give (near-)zero rigid-body frequencies. Mixed models
+    (:mod:`flexflight.beams.coupled`) are linearised in first-order form, host and branches
+    together, and solved as a dense generalised eigenproblem; their ``shapes`` are state
+    vectors [host q, host v, branch states].
     """
     from flexflight.analysis.static import solve_static
     from flexflight.formulations import discretize
@@ -54,6 +57,10 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
     if preload is None:
         preload = has_load and bool(model.supports)
     q = solve_static(model, system=system, tol=static_tol).state if preload else system.initial_state()
+    if hasattr(system, "linear_modes"):  # mixed model: first-order linearisation of host + branches
+        freqs, lam_iw, vec, _ = system.linear_modes(system.dynamic_state(q), count)
+        return ModesResult(frequencies_hz=freqs, eigenvalues=np.real(-(lam_iw ** 2)), shapes=vec, equilibrium=q,
+                           preloaded=bool(preload), system=system)
     kmat, mmat = system.modal_matrices(q)
     n = kmat.shape[0]
     count = min(count, n - 2) if n > 2 else n

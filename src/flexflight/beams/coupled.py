@@ -398,7 +398,300 @@ class Branch:
 # ------------------------------------------------------------------------------------------
 
 
-class CoupledSystem:
+# ------------------------------------------------------------------------------------------
+# dynamics and linearisation (i-beam branches)
+
+
+class _Dynamics:
+    """Implicit mid-point rule for the coupled system (mixed into :class:`CoupledSystem`).
+
+    State ``y = [q_host, v_host, x_branch...]`` (host displacements and velocities, branch
+    intrinsic states). One step from t to t + h solves, for q_{n+1} (free host dofs) and the
+    branch states x_{n+1},
+
+    * host: f(q_m, v_m, (v_{n+1} - v_n)/h) = interface loads at the mid-point, with
+      q_{n+1} = q_n + h v_m (the mid-point rule on the host's first-order form),
+    * branch: E (x_{n+1} - x_n)/h = r(x_m) with the root pose at q_m and root velocities the
+      mean of the interface node's velocities (in the root frame) at both ends,
+    * interface load: the root node's balance at the mid-point minus its momentum rate
+      M_root (X_{n+1} - X_n)/h.
+
+    The Newton matrix is exact: host and branch blocks analytic, coupling columns by
+    complex step; it is refactorised when the contraction rate degrades.
+    """
+
+    def _require_dynamics(self):
+        bad = [b.interface for b in self.branches if b.code != "i"]
+        if bad:
+            raise InputError(self.model.source, "members.*.formulation",
+                             "i-beam branches for the dynamics and modes of a mixed model "
+                             "(s-beam branches are supported in statics)", "s")
+
+    @property
+    def n_state(self):
+        return 2 * self.host.n + sum(b.n for b in self.branches)
+
+    def split_state(self, y):
+        nh = self.host.n
+        q, v = y[:nh], y[nh: 2 * nh]
+        xs, off = [], 2 * nh
+        for b in self.branches:
+            xs.append(y[off: off + b.n])
+            off += b.n
+        return q, v, xs
+
+    def dynamic_state(self, z=None):
+        """A dynamic state at rest from a static state ``z`` (default: the initial state)."""
+        z = self.initial_state() if z is None else z
+        qh, xs = self._parts(z)
+        return np.concatenate([qh, np.zeros(self.host.n)] + list(xs))
+
+    def _angular(self, psi, psidot):
+        return psidot if self.host.linear else form_apply(FORM_T, psi, psidot)
+
+    def _root_velocity(self, b, q, v):
+        """Local root velocities X = [C0^T v, C0^T omega] of branch b from host (q, v); complex-safe."""
+        _, c0 = b.pose(q)
+        d = b.host_dofs
+        w = self._angular(q[d[3:]], v[d[3:]])
+        return np.concatenate([c0.T @ v[d[:3]], c0.T @ w])
+
+    def _branch_eval(self, b, qn, vn, q1, v1, xn, x1, tm, h, lam, jacobian=False):
+        """(g_b, generalised interface load, J_b) of the mid-point step; complex-safe without J."""
+        s = b.system
+        qm = 0.5 * (qn + q1)
+        x0m, c0m = b.pose(qm)
+        xr_n = self._root_velocity(b, qn, vn)
+        xr_1 = self._root_velocity(b, q1, v1)
+        xr_m = 0.5 * (xr_n + xr_1)
+        s.root_override = (x0m, c0m, c0m @ xr_m[:3], c0m @ xr_m[3:])
+        xm = 0.5 * (xn + x1)
+        r, jac, nrr = s.rhs(xm, tm, load_scale=lam, jacobian=jacobian, root_row=True, dead_load_jacobian=False)
+        g = s.E @ (x1 - xn) / h - r
+        w = nrr - s.node_mass[s.root] @ (xr_1 - xr_n) / h
+        wg = np.concatenate([c0m @ w[:3], c0m @ w[3:]])
+        return g, self.host.generalised(qm[b.host_dofs[3:]], wg), jac
+
+    def _new_velocity(self, qn, vn, q1, v_fixed):
+        v1 = 2.0 * (q1 - qn) / self._h - vn
+        v1[self.host.fixed] = v_fixed
+        return v1
+
+    def step(self, y, t, h, *, load_scale=1.0, tol=1e-9, max_iterations=25):
+        """Advance the dynamic state ``y`` from t to t + h; returns (y_new, iterations)."""
+        from flexflight.errors import NotConvergedError
+        import scipy.sparse.linalg as spla
+
+        self._require_dynamics()
+        self._h = h
+        host = self.host
+        qn, vn, xns = self.split_state(y)
+        qf, vf, _ = host.prescribed(t + h)
+        q1 = qn + h * vn
+        q1[host.fixed] = qf
+        x1s = [x.copy() for x in xns]
+        free = host.free
+        nhf = len(free)
+        sizes = [nhf] + [b.n for b in self.branches]
+        offs = np.concatenate([[0], np.cumsum(sizes)])
+        tm = t + 0.5 * h
+        # the Newton matrix of the last step is reused while it converges quickly
+        lu = self._step_lu if getattr(self, "_step_lu_key", None) == (h, load_scale) else None
+        prev, scale = None, None
+        for it in range(max_iterations + 1):
+            v1 = self._new_velocity(qn, vn, q1, vf)
+            qm, vm, acc = 0.5 * (qn + q1), 0.5 * (vn + v1), (v1 - vn) / h
+            r_h, scale_h = host.dynamic_residual(qm, vm, acc, tm, load_scale)
+            r_h = np.array(r_h, float)
+            need_jac = lu is None
+            parts, jbs = [], []
+            fpos = -np.ones(host.n, dtype=int)
+            fpos[free] = np.arange(nhf)
+            norms = [scale_h]
+            for b, xn, x1 in zip(self.branches, xns, x1s):
+                g, wgen, jb = self._branch_eval(b, qn, vn, q1, v1, xn, x1, tm, h, load_scale, jacobian=need_jac)
+                hp = fpos[b.host_dofs]
+                r_h[hp[hp >= 0]] -= wgen.real[hp >= 0]
+                parts.append(g.real)
+                jbs.append(jb)
+                norms.append(np.linalg.norm(b.system.E @ x1) / h)
+            res = np.concatenate([r_h] + parts)
+            if scale is None:
+                scale = max(max(norms), np.linalg.norm(res), 1e-300)
+            rel = np.linalg.norm(res) / scale
+            if rel <= tol:
+                break
+            if it == max_iterations or not np.isfinite(rel):
+                raise NotConvergedError(f"coupled time step at t = {t + h:.6g} s did not converge: residual {rel:.3e}",
+                                        iterations=it, residual=rel)
+            if prev is not None and np.linalg.norm(res) > 0.1 * prev and not need_jac:
+                lu = None
+                continue
+            if need_jac:
+                lu = spla.splu(self._step_matrix(qn, vn, q1, v1, xns, x1s, jbs, tm, h, load_scale, fpos, offs))
+            du = lu.solve(-res)
+            prev = np.linalg.norm(res)
+            q1 = q1.copy()
+            q1[free] += du[:nhf]
+            x1s = [x1 + du[offs[k + 1]: offs[k + 2]] for k, x1 in enumerate(x1s)]
+        v1 = self._new_velocity(qn, vn, q1, vf)
+        self._step_lu, self._step_lu_key = (lu, (h, load_scale)) if it <= 3 else (None, None)
+        return np.concatenate([q1, v1] + x1s), it
+
+    def _step_matrix(self, qn, vn, q1, v1, xns, x1s, jbs, tm, h, lam, fpos, offs):
+        host = self.host
+        qm, vm, acc = 0.5 * (qn + q1), 0.5 * (vn + v1), (v1 - vn) / h
+        jh = sp.coo_matrix(0.5 * host.dynamic_matrix(qm, vm, acc, tm, lam, 4.0 / h ** 2, 2.0 / h))
+        rows, cols, vals = [jh.row], [jh.col], [jh.data]
+        for k, (b, xn, x1, jb) in enumerate(zip(self.branches, xns, x1s, jbs)):
+            s = b.system
+            boff = offs[k + 1]
+            jbb = sp.coo_matrix(s.E / h - 0.5 * jb)
+            rows.append(jbb.row + boff)
+            cols.append(jbb.col + boff)
+            vals.append(jbb.data)
+            hp = fpos[b.host_dofs]
+            hm = hp >= 0
+            # interface columns (host dofs at n+1 move the root pose, velocities and momentum rate)
+            for j in np.nonzero(hm)[0]:
+                qc = q1.astype(complex)
+                qc[b.host_dofs[j]] += 1j * _CSTEP
+                vc = self._new_velocity(qn, vn, qc, v1[host.fixed])
+                g, wgen, _ = self._branch_eval(b, qn, vn, qc, vc, xn, x1, tm, h, lam)
+                dg, dw = g.imag / _CSTEP, wgen.imag / _CSTEP
+                nz = np.nonzero(dg)[0]
+                rows += [boff + nz, hp[hm]]
+                cols += [np.full(len(nz), hp[j]), np.full(hm.sum(), hp[j])]
+                vals += [dg[nz], -dw[hm]]
+            # branch columns of the interface load (forces of the root's elements)
+            for c in b.wrench_cols:
+                xc = x1.astype(complex)
+                xc[c] += 1j * _CSTEP
+                _, wgen, _ = self._branch_eval(b, qn, vn, q1, v1, xn, xc, tm, h, lam)
+                dw = wgen.imag / _CSTEP
+                rows.append(hp[hm])
+                cols.append(np.full(hm.sum(), boff + c))
+                vals.append(-dw[hm])
+        n = offs[-1]
+        return sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+    # ------------------------------------------------------------------ linearisation
+    def _branch_continuous(self, b, q, v, a, x, xdot, lam):
+        """(E xdot - r, generalised interface load) of branch b, continuous form; complex-safe."""
+        s = b.system
+        x0, c0 = b.pose(q)
+        xr = self._root_velocity(b, q, v)
+        xr_dot = self._root_velocity(b, q, a)  # exact at rest (the terms dropped are quadratic in v)
+        s.root_override = (x0, c0, c0 @ xr[:3], c0 @ xr[3:])
+        r, _, nrr = s.rhs(x, 0.0, load_scale=lam, jacobian=False, root_row=True)
+        g = s.E @ xdot - r
+        w = nrr - s.node_mass[s.root] @ xr_dot
+        wg = np.concatenate([c0 @ w[:3], c0 @ w[3:]])
+        return g, self.host.generalised(q[b.host_dofs[3:]], wg)
+
+    def linearize(self, y, lam: float = 1.0):
+        """B dy/dt = A y about a state at rest ``y`` (dense), on [host free q, host free v, branch states].
+
+        Host blocks from the host's own tangent and mass; branch blocks from the intrinsic
+        Jacobian and E; coupling (root pose, root velocities, the root's momentum rate and
+        the interface load) by complex step.
+        """
+        self._require_dynamics()
+        host = self.host
+        q, v, xs = self.split_state(y)
+        free = host.free
+        nf = len(free)
+        nb = [b.n for b in self.branches]
+        n = 2 * nf + sum(nb)
+        a_mat = np.zeros((n, n))
+        b_mat = np.zeros((n, n))
+        zero = np.zeros_like(q)
+        kmat = host.dynamic_matrix(q, zero, zero, 0.0, lam, 0.0, 0.0)
+        kmat = kmat.toarray() if hasattr(kmat, "toarray") else np.asarray(kmat)
+        mmat = host.mass_matrix(q)
+        mmat = mmat.toarray() if hasattr(mmat, "toarray") else np.asarray(mmat)
+        iq, iv = np.arange(nf), nf + np.arange(nf)
+        b_mat[np.ix_(iq, iq)] = np.eye(nf)
+        a_mat[np.ix_(iq, iv)] = np.eye(nf)
+        b_mat[np.ix_(iv, iv)] = mmat
+        a_mat[np.ix_(iv, iq)] = -kmat
+        fpos = -np.ones(host.n, dtype=int)
+        fpos[free] = np.arange(nf)
+        off = 2 * nf
+        for b, x in zip(self.branches, xs):
+            s = b.system
+            ib = off + np.arange(b.n)
+            xd0 = np.zeros(b.n)
+            _, jac = s.rhs(x, 0.0, load_scale=lam)
+            b_mat[np.ix_(ib, ib)] = s.E.toarray()
+            a_mat[np.ix_(ib, ib)] = jac.toarray()
+            hp = fpos[b.host_dofs]
+            hm = hp >= 0
+            rows_h = iv[hp[hm]]
+            for j in np.nonzero(hm)[0]:
+                for kind in ("q", "v", "a"):
+                    qc, vc, ac = q.astype(complex), v.astype(complex), zero.astype(complex)
+                    {"q": qc, "v": vc, "a": ac}[kind][b.host_dofs[j]] += 1j * _CSTEP
+                    g, wg = self._branch_continuous(b, qc, vc, ac, x, xd0, lam)
+                    dg, dw = g.imag / _CSTEP, wg.imag / _CSTEP
+                    col = {"q": iq, "v": iv, "a": iv}[kind][hp[j]]
+                    if kind == "a":
+                        b_mat[rows_h, col] -= dw[hm]
+                    else:
+                        a_mat[rows_h, col] += dw[hm]
+                        a_mat[ib, col] -= dg
+            for c in b.wrench_cols:
+                xc = x.astype(complex)
+                xc[c] += 1j * _CSTEP
+                _, wg = self._branch_continuous(b, q, v, zero, xc, xd0, lam)
+                a_mat[rows_h, off + c] += wg.imag[hm] / _CSTEP
+            off += b.n
+        return a_mat, b_mat
+
+    def linear_modes(self, y, count: int = 10, lam: float = 1.0):
+        """Natural modes of the coupled system about the state at rest ``y``.
+
+        Returns (frequencies_hz, eigenvalues, vectors, n_rigid): the eigenvalues
+        lambda = i omega of B y' = A y with positive imaginary part, ascending, and the
+        number of (near-)zero eigenvalue pairs, reported first as 0 Hz (rigid-body modes
+        of a free-free model).
+        """
+        import scipy.linalg as sla
+
+        a_mat, b_mat = self.linearize(y, lam)
+        ev, vec = sla.eig(a_mat, b_mat)
+        ok = np.isfinite(ev)
+        ev, vec = ev[ok], vec[:, ok]
+        big = np.abs(ev).max(initial=1.0)
+        zero = np.abs(ev) <= 1e-6 * max(big, 1.0) ** 0.5
+        n_rigid = int(round(zero.sum() / 2))
+        osc = (~zero) & (ev.imag > 1e-9 * np.abs(ev))
+        order = np.argsort(np.abs(ev[osc]))
+        lam_o = ev[osc][order]
+        freqs = np.concatenate([np.zeros(n_rigid), np.abs(lam_o) / (2 * np.pi)])[:count]
+        vecs = np.concatenate([vec[:, zero][:, :n_rigid], vec[:, osc][:, order]], axis=1)[:, :count]
+        return freqs, np.concatenate([np.zeros(n_rigid), lam_o])[:count], vecs, n_rigid
+
+    def energy(self, y):
+        """Host kinetic + strain energy (linear host: 1/2 v^T M v + 1/2 q^T K q) plus branch energies."""
+        q, v, xs = self.split_state(y)
+        if not self.host.linear:
+            raise NotImplementedError("energy of a nonlinear d-beam host")
+        e = 0.5 * v @ self.host.M @ v + 0.5 * q @ self.host.K @ q
+        for b, x in zip(self.branches, xs):
+            s = b.system
+            xr = self._root_velocity(b, q, v)
+            e += s.energy(x) + 0.5 * xr @ s.node_mass[s.root] @ xr
+        return float(e)
+
+    def dynamic_point_positions(self, y) -> dict:
+        q, _, xs = self.split_state(y)
+        z = np.concatenate([q] + list(xs))
+        return self.point_positions(z)
+
+
+
+class CoupledSystem(_Dynamics):
     """A discretised mixed model: host plus branches, solved monolithically.
 
     Analysis hooks: ``static_residual`` (for :func:`flexflight.analysis.static.solve_static`),
