@@ -190,6 +190,73 @@ def pai_upright(formulation: str = "i") -> list[Check]:
             for i, ref in enumerate(PAI_FREQUENCIES_HZ)]
 
 
+WING_BODY_TAIL_TIPS = ("wing_right", "htail_right")
+
+
+def wing_body_tail_variant(host: str, wings: str, *, refine: int = 1, modes: int | None = None):
+    """The shipped wing-body-tail model with the fuselage/tail members on ``host`` ('d' or
+    'modal') and the wings on ``wings`` ('d', 'i' or 's'); elements x ``refine``."""
+    base = load_model(validation_file("wing_body_tail.toml"))
+    members = tuple(dataclasses.replace(m, elements=m.elements * refine,
+                                        formulation=wings if m.name.startswith("wing") else host)
+                    for m in base.members)
+    sub = base.substructure if modes is None else dataclasses.replace(base.substructure, modes=modes)
+    return dataclasses.replace(base, members=members, substructure=sub)
+
+
+def wing_body_tail(formulation: str = "mixed") -> list[Check]:
+    """The paper's wing-body-tail at 3000 N/m follower load: four models' tips.
+
+    Models: all d-beams; d-beam fuselage/tail + i-beam wings; Craig-Bampton fuselage/tail
+    (10 modes + static correction) + i-beam wings; the same + s-beam wings. References:
+
+    * d + i and modal + s against all-d and modal + i: the same structure discretised
+      differently. A mesh study (1, 0.5, 0.25 m elements, docs/validation/wing_body_tail.md)
+      shows each model converging to a common limit, with 1 m errors up to 0.027 m (d),
+      0.043 m (i) and 0.013 m (s); tolerance 0.1 m per component, above the sum of two
+      models' discretisation errors.
+    * Craig-Bampton against the exact linear substructure (every interior mode): the
+      static correction vectors make the reduced statics exact for the applied load
+      shapes and Guyan condensation is exact for the interface loads; tolerance 1e-6 m
+      (the Newton tolerance).
+    * Craig-Bampton (a linear fuselage) against all-d: bounded by the foreshortening the
+      linear host leaves out, L theta^2 / 2 with L the fuselage length and theta the
+      largest fuselage rotation of the all-d solution (``at_most``).
+    """
+    cases = {"all-d": ("d", "d"), "d+i": ("d", "i"), "modal+i": ("modal", "i"), "modal+s": ("modal", "s")}
+    tips, results = {}, {}
+    for name, (host, wings) in cases.items():
+        res = solve_static(wing_body_tail_variant(host, wings))
+        results[name] = res
+        tips[name] = {p: res.points[p] for p in WING_BODY_TAIL_TIPS}
+    exact = solve_static(wing_body_tail_variant("modal", "i", modes=10 ** 6))
+    checks = []
+    src_mesh = "mesh study of the same structure (docs/validation/wing_body_tail.md)"
+    for name, ref in (("d+i", "all-d"), ("modal+s", "modal+i")):
+        for p in WING_BODY_TAIL_TIPS:
+            for i, ax in enumerate("xyz"):
+                checks.append(Check(f"wing_body_tail/{name}", f"{p} {ax} vs {ref}", float(tips[name][p][i]),
+                                    float(tips[ref][p][i]), 0.1, src_mesh, "m"))
+    for p in WING_BODY_TAIL_TIPS:
+        dev = float(np.abs(tips["modal+i"][p] - exact.points[p]).max())
+        checks.append(Check("wing_body_tail/modal+i", f"{p} vs all interior modes (max abs)", dev, 0.0, 1e-6,
+                            "exactness of Guyan + static correction", "m", comparison="at_most"))
+    # linear-host bound from the all-d fuselage rotation
+    sysd = results["all-d"].system
+    q = results["all-d"].state.reshape(-1, 6)
+    fus = [sysd.mesh.point_nodes[n] for n in ("wing_root", "tail")]
+    theta = float(np.linalg.norm(q[fus, 3:], axis=1).max())
+    model = wing_body_tail_variant("d", "d")
+    length = float(np.linalg.norm(model.points["tail"] - model.points["nose"]))
+    bound = length * theta ** 2 / 2
+    for p in WING_BODY_TAIL_TIPS:
+        dev = float(np.abs(tips["modal+i"][p] - tips["all-d"][p]).max())
+        checks.append(Check("wing_body_tail/modal+i", f"{p} vs all-d (max abs)", dev, 0.0, bound,
+                            f"linear-fuselage foreshortening L theta^2/2, theta = {theta:.3f} rad", "m",
+                            comparison="at_most"))
+    return checks
+
+
 #: every validation case and the formulations it is run with, in the order reported
 CASES = (
     (bend45_dead, ("d", "i", "s")),
@@ -198,6 +265,7 @@ CASES = (
     (cantilever_modes, ("d",)),
     (pai_horizontal, ("d", "i", "s")),
     (pai_upright, ("d", "i", "s")),
+    (wing_body_tail, ("mixed",)),
 )
 
 

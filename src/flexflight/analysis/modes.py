@@ -58,7 +58,7 @@ def modes(model, *, count: int = 10, preload: bool | None = None, system=None, s
         preload = has_load and bool(model.supports)
     q = solve_static(model, system=system, tol=static_tol).state if preload else system.initial_state()
     if hasattr(system, "linear_modes"):  # mixed model: first-order linearisation of host + branches
-        freqs, lam_iw, vec, _ = system.linear_modes(system.dynamic_state(q), count)
+        freqs, lam_iw, vec, _ = system.linear_modes(system.dynamic_state(q), count, lam=1.0 if preload else 0.0)
         return ModesResult(frequencies_hz=freqs, eigenvalues=np.real(-(lam_iw ** 2)), shapes=vec, equilibrium=q,
                            preloaded=bool(preload), system=system)
     kmat, mmat = system.modal_matrices(q)
