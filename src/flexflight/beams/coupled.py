@@ -362,9 +362,7 @@ class Branch:
         s = self.system
         x0, c0, _, _ = s.root_motion(0.0)
         if self.code == "i":
-            x = x.copy()
-            x[: s.n_v] = 0.0
-            _, _, w = s.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=lam, root_row=True)
+            w = s.root_balance(x, 0.0, load_scale=lam, include_inertia=False)
             return np.concatenate([c0 @ w[:3], c0 @ w[3:]])
         eps = s._fine(x)
         frames, pos = s.kinematics_from_strains(eps, c0, x0)
@@ -564,11 +562,16 @@ class _Dynamics:
                 cols += [np.full(len(nz), hp[j]), np.full(hm.sum(), hp[j])]
                 vals += [dg[nz], -dw[hm]]
             # branch columns of the interface load (forces of the root's elements)
+            # (the root balance at the mid-point: half its derivative wrt the forces at n+1)
+            qm = 0.5 * (qn + q1)
+            self._branch_eval(b, qn, vn, q1, v1, xn, x1, tm, h, lam)  # sets the mid-point root pose
+            c0m = s.root_override[1]
+            xm = 0.5 * (xn + x1)
             for c in b.wrench_cols:
-                xc = x1.astype(complex)
-                xc[c] += 1j * _CSTEP
-                _, wgen, _ = self._branch_eval(b, qn, vn, q1, v1, xn, xc, tm, h, lam)
-                dw = wgen.imag / _CSTEP
+                xc = xm.astype(complex)
+                xc[c] += 0.5j * _CSTEP
+                w = s.root_balance(xc, tm, load_scale=lam)
+                dw = self.host.generalised(qm[b.host_dofs[3:]], np.concatenate([c0m @ w[:3], c0m @ w[3:]])).imag / _CSTEP
                 rows.append(hp[hm])
                 cols.append(np.full(hm.sum(), boff + c))
                 vals.append(-dw[hm])

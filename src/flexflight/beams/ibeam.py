@@ -258,6 +258,47 @@ class IBeamSystem(BeamTree):
         jac = self._assemble(mats, (include_inertia, bool(need_frames and with_dead)))
         return (out, jac, node_rhs[self.root].copy()) if root_row else (out, jac)
 
+    def root_balance(self, x, t: float = 0.0, *, load_scale=1.0, include_inertia: bool = True):
+        """The root node's momentum balance (local frame) alone: what ``rhs(..., root_row=True)``
+        appends, from the root's own elements, loads and velocity only (cheap; complex-safe)."""
+        vroot, root_rot, _ = self.root_velocity(t)
+        if not hasattr(self, "_root_elems"):
+            conn = self.connectivity
+            ea = np.nonzero(conn[:, 0] == self.root)[0]
+            eb = np.nonzero(conn[:, 1] == self.root)[0]
+            self._root_elems = (ea, eb)
+        ea, eb = self._root_elems
+        dtype = np.result_type(x, vroot, root_rot)
+        out = np.zeros(6, dtype=dtype)
+        fm_all = np.asarray(x)[self.n_v:].reshape(self.n_elements, NS)
+        for elems, sgn, rot in ((ea, 1.0, self.rot_a), (eb, -1.0, self.rot_b)):
+            if not len(elems):
+                continue
+            fm = fm_all[elems]
+            eps = np.einsum("eij,ej->ei", self.compliance[elems], fm)
+            F, M = fm[:, :3], fm[:, 3:]
+            K = self.k0[elems] + eps[:, 3:]
+            tau = self.t0[elems] + eps[:, :3]
+            h = 0.5 * self.ds[elems][:, None]
+            f = sgn * F + h * cross(K, F)
+            m = sgn * M + h * (cross(K, M) + cross(tau, F))
+            out[:3] += np.einsum("eij,ej->i", rot[elems], f)
+            out[3:] += np.einsum("eij,ej->i", rot[elems], m)
+        r = self.root
+        mass = self.node_mass[r]
+        if include_inertia:
+            ph = mass @ vroot
+            out[:3] -= np.cross(vroot[3:], ph[:3])
+            out[3:] -= np.cross(vroot[3:], ph[3:]) + np.cross(vroot[:3], ph[:3])
+        out += load_scale * self.follower_load[r]
+        if self.has_dead:
+            gl = load_scale * self.dead_load[r]
+            out[:3] += root_rot.T @ gl[:3]
+            out[3:] += root_rot.T @ gl[3:]
+            if np.any(self.gravity):
+                out += mass[:, :3] @ (root_rot.T @ self.gravity)
+        return out
+
     def _assemble(self, parts, key):
         """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.
 
