@@ -14,7 +14,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from flexflight.analysis.static import solve_static  # noqa: E402
 from flexflight.beams.coupled import CoupledSystem  # noqa: E402

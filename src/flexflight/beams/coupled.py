@@ -468,6 +468,8 @@ class _Dynamics:
         g = s.E @ (x1 - xn) / h - r
         w = nrr - s.node_mass[s.root] @ (xr_1 - xr_n) / h
         wg = np.concatenate([c0m @ w[:3], c0m @ w[3:]])
+        if not np.iscomplexobj(wg):
+            b.last_interface_load = wg  # global force and moment on the host, at the mid-point
         return g, self.host.generalised(qm[b.host_dofs[3:]], wg), jac
 
     def _new_velocity(self, qn, vn, q1, v_fixed):
