@@ -86,3 +86,15 @@ def test_validate_json(capsys):
 def test_python_dash_m_entry_point():
     out = subprocess.run([sys.executable, "-m", "flexflight", "--version"], capture_output=True, text=True, check=True)
     assert out.stdout.startswith("flexflight")
+
+
+def test_static_and_modes_of_a_mixed_model(capsys):
+    """The shipped wing-body-tail (Craig-Bampton fuselage/tail + i-beam wings) through the CLI."""
+    path = str(validation_file("wing_body_tail.toml"))
+    code, out, _ = run(["static", path, "--json"], capsys)
+    data = json.loads(out)
+    assert code == 0 and data["converged"] and data["load_steps"] == 1
+    # CB + i against the all-d model: the linear fuselage's foreshortening (docs/validation/wing_body_tail.md)
+    assert np.allclose(data["points"]["wing_right"], [1.576, 5.175, 12.685], atol=0.1)
+    code, out, _ = run(["modes", path, "--count", "4", "--json"], capsys)
+    assert code == 0 and len(json.loads(out)["frequencies_hz"]) == 4

@@ -339,3 +339,21 @@ def test_unknown_key_lists_allowed_keys(tmp_path):
     msg = str(info.value)
     for allowed in ("start", "end", "section", "elements", "orientation", "arc_center", "twist_deg"):
         assert allowed in msg
+
+
+@pytest.mark.parametrize("table, key", [
+    ("[substructure]\nmodes = -1\n", "substructure.modes"),
+    ("[substructure]\nmodes = 2.5\n", "substructure.modes"),
+    ("[substructure]\nload_vectors = 1\n", "substructure.load_vectors"),
+    ("[substructure]\nmode = 3\n", "substructure.mode"),
+])
+def test_bad_substructure_options_name_the_key(tmp_path, table, key):
+    path = write(tmp_path, VALID + "\n" + table)
+    with pytest.raises(InputError) as exc:
+        load_model(path)
+    assert key in str(exc.value) and str(path) in str(exc.value)
+
+
+def test_substructure_options_are_read(tmp_path):
+    model = load_model(write(tmp_path, VALID + "\n[substructure]\nmodes = 4\nload_vectors = false\n"))
+    assert model.substructure.modes == 4 and model.substructure.load_vectors is False
