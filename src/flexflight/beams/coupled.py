@@ -197,7 +197,7 @@ class ModalHost:
 
     def __init__(self, model: Model, interface_points):
         from flexflight.analysis.substructure import craig_bampton
-        from flexflight.beams.dbeam import DBeamSystem
+        from flexflight.beams.dbeam import DBeamSystem, support_constraints
 
         free_model = dataclasses.replace(model.with_formulation("d"), supports=())
         dsys = DBeamSystem(free_model)
@@ -226,22 +226,7 @@ class ModalHost:
         self.f_load = red.T.T @ f_load
         self.f_grav = red.T.T @ f_grav
         self._full_to_reduced = {int(d): k for k, d in enumerate(red.boundary)}
-        fixed, values, motions = [], [], []
-        for sup in model.supports:
-            idx = self.point_dofs(sup.point)
-            if sup.kind == "pinned":
-                idx = idx[:3]
-                val = np.zeros(3)
-            elif sup.kind == "clamped":
-                val = np.zeros(6)
-            else:
-                val = np.concatenate([sup.displacement, sup.rotation])
-            fixed.append(idx)
-            values.append(val)
-            motions.append((idx, sup.motion if sup.kind == "prescribed" else None))
-        self.fixed = np.concatenate(fixed) if fixed else np.zeros(0, dtype=int)
-        self.fixed_values = np.concatenate(values) if values else np.zeros(0)
-        self._motions = motions
+        self.fixed, self.fixed_values, self._motions = support_constraints(model.supports, self.point_dofs)
         mask = np.ones(self.n, dtype=bool)
         mask[self.fixed] = False
         self.free = np.nonzero(mask)[0]
@@ -286,19 +271,9 @@ class ModalHost:
         return self._kfree + cq * self._mfree
 
     def prescribed(self, t):
-        q = self.fixed_values.copy()
-        v = np.zeros_like(q)
-        a = np.zeros_like(q)
-        pos = 0
-        for idx, motion in self._motions:
-            k = len(idx)
-            if motion is not None:
-                d, dd, ddd, r, rd, rdd = motion.evaluate(t)
-                q[pos:pos + k] += np.concatenate([d, r])[:k]
-                v[pos:pos + k] = np.concatenate([dd, rd])[:k]
-                a[pos:pos + k] = np.concatenate([ddd, rdd])[:k]
-            pos += k
-        return q, v, a
+        from flexflight.beams.dbeam import prescribed_values
+
+        return prescribed_values(self.fixed_values, self._motions, t)
 
     def mass_matrix(self, q):
         return self._mfree

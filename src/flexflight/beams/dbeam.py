@@ -516,25 +516,8 @@ class DBeamSystem:
 
     # ------------------------------------------------------------------ supports
     def _setup_supports(self):
-        fixed, values, motions = [], [], []
-        for sup in self.model.supports:
-            node = self.mesh.point_nodes[sup.point]
-            base = NDOF_NODE * node
-            if sup.kind == "clamped":
-                idx = np.arange(base, base + 6)
-                val = np.zeros(6)
-            elif sup.kind == "pinned":
-                idx = np.arange(base, base + 3)
-                val = np.zeros(3)
-            else:
-                idx = np.arange(base, base + 6)
-                val = np.concatenate([sup.displacement, sup.rotation])
-            fixed.append(idx)
-            values.append(val)
-            motions.append((idx, sup.motion if sup.kind == "prescribed" else None))
-        self.fixed_dofs = np.concatenate(fixed) if fixed else np.zeros(0, dtype=int)
-        self.fixed_values = np.concatenate(values) if values else np.zeros(0)
-        self._motions = motions
+        self.fixed_dofs, self.fixed_values, self._motions = support_constraints(
+            self.model.supports, lambda name: NDOF_NODE * self.mesh.point_nodes[name] + np.arange(NDOF_NODE))
         mask = np.ones(self.n_dof, dtype=bool)
         mask[self.fixed_dofs] = False
         self.free_dofs = np.nonzero(mask)[0]
@@ -543,19 +526,7 @@ class DBeamSystem:
 
     def prescribed(self, t: float):
         """Values, velocities and accelerations of the fixed dofs at time t."""
-        q = self.fixed_values.copy()
-        v = np.zeros_like(q)
-        a = np.zeros_like(q)
-        pos = 0
-        for idx, motion in self._motions:
-            k = len(idx)
-            if motion is not None:
-                d, dd, ddd, r, rd, rdd = motion.evaluate(t)
-                q[pos:pos + k] += np.concatenate([d, r])[:k]
-                v[pos:pos + k] = np.concatenate([dd, rd])[:k]
-                a[pos:pos + k] = np.concatenate([ddd, rdd])[:k]
-            pos += k
-        return q, v, a
+        return prescribed_values(self.fixed_values, self._motions, t)
 
     # ------------------------------------------------------------------ outputs
     def initial_state(self) -> np.ndarray:
@@ -588,3 +559,43 @@ class DBeamSystem:
         """Mass and stiffness of the linearisation about the undeformed, unloaded state (symmetric)."""
         q = np.zeros(self.n_dof)
         return self.mass_matrix(q), self.internal(q)[1]
+
+
+def support_constraints(supports, point_dofs):
+    """(fixed dofs, their values, [(dofs, motion or None)]) of a model's supports.
+
+    ``point_dofs(name)`` gives the six (u, psi) dof indices of a point. Clamped: all six at
+    zero; pinned: the translations; prescribed: all six at the support's displacement and
+    rotation, plus its harmonic motion.
+    """
+    fixed, values, motions = [], [], []
+    for sup in supports:
+        idx = np.asarray(point_dofs(sup.point))
+        if sup.kind == "pinned":
+            idx, val = idx[:3], np.zeros(3)
+        elif sup.kind == "clamped":
+            val = np.zeros(6)
+        else:
+            val = np.concatenate([sup.displacement, sup.rotation])
+        fixed.append(idx)
+        values.append(val)
+        motions.append((idx, sup.motion if sup.kind == "prescribed" else None))
+    return (np.concatenate(fixed) if fixed else np.zeros(0, dtype=int),
+            np.concatenate(values) if values else np.zeros(0), motions)
+
+
+def prescribed_values(fixed_values, motions, t):
+    """Values, velocities and accelerations of the fixed dofs at time t."""
+    q = fixed_values.copy()
+    v = np.zeros_like(q)
+    a = np.zeros_like(q)
+    pos = 0
+    for idx, motion in motions:
+        k = len(idx)
+        if motion is not None:
+            d, dd, ddd, r, rd, rdd = motion.evaluate(t)
+            q[pos:pos + k] += np.concatenate([d, r])[:k]
+            v[pos:pos + k] = np.concatenate([dd, rd])[:k]
+            a[pos:pos + k] = np.concatenate([ddd, rdd])[:k]
+        pos += k
+    return q, v, a
