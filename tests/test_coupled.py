@@ -99,11 +99,13 @@ def test_craig_bampton_host_is_exact_with_static_correction():
     assert np.abs(solve_static(plain).points["htail_right"] - exact).max() > 0.1
 
 
-def test_coupled_dynamics_conserve_energy_with_a_linear_host():
-    """Mid-point rule: free vibration of modal + i from a loaded equilibrium; the discrete
-    coupling (mean root velocities, momentum rate of the root node) keeps the energy to
-    Newton tolerance over large motions (2 m tip swing)."""
-    model = variant("modal", "i").scaled_loads(0.1)
+@pytest.mark.parametrize("host, tol", [("modal", 1e-6), ("d", 1e-5)])
+def test_coupled_dynamics_conserve_energy(host, tol):
+    """Mid-point rule: free vibration from a loaded equilibrium (2 m tip swing). With a linear
+    host the discrete coupling (mean root velocities, momentum rate of the root node) keeps the
+    energy to Newton tolerance (1.6e-8 measured); a d-beam host's rotation-vector kinematics are
+    not quadratic, so the mid-point rule keeps its energy only to O(h^2) (2.4e-7 measured)."""
+    model = variant(host, "i").scaled_loads(0.1)
     sys = discretize(model)
     y = sys.dynamic_state(solve_static(model, system=sys).state)
     e0 = sys.energy(y)
@@ -111,7 +113,7 @@ def test_coupled_dynamics_conserve_energy_with_a_linear_host():
     for _ in range(40):
         y, _ = sys.step(y, t, 0.01, load_scale=0.0)
         t += 0.01
-    assert abs(sys.energy(y) / e0 - 1) <= 1e-6
+    assert abs(sys.energy(y) / e0 - 1) <= tol
     assert sys.dynamic_point_positions(y)["wing_right"][2] < 1.0  # it moved (from 1.96 m)
 
 

@@ -706,3 +706,20 @@ def test_linearize_root_velocity_and_load_inputs():
     k = lin.input_names.index("tip.f1")
     uf = np.concatenate([s.node_frame0[tip].T @ fl, s.node_frame0[tip].T @ ml])
     np.testing.assert_allclose(lin.B[:, k:k + 6] @ uf, xdot, rtol=0, atol=1e-12 * np.abs(xdot).max())
+
+
+def test_root_balance_equals_the_root_row_of_rhs():
+    """The cheap root balance and the full right-hand side's root row are one quantity
+    (moving root, loads, gravity, nonzero velocities)."""
+    import dataclasses
+
+    from flexflight.beams.ibeam import IBeamSystem
+    from flexflight.paths import load_validation
+
+    model = dataclasses.replace(load_validation("bend45_follower"), gravity=np.array([0.0, 0.0, -9.81]))
+    sys = IBeamSystem(model.with_formulation("i"))
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(sys.n_state) * 100
+    sys.root_override = (np.zeros(3), np.eye(3), np.array([1.0, 2.0, 3.0]), np.array([0.1, -0.2, 0.3]))
+    _, _, row = sys.rhs(x, 0.0, load_scale=0.7, jacobian=False, root_row=True)
+    assert np.allclose(sys.root_balance(x, 0.0, load_scale=0.7), row, rtol=1e-13, atol=1e-9)

@@ -69,8 +69,11 @@ class Structure:
         if self.coupled:
             self.system._require_dynamics()
             self.state = self.system.dynamic_state()
-            self._host_support = self.system.host.point_dofs(model.supports[0].point)
-            x = self.system.host.mesh.node_positions
+            host = self.system.host
+            x = host.mesh.node_positions
+            # lumped host masses: row sums of the x-translation rows of the linear mass matrix
+            mfull = (host.dsystem if host.linear else host.system).linear_matrices()[0]
+            self._host_mass = np.asarray(mfull.sum(axis=1)).ravel()[0::6]
             self._support_ref = x[self.system.host.mesh.point_nodes[model.supports[0].point]]
         elif getattr(self.system, "order", None) == 1:
             self.state = self.system.initial_state()
@@ -102,8 +105,7 @@ class Structure:
             rate = tangent_inverse(psi) @ rate  # rotation-vector rate from the angular velocity (w = T psi_dot)
         q_fix = np.concatenate([np.asarray(new.position, float) - self._support_ref, psi])
         v_fix = np.concatenate([np.asarray(new.velocity, float), rate])
-        order = np.argsort(np.argsort(self._host_support))  # fixed dofs are stored in point order
-        host.prescribed = lambda t: (q_fix[order], v_fix[order], np.zeros(6))
+        host.prescribed_override = (q_fix, v_fix, np.zeros(6))  # the support's six dofs, in (u, psi) order
         self.state, its = sys.step(self.state, self.t, self.dt, load_scale=load_scale, tol=self.tol,
                                    max_iterations=self.max_iterations)
         return its
@@ -117,8 +119,9 @@ class Structure:
         x0a, ca = self._root_pose(self.support)
         x0b, cb = self._root_pose(new)
         # mid-point pose: mean position, rotation at the mean rotation vector; mean velocities
-        xm0, cm = 0.5 * (x0a + x0b), self._root_pose(SupportState(
-            position=0.5 * (x0a + x0b), rotation=0.5 * (np.asarray(self.support.rotation) + new.rotation)))[1]
+        xm0 = 0.5 * (x0a + x0b)
+        cm = form_matrix(FORM_Q, 0.5 * (np.asarray(self.support.rotation, float) + new.rotation)) \
+            @ self.system.node_frame0[self.system.root]
         vm = 0.5 * (np.asarray(self.support.velocity, float) + new.velocity)
         wm = 0.5 * (np.asarray(self.support.angular_velocity, float) + new.angular_velocity)
         sys.root_override = (xm0, cm, vm, wm)
@@ -166,14 +169,7 @@ class Structure:
             pos, vel, mass = [], [], []
             host = sys.host
             hp = host.node_positions(q)
-            if host.linear:
-                vfull = (host.reduced.T @ v).reshape(-1, 6)[:, :3]
-                mfull = host.dsystem.linear_matrices()[0] if not hasattr(self, "_host_mass") else None
-            else:
-                vfull = v.reshape(-1, 6)[:, :3]
-                mfull = host.system.linear_matrices()[0] if not hasattr(self, "_host_mass") else None
-            if mfull is not None:
-                self._host_mass = np.asarray(mfull.sum(axis=1)).ravel()[0::6]
+            vfull = ((host.reduced.T @ v) if host.linear else v).reshape(-1, 6)[:, :3]
             pos.append(hp)
             vel.append(vfull)
             mass.append(self._host_mass)

@@ -137,6 +137,8 @@ class DHost:
 
     code = "d"
     linear = False
+    #: (q, v, a) of the held dofs imposed from outside (the flight plugin's support); None: the model's
+    prescribed_override = None
 
     def __init__(self, model: Model):
         from flexflight.beams.dbeam import DBeamSystem
@@ -173,7 +175,12 @@ class DHost:
     def dynamic_matrix(self, q, v, a, t, lam, cq, cv):
         return self.system.dynamic_matrix(q, v, a, t, lam, cq, cv)
 
+    def energy(self, q, v):
+        return self.system.kinetic_energy(q, v) + self.system.strain_energy(q)
+
     def prescribed(self, t):
+        if self.prescribed_override is not None:
+            return self.prescribed_override
         return self.system.prescribed(t)
 
     @property
@@ -194,6 +201,7 @@ class ModalHost:
 
     code = "modal"
     linear = True
+    prescribed_override = None
 
     def __init__(self, model: Model, interface_points):
         from flexflight.analysis.substructure import craig_bampton
@@ -232,6 +240,7 @@ class ModalHost:
         self.free = np.nonzero(mask)[0]
         self.rotation_dofs = None
         self._kfree = sp.csc_matrix(self.K[np.ix_(self.free, self.free)])
+        self._kmax = np.abs(self.K).max()
         self._mfree = sp.csc_matrix(self.M[np.ix_(self.free, self.free)])
 
     def point_dofs(self, name):
@@ -249,7 +258,7 @@ class ModalHost:
     def static(self, q, lam):
         free = self.free
         r = (self.K @ q - lam * self.f_load - self.f_grav)[free]
-        floor = 1e3 * np.finfo(float).eps * np.abs(self.K).max() * max(np.abs(q).max(initial=0.0), 1.0)
+        floor = 1e3 * np.finfo(float).eps * self._kmax * max(np.abs(q).max(initial=0.0), 1.0)
         return r, self._kfree, -self.f_load[free], floor
 
     def node_positions(self, q):
@@ -270,9 +279,14 @@ class ModalHost:
     def dynamic_matrix(self, q, v, a, t, lam, cq, cv):
         return self._kfree + cq * self._mfree
 
+    def energy(self, q, v):
+        return 0.5 * v @ self.M @ v + 0.5 * q @ self.K @ q
+
     def prescribed(self, t):
         from flexflight.beams.dbeam import prescribed_values
 
+        if self.prescribed_override is not None:
+            return self.prescribed_override
         return prescribed_values(self.fixed_values, self._motions, t)
 
     def mass_matrix(self, q):
@@ -447,8 +461,9 @@ class _Dynamics:
             b.last_interface_load = wg  # global force and moment on the host, at the mid-point
         return g, self.host.generalised(qm[b.host_dofs[3:]], wg), jac
 
-    def _new_velocity(self, qn, vn, q1, v_fixed):
-        v1 = 2.0 * (q1 - qn) / self._h - vn
+    def _new_velocity(self, qn, vn, q1, v_fixed, h):
+        """v_{n+1} from q_{n+1} by the mid-point rule (free dofs); the prescribed velocities on the fixed."""
+        v1 = 2.0 * (q1 - qn) / h - vn
         v1[self.host.fixed] = v_fixed
         return v1
 
@@ -458,7 +473,6 @@ class _Dynamics:
         import scipy.sparse.linalg as spla
 
         self._require_dynamics()
-        self._h = h
         host = self.host
         qn, vn, xns = self.split_state(y)
         qf, vf, _ = host.prescribed(t + h)
@@ -474,7 +488,7 @@ class _Dynamics:
         lu = self._step_lu if getattr(self, "_step_lu_key", None) == (h, load_scale) else None
         prev, scale = None, None
         for it in range(max_iterations + 1):
-            v1 = self._new_velocity(qn, vn, q1, vf)
+            v1 = self._new_velocity(qn, vn, q1, vf, h)
             qm, vm, acc = 0.5 * (qn + q1), 0.5 * (vn + v1), (v1 - vn) / h
             r_h, scale_h = host.dynamic_residual(qm, vm, acc, tm, load_scale)
             r_h = np.array(r_h, float)
@@ -509,7 +523,7 @@ class _Dynamics:
             q1 = q1.copy()
             q1[free] += du[:nhf]
             x1s = [x1 + du[offs[k + 1]: offs[k + 2]] for k, x1 in enumerate(x1s)]
-        v1 = self._new_velocity(qn, vn, q1, vf)
+        v1 = self._new_velocity(qn, vn, q1, vf, h)
         self._step_lu, self._step_lu_key = (lu, (h, load_scale)) if it <= 3 else (None, None)
         return np.concatenate([q1, v1] + x1s), it
 
@@ -531,7 +545,7 @@ class _Dynamics:
             for j in np.nonzero(hm)[0]:
                 qc = q1.astype(complex)
                 qc[b.host_dofs[j]] += 1j * _CSTEP
-                vc = self._new_velocity(qn, vn, qc, v1[host.fixed])
+                vc = self._new_velocity(qn, vn, qc, v1[host.fixed], h)
                 g, wgen, _ = self._branch_eval(b, qn, vn, qc, vc, xn, x1, tm, h, lam)
                 dg, dw = g.imag / _CSTEP, wgen.imag / _CSTEP
                 nz = np.nonzero(dg)[0]
@@ -541,8 +555,9 @@ class _Dynamics:
             # branch columns of the interface load (forces of the root's elements)
             # (the root balance at the mid-point: half its derivative wrt the forces at n+1)
             qm = 0.5 * (qn + q1)
-            self._branch_eval(b, qn, vn, q1, v1, xn, x1, tm, h, lam)  # sets the mid-point root pose
-            c0m = s.root_override[1]
+            xr_m = 0.5 * (self._root_velocity(b, qn, vn) + self._root_velocity(b, q1, v1))
+            x0m, c0m = b.pose(qm)
+            s.root_override = (x0m, c0m, c0m @ xr_m[:3], c0m @ xr_m[3:])
             xm = 0.5 * (xn + x1)
             for c in b.wrench_cols:
                 xc = xm.astype(complex)
@@ -653,11 +668,9 @@ class _Dynamics:
         return freqs, np.concatenate([np.zeros(n_rigid), lam_o])[:count], vecs, n_rigid
 
     def energy(self, y):
-        """Host kinetic + strain energy (linear host: 1/2 v^T M v + 1/2 q^T K q) plus branch energies."""
+        """Kinetic plus strain energy of host and branches (no load potential)."""
         q, v, xs = self.split_state(y)
-        if not self.host.linear:
-            raise NotImplementedError("energy of a nonlinear d-beam host")
-        e = 0.5 * v @ self.host.M @ v + 0.5 * q @ self.host.K @ q
+        e = self.host.energy(q, v)
         for b, x in zip(self.branches, xs):
             s = b.system
             xr = self._root_velocity(b, q, v)
@@ -698,7 +711,6 @@ class CoupledSystem(_Dynamics):
         # position of every unknown in the free list
         self._free_pos = -np.ones(self.n_dof, dtype=int)
         self._free_pos[self.free_dofs] = np.arange(len(self.free_dofs))
-        self.formulation_codes = (host_code,) + tuple(sorted({b.code for b in self.branches}))
 
     # ------------------------------------------------------------------ state helpers
     def initial_state(self):

@@ -123,6 +123,18 @@ class IBeamSystem(BeamTree):
         return self.kinematics_from_strains(self.strains(x), root_rotation, root_position)
 
     # ------------------------------------------------------------------ residual and Jacobian
+    def _element_ends(self, fm, elems=slice(None)):
+        """Strains, K, tau, h and the loads each element puts on its first (a) and last (b) node,
+        f = +-F + h K x F, m = +-M + h (K x M + tau x F), in the element's frame (complex-safe)."""
+        eps = np.einsum("eij,ej->ei", self.compliance[elems], fm)
+        F, M = fm[:, :3], fm[:, 3:]
+        K = self.k0[elems] + eps[:, 3:]
+        tau = self.t0[elems] + eps[:, :3]
+        h = 0.5 * self.ds[elems][:, None]
+        kf = h * cross(K, F)
+        tr = h * (cross(K, M) + cross(tau, F))
+        return eps, K, tau, h, F + kf, -F + kf, M + tr, -M + tr
+
     def rhs(self, x, t: float = 0.0, *, jacobian: bool = True, include_inertia: bool = True, load_scale=1.0,
             frames=None, dead_load_jacobian: bool | None = None, root_row: bool = False):
         """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc).
@@ -130,10 +142,9 @@ class IBeamSystem(BeamTree):
         ``dead_load_jacobian`` overrides the system's setting for this call: time
         integrators leave the orientation dependence of dead loads out of their iteration
         matrix (its cost grows with nodes x depth; E/h dominates it at any sensible step).
-        ``root_row=True`` appends a third output: the momentum balance of the root node (its
-        elements' forces, loads and gyroscopic terms, local frame), i.e. the load the beam
-        puts on whatever holds its root. Without the Jacobian, complex ``x`` and root poses
-        are allowed (complex-step differentiation).
+        Without the Jacobian, complex ``x`` and root poses are allowed (complex-step
+        differentiation). ``root_row=True`` appends the root node's balance, the value of
+        :meth:`root_balance`, which this pass computes anyway.
         """
         with_dead = self.dead_load_jacobian if dead_load_jacobian is None else dead_load_jacobian
         conn, ne = self.connectivity, self.n_elements
@@ -142,18 +153,8 @@ class IBeamSystem(BeamTree):
         vn, fm = self._split(np.asarray(x, dtype=dtype))
         vn[self.root] = vroot
         comp = self.compliance
-        eps = np.einsum("eij,ej->ei", comp, fm)
         F, M = fm[:, :3], fm[:, 3:]
-        K = self.k0 + eps[:, 3:]
-        tau = self.t0 + eps[:, :3]
-        h = 0.5 * self.ds[:, None]
-        kf = cross(K, F)
-        km = cross(K, M)
-        tf = cross(tau, F)
-        fa = F + h * kf
-        fb = -F + h * kf
-        ma = M + h * (km + tf)
-        mb = -M + h * (km + tf)
+        eps, K, tau, h, fa, fb, ma, mb = self._element_ends(fm)
         ra, rb = self.rot_a, self.rot_b
         node_rhs = np.zeros((self.n_nodes, 6), dtype=dtype)
         np.add.at(node_rhs, (conn[:, 0], slice(0, 3)), np.einsum("eij,ej->ei", ra, fa))
@@ -259,31 +260,21 @@ class IBeamSystem(BeamTree):
         return (out, jac, node_rhs[self.root].copy()) if root_row else (out, jac)
 
     def root_balance(self, x, t: float = 0.0, *, load_scale=1.0, include_inertia: bool = True):
-        """The root node's momentum balance (local frame) alone: what ``rhs(..., root_row=True)``
-        appends, from the root's own elements, loads and velocity only (cheap; complex-safe)."""
+        """The root node's momentum balance (local frame): its elements' end loads, its own loads
+        and gyroscopic terms -- the load the beam puts on whatever holds its root. Cheap (the
+        root's elements only) and complex-safe."""
         vroot, root_rot, _ = self.root_velocity(t)
         if not hasattr(self, "_root_elems"):
             conn = self.connectivity
-            ea = np.nonzero(conn[:, 0] == self.root)[0]
-            eb = np.nonzero(conn[:, 1] == self.root)[0]
-            self._root_elems = (ea, eb)
+            self._root_elems = (np.nonzero(conn[:, 0] == self.root)[0], np.nonzero(conn[:, 1] == self.root)[0])
         ea, eb = self._root_elems
-        dtype = np.result_type(x, vroot, root_rot)
-        out = np.zeros(6, dtype=dtype)
+        out = np.zeros(6, dtype=np.result_type(x, vroot, root_rot))
         fm_all = np.asarray(x)[self.n_v:].reshape(self.n_elements, NS)
-        for elems, sgn, rot in ((ea, 1.0, self.rot_a), (eb, -1.0, self.rot_b)):
-            if not len(elems):
-                continue
-            fm = fm_all[elems]
-            eps = np.einsum("eij,ej->ei", self.compliance[elems], fm)
-            F, M = fm[:, :3], fm[:, 3:]
-            K = self.k0[elems] + eps[:, 3:]
-            tau = self.t0[elems] + eps[:, :3]
-            h = 0.5 * self.ds[elems][:, None]
-            f = sgn * F + h * cross(K, F)
-            m = sgn * M + h * (cross(K, M) + cross(tau, F))
-            out[:3] += np.einsum("eij,ej->i", rot[elems], f)
-            out[3:] += np.einsum("eij,ej->i", rot[elems], m)
+        for elems, end, rot in ((ea, 0, self.rot_a), (eb, 1, self.rot_b)):
+            if len(elems):
+                _, _, _, _, fa, fb, ma, mb = self._element_ends(fm_all[elems], elems)
+                out[:3] += np.einsum("eij,ej->i", rot[elems], (fa, fb)[end])
+                out[3:] += np.einsum("eij,ej->i", rot[elems], (ma, mb)[end])
         r = self.root
         mass = self.node_mass[r]
         if include_inertia:
