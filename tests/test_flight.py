@@ -267,3 +267,22 @@ def test_bad_aircraft_names_the_key(tmp_path, edit, key):
     with pytest.raises(InputError) as err:
         load_aircraft(tmp_path / "aircraft.toml")
     assert key in str(err.value) and "aircraft.toml" in str(err.value)
+
+
+def test_geometry_for_observers_follows_the_deformed_wing(aircraft):
+    """sim.geometry(): the wing lines are the last step's deformed nodes (chord 1 m apart), and
+    pose() places the structural origin so that the CG is at the run's earth position."""
+    sim = FlightSimulation(aircraft, altitude=20000.0)
+    sim.trim(25.0)
+    sim.run(0.05)
+    g = sim.geometry()
+    le, te = g["wings"]["wing_right"]
+    out = sim.last_wing_outputs[0]
+    st = sim.wings[0].system.strip
+    assert np.allclose(0.5 * (le + te), out["positions"][st.nodes], atol=1e-12)  # elastic axis at mid-chord
+    assert np.allclose(np.linalg.norm(te - le, axis=1), 1.0, atol=1e-12)
+    assert le[-1, 2] > 5.0  # the trimmed tip is several metres up (Patil 2001: about 7.8 m)
+    assert np.allclose(g["wing_lift"]["wing_right"], out["lift"][:, 2] / st.width)
+    rot, origin = sim.pose()
+    cg = sim.jsb.state().cg_struct
+    assert np.allclose(origin + rot @ cg, sim.position_ned, atol=1e-9)

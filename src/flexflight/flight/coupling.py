@@ -291,6 +291,6 @@ class FlexibleWing:
         root_m = m_root - (m_root @ span) * span
         bending = np.concatenate([[np.linalg.norm(root_m)],
                                   np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
-        return {"positions": pos, "aero": aero_corr, "inertial": inertial, "tip": tip, "tip_displacement": tip_disp,
+        return {"positions": pos, "frames": frames, "aero": aero_corr, "inertial": inertial, "tip": tip, "tip_displacement": tip_disp,
                 "root_bending": root_m, "lift": f, "max_bending_moment": float(bending.max()),
                 "max_bending_element": int(bending.argmax()) - 1}  # -1: the root

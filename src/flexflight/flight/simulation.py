@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from flexflight.aero.strip import StripAero
+from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, RigidAero, surface_controls
@@ -63,6 +65,62 @@ class FlightSimulation:
         self.controls = {}
         self.throttle = 0.0
         self.trim_result = None
+        self.last_wing_outputs = []  # the wings' outputs of the last structural step (observers read them)
+
+    # ------------------------------------------------------------------ observers
+    def pose(self):
+        """(rotation structural -> earth NED, earth NED position [m] of the structural origin, relative to
+        the run's start point) at the current JSBSim state: a structural point x is at origin + R @ x."""
+        st = self.jsb.state()
+        rot = st.rot_se
+        return rot, self.position_ned - rot @ st.cg_struct
+
+    def geometry(self) -> dict:
+        """The current deformed geometry in structural axes [m], for observers (telemetry):
+
+        - ``wings``: name -> (leading-edge, trailing-edge) node lines, each (n, 3), root first,
+          from the last structural step (the undeformed wings before the first step);
+        - ``wing_lift``: name -> lift per unit span at each strip [N/m] (zeros before a step);
+        - ``surfaces``: rigid surface name -> list of (leading, trailing) lines (one per half);
+        - ``bodies``: name -> (2, 3) reference line of each rigid body (fuselage, boom).
+        """
+        wings, lift = {}, {}
+        for k, w in enumerate(self.wings):
+            st = w.system.strip
+            if k < len(self.last_wing_outputs):
+                o = self.last_wing_outputs[k]
+                frames, pos = o["frames"][st.nodes], o["positions"][st.nodes]
+                lift[w.name] = o["lift"][:, 2] / st.width
+            else:
+                frames = w.beam.node_frame0[st.nodes]
+                pos = w.root + w.beam.x0[st.nodes] - w.beam.x0[w.beam.root]
+                lift[w.name] = np.zeros(st.na)
+            le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
+            te = pos + np.einsum("nij,nj->ni", frames, st.r_le + st.chord[:, None] * st.c)
+            wings[w.name] = (le, te)
+        if not self.wings:  # rigid aircraft: the undeformed wings
+            for name, wm in self.aircraft.wing_models():
+                beam = IBeamSystem(wm)
+                st = StripAero(beam, wm.aero, density=self.density, unsteady="quasi_steady")
+                frames = beam.node_frame0[st.nodes]
+                pos = self.aircraft.wing_root + beam.x0[st.nodes] - beam.x0[beam.root]
+                le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
+                wings[name] = (le, le + np.einsum("nij,nj->ni", frames, st.chord[:, None] * st.c))
+                lift[name] = np.zeros(st.na)
+        surfaces = {}
+        for surf in self.aircraft.surfaces:
+            halves = [(surf.root, surf.tip)]
+            if surf.mirror:
+                m = np.array([1.0, -1.0, 1.0])
+                halves.append((surf.root * m, surf.tip * m))
+            lines = []
+            for a, b in halves:
+                line = np.linspace(a, b, surf.strips + 1)
+                off = surf.chord * surf.chord_direction / np.linalg.norm(surf.chord_direction)
+                lines.append((line - surf.elastic_axis * off, line + (1.0 - surf.elastic_axis) * off))
+            surfaces[surf.name] = lines
+        bodies = {name: np.array([a, b]) for name, a, b, _ in self.aircraft.bodies}
+        return {"wings": wings, "wing_lift": lift, "surfaces": surfaces, "bodies": bodies}
 
     # ------------------------------------------------------------------ trim
     def trim(self, speed: float, *, flexible: bool | None = None, x0=None) -> Trim:
@@ -182,6 +240,7 @@ class FlightSimulation:
                 df, dm = self.rigid_gust.gust_increment(v_ref, omega, wind, surface_controls(ctrl), self.gust, t)
                 force += df
                 moment += dm
+            self.last_wing_outputs = wing_out
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_correction(force, moment)
