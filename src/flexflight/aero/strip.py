@@ -145,6 +145,29 @@ class StripAero:
         # Peters: A lambda_dot + c g34^T v_dot = ... (the acceleration part of w_3/4 dot)
         self.g34 = np.concatenate([self.n, cross(self.r_34, self.n)], axis=1)
 
+    _PER_STRIP = ("nodes", "strip_surface", "width", "chord", "b", "c", "n", "p", "r_ac", "r_34", "r_mid", "r_le",
+                  "cl0", "cla", "cd0", "cd2", "cm0", "alpha_stall", "cl_delta", "cm_delta", "added_mass", "g34")
+
+    @classmethod
+    def concatenate(cls, parts: list["StripAero"]) -> "StripAero":
+        """One quasi-steady strip set made of several (same density): one evaluation instead of one
+        per part. Its ``nodes`` index the parts' own beams (it has no beam of its own)."""
+        if any(p.unsteady != "quasi_steady" for p in parts) or len({p.rho for p in parts}) != 1:
+            raise ValueError("only quasi-steady strip sets of one density concatenate")
+        out = cls.__new__(cls)
+        out.beam, out.rho, out.gust_in_air_mass, out.unsteady = None, parts[0].rho, parts[0].gust_in_air_mass, "quasi_steady"
+        out.n_motion = out.n_gust = out.n_z = 0
+        for attr in cls._PER_STRIP:
+            setattr(out, attr, np.concatenate([getattr(p, attr) for p in parts]))
+        out.surface_names = [n for p in parts for n in p.surface_names]
+        offsets = np.cumsum([0] + [len(p.surface_names) for p in parts[:-1]])
+        out.strip_surface = np.concatenate([p.strip_surface + o for p, o in zip(parts, offsets)])
+        out.flap_names = sorted({n for p in parts for n in p.flap_names})
+        out.flap = np.concatenate([np.array([-1 if k < 0 else out.flap_names.index(p.flap_names[k]) for k in p.flap],
+                                            dtype=int) for p in parts])
+        out.na = len(out.width)
+        return out
+
     # ------------------------------------------------------------------ the strip loads
     def local_flow(self, frames, positions, wind, gust, t):
         """Free-stream and gust air velocities in every strip's frame, (na, 3) each.

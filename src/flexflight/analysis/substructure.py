@@ -102,11 +102,13 @@ def craig_bampton(mass, stiffness, boundary, n_modes: int, *, load_vectors=None)
     if load_vectors is not None:
         f = np.asarray(load_vectors, float).reshape(n, -1)[i]
         g = sla.cho_solve(cho, f)
+        norm = np.sqrt(np.einsum("ij,ik,kj->j", g, mii, g))
+        g = g[:, norm > 0] / norm[norm > 0]  # unit columns: "already represented" is relative to each
         g = g - phi @ (phi.T @ (mii @ g))
         if g.shape[1]:
             gram = g.T @ mii @ g
             w, v = np.linalg.eigh(0.5 * (gram + gram.T))
-            keep = w > 1e-10 * max(w.max(initial=0.0), 1e-300)
+            keep = w > 1e-16  # a residual amplitude of 1e-8 of the unit column: already in the span
             extra = g @ (v[:, keep] / np.sqrt(w[keep]))
     nr = len(b) + n_modes + extra.shape[1]
     t = np.zeros((n, nr))

@@ -28,9 +28,11 @@ from flexflight.errors import InputError
 from flexflight.flight import units
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
 from flexflight.model_io import TableReader, load_model
-from flexflight.rotations import cross
+from flexflight.rotations import cross, exp_so3
 
-_TOP = ("title", "description", "reference", "wing", "surfaces", "masses", "bodies", "propulsion", "controls")
+_TOP = ("title", "description", "reference", "wing", "surfaces", "masses", "bodies", "propulsion", "controls",
+        "fuselage")
+_FUS = ("model", "modes", "damping_ratio")
 _REF = ("point", "area", "span", "chord")
 _WING = ("model", "root", "elements", "unsteady", "cd0", "cd2", "mirror", "bending_moment_limit")
 _SURF = ("root", "tip", "chord", "strips", "chord_direction", "lift_direction", "mirror", "cl_alpha", "cd0",
@@ -62,6 +64,18 @@ class RigidSurface:
 
 
 @dataclass(frozen=True)
+class FuselageSpec:
+    """The flexible fuselage and tail: a beam model (linear d-beams) clamped at the wing root, reduced
+    by Craig–Bampton to ``modes`` fixed-interface modes (plus static corrections), with modal
+    damping ``damping_ratio``."""
+
+    model: Model
+    modes: int
+    damping_ratio: float
+    attach: str  # the clamped point
+
+
+@dataclass(frozen=True)
 class Aircraft:
     """An aircraft definition (see the module docstring); ``source`` is its file."""
 
@@ -82,6 +96,7 @@ class Aircraft:
     thrust_location: np.ndarray
     control_limits: dict = field(default_factory=dict)  # name -> max deflection [rad]
     bending_moment_limit: float | None = None  # N m, any wing element; exceeding it stops a run
+    fuselage: "FuselageSpec | None" = None  # a linear modal fuselage and tail; None: rigid
 
     # ------------------------------------------------------------------ the parts
     def wing_models(self) -> list[tuple[str, Model]]:
@@ -228,6 +243,9 @@ class RigidAero:
                 beam = IBeamSystem(sm)
                 st = StripAero(beam, sm.aero, density=density, unsteady="quasi_steady")
                 self.parts.append((st, beam.node_frame0[st.nodes], beam.x0[st.nodes]))
+        if len(self.parts) > 1:  # one strip set: one evaluation per load call
+            self.parts = [(StripAero.concatenate([p[0] for p in self.parts]),
+                           np.concatenate([p[1] for p in self.parts]), np.concatenate([p[2] for p in self.parts]))]
 
     def gust_increment(self, v_ref, omega, wind, controls, gust, t):
         """Loads with the gust minus loads without it; (0, 0) at once where no strip is in the gust."""
@@ -238,25 +256,51 @@ class RigidAero:
         f0, m0 = self.loads(v_ref, omega, wind, controls)
         return fg - f0, mg - m0
 
-    def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0):
-        """``gust``: a field of structural positions returning structural velocities (EarthGust)."""
+    def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):
+        """``gust``: a field of structural positions returning structural velocities (EarthGust).
+
+        ``deformation``: per part, the strips' small displacement, rotation, velocity and angular
+        velocity relative to the body, (na, 12) arrays in structural axes (a flexible fuselage
+        carrying the surfaces, :class:`flexflight.flight.fuselage.ModalFuselage`)."""
         force = 0.0
         moment = 0.0
-        for st, frames, pos in self.parts:
+        for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust, t=t, deformation=deformation):
+            force = force + f.sum(axis=0)
+            moment = moment + (cross(pos - self.ref, f) + m).sum(axis=0)
+        return force, moment
+
+    def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None):
+        """Per part: (forces (..., na, 3), moments about the strip points (..., na, 3), strip points (..., na, 3)),
+        structural axes.
+
+        ``deformation`` (see :meth:`loads`) may carry a leading batch axis, (B, na, 12) per part: then
+        every output does, and ``gust_on`` (B,) of 0/1 switches the gust per batch column."""
+        out = []
+        for k, (st, frames, pos) in enumerate(self.parts):
+            w = np.broadcast_to(omega, pos.shape)
+            v_rel = 0.0
+            if deformation is not None:
+                d = deformation[k]
+                frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
+                pos = pos + d[..., 0:3]
+                w = w + d[..., 9:12]
+                v_rel = d[..., 6:9]
             r = pos - self.ref
-            v = v_ref + cross(np.broadcast_to(omega, r.shape), r)
+            v = v_ref + cross(np.broadcast_to(omega, r.shape), r) + v_rel
             ct = np.swapaxes(frames, -1, -2)
-            vloc = np.concatenate([np.einsum("nij,nj->ni", ct, v), np.einsum("nij,j->ni", ct, omega)], axis=1)
-            a_loc = np.einsum("nij,j->ni", ct, wind)
+            vloc = np.concatenate([np.einsum("...ij,...j->...i", ct, v), np.einsum("...ij,...j->...i", ct, w)], axis=-1)
+            a_loc = np.einsum("...ij,j->...i", ct, wind)
             g_loc = np.zeros_like(a_loc)
             if gust is not None:
-                x_le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
-                g_loc = np.einsum("nij,nj->ni", ct, np.asarray(gust.velocity(t, x_le), float))
-            ld, _ = st.evaluate(vloc, a_loc, g_loc, np.zeros((st.na, 0)), controls)
-            _, f, m = resultant(frames, pos, ld, self.ref)
-            force = force + f
-            moment = moment + m
-        return force, moment
+                x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
+                g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
+                if gust_on is not None:
+                    g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
+                g_loc = np.einsum("...ij,...j->...i", ct, g_glob)
+            ld, _ = st.evaluate(vloc, a_loc, g_loc, np.zeros(vloc.shape[:-1] + (0,)), controls)
+            out.append((np.einsum("...ij,...j->...i", frames, ld[..., :3]),
+                        np.einsum("...ij,...j->...i", frames, ld[..., 3:]), np.broadcast_to(pos, ld[..., :3].shape)))
+        return out
 
 
 def _surface_models(surf: RigidSurface) -> list[Model]:
@@ -348,6 +392,27 @@ def load_aircraft(path) -> Aircraft:
         r.keys(t, key, _BODY)
         bodies.append((name, r.vec(t, key, "start"), r.vec(t, key, "end"),
                        r.num(t, key, "mass_per_length", 0.0)))
+    fuselage = None
+    if "fuselage" in data:
+        fus = r.section(data, "fuselage")
+        r.keys(fus, "fuselage", _FUS)
+        ffile = path.parent / r.text(fus, "fuselage", "model")
+        if not ffile.is_file():
+            r.fail("fuselage.model", f"a fuselage model file next to the aircraft file ({ffile} does not exist)")
+        fm = load_model(ffile)
+        root = r.vec(wing, "wing", "root")
+        if len(fm.supports) != 1 or fm.supports[0].kind != "clamped" or np.linalg.norm(
+                fm.points[fm.supports[0].point] - root) > 1e-9:
+            raise InputError(str(ffile), "supports", f"one clamped support at the wing root {list(root)}: the "
+                             "fuselage and tail are clamped to the aircraft where the wings are")
+        if fm.loads or fm.aero is not None:
+            raise InputError(str(ffile), "loads" if fm.loads else "aero", "no loads and no [aero] in a fuselage model "
+                             "(its loads come from the aircraft's surfaces, gravity and the flight)")
+        modes = r.int_at_least(fus, "fuselage", "modes", 1, default=6)
+        fuselage = FuselageSpec(model=dataclasses.replace(fm.with_formulation("d"), gravity=np.zeros(3)),
+                                modes=modes, damping_ratio=r.num(fus, "fuselage", "damping_ratio", 0.0, default=0.0),
+                                attach=fm.supports[0].point)
+        _check_fuselage_mass(fuselage, bodies, surfaces, str(ffile))
     prop = r.section(data, "propulsion", required=False)
     r.keys(prop, "propulsion", _PROP)
     ctrl = r.section(data, "controls", required=False)
@@ -361,7 +426,31 @@ def load_aircraft(path) -> Aircraft:
         surfaces=tuple(surfaces), masses=tuple(masses), bodies=tuple(bodies),
         max_thrust=r.num(prop, "propulsion", "max_thrust", 0.0, default=0.0),
         thrust_location=r.vec(prop, "propulsion", "location", default=[0.0, 0.0, 0.0]), control_limits=limits,
-        bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None))
+        bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage)
+
+
+def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source):
+    """The fuselage model's mass and first moment must be those of the aircraft's bodies and surfaces
+    (JSBSim carries the latter): one mass distribution, two descriptions."""
+    from flexflight.beams.dbeam import DBeamSystem
+
+    system = DBeamSystem(spec.model)
+    m = np.asarray(system.linear_matrices()[0].sum(axis=1)).ravel()[0::6]  # lumped translational masses
+    mass, first = m.sum(), m @ system.x0
+    ref_mass, ref_first = 0.0, np.zeros(3)
+    for _, a, b, mpl in bodies:
+        length = np.linalg.norm(b - a)
+        ref_mass += mpl * length
+        ref_first += mpl * length * 0.5 * (a + b)
+    for surf in surfaces:
+        for x, w in zip(*_surface_points(surf)):
+            ref_mass += surf.mass_per_length * w
+            ref_first += surf.mass_per_length * w * x
+    size = max(1.0, float(np.abs(system.x0).max()))
+    if abs(mass - ref_mass) > 1e-6 * max(ref_mass, 1e-9) or np.linalg.norm(first - ref_first) > 1e-6 * ref_mass * size:
+        raise InputError(source, "sections", f"the fuselage model's mass {mass:.6g} kg with first moment "
+                         f"{np.round(first, 6).tolist()} kg m equal to the aircraft's bodies and surfaces "
+                         f"({ref_mass:.6g} kg, {np.round(ref_first, 6).tolist()} kg m)")
 
 
 # ---------------------------------------------------------------------- JSBSim aircraft

@@ -174,6 +174,15 @@ class FlightState:
     def rot_se(self):
         return units.struct_to_earth(*self.euler)
 
+    def struct_acceleration(self, point):
+        """(inertial acceleration of ``point``, angular acceleration), structural axes: the CG's
+        u-dot + omega x v from JSBSim, carried to the point as on a rigid body."""
+        omega = units.body_to_struct(self.omega_body)
+        alpha = units.body_to_struct(self.omega_dot_body)
+        a_cg = units.body_to_struct(self.accel_body + np.cross(self.omega_body, self.v_cg_body))
+        r = point - self.cg_struct
+        return a_cg + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)), alpha
+
     def struct_kinematics(self, ref, ahead: float = 0.0, turn_about=None):
         """(velocity of ``ref`` [struct axes], angular velocity [struct], air velocity [struct], gravity [struct]).
 

@@ -14,6 +14,7 @@ from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, RigidAero, surface_controls
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel
+from flexflight.flight.fuselage import ModalFuselage
 
 
 
@@ -59,8 +60,11 @@ class FlightSimulation:
         self.gust = None if gust is None else EarthGust(gust)
         self.wings = [FlexibleWing(n, m, aircraft, density=self.density, gust=self.gust,
                                    stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
-        # gust increments on the rigid parts: the tail always, the wings too when they are rigid
-        self.rigid_gust = RigidAero(aircraft, self.density, include_wings=not flexible)
+        # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
+        self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
+                         if flexible and aircraft.fuselage is not None else None)
+        # gust increments on the rigid parts: the tail unless it is flexible, the wings too when they are rigid
+        self.rigid_gust = RigidAero(aircraft, self.density, include_wings=not flexible) if self.fuselage is None else None
         self.position_ned = np.zeros(3)
         self.controls = {}
         self.throttle = 0.0
@@ -82,7 +86,8 @@ class FlightSimulation:
           from the last structural step (the undeformed wings before the first step);
         - ``wing_lift``: name -> lift per unit span at each strip [N/m] (zeros before a step);
         - ``surfaces``: rigid surface name -> list of (leading, trailing) lines (one per half);
-        - ``bodies``: name -> (2, 3) reference line of each rigid body (fuselage, boom).
+        - ``bodies``: name -> (2, 3) reference line of each rigid body (fuselage, boom);
+        - ``fuselage`` (a flexible fuselage only): member name -> (n, 3) deformed reference line.
         """
         wings, lift = {}, {}
         for k, w in enumerate(self.wings):
@@ -118,9 +123,14 @@ class FlightSimulation:
                 line = np.linspace(a, b, surf.strips + 1)
                 off = surf.chord * surf.chord_direction / np.linalg.norm(surf.chord_direction)
                 lines.append((line - surf.elastic_axis * off, line + (1.0 - surf.elastic_axis) * off))
+            if self.fuselage is not None:  # the surfaces ride on the deformed fuselage and tail
+                lines = [(self.fuselage.deform_points(le), self.fuselage.deform_points(te)) for le, te in lines]
             surfaces[surf.name] = lines
         bodies = {name: np.array([a, b]) for name, a, b, _ in self.aircraft.bodies}
-        return {"wings": wings, "wing_lift": lift, "surfaces": surfaces, "bodies": bodies}
+        out = {"wings": wings, "wing_lift": lift, "surfaces": surfaces, "bodies": bodies}
+        if self.fuselage is not None:
+            out["fuselage"] = self.fuselage.lines()
+        return out
 
     # ------------------------------------------------------------------ trim
     def trim(self, speed: float, *, flexible: bool | None = None, x0=None) -> Trim:
@@ -138,7 +148,7 @@ class FlightSimulation:
             alpha, elev, thr = u
             count[0] += 1
             self.jsb.initialise(altitude=alt, speed=speed, alpha=alpha, controls={"elevator": elev}, throttle=thr)
-            if flex and self.wings:
+            if flex and (self.wings or self.fuselage is not None):
                 self._apply_static_wings(speed, alpha, {"elevator": elev}, ys)
                 self.jsb.fdm.run_ic()
             st = self.jsb.state()
@@ -154,7 +164,8 @@ class FlightSimulation:
                                     f"throttle {sol.x[2]:.3f})", iterations=count[0], residual=res)
         residual(sol.x)  # leave JSBSim and the wings at the solution
         alpha, elev, thr = sol.x
-        if self.wings and not flex:  # rigid trim of a flexible aircraft: its wings start at rest in that state
+        if (self.wings or self.fuselage is not None) and not flex:
+            # rigid trim of a flexible aircraft: its wings (and fuselage) start at rest in that state
             self._apply_static_wings(speed, alpha, {"elevator": elev}, ys)
         self.controls = {"elevator": float(elev)}
         self.throttle = float(thr)
@@ -191,7 +202,15 @@ class FlightSimulation:
             pos.append(out["positions"])
             force += out["aero"][0]
             moment += out["aero"][1]
-        self.jsb.set_point_masses(np.concatenate(pos))
+        if self.fuselage is not None:
+            fus = self.fuselage
+            fus.controls = surface_controls(controls)
+            fus.trim_state(v_ref, wind, gravity)
+            df, dm = fus.correction(0.0)
+            force += df
+            moment += dm
+        if pos:
+            self.jsb.set_point_masses(np.concatenate(pos))
         self.jsb.set_correction(force, moment)
 
     # ------------------------------------------------------------------ time run
@@ -235,7 +254,17 @@ class FlightSimulation:
                 if self.inertial_coupling:
                     force += out["inertial"][0]
                     moment += out["inertial"][1]
-            if self.gust is not None:
+            fus = self.fuselage
+            if fus is not None:
+                fus.controls = surface_controls(ctrl)
+                fus.set_kinematics(v_ref, omega, wind, gravity, *st.struct_acceleration(self.aircraft.reference_point))
+                self._pose_gust(st, 0.0)  # the tail's loads at the step's start, as the rigid tail's gust increment
+                df, dm = fus.correction(t)
+                force += df
+                moment += dm
+                self._pose_gust(st, 0.5 * self.dt)
+                fus_its = fus.step(t, self.dt)
+            elif self.gust is not None:
                 self._pose_gust(st, 0.0)
                 df, dm = self.rigid_gust.gust_increment(v_ref, omega, wind, surface_controls(ctrl), self.gust, t)
                 force += df
@@ -254,6 +283,8 @@ class FlightSimulation:
             if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < 0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
             rec = self._record(t, st, ctrl, wing_out, force, moment)
+            if fus is not None:
+                rec["fuselage_iterations"] = fus_its
             for key in ("tip", "root_moment"):
                 peaks[key] = max(peaks[key], abs(rec[key]))
             peaks["load_factor_max"] = max(peaks["load_factor_max"], rec["load_factor"])
@@ -288,4 +319,10 @@ class FlightSimulation:
         else:
             rec["tip"] = 0.0
             rec["root_moment"] = 0.0
+        if self.fuselage is not None:
+            d = self.fuselage.node_displacements()
+            for name, k in self.fuselage.point_nodes.items():
+                if name != self.fuselage.spec.attach:
+                    rec[f"fus_{name}_dz"] = float(d[k, 2])
+                    rec[f"fus_{name}_ry"] = float(d[k, 4])
         return rec

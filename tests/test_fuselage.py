@@ -1,0 +1,217 @@
+"""The flexible fuselage and tail in flight: Craig–Bampton reduction, its statics and dynamics
+under body motion, and the coupled runs (flight/fuselage.py, aircraft/ttail_hale)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flexflight.errors import InputError
+from flexflight.flight.aircraft import load_aircraft
+from flexflight.flight.fuselage import ModalFuselage
+from flexflight.flight.scenario import load_scenario
+from flexflight.flight.simulation import FlightSimulation
+
+ROOT = Path(__file__).resolve().parents[1]
+TTAIL = ROOT / "aircraft" / "ttail_hale" / "aircraft.toml"
+
+
+@pytest.fixture(scope="module")
+def ttail():
+    return load_aircraft(TTAIL)
+
+
+def _with_modes(aircraft, modes):
+    return dataclasses.replace(aircraft, fuselage=dataclasses.replace(aircraft.fuselage, modes=modes))
+
+
+def _clamped(fus):
+    """The full model's free (non-boundary) dofs, and its clamped M and K."""
+    free = np.setdiff1d(np.arange(len(fus.mass_matrix)), 6 * fus.node + np.arange(6))
+    return free, fus.mass_matrix[np.ix_(free, free)], fus.stiffness_matrix[np.ix_(free, free)]
+
+
+def _kinematics(fus, gravity, accel=(0.0, 0.0, 0.0), alpha=(0.0, 0.0, 0.0)):
+    fus.set_kinematics(np.array([-10.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.asarray(gravity, float),
+                       np.asarray(accel, float), np.asarray(alpha, float))
+
+
+def test_reduction_is_craig_bampton_of_the_full_model(ttail):
+    """One clamped node: the constraint modes are the rigid-body fields (to round-off); the kept
+    fixed-interface modes are exact (the static corrections are K- and M-orthogonal to them) and
+    every other reduced frequency is an upper bound of the full model's (Rayleigh–Ritz). Round-off
+    of either eigen-solve: about eps |K| / |M| = 1e-16 x 3e9 / 0.02 ~ 1e-5 on lambda_1 = 300, so a
+    relative 1e-6 on omega."""
+    fus = ModalFuselage(ttail, 1.225)
+    assert np.abs(fus.boundary_modes - fus.rigid_fields).max() < 1e-7
+    _, m, k = _clamped(fus)
+    full = np.sqrt(sla.eigh(k, m, eigvals_only=True, subset_by_index=[0, fus.n_modes - 1]))
+    n = ttail.fuselage.modes
+    assert np.allclose(fus.omega[:n], full[:n], rtol=1e-6, atol=0)
+    assert np.all(fus.omega[n:] >= full[n:] * (1 - 1e-6))
+    assert fus.n_modes > n  # rigid-body inertia and tail-lift static corrections were added
+
+
+@pytest.mark.parametrize("gravity, accel, alpha", [([0.3, -2.0, -9.81], [0, 0, 0], [0, 0, 0]),
+                                                   ([0, 0, -9.81], [1.0, 0.5, 2.0], [0.2, -0.7, 0.1])])
+def test_static_response_to_body_motion_is_exact(ttail, gravity, accel, alpha):
+    """No air: the modal static deflection under gravity and a steady body acceleration (translation
+    and rotation) equals the full clamped model's K^-1 (-M R (a - g)) to round-off, because the
+    reduction carries the six rigid-body inertia loads' static corrections."""
+    fus = ModalFuselage(ttail, 0.0)
+    _kinematics(fus, gravity, accel, alpha)
+    om2 = fus.omega ** 2
+    fus.eta = np.linalg.solve(np.diag(om2), fus.modal_force(fus.eta, fus.eta_dot, 0.0))
+    free, _, k = _clamped(fus)
+    a_b = np.asarray(accel) + np.cross(alpha, fus.attach - fus.ref)
+    load = -fus.mass_matrix @ fus.rigid_fields @ np.r_[a_b - np.asarray(gravity), alpha]
+    u = np.zeros(len(load))
+    u[free] = np.linalg.solve(k, load[free])
+    assert np.abs(fus.node_displacements().ravel() - u).max() < 1e-9 * np.abs(u).max()
+
+
+def test_aeroelastic_static_equals_the_full_model(ttail):
+    """With air: the tail's strip loads on the deformed fuselage. The full model's nonlinear static
+    solution (every dof) is the reference; the reduced one reaches it with all interior modes, and
+    is close to it with few."""
+    from scipy.optimize import fsolve
+
+    v_ref, g = np.array([-10.0, 0.0, -0.6]), np.array([0.0, 0.0, -9.81])
+    ref_fus = ModalFuselage(ttail, 1.225)
+    _kinematics(ref_fus, g)
+    free, _, k = _clamped(ref_fus)
+
+    # the full-order reference: K u = G L(G^T u) - M R (-g), every free dof unknown
+    from flexflight.rotations import skew
+    ns = ref_fus.n_strips
+    gmat = np.zeros((len(ref_fus.mass_matrix), 6 * ns))
+    pts = ref_fus.tail.parts[0][2]
+    for s, node in enumerate(ref_fus.strip_node):
+        gmat[6 * node: 6 * node + 3, 6 * s: 6 * s + 3] = np.eye(3)
+        gmat[6 * node + 3: 6 * node + 6, 6 * s: 6 * s + 3] = skew(pts[s] - ref_fus.x0[node])
+        gmat[6 * node + 3: 6 * node + 6, 6 * s + 3: 6 * s + 6] = np.eye(3)
+    inertia = ref_fus.mass_matrix @ ref_fus.rigid_fields @ np.r_[g, 0, 0, 0]
+
+    def residual(uf):
+        u = np.zeros(len(inertia))
+        u[free] = uf
+        d = np.concatenate([(gmat.T @ u).reshape(-1, 6), np.zeros((ns, 6))], axis=1)
+        (f, m, _), = ref_fus.tail.strip_loads(v_ref, np.zeros(3), np.zeros(3), {}, deformation=[d])
+        rhs = gmat @ np.concatenate([f, m], axis=1).ravel() + inertia
+        return k @ uf - rhs[free]
+
+    uf = fsolve(residual, np.zeros(len(free)), xtol=1e-13)
+    assert np.abs(residual(uf)).max() < 1e-12 * (np.abs(k) @ np.abs(uf)).max()  # converged to round-off
+    u_ref = np.zeros(len(inertia))
+    u_ref[free] = uf
+    tail = 6 * ref_fus.point_nodes["htail_right"] + 2
+    errors = []
+    for modes in (2, 6, len(free)):
+        fus = ModalFuselage(_with_modes(ttail, modes), 1.225)
+        fus.trim_state(v_ref, np.zeros(3), g)
+        errors.append(abs(fus.node_displacements().ravel()[tail] - u_ref[tail]))
+    # round-off: eps x cond(K) ~ 1e-16 x (axial 3e9 N/m / fuselage bending 300 N/m) ~ 1e-9 per solve
+    assert errors[-1] < 1e-7 * abs(u_ref[tail])
+    # with 2 or 6 modes the static corrections carry the uniform lift of each surface half and the
+    # inertia loads; what they leave (drag and strip moments, 3 % of the tail's load, and the lift's
+    # non-uniformity from the deformation) is carried approximately by the kept modes
+    assert max(errors[:2]) < 1e-4 * abs(u_ref[tail])
+
+
+def test_free_vibration_is_the_midpoint_rule_exactly(ttail):
+    """No air, no gravity: each mode turns by 2 atan(Omega h / 2) per mid-point step, the energy
+    1/2 (eta-dot^2 + Omega^2 eta^2) is kept (undamped); with damping ratio zeta each step
+    multiplies it by the mid-point rule's |lambda|^2."""
+    h, steps = 0.01, 60
+    for zeta in (0.0, 0.05):
+        ac = dataclasses.replace(ttail, fuselage=dataclasses.replace(ttail.fuselage, damping_ratio=zeta))
+        fus = ModalFuselage(ac, 0.0)
+        _kinematics(fus, [0.0, 0.0, 0.0])
+        fus.eta[0] = 1e-2
+        e0 = 0.5 * fus.omega[0] ** 2 * 1e-4
+        for k in range(steps):
+            fus.step(k * h, h)
+        w = fus.omega[0]
+        a = np.array([[1.0, -0.5 * h], [0.5 * h * w * w, 1.0 + zeta * w * h]])
+        b = np.array([[1.0, 0.5 * h], [-0.5 * h * w * w, 1.0 - zeta * w * h]])
+        step = np.linalg.solve(a, b)
+        expected = np.linalg.matrix_power(step, steps) @ np.array([1e-2, 0.0])
+        assert np.allclose([fus.eta[0], fus.eta_dot[0]], expected, rtol=1e-8, atol=1e-12)
+        energy = 0.5 * (fus.eta_dot ** 2 + fus.omega ** 2 * fus.eta ** 2).sum()
+        if zeta == 0.0:
+            assert abs(energy - e0) < 1e-10 * e0
+        else:
+            assert energy < e0
+
+
+def test_stiff_fuselage_reproduces_the_rigid_tail_run(ttail):
+    """The coupling check for the fuselage, as for the wings: stiffness x1e4 flies the T-tail gust
+    scenario like the rigid-tail aircraft (JSBSim's tables plus the gust increment). The flexible
+    fuselage moves the load factor by 0.019 (the deformation scales as 1/stiffness in this linear
+    model, so x1e4 leaves ~2e-6): tolerances 1e-5 (load factor), 1e-5 rad/s (pitch rate), 1e-6 rad
+    (angle of attack, trim elevator)."""
+    sc = load_scenario(ROOT / "scenarios" / "ttail_hale_gust.toml")
+    fm = ttail.fuselage.model
+    stiff = dataclasses.replace(ttail, fuselage=dataclasses.replace(ttail.fuselage, model=dataclasses.replace(
+        fm, sections={k: dataclasses.replace(v, stiffness=v.stiffness * 1e4) for k, v in fm.sections.items()})))
+    out = {}
+    for label, ac in (("stiff", stiff), ("rigid", dataclasses.replace(ttail, fuselage=None)),
+                      ("flexible", ttail)):
+        sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust)
+        assert (sim.fuselage is None) == (label == "rigid")
+        trim = sim.trim(sc.speed)
+        recs = []
+        sim.run(3.5, on_output=recs.append)  # the gust reaches the wing at 1.5 s and the tail at 2.5 s
+        out[label] = trim, np.array([[r["load_factor"], r["q"], r["alpha"]] for r in recs])
+    diff = np.abs(out["stiff"][1] - out["rigid"][1]).max(axis=0)
+    assert diff[0] < 1e-5 and diff[1] < 1e-5 and diff[2] < 1e-6
+    assert abs(out["stiff"][0].elevator - out["rigid"][0].elevator) < 1e-6
+    # and the flexible fuselage is not the rigid one: its trim and its gust response differ
+    assert abs(out["flexible"][0].elevator - out["rigid"][0].elevator) > 1e-4
+    assert np.abs(out["flexible"][1] - out["rigid"][1]).max(axis=0)[0] > 1e-3
+
+
+def test_flexible_fuselage_trim_stays_trimmed(ttail):
+    """No gust from the flexible trim (wings and fuselage in static equilibrium): the aircraft and the
+    tail stay put -- angle of attack within 1e-5 rad, tail deflection within 1e-6 m over 2 s."""
+    sim = FlightSimulation(ttail, altitude=0.0)
+    sim.trim(10.0)
+    dz0 = sim.fuselage.point_displacements()["htail_right"][2]
+    assert abs(dz0) > 1e-3  # the trimmed tail is deflected (gravity and its lift)
+    recs = []
+    sim.run(2.0, on_output=recs.append)
+    alpha = np.array([r["alpha"] for r in recs])
+    dz = np.array([r["fus_htail_right_dz"] for r in recs])
+    assert np.abs(alpha - alpha[0]).max() < 1e-5
+    assert np.abs(dz - dz0).max() < 1e-6
+    assert max(r["fuselage_iterations"] for r in recs) <= 3
+
+
+def test_fuselage_geometry_for_observers(ttail):
+    sim = FlightSimulation(ttail, altitude=0.0)
+    sim.trim(10.0)
+    g = sim.geometry()
+    lines = g["fuselage"]
+    assert set(lines) == {"fuselage", "fin", "htail_right", "htail_left"}
+    tip = sim.fuselage.point_displacements()["htail_right"]
+    assert np.allclose(lines["htail_right"][-1], [10.0, 2.5, 2.5] + tip)
+    le, te = g["surfaces"]["htail"][0]
+    assert np.allclose(0.75 * le[-1] + 0.25 * te[-1], [10.0, 2.5, 2.5] + tip, atol=1e-3)  # riding on the tip node
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace('mass_per_length = 0.2', 'mass_per_length = 0.25'), "sections"),
+    (lambda t: t.replace('root = [0.0, 0.0, 0.0]', 'root = [1.0, 0.0, 0.0]', 1), "supports"),
+])
+def test_bad_fuselage_model_names_the_key(tmp_path, edit, key):
+    src = TTAIL.parent
+    for name in ("aircraft.toml", "wing.toml"):
+        (tmp_path / name).write_text((src / name).read_text())
+    (tmp_path / "fuselage.toml").write_text(edit((src / "fuselage.toml").read_text()))
+    with pytest.raises(InputError) as exc:
+        load_aircraft(tmp_path / "aircraft.toml")
+    assert exc.value.key == key and "fuselage.toml" in str(exc.value)
