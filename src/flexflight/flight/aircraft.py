@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexflight.aero.strip import StripAero, resultant
+from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
 from flexflight.flight import units
