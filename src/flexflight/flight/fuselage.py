@@ -31,8 +31,9 @@ loads without the gust, which its tables already apply. The deformation is small
 fuselage's masses stay at their undeformed positions in JSBSim (docs/flight.md).
 
 Each structural step is one implicit mid-point step of the modal equations, the tail's
-loads evaluated at the mid-point and solved by Newton with a finite-difference Jacobian
-of the modal aerodynamic force (all its columns in one batched strip evaluation).
+loads evaluated at the mid-point and solved by simplified Newton with a finite-difference
+Jacobian of the modal aerodynamic force (all its columns in one batched strip evaluation),
+rebuilt every ``JACOBIAN_AGE`` steps or when Newton slows.
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ from flexflight.rotations import cross, skew
 
 class ModalFuselage:
     """The aircraft's ``[fuselage]`` model, Craig–Bampton reduced, carrying the tail surfaces' strips."""
+
+    #: steps a Newton matrix serves before it is rebuilt (sooner when Newton needs over 3 iterations)
+    JACOBIAN_AGE = 40
 
     def __init__(self, aircraft: Aircraft, density: float, *, gust=None):
         spec = aircraft.fuselage
@@ -113,6 +117,7 @@ class ModalFuselage:
         m = len(self.omega)
         self.eta, self.eta_dot = np.zeros(m), np.zeros(m)
         self._kin = None
+        self._newton, self._newton_age = None, 0  # (inverse Newton matrix, its dt), steps it has served
         self.controls = {}
 
     # ------------------------------------------------------------------ the pieces
@@ -186,24 +191,35 @@ class ModalFuselage:
 
         Unknown: the mid-point modal velocity v_m (η_m = η₀ + dt v_m / 2):
         2 (v_m - η̇₀) - dt (Q(η_m, v_m) - D v_m - Ω² η_m) = 0, solved by Newton with the Jacobian
-        taken at the predictor v_m = η̇₀ (one batched evaluation). Returns the iterations."""
+        taken at the predictor v_m = η̇₀ (one batched evaluation) and kept for up to
+        ``JACOBIAN_AGE`` steps while Newton converges in 3 iterations or fewer. Returns the iterations."""
         e0, v0 = self.eta, self.eta_dot
         tm = t + 0.5 * dt
         om2 = self.omega ** 2
         vm = v0.copy()
-        q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * vm, vm, tm)
-        a = 2.0 * np.eye(self.n_modes) - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping) - 0.5 * dt * np.diag(om2))
+        q = None
+        fresh = self._newton is None or self._newton[1] != dt or self._newton_age >= self.JACOBIAN_AGE
+        if fresh:  # the Jacobian at the predictor v_m = eta-dot_0, kept while Newton converges fast
+            q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * vm, vm, tm)
+            a = 2.0 * np.eye(self.n_modes) - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping)
+                                                  - 0.5 * dt * np.diag(om2))
+            self._newton, self._newton_age = (np.linalg.inv(a), dt), 0
+        a_inv = self._newton[0]
+        self._newton_age += 1
         for it in range(1, max_iterations + 1):
             em = e0 + 0.5 * dt * vm
-            if it > 1:
+            if q is None or it > 1:
                 q = self.modal_force(em, vm, tm)
             res = 2.0 * (vm - v0) - dt * (q - self.damping * vm - om2 * em)
-            dv = np.linalg.solve(a, -res)
+            dv = -a_inv @ res
             vm = vm + dv
             if np.linalg.norm(dv) <= tol * max(1.0, np.linalg.norm(vm)):
                 self.eta = e0 + dt * vm
                 self.eta_dot = 2.0 * vm - v0
+                if it > 3:
+                    self._newton = None  # slow: a fresh Jacobian next step
                 return it
+        self._newton = None
         raise NotConvergedError(f"the fuselage's structural step at t = {t:.3f} s did not converge",
                                 iterations=max_iterations, residual=float(np.linalg.norm(res)))
 
