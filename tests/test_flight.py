@@ -286,3 +286,32 @@ def test_geometry_for_observers_follows_the_deformed_wing(aircraft):
     rot, origin = sim.pose()
     cg = sim.jsb.state().cg_struct
     assert np.allclose(origin + rot @ cg, sim.position_ned, atol=1e-9)
+
+
+def test_symmetric_flight_computes_one_wing_and_equals_two(aircraft):
+    """The shipped gust is symmetric: the run mirrors the right wing instead of computing the left.
+    The two-wing run is symmetric only to its Newton tolerance (1e-8 of the step's force level): it
+    drifts to a roll angle of 7e-7 rad over these 3 s (the mirrored run to 1.2e-7, from JSBSim's
+    round-off alone). The two agree to well above that asymmetry level and well below the gust's
+    effect: 1e-5 in load factor and angle of attack, 1e-4 m at the tip."""
+    from flexflight.flight.run import is_symmetric
+
+    sc = load_scenario(scenarios_dir() / "hale_gust.toml")
+    assert is_symmetric(sc, aircraft)
+    assert not is_symmetric(dataclasses.replace(sc, jsbsim_properties=(("atmosphere/psiw-rad", 1.0),)), aircraft)
+    out = {}
+    for sym in (False, True):
+        sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, symmetric=sym)
+        assert sim.symmetric == sym
+        sim.trim(sc.speed)
+        recs = []
+        sim.run(3.0, on_output=recs.append)
+        out[sym] = {k: np.array([r[k] for r in recs]) for k in ("load_factor", "alpha", "tip", "phi", "east")}
+    # in the plane up to JSBSim's own round-off (its point-mass sums leave a CG y of ~1e-16 m)
+    assert np.abs(out[True]["phi"]).max() < 1e-6 and np.abs(out[True]["east"]).max() < 1e-4
+    assert np.abs(out[True]["load_factor"] - out[False]["load_factor"]).max() < 1e-5
+    assert np.abs(out[True]["alpha"] - out[False]["alpha"]).max() < 1e-5
+    assert np.abs(out[True]["tip"] - out[False]["tip"]).max() < 1e-4
+    assert out[True]["load_factor"].max() > out[True]["load_factor"][0] + 0.05  # the gust was met
+    with pytest.raises(ValueError, match="aileron"):
+        sim.run(0.05, control_input=lambda t: {"aileron": 0.01})

@@ -155,6 +155,23 @@ class CompositeGust:
         return {"type": "composite", "fields": [f.describe() for f in self.fields]}
 
 
+def symmetric_about_xz(field) -> bool:
+    """Whether ``field`` is mirror-symmetric about the plane y = 0 of its axes: the velocity at
+    (x, -y, z) is the mirror image of that at (x, y, z), for all t. Decided from the field's
+    parameters (no sampling): no gust; a 1-cos gust whose direction, normal, front and air
+    velocity lie in that plane, with a uniform spanwise shape or one along y; sums of those.
+    Continuous turbulence is taken as not symmetric (its lateral component)."""
+    if field is None or isinstance(field, NoGust):
+        return True
+    if isinstance(field, CompositeGust):
+        return all(symmetric_about_xz(f) for f in field.fields)
+    if isinstance(field, OneMinusCosine):
+        in_plane = all(float(v[1]) == 0.0 for v in (field.direction, field.normal, field.front, field.air_velocity))
+        shape = field.lateral_axis is None or bool(np.all(np.abs(field.lateral_axis) == [0.0, 1.0, 0.0]))
+        return in_plane and shape
+    return False
+
+
 # --------------------------------------------------------------------------- CS-25 helpers
 
 

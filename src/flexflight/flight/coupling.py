@@ -200,6 +200,21 @@ class FlightState:
 
 
 # ---------------------------------------------------------------------- one flexible wing
+_S = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
+
+
+def mirror_outputs(out: dict) -> dict:
+    """The outputs of the mirror image (y -> -y) of a wing in symmetric flight, from its own:
+    positions and forces reflect (S v), moments are axial vectors (-S m), node frames become
+    S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3)."""
+    axial = -_S
+    return {**out, "positions": out["positions"] @ _S, "frames": _S @ out["frames"] @ np.diag([1.0, 1.0, -1.0]),
+            "aero": (_S @ out["aero"][0], axial @ out["aero"][1]),
+            "inertial": (_S @ out["inertial"][0], axial @ out["inertial"][1]),
+            "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
+            "root_bending": axial @ out["root_bending"], "lift": out["lift"] @ _S, "mirrored": True}
+
+
 class FlexibleWing:
     """One flexible semi-wing whose root rides on the aircraft (structural frame)."""
 

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.scenario import Scenario
 from flexflight.flight.simulation import FlightSimulation
@@ -16,6 +17,15 @@ from flexflight.flight.simulation import FlightSimulation
 #: right wing's lift per unit span at each strip (lift_0 = root) in N/m
 BASE_COLUMNS = ("t", "north", "east", "altitude", "phi", "theta", "psi", "alpha", "airspeed", "load_factor",
                 "elevator", "throttle", "q", "tip", "root_moment")
+
+
+def is_symmetric(sc: Scenario, aircraft) -> bool:
+    """Whether the scenario's flight stays in the aircraft's plane of symmetry: mirrored wings, a gust
+    symmetric about the earth x-z plane (the aircraft starts on it, heading north), no aileron or
+    rudder input and no ``[jsbsim]`` properties (JSBSim's own winds and turbulence may be lateral).
+    Then only the right wing is computed (FlightSimulation ``symmetric``)."""
+    return (aircraft.wing_mirror and symmetric_about_xz(sc.gust) and not sc.jsbsim_properties
+            and all(inp.control not in ("aileron", "rudder") for inp in sc.inputs))
 
 
 def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None = None, progress: bool = False,
@@ -27,7 +37,7 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
     sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
                            jsbsim_dt=sc.jsbsim_dt,
                            stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
-                           inertial_coupling=sc.inertial_coupling)
+                           inertial_coupling=sc.inertial_coupling, symmetric=is_symmetric(sc, aircraft))
     rigid = FlightSimulation(aircraft, altitude=sc.altitude, flexible=False) if flex and sc.trim == "flexible" else None
     guess = rigid.trim(sc.speed) if rigid is not None else None
     trim = sim.trim(sc.speed, flexible=(sc.trim == "flexible" and flex),
@@ -69,6 +79,7 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
         "scenario": sc.source,
         "aircraft": aircraft.name,
         "flexible": flex,
+        "symmetric": sim.symmetric,
         "trim": {"speed_m_s": trim.speed, "altitude_m": trim.altitude, "alpha_deg": float(np.degrees(trim.alpha)),
                  "elevator_deg": float(np.degrees(trim.elevator)), "throttle": trim.throttle,
                  "flexible": trim.flexible, "tip_displacement_m": trim.tip_displacement,

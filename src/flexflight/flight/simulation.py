@@ -13,7 +13,8 @@ from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, RigidAero, surface_controls
-from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel
+from flexflight.aero.gusts import symmetric_about_xz
+from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
 
 
@@ -41,12 +42,15 @@ class FlightSimulation:
     masses' relative-motion inertia (-sum m (a_rel + 2 omega x v_rel) and its moment) back to
     JSBSim; off by default, because fed back one exchange late it destabilises the loosely coupled
     scheme on the HALE (the wings are 31 % of the mass): the mean-axes approximation then holds
-    (docs/flight.md).
+    (docs/flight.md). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
+    mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
+    the left wing is then the mirror image of the right one and is not computed (about 1.5x
+    faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
     """
 
     def __init__(self, aircraft: Aircraft, *, altitude: float, gust=None, flexible: bool = True,
                  substeps: int = 3, jsbsim_dt: float = 1.0 / 120.0, stiffness_scale: float = 1.0,
-                 inertial_coupling: bool = False):
+                 inertial_coupling: bool = False, symmetric: bool = False):
         self.aircraft = aircraft
         self.inertial_coupling = inertial_coupling
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
@@ -60,6 +64,10 @@ class FlightSimulation:
         self.gust = None if gust is None else EarthGust(gust)
         self.wings = [FlexibleWing(n, m, aircraft, density=self.density, gust=self.gust,
                                    stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
+        # symmetric flight: the left wing is the right one's mirror image, not computed
+        self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
+        if self.symmetric and not symmetric_about_xz(gust):
+            raise ValueError("a symmetric run needs a gust field symmetric about the x-z plane")
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
@@ -195,10 +203,13 @@ class FlightSimulation:
         v_ref, omega, wind, gravity = self._kin()
         pos, force, moment = [], np.zeros(3), np.zeros(3)
         for k, w in enumerate(self.wings):
-            w.system.controls = surface_controls(controls)
-            ys[k] = w.trim_state(v_ref, wind, gravity, y0=ys[k])
-            out = w.outputs(0.0, v_ref, omega, wind, self.dt, v_ref_tables=self._table_velocity(self.jsb.state()))
-            w._v_rel = None
+            if k == 1 and self.symmetric:
+                out = mirror_outputs(out)
+            else:
+                w.system.controls = surface_controls(controls)
+                ys[k] = w.trim_state(v_ref, wind, gravity, y0=ys[k])
+                out = w.outputs(0.0, v_ref, omega, wind, self.dt, v_ref_tables=self._table_velocity(self.jsb.state()))
+                w._v_rel = None
             pos.append(out["positions"])
             force += out["aero"][0]
             moment += out["aero"][1]
@@ -240,13 +251,18 @@ class FlightSimulation:
             v_tab = self._table_velocity(st, ahead)  # the same instant as the wings' drive
             force, moment = np.zeros(3), np.zeros(3)
             positions, wing_out = [], []
-            for w in self.wings:
-                w.system.controls = surface_controls(ctrl)
-                self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
-                its = w.step(t, self.dt, v_ref, omega, wind, gravity)
-                self._pose_gust(st, self.dt)
-                out = w.outputs(t + self.dt, v_end, w_end, wind, self.dt, v_ref_tables=v_tab)
-                out["iterations"] = its
+            if self.symmetric and (ctrl.get("aileron", 0.0) != 0.0 or ctrl.get("rudder", 0.0) != 0.0):
+                raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
+            for k_w, w in enumerate(self.wings):
+                if k_w == 1 and self.symmetric:
+                    out = mirror_outputs(out)
+                else:
+                    w.system.controls = surface_controls(ctrl)
+                    self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
+                    its = w.step(t, self.dt, v_ref, omega, wind, gravity)
+                    self._pose_gust(st, self.dt)
+                    out = w.outputs(t + self.dt, v_end, w_end, wind, self.dt, v_ref_tables=v_tab)
+                    out["iterations"] = its
                 wing_out.append(out)
                 positions.append(out["positions"])
                 force += out["aero"][0]
