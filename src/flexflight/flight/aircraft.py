@@ -348,10 +348,7 @@ def load_aircraft(path) -> Aircraft:
     r.keys(ref, "reference", _REF)
     wing = r.section(data, "wing")
     r.keys(wing, "wing", _WING)
-    wfile = path.parent / r.text(wing, "wing", "model")
-    if not wfile.is_file():
-        r.fail("wing.model", f"a wing model file next to the aircraft file ({wfile} does not exist)")
-    wm = load_model(wfile)
+    wfile, wm = _part_model(r, wing, "wing", path)
     if wm.aero is None or any(m.formulation != "i" for m in wm.members):
         raise InputError(str(wfile), "aero", "an i-beam wing model with an [aero] surface")
     if "elements" in wing:
@@ -396,10 +393,7 @@ def load_aircraft(path) -> Aircraft:
     if "fuselage" in data:
         fus = r.section(data, "fuselage")
         r.keys(fus, "fuselage", _FUS)
-        ffile = path.parent / r.text(fus, "fuselage", "model")
-        if not ffile.is_file():
-            r.fail("fuselage.model", f"a fuselage model file next to the aircraft file ({ffile} does not exist)")
-        fm = load_model(ffile)
+        ffile, fm = _part_model(r, fus, "fuselage", path)
         root = r.vec(wing, "wing", "root")
         if len(fm.supports) != 1 or fm.supports[0].kind != "clamped" or np.linalg.norm(
                 fm.points[fm.supports[0].point] - root) > 1e-9:
@@ -427,6 +421,14 @@ def load_aircraft(path) -> Aircraft:
         max_thrust=r.num(prop, "propulsion", "max_thrust", 0.0, default=0.0),
         thrust_location=r.vec(prop, "propulsion", "location", default=[0.0, 0.0, 0.0]), control_limits=limits,
         bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage)
+
+
+def _part_model(r: TableReader, table: dict, key: str, aircraft_path: Path):
+    """(path, model) of the ``model`` file a part's table names, next to the aircraft file."""
+    file = aircraft_path.parent / r.text(table, key, "model")
+    if not file.is_file():
+        r.fail(f"{key}.model", f"a {key} model file next to the aircraft file ({file} does not exist)")
+    return file, load_model(file)
 
 
 def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source):

@@ -201,15 +201,16 @@ class FlightSimulation:
 
     def _apply_static_wings(self, speed, alpha, controls, ys):
         v_ref, omega, wind, gravity = self._kin()
-        pos, force, moment = [], np.zeros(3), np.zeros(3)
+        pos, force, moment, outs = [], np.zeros(3), np.zeros(3), []
         for k, w in enumerate(self.wings):
             if k == 1 and self.symmetric:
-                out = mirror_outputs(out)
+                out = mirror_outputs(outs[0])
             else:
                 w.system.controls = surface_controls(controls)
                 ys[k] = w.trim_state(v_ref, wind, gravity, y0=ys[k])
                 out = w.outputs(0.0, v_ref, omega, wind, self.dt, v_ref_tables=self._table_velocity(self.jsb.state()))
                 w._v_rel = None
+            outs.append(out)
             pos.append(out["positions"])
             force += out["aero"][0]
             moment += out["aero"][1]
@@ -255,7 +256,7 @@ class FlightSimulation:
                 raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
             for k_w, w in enumerate(self.wings):
                 if k_w == 1 and self.symmetric:
-                    out = mirror_outputs(out)
+                    out = mirror_outputs(wing_out[0])
                 else:
                     w.system.controls = surface_controls(ctrl)
                     self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
