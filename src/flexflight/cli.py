@@ -94,6 +94,33 @@ def _cmd_validate(args) -> int:
     return 0 if ok else 1
 
 
+def _cmd_sweep(args) -> int:
+    from flexflight.sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    if args.workers is not None and args.workers < 1:
+        raise InputError("command line", "--workers", "an integer >= 1", args.workers)
+    log = None if args.json else sys.stderr
+    if log is not None:
+        print(f"{sweep.title or sweep.source}: {len(sweep.cases)} cases -> {args.out}", file=log, flush=True)
+    res = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, log=log)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        counts = ", ".join(f"{n} {k}" for k, n in sorted(res["statuses"].items())) or "none"
+        print(f"{res['cases']} cases: {res['skipped']} already in {res['results']}, {res['run']} run ({counts})"
+              f" in {res['wall_s']:.1f} s" + (f" on {res['workers']} workers" if res["workers"] else ""))
+        if res["envelope"]:
+            print(f"envelope: {res['envelope']}")
+        for u in res["unfinished"]:
+            print(f"not run: {u['id']} {u['parameters']}: {u['error']}", file=sys.stderr)
+    if res["unfinished"]:
+        print(f"flexflight: error: {len(res['unfinished'])} case(s) could not be run (not recorded: run the sweep "
+              "again to retry them)", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _aero_kw(args, model) -> dict:
     """Keyword arguments of AeroelasticSystem from the common aeroelastic options."""
     import math
@@ -376,6 +403,15 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="run the validation suite against published and analytic references")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_validate)
+
+    w = sub.add_parser("sweep", help="run a sweep of scenarios (gust gradients, speeds, ...) on Dask")
+    w.add_argument("sweep", help="sweep file (docs/sweep-format.md)")
+    w.add_argument("--out", required=True, help="results folder: results.csv, cases/<id>.csv, envelope.png "
+                   "(re-running skips the cases already in it)")
+    w.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a LocalCluster on 127.0.0.1)")
+    w.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
+    w.add_argument("--json", action="store_true", help="print one JSON summary")
+    w.set_defaults(func=_cmd_sweep)
     return p
 
 

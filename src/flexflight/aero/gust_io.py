@@ -22,7 +22,8 @@ TURBULENCE_TYPES = {"dryden": DrydenTurbulence, "von_karman": VonKarmanTurbulenc
 
 _GEOMETRY_KEYS = ("front", "normal", "air_velocity")
 _COSINE_KEYS = (
-    ("type", "amplitude", "design", "altitude_m", "flight_profile_alleviation", "density", "gradient", "direction")
+    ("type", "amplitude", "design", "altitude_m", "flight_profile_alleviation", "density", "reference_velocity",
+     "gradient", "direction")
     + _GEOMETRY_KEYS
     + ("lateral_axis", "lateral_wavelength")
 )
@@ -126,7 +127,7 @@ class _GustReader(_Reader):
         if lateral_axis is not None and abs(float(lateral_axis @ geometry["normal"])) > UNIT_TOLERANCE:
             self.fail(f"{key}.lateral_axis", "a unit vector normal to the gust normal", t["lateral_axis"],
                       has_got=True)
-        design_keys = ("altitude_m", "flight_profile_alleviation", "density")
+        design_keys = ("altitude_m", "flight_profile_alleviation", "density", "reference_velocity")
         if "amplitude" in t:
             if "design" in t:
                 self.fail(f"{key}.design", "no design rule when amplitude is given (give one of them)",
@@ -147,13 +148,24 @@ class _GustReader(_Reader):
                 required=True,
                 check=lambda x: CS25_GRADIENT_MIN * (1 - 1e-12) <= x <= CS25_GRADIENT_MAX * (1 + 1e-12),
             )
-            altitude = self.quantity(t, key, "altitude_m", "an altitude in m within 0 .. 47000 (ISA)", required=True,
-                                   check=lambda x: 0.0 <= x <= 47000.0)
-            fg = self.quantity(t, key, "flight_profile_alleviation", "a factor F_g in (0, 1]", default=1.0,
-                             check=lambda x: 0.0 < x <= 1.0)
-            density = self.quantity(t, key, "density", "a positive density in kg/m^3", check=lambda x: x > 0.0)
-            rho = isa(altitude).density if density is None else density
-            amplitude = cs25_design_velocity(gradient, altitude, fg, density=rho)
+            if "reference_velocity" in t:
+                # the rule's gradient law U_ds = U (H / 350 ft)^(1/6) with a chosen U in place of U_ref F_g
+                for k in design_keys[:3]:
+                    if k in t:
+                        self.fail(f"{key}.{k}", "no value when reference_velocity is given (it replaces U_ref F_g)",
+                                  t[k], has_got=True)
+                reference = self.quantity(t, key, "reference_velocity",
+                                          "a positive gust velocity in m/s (true air speed, U_ds at H = 350 ft)",
+                                          check=lambda x: x > 0.0)
+                amplitude = reference * (gradient / CS25_GRADIENT_MAX) ** (1.0 / 6.0)
+            else:
+                altitude = self.quantity(t, key, "altitude_m", "an altitude in m within 0 .. 47000 (ISA), or "
+                                         "reference_velocity", required=True, check=lambda x: 0.0 <= x <= 47000.0)
+                fg = self.quantity(t, key, "flight_profile_alleviation", "a factor F_g in (0, 1]", default=1.0,
+                                   check=lambda x: 0.0 < x <= 1.0)
+                density = self.quantity(t, key, "density", "a positive density in kg/m^3", check=lambda x: x > 0.0)
+                rho = isa(altitude).density if density is None else density
+                amplitude = cs25_design_velocity(gradient, altitude, fg, density=rho)
         else:
             self.fail(f"{key}.amplitude", 'a number in m/s, or design = "cs25" (required key is missing)')
         return OneMinusCosine(amplitude=amplitude, gradient=gradient, direction=direction,

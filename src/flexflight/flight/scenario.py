@@ -97,10 +97,18 @@ def load_scenario(path) -> Scenario:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise InputError(src, "<toml>", f"valid TOML ({exc})") from None
+    return scenario_from_dict(data, src, path.parent)
+
+
+def scenario_from_dict(data: dict, source: str, base_dir) -> Scenario:
+    """A Scenario from a parsed scenario TOML (``data``); ``source`` names it in errors and
+    ``base_dir`` is the folder relative to which the aircraft name is searched (the file's folder).
+    Sweeps build their cases with it from a modified copy of the base scenario's table."""
+    src = source
     r = TableReader(src)
     r.keys(data, "", _TOP)
     name = r.text(data, "", "aircraft")
-    apath = _aircraft_path(name, path.parent)
+    apath = _aircraft_path(name, Path(base_dir))
     if apath is None:
         r.fail("aircraft", "an aircraft folder with an aircraft.toml (searched next to the scenario and in aircraft/)",
                name, has_got=True)
@@ -153,4 +161,4 @@ def load_scenario(path) -> Scenario:
                     title=r.text(data, "", "title", ""))
 
 
-__all__ = ["Scenario", "ControlInput", "load_scenario"]
+__all__ = ["Scenario", "ControlInput", "load_scenario", "scenario_from_dict"]

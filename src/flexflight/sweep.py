@@ -1,0 +1,614 @@
+"""``flexflight sweep SWEEP.toml``: many scenario runs (gust gradients, speeds, seeds, ...) on Dask.
+
+A sweep file names a base scenario and the scenario keys to vary (lists or grids, full
+factorial); see docs/sweep-format.md. Every case is the base scenario's TOML table with the
+sweep's changes applied, parsed by the scenario parser itself, so a case is valid exactly
+when the same scenario file would be.
+
+Runs go to Dask distributed: an embedded ``LocalCluster`` on 127.0.0.1 (one single-threaded
+worker process per core, no dashboard), or an existing scheduler. Only the client writes
+files: it appends one row to ``DIR/results.csv`` (flushed and synced) as each case's future
+completes, after writing that case's history to ``DIR/cases/<id>.csv``. A case's id is a
+hash of its varied parameter values, so a re-run skips the ids already in the table; the
+scheduler reruns the case of a worker that died (up to
+``distributed.scheduler.allowed-failures`` times), and each future completes once, so no case
+is lost or counted twice.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import re
+import tempfile
+import time
+import tomllib
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flexflight.errors import FlexflightError, InputError, NotConvergedError, StructuralFailureError
+from flexflight.flight.scenario import Scenario, scenario_from_dict
+
+_TOP = ("title", "description", "scenario", "remove", "set", "vary", "output")
+_OUTPUT = ("histories", "envelope", "envelope_x")
+_GRID = ("start", "stop", "count")
+#: scenario keys a sweep may not change: the sweep decides where each case's history goes
+_RESERVED = ("run.output",)
+_SEGMENT = re.compile(r"^([A-Za-z_][A-Za-z0-9_\-]*)(?:\[(\d+)\])?$")
+#: grid values are rounded to this many significant digits, so that ids and the table are tidy
+_GRID_DIGITS = 12
+
+#: a case's outcome in the table: the run's own failures are results, recorded with their message
+STATUS = {NotConvergedError: "not_converged", StructuralFailureError: "structural_failure", InputError: "input_error"}
+
+#: peaks and figures of a case, after its id, status and parameters
+RESULT_COLUMNS = ("max_tip_deflection_m", "max_root_bending_moment_nm", "max_load_factor", "min_load_factor",
+                  "gust_amplitude_m_s", "trim_alpha_deg", "trim_elevator_deg", "sim_time_s", "wall_s",
+                  "real_time_factor", "worker", "history", "message")
+#: the peaks the envelope plot shows
+ENVELOPE = (("max_tip_deflection_m", "max tip deflection (m)"),
+            ("max_root_bending_moment_nm", "max root bending moment (N m)"),
+            ("max_load_factor", "max load factor"), ("min_load_factor", "min load factor"))
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a sweep: its id, the varied parameters' values (dotted key -> value) and the scenario."""
+
+    id: str
+    parameters: dict
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed sweep file: the base scenario, the fixed changes, the varied keys and every case."""
+
+    source: str
+    title: str
+    scenario_path: Path
+    scenario_sha256: str
+    fixed: dict
+    remove: tuple[str, ...]
+    parameters: tuple[str, ...]
+    cases: tuple[Case, ...]
+    histories: bool
+    envelope: bool
+    envelope_x: str | None
+
+    def manifest(self) -> dict:
+        """What a results folder must agree with to be resumed (the varied values may grow)."""
+        return {"scenario": str(self.scenario_path), "scenario_sha256": self.scenario_sha256,
+                "set": self.fixed, "remove": list(self.remove), "parameters": list(self.parameters)}
+
+    def columns(self) -> list[str]:
+        return ["id", "status", *self.parameters, *RESULT_COLUMNS]
+
+
+# --------------------------------------------------------------------------- parsing
+
+
+def case_id(parameters: dict) -> str:
+    """A stable id of a case: the first 16 hex digits of the SHA-256 of its parameters as canonical JSON."""
+    text = json.dumps(parameters, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _split(key: str) -> list[tuple[str, int | None]] | None:
+    """``"gust.gradient"`` -> [("gust", None), ("gradient", None)]; ``"inputs[0].start"``; ``"jsbsim.a/b"``."""
+    head, _, rest = key.partition(".")
+    if head == "jsbsim" and rest:
+        return [("jsbsim", None), (rest, None)]
+    out = []
+    for seg in key.split("."):
+        m = _SEGMENT.match(seg)
+        if m is None:
+            return None
+        out.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
+    return out
+
+
+def _walk(data: dict, path, create: bool):
+    """The table holding the last segment of ``path`` and that segment's name (None when absent)."""
+    node = data
+    for name, index in path[:-1]:
+        if name not in node:
+            if not create or index is not None:
+                return None, None
+            node[name] = {}
+        node = node[name]
+        if index is not None:
+            if not isinstance(node, list) or index >= len(node):
+                return None, None
+            node = node[index]
+        if not isinstance(node, dict):
+            return None, None
+    name, index = path[-1]
+    if index is not None:
+        if not isinstance(node.get(name), list) or index >= len(node[name]):
+            return None, None
+        return node[name], index
+    return node, name
+
+
+def _assign(data: dict, path, value) -> bool:
+    node, name = _walk(data, path, create=True)
+    if node is None:
+        return False
+    node[name] = copy.deepcopy(value)
+    return True
+
+
+def _delete(data: dict, path) -> bool:
+    node, name = _walk(data, path, create=False)
+    if node is None or (isinstance(node, dict) and name not in node):
+        return False
+    del node[name]
+    return True
+
+
+class _SweepReader:
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key, expected, got=None, *, has_got=None):
+        raise InputError(self.source, key, expected, got, has_got=has_got)
+
+    def key(self, where: str, key) -> list:
+        label = f'{where}."{key}"'
+        path = _split(key) if isinstance(key, str) else None
+        if path is None:
+            self.fail(label, 'a dotted scenario key such as "gust.gradient", "flight.speed" or "inputs[0].start"')
+        if key in _RESERVED:
+            self.fail(label, f"a key other than {', '.join(_RESERVED)} (the sweep writes each case's history "
+                      "to DIR/cases/<id>.csv)")
+        return path
+
+    def values(self, key: str, spec) -> list:
+        label = f'vary."{key}"'
+        if isinstance(spec, list):
+            if not spec:
+                self.fail(label, "a non-empty list of values, or a grid {start, stop, count}", spec, has_got=True)
+            seen = set()
+            for v in spec:
+                token = json.dumps(v, sort_keys=True)
+                if token in seen:
+                    self.fail(label, "a list of distinct values", v, has_got=True)
+                seen.add(token)
+            return list(spec)
+        if isinstance(spec, dict):
+            for k in spec:
+                if k not in _GRID:
+                    self.fail(f"{label}.{k}", f"a known key (allowed keys in a grid: {', '.join(_GRID)})",
+                              "unknown key", has_got=False)
+            for k in ("start", "stop"):
+                v = spec.get(k)
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    self.fail(f"{label}.{k}", "a finite number" + (" (required key is missing)" if k not in spec
+                                                                  else ""), v, has_got=k in spec)
+            n = spec.get("count")
+            if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+                self.fail(f"{label}.count", "an integer >= 1" + ("" if "count" in spec else
+                                                                 " (required key is missing)"), n,
+                          has_got="count" in spec)
+            if n == 1 and spec["stop"] != spec["start"]:
+                self.fail(f"{label}.count", "an integer >= 2 when stop differs from start", n, has_got=True)
+            grid = np.linspace(float(spec["start"]), float(spec["stop"]), n)
+            return [float(f"{v:.{_GRID_DIGITS}g}") for v in grid]
+        self.fail(label, "a list of values, or a grid {start = ..., stop = ..., count = ...}", spec, has_got=True)
+
+
+def load_sweep(path) -> Sweep:
+    """Parse a sweep file and build every case's scenario (so every case is checked before any runs)."""
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise InputError(src, "<file>", "an existing sweep file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(src, "<toml>", f"valid TOML ({exc})") from None
+    r = _SweepReader(src)
+    for k in data:
+        if k not in _TOP:
+            r.fail(k, f"a known key (allowed keys at the top level: {', '.join(_TOP)})", "unknown key",
+                   has_got=False)
+    for k in ("title", "description"):
+        if k in data and not isinstance(data[k], str):
+            r.fail(k, "a string", data[k], has_got=True)
+    name = data.get("scenario")
+    if not isinstance(name, str) or not name:
+        r.fail("scenario", "the base scenario file, a path relative to the sweep file"
+               + ("" if "scenario" in data else " (required key is missing)"), name, has_got="scenario" in data)
+    base = (path.parent / name).resolve()
+    if not base.is_file():
+        r.fail("scenario", f"an existing scenario file (looked for {base})", name, has_got=True)
+    base_text = base.read_bytes()
+    try:
+        base_data = tomllib.loads(base_text.decode())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(str(base), "<toml>", f"valid TOML ({exc})") from None
+
+    remove = data.get("remove", [])
+    if not isinstance(remove, list) or not all(isinstance(k, str) for k in remove):
+        r.fail("remove", "a list of dotted scenario keys to delete from the base scenario", remove, has_got=True)
+    remove_paths = [(k, r.key("remove", k)) for k in remove]
+    fixed = data.get("set", {})
+    if not isinstance(fixed, dict):
+        r.fail("set", 'a table of dotted scenario keys -> values, e.g. "run.duration" = 4.0', fixed, has_got=True)
+    fixed_paths = [(k, r.key("set", k)) for k in fixed]
+    vary = data.get("vary")
+    if not isinstance(vary, dict) or not vary:
+        r.fail("vary", 'a table of dotted scenario keys -> lists or grids, e.g. "gust.gradient" = [10.0, 20.0]'
+               + ("" if "vary" in data else " (required key is missing)"), vary, has_got="vary" in data)
+    vary_paths = [(k, r.key("vary", k)) for k in vary]
+    for k, _ in vary_paths:
+        if k in fixed:
+            r.fail(f'vary."{k}"', 'a key not also in [set]', vary[k], has_got=True)
+    values = {k: r.values(k, v) for k, v in vary.items()}
+
+    out = data.get("output", {})
+    if not isinstance(out, dict):
+        r.fail("output", "a table [output]", out, has_got=True)
+    for k in out:
+        if k not in _OUTPUT:
+            r.fail(f"output.{k}", f"a known key (allowed keys in [output]: {', '.join(_OUTPUT)})", "unknown key",
+                   has_got=False)
+    flags = {}
+    for k in ("histories", "envelope"):
+        v = out.get(k, True)
+        if not isinstance(v, bool):
+            r.fail(f"output.{k}", "true or false", v, has_got=True)
+        flags[k] = v
+    numeric = [k for k in vary if all(not isinstance(v, bool) and isinstance(v, (int, float)) for v in values[k])]
+    ex = out.get("envelope_x")
+    if ex is not None and ex not in numeric:
+        r.fail("output.envelope_x", f"one of the numeric varied keys ({', '.join(numeric) or 'none'})", ex,
+               has_got=True)
+    if ex is None:
+        ex = "gust.gradient" if "gust.gradient" in numeric else (numeric[0] if numeric else None)
+
+    for k, p in remove_paths:
+        if not _delete(base_data, p):
+            r.fail(f'remove."{k}"', f"a key present in the base scenario {base}", k, has_got=True)
+    blame = {k: f'set."{k}"' for k in fixed} | {k: f'vary."{k}"' for k in vary}
+    cases, ids = [], set()
+    for combo in itertools.product(*values.values()):
+        params = dict(zip(values, combo))
+        cid = case_id(params)
+        if cid in ids:  # pragma: no cover - distinct values give distinct JSON, hence (practically) ids
+            r.fail("vary", "parameter combinations with distinct ids", params, has_got=True)
+        ids.add(cid)
+        case_data = copy.deepcopy(base_data)
+        for (k, p), (_, v) in itertools.chain(zip(fixed_paths, fixed.items()), zip(vary_paths, params.items())):
+            if not _assign(case_data, p, v):
+                r.fail(blame[k], f"a key whose enclosing tables (and array items) exist as such in the base "
+                       f"scenario {base}", v, has_got=True)
+        try:
+            sc = scenario_from_dict(case_data, f"{base} [sweep case {cid}]", base.parent)
+        except InputError as exc:
+            culprit = next((k for k in [*vary, *fixed] if exc.key == k or exc.key.startswith((k + ".", k + "["))),
+                           None)
+            value = params.get(culprit, fixed.get(culprit))
+            if culprit is None:
+                r.fail("scenario", f"a base scenario that is valid with this sweep's changes (case {params}: "
+                       f"{exc})", name, has_got=True)
+            r.fail(blame[culprit], f"a value the scenario accepts ({exc.key}: expected {exc.expected})", value,
+                   has_got=True)
+        cases.append(Case(id=cid, parameters=params, scenario=sc))
+    return Sweep(source=src, title=data.get("title", ""), scenario_path=base,
+                 scenario_sha256=hashlib.sha256(base_text).hexdigest(), fixed=dict(fixed), remove=tuple(remove),
+                 parameters=tuple(vary), cases=tuple(cases), histories=flags["histories"],
+                 envelope=flags["envelope"], envelope_x=ex)
+
+
+# --------------------------------------------------------------------------- one case (on a worker)
+
+
+def run_case(scenario: Scenario, histories: bool = True) -> dict:
+    """Run one case; return its figures (and its history as CSV text when ``histories``).
+
+    The run's own failures (not converged, structural failure, bad input) are results: they
+    come back with their status and message. Anything else is raised, so that Dask reports it
+    and the case stays unrecorded (a re-run tries it again).
+    """
+    from flexflight.flight.run import run_scenario
+
+    try:
+        from distributed import get_worker
+
+        worker = get_worker().address
+    except (ImportError, ValueError):
+        worker = f"pid {os.getpid()}"
+    row = {c: None for c in RESULT_COLUMNS}
+    row["worker"] = worker
+    amp = getattr(scenario.gust, "amplitude", None)
+    row["gust_amplitude_m_s"] = None if amp is None else float(amp)
+    with tempfile.TemporaryDirectory(prefix="flexflight-case-") as tmp:
+        out = os.path.join(tmp, "history.csv") if histories else None
+        try:
+            s = run_scenario(scenario, out=out)
+        except FlexflightError as exc:
+            status = next((v for k, v in STATUS.items() if isinstance(exc, k)), "error")
+            row.update(status=status, message=str(exc))
+        else:
+            row.update(status="ok", message="", **{k: s[k] for k in RESULT_COLUMNS[:4]},
+                       trim_alpha_deg=s["trim"]["alpha_deg"], trim_elevator_deg=s["trim"]["elevator_deg"],
+                       sim_time_s=s["sim_time_s"], wall_s=s["wall_s"], real_time_factor=s["real_time_factor"])
+        row["history_text"] = Path(out).read_text() if out is not None and os.path.exists(out) else None
+    return row
+
+
+# --------------------------------------------------------------------------- the results table
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)  # round-trips exactly
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def read_results(path) -> list[dict]:
+    """The rows of a results.csv as dicts of strings (an empty list if there is no file)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _open_results(path: Path, columns: list[str]):
+    """Open results.csv for appending: check its header, drop a last row cut short by a crash, and
+    return (file, writer, ids already recorded)."""
+    if path.is_file() and path.stat().st_size > 0:
+        raw = path.read_bytes()
+        if not raw.endswith(b"\n"):  # a row cut short by a crash: drop it, the case runs again
+            with open(path, "r+b") as fh:
+                fh.truncate(raw.rfind(b"\n") + 1)
+        with open(path, newline="") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            if header != columns:
+                raise InputError(str(path), "<header>", f"the columns of this sweep ({', '.join(columns)}): it "
+                                 "holds another sweep's results; use another --out folder", header, has_got=True)
+            done = {row[0] for row in reader if row}
+        fh = open(path, "a", newline="")
+        return fh, csv.writer(fh), done
+    fh = open(path, "w", newline="")
+    writer = csv.writer(fh)
+    writer.writerow(columns)
+    fh.flush()
+    return fh, writer, set()
+
+
+def _check_manifest(out: Path, sweep: Sweep):
+    path = out / "sweep.json"
+    want = sweep.manifest()
+    if path.is_file():
+        try:
+            have = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            have = {}
+        for k, v in want.items():
+            if have.get(k) != v:
+                raise InputError(str(path), k, f"{v!r} as in {sweep.source} (the folder holds the results of a "
+                                 "sweep with other fixed settings; use another --out folder)", have.get(k),
+                                 has_got=True)
+    else:
+        path.write_text(json.dumps({"sweep": sweep.source, **want}, indent=1) + "\n")
+
+
+def _write_atomic(path: Path, text: str):
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.part")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------------- Dask
+
+
+def _warm_worker():
+    """Import the physics once per worker, before any case is timed."""
+    import flexflight.flight.run  # noqa: F401
+
+    return os.getpid()
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None):
+    """A Dask client: connected to ``scheduler`` (an address), or to an embedded LocalCluster of ``workers``
+    single-threaded worker processes (default: one per core) on 127.0.0.1 without a dashboard, started
+    here and closed on exit."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:  # pragma: no cover - a core dependency
+        raise InputError("command line", "sweep", "the dask[distributed] package (pip install 'dask[distributed]')")
+    if scheduler is not None:
+        if workers is not None:
+            raise InputError("command line", "--workers", "no --workers with --scheduler (the cluster has its own)",
+                             workers)
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError("command line", "--scheduler", f"the address of a running Dask scheduler ({exc})",
+                             scheduler) from None
+        with client:
+            yield client
+        return
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n < 1:
+        raise InputError("command line", "--workers", "an integer >= 1", n)
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        client.wait_for_workers(n)
+        yield client
+
+
+def _describe(params: dict) -> str:
+    return " ".join(f"{k}={_cell(v)}" for k, v in params.items())
+
+
+def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int | None = None,
+              client=None, log=None) -> dict:
+    """Run the cases of ``sweep`` not yet in ``out/results.csv``; return a summary.
+
+    ``client``: an existing ``distributed.Client`` to use (else one from :func:`dask_client`).
+    ``log``: a text stream for one line per finished case (default: none).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_manifest(out, sweep)
+    cases_dir = out / "cases"
+    if sweep.histories:
+        cases_dir.mkdir(exist_ok=True)
+    results = out / "results.csv"
+    columns = sweep.columns()
+    fh, writer, done = _open_results(results, columns)
+    todo = [c for c in sweep.cases if c.id not in done]
+    skipped = len(sweep.cases) - len(todo)
+    statuses, unfinished = {}, []
+    wall0 = time.perf_counter()
+    run_wall = 0.0
+    n_workers = None
+    try:
+        if todo:
+            ctx = dask_client(scheduler, workers) if client is None else _as_context(client)
+            with ctx as cl:
+                cl.run(_warm_worker)
+                n_workers = len(cl.scheduler_info(n_workers=-1)["workers"])
+                from distributed import as_completed
+
+                token = uuid.uuid4().hex[:8]
+                t0 = time.perf_counter()
+                futures = {}
+                for c in todo:
+                    f = cl.submit(run_case, c.scenario, sweep.histories, key=f"flexflight-case-{c.id}-{token}",
+                                  pure=False)
+                    futures[f.key] = (f, c)
+                for k, fut in enumerate(as_completed([f for f, _ in futures.values()]), 1):
+                    _, case = futures.pop(fut.key)
+                    try:
+                        res = fut.result()
+                    except Exception as exc:  # the case did not run to an outcome (e.g. KilledWorker): not recorded
+                        unfinished.append({"id": case.id, "parameters": case.parameters,
+                                           "error": f"{type(exc).__name__}: {exc}"})
+                        if log is not None:
+                            print(f"[{k}/{len(todo)}] {case.id} NOT RUN ({type(exc).__name__}: {exc}); "
+                                  f"{_describe(case.parameters)}", file=log, flush=True)
+                        continue
+                    finally:
+                        fut.release()
+                    if case.id in done:  # pragma: no cover - each future completes once
+                        continue
+                    text = res.pop("history_text")
+                    if text is not None:
+                        hist = cases_dir / f"{case.id}.csv"
+                        _write_atomic(hist, text)
+                        res["history"] = str(Path("cases") / hist.name)
+                    writer.writerow([_cell(v) for v in
+                                     [case.id, res["status"], *case.parameters.values(),
+                                      *(res[c] for c in RESULT_COLUMNS)]])
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                    done.add(case.id)
+                    statuses[res["status"]] = statuses.get(res["status"], 0) + 1
+                    if log is not None:
+                        what = (f"tip {res['max_tip_deflection_m']:.3f} m, root {res['max_root_bending_moment_nm']:.1f}"
+                                f" N m, n {res['min_load_factor']:.3f}..{res['max_load_factor']:.3f}"
+                                if res["status"] == "ok" else res["message"])
+                        print(f"[{k}/{len(todo)}] {case.id} {res['status']}  {_describe(case.parameters)}  {what}",
+                              file=log, flush=True)
+                run_wall = time.perf_counter() - t0
+    finally:
+        fh.close()
+    envelope = None
+    if sweep.envelope:
+        envelope = plot_envelope(sweep, results, out / "envelope.png", log=log)
+    return {"sweep": sweep.source, "out": str(out), "results": str(results), "cases": len(sweep.cases),
+            "skipped": skipped, "run": len(todo) - len(unfinished), "statuses": statuses,
+            "unfinished": unfinished, "workers": n_workers, "scheduler": scheduler,
+            "run_wall_s": run_wall, "wall_s": time.perf_counter() - wall0,
+            "cases_per_minute": (len(todo) - len(unfinished)) / run_wall * 60.0 if run_wall > 0 else None,
+            "envelope": None if envelope is None else str(envelope)}
+
+
+@contextmanager
+def _as_context(client):
+    yield client
+
+
+# --------------------------------------------------------------------------- envelope plot
+
+
+def plot_envelope(sweep: Sweep, results, png, *, log=None):
+    """Peaks against ``sweep.envelope_x`` (H by default), one line per combination of the other
+    parameters, from every ``ok`` row of ``results``. Returns the PNG path, or None (no numeric
+    parameter, no finished case, or matplotlib missing: the reason goes to ``log``)."""
+    x = sweep.envelope_x
+    rows = [r for r in read_results(results) if r["status"] == "ok"]
+    why = None
+    if x is None:
+        why = "no numeric parameter to plot against"
+    elif not rows:
+        why = "no finished case"
+    else:
+        try:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+        except ImportError:
+            why = "matplotlib is not installed (pip install -e '.[docs]')"
+    if why is not None:
+        if log is not None:
+            print(f"envelope plot skipped: {why}", file=log, flush=True)
+        return None
+    others = [k for k in sweep.parameters if k != x]
+    groups = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in others), []).append(r)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
+    for label, grp in sorted(groups.items()):
+        xs = np.array([float(r[x]) for r in grp])
+        order = np.argsort(xs)
+        name = ", ".join(f"{k} = {v}" for k, v in zip(others, label)) or None
+        for ax, (col, _) in zip(axes.flat, ENVELOPE):
+            ys = np.array([float(r[col]) for r in grp])
+            ax.plot(xs[order], ys[order], "o-", label=name)
+    for ax, (_, title) in zip(axes.flat, ENVELOPE):
+        ax.set_ylabel(title)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel(f"{x} (m)" if x == "gust.gradient" else x)
+    if x == "gust.gradient":
+        from flexflight.aero.atmosphere import FOOT
+
+        for ax in axes[0]:
+            top = ax.secondary_xaxis("top", functions=(lambda m: m / FOOT, lambda ft: ft * FOOT))
+            top.set_xlabel("H (ft)")
+    if len(groups) > 1:
+        axes[0, 0].legend(fontsize=8)
+    fig.suptitle(sweep.title or sweep.source, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return Path(png)
+
+
+__all__ = ["Case", "Sweep", "load_sweep", "run_sweep", "run_case", "case_id", "dask_client", "read_results",
+           "plot_envelope", "RESULT_COLUMNS"]

@@ -1,0 +1,212 @@
+"""Sweeps (flexflight sweep): the file format, the results table, resuming, and a worker killed mid-case.
+
+Cases are tiny (1 s of flight, rigid where the physics does not matter) and run on at most 2 workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+import flexflight
+from flexflight.aero.atmosphere import FOOT
+from flexflight.aero.gusts import CS25_GRADIENT_MAX, OneMinusCosine
+from flexflight.cli import main
+from flexflight.flight.run import run_scenario
+from flexflight.flight.scenario import load_scenario
+from flexflight.paths import scenarios_dir
+from flexflight.sweep import case_id, dask_client, load_sweep, read_results, run_sweep
+
+BASE = scenarios_dir() / "hale_gust.toml"
+PEAKS = ("max_tip_deflection_m", "max_root_bending_moment_nm", "max_load_factor", "min_load_factor")
+
+
+def _sweep_file(tmp_path, body: str, name="sweep.toml"):
+    path = tmp_path / name
+    path.write_text(f'scenario = "{BASE}"\n' + body)
+    return path
+
+
+def _rows(out):
+    return read_results(out / "results.csv")
+
+
+def _serial(case) -> dict:
+    return run_scenario(case.scenario)
+
+
+# --------------------------------------------------------------------------- the shipped sweep
+
+
+def test_shipped_cs25_sweep_expands():
+    sweep = load_sweep(scenarios_dir() / "sweeps" / "cs25_gust_sweep.toml")
+    base = load_scenario(BASE)
+    assert sweep.parameters == ("gust.gradient", "run.flexible")
+    assert len(sweep.cases) == 18 and len({c.id for c in sweep.cases}) == 18
+    h_ft = sorted({c.parameters["gust.gradient"] / FOOT for c in sweep.cases})
+    assert h_ft == pytest.approx([30.0 + 40.0 * i for i in range(9)], rel=1e-12)  # 30 .. 350 ft, in metres
+    for c in sweep.cases:
+        g = c.scenario.gust
+        assert isinstance(g, OneMinusCosine)
+        assert g.gradient == c.parameters["gust.gradient"]
+        # the CS-25 gradient law with the sweep's 2.25 m/s at 350 ft: 1.494 m/s at 30 ft
+        assert g.amplitude == pytest.approx(2.25 * (g.gradient / CS25_GRADIENT_MAX) ** (1 / 6), rel=1e-12)
+        assert (g.front == base.gust.front).all() and (g.direction == base.gust.direction).all()
+        assert c.scenario.flexible is c.parameters["run.flexible"]
+        assert (c.scenario.speed, c.scenario.altitude, c.scenario.duration) == (base.speed, base.altitude,
+                                                                                base.duration)
+        assert c.id == case_id(c.parameters)
+    assert min(c.scenario.gust.amplitude for c in sweep.cases) == pytest.approx(1.494, abs=1e-3)
+    assert sweep.envelope_x == "gust.gradient"
+
+
+def test_case_id_is_stable_and_distinguishes_values():
+    a = case_id({"gust.gradient": 9.144, "run.flexible": True})
+    assert a == case_id({"run.flexible": True, "gust.gradient": 9.144})  # key order does not matter
+    assert a != case_id({"gust.gradient": 9.144, "run.flexible": False})
+    assert a == "6e63d00e7b273025"  # regression pin: ids must not change between versions (resuming)
+
+
+# --------------------------------------------------------------------------- bad input: exit 2, file and key
+
+
+@pytest.mark.parametrize("body,key", [
+    ('bogus = 1\n[vary]\n"flight.speed" = [25.0]\n', "bogus"),
+    ('[vary]\n"flight.sped" = [25.0]\n', 'vary."flight.sped"'),
+    ('[vary]\n"flight.speed" = [25.0, -1.0]\n', 'vary."flight.speed"'),
+    ('[vary]\n"flight.speed" = [25.0, 25.0]\n', 'vary."flight.speed"'),
+    ('[vary]\n"flight.speed" = []\n', 'vary."flight.speed"'),
+    ('[vary]\n"flight.speed" = {start = 20.0, stop = 30.0, count = 0}\n', 'vary."flight.speed".count'),
+    ('[vary]\n"flight.speed" = {start = 20.0, stop = 30.0, n = 3}\n', 'vary."flight.speed".n'),
+    ('[vary]\n"flight.speed" = {start = 20.0, count = 3}\n', 'vary."flight.speed".stop'),
+    ('[vary]\n"run.output" = ["a.csv"]\n', 'vary."run.output"'),
+    ('[set]\n"gust.gradient" = 5.0\n"gust.design" = "cs25"\n[vary]\n"flight.speed" = [25.0]\n',
+     'set."gust.design"'),
+    ('remove = ["gust.nothing"]\n[vary]\n"flight.speed" = [25.0]\n', 'remove."gust.nothing"'),
+    ('[vary]\n"flight.speed" = [25.0]\n[output]\nenvelope_x = "gust.gradient"\n', "output.envelope_x"),
+    ('[vary]\n"flight.speed" = [25.0]\n[output]\nplot = true\n', "output.plot"),
+    ('[set]\n"run.duration" = 1.0\n', "vary"),
+])
+def test_bad_sweep_file_exit_2_names_file_and_key(tmp_path, capsys, body, key):
+    path = _sweep_file(tmp_path, body, "bad_sweep.toml")
+    code = main(["sweep", str(path), "--out", str(tmp_path / "out"), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert f"bad_sweep.toml: {key}:" in err, err
+    assert not (tmp_path / "out").exists()  # nothing runs before every case is valid
+
+
+def test_scenario_relative_to_the_sweep_file(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text('scenario = "missing.toml"\n[vary]\n"flight.speed" = [25.0]\n')
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "s.toml: scenario: expected an existing scenario file" in capsys.readouterr().err
+    assert load_sweep(scenarios_dir() / "sweeps" / "cs25_gust_sweep.toml").scenario_path == BASE.resolve()
+
+
+# --------------------------------------------------------------------------- running, recording, resuming
+
+
+TINY = '[set]\n"run.duration" = 1.0\n"run.flexible" = false\n[vary]\n"flight.speed" = [25.0, 26.0, 3.0]\n'
+
+
+def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
+    path = _sweep_file(tmp_path, TINY)
+    out = tmp_path / "out"
+    code = main(["sweep", str(path), "--out", str(out), "--workers", "2", "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0 and summary["run"] == 3 and summary["skipped"] == 0 and summary["workers"] == 2
+    assert summary["statuses"] == {"ok": 2, "not_converged": 1}
+    sweep = load_sweep(path)
+    rows = {r["id"]: r for r in _rows(out)}
+    assert len(_rows(out)) == 3 and set(rows) == {c.id for c in sweep.cases}
+    by_speed = {c.parameters["flight.speed"]: c for c in sweep.cases}
+    failed = rows[by_speed[3.0].id]  # no trim at 3 m/s: recorded with its status and message, not a crash
+    assert failed["status"] == "not_converged" and "trim at 3 m/s not found" in failed["message"]
+    assert failed["max_load_factor"] == "" and failed["history"] == ""
+    ok = rows[by_speed[25.0].id]
+    serial = _serial(by_speed[25.0])
+    for k in PEAKS:  # deterministic runs: the worker's peaks are the serial run's, to the last bit
+        assert float(ok[k]) == serial[k], k
+    assert float(ok["flight.speed"]) == 25.0 and ok["gust_amplitude_m_s"] == "1.5"
+    with open(out / ok["history"]) as fh:
+        hist = list(csv.DictReader(fh))
+    assert len(hist) == 40 and float(hist[-1]["t"]) == pytest.approx(1.0)  # 1 s of 25 ms steps
+    assert max(float(h["load_factor"]) for h in hist) == pytest.approx(serial["max_load_factor"], rel=1e-8)  # %.9g
+
+    # a crash mid-write leaves a cut row; another case's row is edited so that a re-run would show
+    text = (out / "results.csv").read_text().splitlines(keepends=True)
+    keep = [line for line in text if not line.startswith(by_speed[26.0].id)]
+    keep = [line.replace(ok["max_load_factor"], "1234.5") for line in keep]
+    (out / "results.csv").write_text("".join(keep) + by_speed[26.0].id + ",ok,26.0,0.")
+    code = main(["sweep", str(path), "--out", str(out), "--workers", "1", "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert code == 0 and summary["skipped"] == 2 and summary["run"] == 1 and summary["statuses"] == {"ok": 1}
+    rows = _rows(out)
+    assert sorted(r["id"] for r in rows) == sorted(c.id for c in sweep.cases)  # each exactly once
+    assert {r["id"]: r for r in rows}[ok["id"]]["max_load_factor"] == "1234.5"  # finished cases are not re-run
+
+    # the same folder with other fixed settings is refused
+    other = _sweep_file(tmp_path, TINY.replace('"run.duration" = 1.0', '"run.duration" = 2.0'), "other.toml")
+    assert main(["sweep", str(other), "--out", str(out)]) == 2
+    assert "sweep.json: set: expected" in capsys.readouterr().err
+
+
+def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path):
+    """SIGKILL the worker process running a case: the scheduler reruns it elsewhere, every case is in
+    results.csv exactly once, with the serial run's peaks."""
+    path = _sweep_file(tmp_path, '[set]\n"run.duration" = 1.0\n[vary]\n"flight.speed" = [24.0, 25.0, 26.0]\n')
+    sweep = load_sweep(path)  # flexible: ~3 s a case, long enough to be caught running
+    out = tmp_path / "out"
+    with dask_client(workers=2) as client:
+        # the workers import this checkout (PYTHONPATH is inherited by the worker processes)
+        assert set(client.run(lambda: flexflight.__file__).values()) == {flexflight.__file__}
+        result = {}
+        thread = threading.Thread(target=lambda: result.update(run_sweep(sweep, out, client=client)))
+        thread.start()
+        killed = None
+        deadline = time.monotonic() + 60.0
+        while killed is None and time.monotonic() < deadline:
+            running = client.run(lambda dask_worker: [str(ts.key) for ts in dask_worker.state.executing])
+            for addr, keys in running.items():
+                if keys:
+                    pid = client.run(os.getpid, workers=[addr])[addr]
+                    time.sleep(0.5)  # well inside the case (trim alone takes ~2 s)
+                    os.kill(pid, signal.SIGKILL)
+                    killed = (addr, keys[0].split("-")[2])
+                    break
+            time.sleep(0.05)
+        thread.join(120.0)
+    assert killed is not None and not thread.is_alive()
+    assert result["unfinished"] == [] and result["run"] == 3 and result["statuses"] == {"ok": 3}
+    rows = _rows(out)
+    assert sorted(r["id"] for r in rows) == sorted(c.id for c in sweep.cases)  # nothing lost, nothing twice
+    row = {r["id"]: r for r in rows}[killed[1]]
+    assert row["worker"] != killed[0]  # it finished on another worker process
+    serial = _serial(next(c for c in sweep.cases if c.id == killed[1]))
+    for k in PEAKS:
+        assert float(row[k]) == serial[k], k
+
+
+def test_reference_velocity_design_gust():
+    from flexflight.aero.gust_io import gust_from_dict
+    from flexflight.errors import InputError
+
+    g = gust_from_dict({"type": "one_minus_cosine", "design": "cs25", "reference_velocity": 2.0,
+                        "gradient": 30 * FOOT}, "case.toml")
+    assert g.amplitude == pytest.approx(2.0 * (30 / 350) ** (1 / 6), rel=1e-12)
+    with pytest.raises(InputError, match="gust.altitude_m: expected no value when reference_velocity"):
+        gust_from_dict({"type": "one_minus_cosine", "design": "cs25", "reference_velocity": 2.0,
+                        "altitude_m": 0.0, "gradient": 30 * FOOT}, "case.toml")
+    with pytest.raises(InputError, match="gust.reference_velocity"):
+        gust_from_dict({"type": "one_minus_cosine", "amplitude": 1.0, "reference_velocity": 2.0,
+                        "gradient": 10.0}, "case.toml")
+    with pytest.raises(InputError, match="gust.reference_velocity"):
+        gust_from_dict({"type": "one_minus_cosine", "design": "cs25", "reference_velocity": -1.0,
+                        "gradient": 30 * FOOT}, "case.toml")
