@@ -18,58 +18,13 @@ Run: python benchmarks/bench_aeroelastic.py [--repeat N] [--json]
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import time
 
-import numpy as np
-
-from flexflight.aero.system import AeroelasticSystem
-from flexflight.analysis.aeroelastic import equilibrium, flutter_sweep
-from flexflight.analysis.dynamics import simulate
-from flexflight.beams.ibeam import IBeamSystem
-from flexflight.model_io import load_model
-from flexflight.paths import aircraft_file
-
-
-def _wing(elements=16):
-    m = load_model(aircraft_file("patil_hale", "wing.toml"))
-    return dataclasses.replace(m, members=tuple(dataclasses.replace(x, elements=elements) for x in m.members))
-
-
-def bench_steps(repeat: int, steps: int = 200, dt: float = 0.005):
-    rows = []
-    for elements, models in ((16, ("quasi_steady", "wagner", "peters")), (8, ("wagner",)), (32, ("wagner",)),
-                             (64, ("wagner",))):
-        m = _wing(elements)
-        for uns in models:
-            s = AeroelasticSystem(m, speed=25.0, root_angle=np.radians(2.0), unsteady=uns)
-            y0 = equilibrium(s).y
-            times, its = [], None
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                h = simulate(m, system=s, q0=y0, t_end=steps * dt, dt=dt)
-                times.append((time.perf_counter() - t0) / steps)
-                its = float(np.mean(h.iterations[1:]))
-            rows.append({"elements": elements, "unsteady": uns, "states": s.n_state, "median_step_ms": 1e3 *
-                         statistics.median(times), "iterations_per_step": its})
-        if elements == 16:  # the beam alone, same steps, released from the same deformed state
-            beam = IBeamSystem(m)
-            x0 = y0[: beam.n_state]  # released from the 2-degree aeroelastic equilibrium: it swings
-            times = []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                h = simulate(m, system=beam, q0=x0, t_end=steps * dt, dt=dt)
-                times.append((time.perf_counter() - t0) / steps)
-            rows.append({"elements": elements, "unsteady": "none (beam only)", "states": beam.n_state,
-                         "median_step_ms": 1e3 * statistics.median(times),
-                         "iterations_per_step": float(np.mean(h.iterations[1:]))})
-    wag = [r for r in rows if r["unsteady"] == "wagner"]
-    ne = np.array([r["elements"] for r in wag], float)
-    tt = np.array([r["median_step_ms"] for r in wag])
-    exponent = float(np.polyfit(np.log(ne), np.log(tt), 1)[0])
-    return rows, exponent
+from flexflight.analysis.aeroelastic import flutter_sweep
+from flexflight.bench import patil_wing as _wing  # the wing at any mesh
+from flexflight.bench import aeroelastic_steps as bench_steps
 
 
 def bench_flutter(repeat: int):

@@ -16,35 +16,13 @@ import argparse
 import cProfile
 import json
 import pstats
-import statistics
 import time
 
-from flexflight.flight.aircraft import load_aircraft
-from flexflight.flight.scenario import load_scenario
-from flexflight.flight.simulation import FlightSimulation
-from flexflight.paths import scenarios_dir
-
-
-def _sim(sc, flexible):
-    a = load_aircraft(sc.aircraft_path)
-    sim = FlightSimulation(a, altitude=sc.altitude, gust=sc.gust, flexible=flexible, substeps=sc.substeps,
-                           jsbsim_dt=sc.jsbsim_dt)
-    sim.trim(sc.speed)
-    return sim
+from flexflight.bench import flight_real_time, flight_simulation as _sim
 
 
 def bench(repeat):
-    sc = load_scenario(scenarios_dir() / "hale_gust.toml")
-    rows = []
-    for flexible in (True, False):
-        rtf = []
-        for _ in range(repeat):
-            sim = _sim(sc, flexible)
-            t0 = time.perf_counter()
-            res = sim.run(sc.duration)
-            rtf.append(res["sim_time_s"] / (time.perf_counter() - t0))
-        rows.append({"flexible": flexible, "real_time_factor": statistics.median(rtf), "runs": rtf})
-    return sc, rows
+    return flight_real_time(repeat)
 
 
 def profile(sc):

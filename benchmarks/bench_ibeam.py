@@ -15,66 +15,30 @@ Run: python benchmarks/bench_ibeam.py [--repeat N] [--json]
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import statistics
-import time
 
-import numpy as np
-
-from flexflight.analysis.dynamics import simulate
-from flexflight.analysis.static import solve_static
-from flexflight.model import HarmonicMotion, Support
-from flexflight.paths import load_validation
+from flexflight.bench import ibeam_moving_base_steps, static_formulations
 
 
 def bench_static(repeat: int):
+    """d and i side by side (flexflight.bench.static_formulations), one row per case and mesh."""
     rows = []
-    for case in ("bend45_dead", "bend45_follower"):
-        for ne in (8, 20, 80, 320):
-            row = {"case": case, "elements": ne}
-            for form in ("d", "i"):
-                model = load_validation(case, elements=ne).with_formulation(form)
-                times, res = [], None
-                for _ in range(repeat):
-                    t0 = time.perf_counter()
-                    res = solve_static(model)
-                    times.append(time.perf_counter() - t0)
-                row[f"{form}_iterations"] = res.iterations
-                row[f"{form}_load_steps"] = res.load_steps
-                row[f"{form}_median_s"] = statistics.median(times)
-            row["i_over_d_time"] = row["i_median_s"] / row["d_median_s"]
-            rows.append(row)
+    flat = static_formulations(cases=("bend45_dead", "bend45_follower"), meshes=(8, 20, 80, 320),
+                               formulations=("d", "i"), repeat=repeat)
+    for k in range(0, len(flat), 2):
+        d, i = flat[k], flat[k + 1]
+        row = {"case": d["case"], "elements": d["elements"]}
+        for r in (d, i):
+            f = r["formulation"]
+            row[f"{f}_iterations"], row[f"{f}_load_steps"], row[f"{f}_median_s"] = (r["iterations"], r["load_steps"],
+                                                                                   r["median_s"])
+        row["i_over_d_time"] = row["i_median_s"] / row["d_median_s"]
+        rows.append(row)
     return rows
 
 
-def _pai_moving_base(elements: int):
-    model = load_validation("pai_upright", elements=elements)
-    f = 32.0
-    motion = HarmonicMotion(frequency_hz=f, translation_amplitude=[0.0, 0.3414 / (2 * np.pi * f), 0.0],
-                            phase=np.pi / 2)
-    return dataclasses.replace(model, supports=(Support(name="base", point="root", kind="prescribed",
-                                                        motion=motion),)), f
-
-
 def bench_dynamics(repeat: int, steps: int = 100):
-    rows = []
-    for ne in (10, 20, 40, 80, 160, 320):
-        model, f = _pai_moving_base(ne)
-        eq = solve_static(model)
-        dt = 0.01 / f
-        times, its = [], []
-        for _ in range(repeat):
-            hist = simulate(model, t_end=steps * dt, dt=dt, q0=eq.state, system=eq.system, tol=1e-10)
-            times.append(hist.wall_s / steps)
-            its.append(hist.iterations[1:].mean())
-        rows.append({"elements": ne, "median_step_ms": 1e3 * statistics.median(times),
-                     "iterations_per_step": float(np.mean(its)), "states": eq.system.n_state})
-    ne = np.array([r["elements"] for r in rows], float)
-    t = np.array([r["median_step_ms"] for r in rows])
-    sel = ne >= 40
-    exponent = float(np.polyfit(np.log(ne[sel]), np.log(t[sel]), 1)[0])
-    return rows, exponent
+    return ibeam_moving_base_steps(repeat, steps)
 
 
 def main():

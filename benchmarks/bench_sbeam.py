@@ -16,7 +16,6 @@ mid-point), same dt = 0.01/f, median of N runs of 50 steps.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 
@@ -24,10 +23,10 @@ import numpy as np
 
 from flexflight.analysis.dynamics import simulate
 from flexflight.analysis.static import solve_static
-from flexflight.model import HarmonicMotion, Support
 from flexflight.beams.dbeam import DBeam
 from flexflight.beams.ibeam import IBeam
 from flexflight.beams.sbeam import SBeam
+from flexflight.bench import pai_moving_base
 from flexflight.paths import load_validation
 
 VARIANTS = {"d": DBeam(), "i": IBeam(), "s-constant": SBeam(jacobian="constant"), "s-full": SBeam(jacobian="full")}
@@ -58,16 +57,12 @@ def main():
 
 def bench_dynamics(repeat: int, steps: int = 50):
     f = 32.0
-    motion = HarmonicMotion(frequency_hz=f, translation_amplitude=[0.0, 0.3414 / (2 * np.pi * f), 0.0],
-                            phase=np.pi / 2)
     print("\nDynamic step, Pai's strip on a 32 Hz moving base (median of %d runs of %d steps)" % (repeat, steps))
     print(f"{'el':>4s} {'i ms/step':>10s} {'i its':>6s} {'s ms/step':>10s} {'s its':>6s} {'s/i':>6s}")
     for ne in (10, 20, 40):
         row = {}
         for form in "is":
-            model = dataclasses.replace(load_validation("pai_upright", elements=ne).with_formulation(form),
-                                        supports=(Support(name="base", point="root", kind="prescribed",
-                                                          motion=motion),))
+            model = pai_moving_base(ne)[0].with_formulation(form)
             eq = solve_static(model)
             times, its = [], []
             for _ in range(repeat):

@@ -16,57 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
 
-from flexflight.analysis.dynamics import simulate
-from flexflight.analysis.static import solve_static
-from flexflight.formulations import discretize
-from flexflight.validation import wing_body_tail_variant
-
-MODELS = {"all-d": ("d", "d"), "d+i": ("d", "i"), "modal+i": ("modal", "i"), "modal+s": ("modal", "s")}
-
-
-def bench_static(repeat: int):
-    rows = []
-    for name, (host, wings) in MODELS.items():
-        model = wing_body_tail_variant(host, wings)
-        total, solve = [], []
-        res = None
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            system = discretize(model)
-            t1 = time.perf_counter()
-            res = solve_static(model, system=system)
-            t2 = time.perf_counter()
-            total.append(t2 - t0)
-            solve.append(t2 - t1)
-        rows.append({"model": name, "iterations": res.iterations, "load_steps": res.load_steps,
-                     "median_total_s": statistics.median(total), "median_solve_s": statistics.median(solve)})
-    ref = rows[0]
-    for r in rows:
-        r["all_d_over_this_total"] = ref["median_total_s"] / r["median_total_s"]
-        r["all_d_over_this_solve"] = ref["median_solve_s"] / r["median_solve_s"]
-    return rows
-
-
-def bench_dynamics(repeat: int, steps: int = 20, h: float = 0.005):
-    rows = []
-    for name in ("all-d", "d+i", "modal+i"):
-        host, wings = MODELS[name]
-        model = wing_body_tail_variant(host, wings).scaled_loads(0.3)
-        system = discretize(model)
-        z = solve_static(model, system=system).state
-        q0 = system.dynamic_state(z) if hasattr(system, "dynamic_state") else z
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            simulate(model, t_end=steps * h, dt=h, rho_inf=1.0, q0=q0, system=system, load_factor=lambda t: 0.0)
-            times.append((time.perf_counter() - t0) / steps)
-        rows.append({"model": name, "median_step_s": statistics.median(times)})
-    for r in rows:
-        r["all_d_over_this"] = rows[0]["median_step_s"] / r["median_step_s"]
-    return rows
+from flexflight.bench import WING_BODY_TAIL_MODELS as MODELS  # noqa: F401  (the four models)
+from flexflight.bench import wing_body_tail_dynamics as bench_dynamics
+from flexflight.bench import wing_body_tail_static as bench_static
 
 
 def main():

@@ -132,8 +132,9 @@ def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
     assert failed["max_load_factor"] == "" and failed["history"] == ""
     ok = rows[by_speed[25.0].id]
     serial = _serial(by_speed[25.0])
-    for k in PEAKS:  # deterministic runs: the worker's peaks are the serial run's, to the last bit
+    for k in PEAKS[2:]:  # deterministic runs: the worker's peaks are the serial run's, to the last bit
         assert float(ok[k]) == serial[k], k
+    assert ok["max_tip_deflection_m"] == ok["max_root_bending_moment_nm"] == ""  # rigid wings: no such peaks
     assert float(ok["flight.speed"]) == 25.0 and ok["gust_amplitude_m_s"] == "1.5"
     with open(out / ok["history"]) as fh:
         hist = list(csv.DictReader(fh))

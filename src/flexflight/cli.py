@@ -121,6 +121,16 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from flexflight.bench import format_table, run_suite
+
+    if args.repeat is not None and args.repeat < 1:
+        raise InputError("command line", "--repeat", "an integer >= 1", args.repeat)
+    res = run_suite(quick=args.quick, repeat=args.repeat, log=sys.stderr)
+    print(json.dumps(res) if args.json else format_table(res))
+    return 0
+
+
 def _aero_kw(args, model) -> dict:
     """Keyword arguments of AeroelasticSystem from the common aeroelastic options."""
     import math
@@ -412,6 +422,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
     w.add_argument("--json", action="store_true", help="print one JSON summary")
     w.set_defaults(func=_cmd_sweep)
+
+    b = sub.add_parser("bench", help="run the benchmark suite (docs/performance.md): one table")
+    b.add_argument("--quick", action="store_true", help="1 repetition, small meshes, short runs (well under a minute)")
+    b.add_argument("--repeat", type=int, help="repetitions of each timing (default 5; 1 with --quick)")
+    b.add_argument("--json", action="store_true", help='print one JSON object {"cases": [...], "ratios": {...}, ...}')
+    b.set_defaults(func=_cmd_bench)
     return p
 
 

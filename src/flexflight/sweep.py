@@ -344,6 +344,8 @@ def run_case(scenario: Scenario, histories: bool = True) -> dict:
             row.update(status="ok", message="", **{k: s[k] for k in RESULT_COLUMNS[:4]},
                        trim_alpha_deg=s["trim"]["alpha_deg"], trim_elevator_deg=s["trim"]["elevator_deg"],
                        sim_time_s=s["sim_time_s"], wall_s=s["wall_s"], real_time_factor=s["real_time_factor"])
+            if not s["flexible"]:  # rigid wings have no deflection or wing bending moment: not a zero peak
+                row.update(max_tip_deflection_m=None, max_root_bending_moment_nm=None)
         row["history_text"] = Path(out).read_text() if out is not None and os.path.exists(out) else None
     return row
 
@@ -588,8 +590,8 @@ def plot_envelope(sweep: Sweep, results, png, *, log=None):
         order = np.argsort(xs)
         name = ", ".join(f"{k} = {v}" for k, v in zip(others, label)) or None
         for ax, (col, _) in zip(axes.flat, ENVELOPE):
-            ys = np.array([float(r[col]) for r in grp])
-            ax.plot(xs[order], ys[order], "o-", label=name)
+            ys = np.array([float(r[col]) if r[col] != "" else np.nan for r in grp])  # blank: rigid wings
+            ax.plot(xs[order], ys[order], "o-", label=name)  # all-NaN draws nothing but keeps the colours
     for ax, (_, title) in zip(axes.flat, ENVELOPE):
         ax.set_ylabel(title)
         ax.grid(alpha=0.3)
@@ -602,7 +604,7 @@ def plot_envelope(sweep: Sweep, results, png, *, log=None):
             top = ax.secondary_xaxis("top", functions=(lambda m: m / FOOT, lambda ft: ft * FOOT))
             top.set_xlabel("H (ft)")
     if len(groups) > 1:
-        axes[0, 0].legend(fontsize=8)
+        axes[1, 0].legend(fontsize=8)
     fig.suptitle(sweep.title or sweep.source, fontsize=10)
     fig.tight_layout()
     fig.savefig(png, dpi=110)
