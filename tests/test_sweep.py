@@ -211,3 +211,22 @@ def test_reference_velocity_design_gust():
     with pytest.raises(InputError, match="gust.reference_velocity"):
         gust_from_dict({"type": "one_minus_cosine", "design": "cs25", "reference_velocity": -1.0,
                         "gradient": 30 * FOOT}, "case.toml")
+
+
+def test_grids_lists_and_keys_into_arrays_and_jsbsim(tmp_path):
+    path = _sweep_file(tmp_path, '[set]\n"inputs" = [{control = "elevator", type = "pulse", amplitude_deg = 1.0}]\n'
+                       '[vary]\n"flight.speed" = {start = 24.0, stop = 26.0, count = 3}\n'
+                       '"inputs[0].start" = {start = 1, stop = 3, count = 2}\n'
+                       '"jsbsim.atmosphere/turb-type" = [0, 3]\n')
+    sweep = load_sweep(path)
+    assert len(sweep.cases) == 3 * 2 * 2
+    assert sorted({c.parameters["flight.speed"] for c in sweep.cases}) == [24.0, 25.0, 26.0]
+    starts = {c.parameters["inputs[0].start"] for c in sweep.cases}
+    assert starts == {1, 3} and all(isinstance(v, int) for v in starts)  # integer grids stay integers
+    c = next(c for c in sweep.cases if c.parameters == {"flight.speed": 26.0, "inputs[0].start": 3,
+                                                        "jsbsim.atmosphere/turb-type": 3})
+    assert c.scenario.speed == 26.0 and c.scenario.inputs[0].start == 3.0
+    assert c.scenario.jsbsim_properties == (("atmosphere/turb-type", 3.0),)
+    bad = _sweep_file(tmp_path, '[vary]\n"inputs[2].start" = [1.0]\n', "bad.toml")
+    with pytest.raises(Exception, match=r'bad.toml: vary."inputs\[2\].start": expected a key whose enclosing'):
+        load_sweep(bad)

@@ -100,6 +100,9 @@ def _cmd_sweep(args) -> int:
     sweep = load_sweep(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise InputError("command line", "--workers", "an integer >= 1", args.workers)
+    if args.workers is not None and args.scheduler is not None:
+        raise InputError("command line", "--workers", "no --workers with --scheduler (the cluster has its own)",
+                         args.workers)
     log = None if args.json else sys.stderr
     if log is not None:
         print(f"{sweep.title or sweep.source}: {len(sweep.cases)} cases -> {args.out}", file=log, flush=True)

@@ -202,7 +202,10 @@ class _SweepReader:
                           has_got="count" in spec)
             if n == 1 and spec["stop"] != spec["start"]:
                 self.fail(f"{label}.count", "an integer >= 2 when stop differs from start", n, has_got=True)
-            grid = np.linspace(float(spec["start"]), float(spec["stop"]), n)
+            a, b = spec["start"], spec["stop"]
+            if isinstance(a, int) and isinstance(b, int) and (n == 1 or (b - a) % (n - 1) == 0):
+                return [a + k * ((b - a) // (n - 1) if n > 1 else 0) for k in range(n)]  # integers stay integers
+            grid = np.linspace(float(a), float(b), n)
             return [float(f"{v:.{_GRID_DIGITS}g}") for v in grid]
         self.fail(label, "a list of values, or a grid {start = ..., stop = ..., count = ...}", spec, has_got=True)
 
