@@ -21,7 +21,7 @@ from flexflight.cli import main
 from flexflight.flight.run import run_scenario
 from flexflight.flight.scenario import load_scenario
 from flexflight.paths import scenarios_dir
-from flexflight.sweep import case_id, dask_client, load_sweep, read_results, run_sweep
+from flexflight.sweep import case_id, dask_client, load_sweep, read_results
 
 BASE = scenarios_dir() / "hale_gust.toml"
 PEAKS = ("max_tip_deflection_m", "max_root_bending_moment_nm", "max_load_factor", "min_load_factor")
@@ -159,17 +159,20 @@ def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
     assert "sweep.json: set: expected" in capsys.readouterr().err
 
 
-def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path):
-    """SIGKILL the worker process running a case: the scheduler reruns it elsewhere, every case is in
-    results.csv exactly once, with the serial run's peaks."""
+def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path, capsys):
+    """SIGKILL the worker process running a case of `flexflight sweep --scheduler`: the scheduler reruns
+    it elsewhere, every case is in results.csv exactly once, with the serial run's peaks."""
     path = _sweep_file(tmp_path, '[set]\n"run.duration" = 1.0\n[vary]\n"flight.speed" = [24.0, 25.0, 26.0]\n')
     sweep = load_sweep(path)  # flexible: ~3 s a case, long enough to be caught running
     out = tmp_path / "out"
     with dask_client(workers=2) as client:
         # the workers import this checkout (PYTHONPATH is inherited by the worker processes)
         assert set(client.run(lambda: flexflight.__file__).values()) == {flexflight.__file__}
-        result = {}
-        thread = threading.Thread(target=lambda: result.update(run_sweep(sweep, out, client=client)))
+        address = client.scheduler_info()["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        codes = []
+        thread = threading.Thread(target=lambda: codes.append(
+            main(["sweep", str(path), "--out", str(out), "--scheduler", address, "--json"])))
         thread.start()
         killed = None
         deadline = time.monotonic() + 60.0
@@ -184,7 +187,8 @@ def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path):
                     break
             time.sleep(0.05)
         thread.join(120.0)
-    assert killed is not None and not thread.is_alive()
+    assert killed is not None and not thread.is_alive() and codes == [0]
+    result = json.loads(capsys.readouterr().out)
     assert result["unfinished"] == [] and result["run"] == 3 and result["statuses"] == {"ok": 3}
     rows = _rows(out)
     assert sorted(r["id"] for r in rows) == sorted(c.id for c in sweep.cases)  # nothing lost, nothing twice

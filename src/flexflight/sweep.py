@@ -448,7 +448,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None):
             raise InputError("command line", "--workers", "no --workers with --scheduler (the cluster has its own)",
                              workers)
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError("command line", "--scheduler", f"the address of a running Dask scheduler ({exc})",
                              scheduler) from None
