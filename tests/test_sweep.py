@@ -234,3 +234,30 @@ def test_grids_lists_and_keys_into_arrays_and_jsbsim(tmp_path):
     bad = _sweep_file(tmp_path, '[vary]\n"inputs[2].start" = [1.0]\n', "bad.toml")
     with pytest.raises(Exception, match=r'bad.toml: vary."inputs\[2\].start": expected a key whose enclosing'):
         load_sweep(bad)
+
+
+def test_envelope_plot_and_without_matplotlib(tmp_path, monkeypatch):
+    """The plot is drawn from the table's ok rows; without matplotlib the sweep says so and goes on."""
+    import io
+    import sys
+
+    pytest.importorskip("matplotlib")
+    from flexflight.sweep import plot_envelope
+
+    path = _sweep_file(tmp_path, '[vary]\n"gust.gradient" = [10.0, 20.0]\n"run.flexible" = [true, false]\n')
+    sweep = load_sweep(path)
+    table = tmp_path / "results.csv"
+    with open(table, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(sweep.columns())
+        for k, c in enumerate(sweep.cases):
+            flex = c.parameters["run.flexible"]
+            peaks = [8.0 + k, 2600.0 + k] if flex else ["", ""]
+            w.writerow([c.id, "ok", repr(c.parameters["gust.gradient"]), "true" if flex else "false", *peaks,
+                        1.1, 0.9] + [""] * 9)
+    png = plot_envelope(sweep, table, tmp_path / "envelope.png")
+    assert png is not None and png.stat().st_size > 10_000
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib now raises ImportError
+    log = io.StringIO()
+    assert plot_envelope(sweep, table, tmp_path / "other.png", log=log) is None
+    assert "matplotlib is not installed" in log.getvalue() and not (tmp_path / "other.png").exists()
