@@ -153,6 +153,14 @@ def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
     assert sorted(r["id"] for r in rows) == sorted(c.id for c in sweep.cases)  # each exactly once
     assert {r["id"]: r for r in rows}[ok["id"]]["max_load_factor"] == "1234.5"  # finished cases are not re-run
 
+    # the human-readable output: one line per finished case on stderr, the summary on stdout
+    text = (out / "results.csv").read_text().splitlines(keepends=True)
+    (out / "results.csv").write_text("".join(line for line in text if not line.startswith(ok["id"])))
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    stdout, stderr = capsys.readouterr()
+    assert "3 cases: 2 already in" in stdout and "1 run (1 ok)" in stdout
+    assert f"[1/1] {ok['id']} ok  flight.speed=25.0  n 0.983..0.983" in stderr  # rigid: no wing peaks
+
     # the same folder with other fixed settings is refused
     other = _sweep_file(tmp_path, TINY.replace('"run.duration" = 1.0', '"run.duration" = 2.0'), "other.toml")
     assert main(["sweep", str(other), "--out", str(out)]) == 2

@@ -533,9 +533,12 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
                     done.add(case.id)
                     statuses[res["status"]] = statuses.get(res["status"], 0) + 1
                     if log is not None:
-                        what = (f"tip {res['max_tip_deflection_m']:.3f} m, root {res['max_root_bending_moment_nm']:.1f}"
-                                f" N m, n {res['min_load_factor']:.3f}..{res['max_load_factor']:.3f}"
-                                if res["status"] == "ok" else res["message"])
+                        what = res["message"]
+                        if res["status"] == "ok":
+                            what = f"n {res['min_load_factor']:.3f}..{res['max_load_factor']:.3f}"
+                            if res["max_tip_deflection_m"] is not None:
+                                what += (f", tip {res['max_tip_deflection_m']:.3f} m, root "
+                                         f"{res['max_root_bending_moment_nm']:.1f} N m")
                         print(f"[{k}/{len(todo)}] {case.id} {res['status']}  {_describe(case.parameters)}  {what}",
                               file=log, flush=True)
                 run_wall = time.perf_counter() - t0
