@@ -38,7 +38,7 @@ def _rows(out):
 
 
 def _serial(case) -> dict:
-    return run_scenario(case.scenario)
+    return run_scenario(case.build_scenario())
 
 
 # --------------------------------------------------------------------------- the shipped sweep
@@ -52,17 +52,17 @@ def test_shipped_cs25_sweep_expands():
     h_ft = sorted({c.parameters["gust.gradient"] / FOOT for c in sweep.cases})
     assert h_ft == pytest.approx([30.0 + 40.0 * i for i in range(9)], rel=1e-12)  # 30 .. 350 ft, in metres
     for c in sweep.cases:
-        g = c.scenario.gust
+        sc = c.build_scenario()
+        g = sc.gust
         assert isinstance(g, OneMinusCosine)
         assert g.gradient == c.parameters["gust.gradient"]
         # the CS-25 gradient law with the sweep's 2.25 m/s at 350 ft: 1.494 m/s at 30 ft
         assert g.amplitude == pytest.approx(2.25 * (g.gradient / CS25_GRADIENT_MAX) ** (1 / 6), rel=1e-12)
         assert (g.front == base.gust.front).all() and (g.direction == base.gust.direction).all()
-        assert c.scenario.flexible is c.parameters["run.flexible"]
-        assert (c.scenario.speed, c.scenario.altitude, c.scenario.duration) == (base.speed, base.altitude,
-                                                                                base.duration)
+        assert sc.flexible is c.parameters["run.flexible"]
+        assert (sc.speed, sc.altitude, sc.duration) == (base.speed, base.altitude, base.duration)
         assert c.id == case_id(c.parameters)
-    assert min(c.scenario.gust.amplitude for c in sweep.cases) == pytest.approx(1.494, abs=1e-3)
+    assert min(c.build_scenario().gust.amplitude for c in sweep.cases) == pytest.approx(1.494, abs=1e-3)
     assert sweep.envelope_x == "gust.gradient"
 
 
@@ -237,8 +237,9 @@ def test_grids_lists_and_keys_into_arrays_and_jsbsim(tmp_path):
     assert starts == {1, 3} and all(isinstance(v, int) for v in starts)  # integer grids stay integers
     c = next(c for c in sweep.cases if c.parameters == {"flight.speed": 26.0, "inputs[0].start": 3,
                                                         "jsbsim.atmosphere/turb-type": 3})
-    assert c.scenario.speed == 26.0 and c.scenario.inputs[0].start == 3.0
-    assert c.scenario.jsbsim_properties == (("atmosphere/turb-type", 3.0),)
+    sc = c.build_scenario()
+    assert sc.speed == 26.0 and sc.inputs[0].start == 3.0
+    assert sc.jsbsim_properties == (("atmosphere/turb-type", 3.0),)
     bad = _sweep_file(tmp_path, '[vary]\n"inputs[2].start" = [1.0]\n', "bad.toml")
     with pytest.raises(Exception, match=r'bad.toml: vary."inputs\[2\].start": expected a key whose enclosing'):
         load_sweep(bad)
@@ -269,3 +270,18 @@ def test_envelope_plot_and_without_matplotlib(tmp_path, monkeypatch):
     log = io.StringIO()
     assert plot_envelope(sweep, table, tmp_path / "other.png", log=log) is None
     assert "matplotlib is not installed" in log.getvalue() and not (tmp_path / "other.png").exists()
+
+
+def test_turbulence_seeds_are_sent_as_tables_not_fields(tmp_path):
+    """Monte-Carlo seeds: each case is its TOML table (small); the field is generated where it runs."""
+    import pickle
+
+    path = _sweep_file(tmp_path, '[set]\n"gust" = {type = "dryden", severity = "light", altitude_m = 300.0, '
+                       'length = 2000.0, spacing = 1.0}\n[vary]\n"gust.seed" = [0, 1]\n')
+    a, b = load_sweep(path).cases
+    assert len(pickle.dumps(a)) < 20_000
+    ga, gb = a.build_scenario().gust, b.build_scenario().gust
+    assert (ga.seed, gb.seed) == (0, 1)
+    p = [[-100.0, 0.0, 0.0], [100.0, 0.0, 0.0]]
+    assert (ga.velocity(0.0, p) != gb.velocity(0.0, p)).any()
+    assert (ga.velocity(0.0, p) == a.build_scenario().gust.velocity(0.0, p)).all()  # deterministic

@@ -62,11 +62,17 @@ ENVELOPE = (("max_tip_deflection_m", "max tip deflection (m)"),
 
 @dataclass(frozen=True)
 class Case:
-    """One run of a sweep: its id, the varied parameters' values (dotted key -> value) and the scenario."""
+    """One run of a sweep: its id, the varied parameters' values (dotted key -> value) and its scenario
+    as a TOML table (small to send to a worker: a turbulence field is generated where the case runs)."""
 
     id: str
     parameters: dict
-    scenario: Scenario
+    data: dict
+    source: str
+    base_dir: str
+
+    def build_scenario(self) -> Scenario:
+        return scenario_from_dict(self.data, self.source, self.base_dir)
 
 
 @dataclass(frozen=True)
@@ -296,8 +302,10 @@ def load_sweep(path) -> Sweep:
             if not _assign(case_data, p, v):
                 r.fail(blame[k], f"a key whose enclosing tables (and array items) exist as such in the base "
                        f"scenario {base}", v, has_got=True)
+        case = Case(id=cid, parameters=params, data=case_data, source=f"{base} [sweep case {cid}]",
+                    base_dir=str(base.parent))
         try:
-            sc = scenario_from_dict(case_data, f"{base} [sweep case {cid}]", base.parent)
+            case.build_scenario()  # every case is checked here; workers build their own
         except InputError as exc:
             culprit = next((k for k in [*vary, *fixed] if exc.key == k or exc.key.startswith((k + ".", k + "["))),
                            None)
@@ -307,7 +315,7 @@ def load_sweep(path) -> Sweep:
                        f"{exc})", name, has_got=True)
             r.fail(blame[culprit], f"a value the scenario accepts ({exc.key}: expected {exc.expected})", value,
                    has_got=True)
-        cases.append(Case(id=cid, parameters=params, scenario=sc))
+        cases.append(case)
     return Sweep(source=src, title=data.get("title", ""), scenario_path=base,
                  scenario_sha256=hashlib.sha256(base_text).hexdigest(), fixed=dict(fixed), remove=tuple(remove),
                  parameters=tuple(vary), cases=tuple(cases), histories=flags["histories"],
@@ -317,7 +325,7 @@ def load_sweep(path) -> Sweep:
 # --------------------------------------------------------------------------- one case (on a worker)
 
 
-def run_case(scenario: Scenario, histories: bool = True) -> dict:
+def run_case(case: Case, histories: bool = True) -> dict:
     """Run one case; return its figures (and its history as CSV text when ``histories``).
 
     The run's own failures (not converged, structural failure, bad input) are results: they
@@ -334,6 +342,7 @@ def run_case(scenario: Scenario, histories: bool = True) -> dict:
         worker = f"pid {os.getpid()}"
     row = {c: None for c in RESULT_COLUMNS}
     row["worker"] = worker
+    scenario = case.build_scenario()
     amp = getattr(scenario.gust, "amplitude", None)
     row["gust_amplitude_m_s"] = None if amp is None else float(amp)
     with tempfile.TemporaryDirectory(prefix="flexflight-case-") as tmp:
@@ -502,7 +511,7 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
                 t0 = time.perf_counter()
                 futures = {}
                 for c in todo:
-                    f = cl.submit(run_case, c.scenario, sweep.histories, key=f"flexflight-case-{c.id}-{token}",
+                    f = cl.submit(run_case, c, sweep.histories, key=f"flexflight-case-{c.id}-{token}",
                                   pure=False)
                     futures[f.key] = (f, c)
                 for k, fut in enumerate(as_completed([f for f, _ in futures.values()]), 1):
