@@ -92,6 +92,7 @@ def test_case_id_is_stable_and_distinguishes_values():
     ('[vary]\n"flight.speed" = [25.0]\n[output]\nenvelope_x = "gust.gradient"\n', "output.envelope_x"),
     ('[vary]\n"flight.speed" = [25.0]\n[output]\nplot = true\n', "output.plot"),
     ('[set]\n"run.duration" = 1.0\n', "vary"),
+    ('remove = ["flight.speed"]\n[vary]\n"run.duration" = [1.0]\n', 'remove."flight.speed"'),
 ])
 def test_bad_sweep_file_exit_2_names_file_and_key(tmp_path, capsys, body, key):
     path = _sweep_file(tmp_path, body, "bad_sweep.toml")

@@ -432,4 +432,5 @@ def format_table(res: dict) -> str:
 
 
 __all__ = ["run_suite", "format_table", "static_formulations", "wing_body_tail_static", "wing_body_tail_dynamics",
-           "aeroelastic_steps", "patil_wing", "pai_moving_base", "ibeam_moving_base_steps", "flight_real_time", "sweep_throughput", "machine"]
+           "aeroelastic_steps", "patil_wing", "pai_moving_base", "ibeam_moving_base_steps", "flight_real_time",
+           "sweep_throughput", "machine"]

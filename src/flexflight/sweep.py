@@ -289,14 +289,11 @@ def load_sweep(path) -> Sweep:
     for k, p in remove_paths:
         if not _delete(base_data, p):
             r.fail(f'remove."{k}"', f"a key present in the base scenario {base}", k, has_got=True)
-    blame = {k: f'set."{k}"' for k in fixed} | {k: f'vary."{k}"' for k in vary}
-    cases, ids = [], set()
+    blame = {k: f'remove."{k}"' for k in remove} | {k: f'set."{k}"' for k in fixed} | {k: f'vary."{k}"' for k in vary}
+    cases = []
     for combo in itertools.product(*values.values()):
         params = dict(zip(values, combo))
-        cid = case_id(params)
-        if cid in ids:  # pragma: no cover - distinct values give distinct JSON, hence (practically) ids
-            r.fail("vary", "parameter combinations with distinct ids", params, has_got=True)
-        ids.add(cid)
+        cid = case_id(params)  # distinct values (checked above) give distinct JSON, hence distinct ids
         case_data = copy.deepcopy(base_data)
         for (k, p), (_, v) in itertools.chain(zip(fixed_paths, fixed.items()), zip(vary_paths, params.items())):
             if not _assign(case_data, p, v):
@@ -307,8 +304,11 @@ def load_sweep(path) -> Sweep:
         try:
             case.build_scenario()  # every case is checked here; workers build their own
         except InputError as exc:
-            culprit = next((k for k in [*vary, *fixed] if exc.key == k or exc.key.startswith((k + ".", k + "["))),
-                           None)
+            culprit = next((k for k in [*vary, *fixed, *remove]
+                            if exc.key == k or exc.key.startswith((k + ".", k + "["))), None)
+            if culprit in remove and culprit not in params and culprit not in fixed:
+                r.fail(blame[culprit], f"a key the scenario can do without ({exc.key}: expected {exc.expected})",
+                       culprit, has_got=True)
             value = params.get(culprit, fixed.get(culprit))
             if culprit is None:
                 r.fail("scenario", f"a base scenario that is valid with this sweep's changes (case {params}: "
@@ -527,8 +527,6 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
                         continue
                     finally:
                         fut.release()
-                    if case.id in done:  # pragma: no cover - each future completes once
-                        continue
                     text = res.pop("history_text")
                     if text is not None:
                         hist = cases_dir / f"{case.id}.csv"
