@@ -286,3 +286,20 @@ def test_turbulence_seeds_are_sent_as_tables_not_fields(tmp_path):
     p = [[-100.0, 0.0, 0.0], [100.0, 0.0, 0.0]]
     assert (ga.velocity(0.0, p) != gb.velocity(0.0, p)).any()
     assert (ga.velocity(0.0, p) == a.build_scenario().gust.velocity(0.0, p)).all()  # deterministic
+
+
+def test_one_sweep_at_a_time_per_folder(tmp_path):
+    """Two sweeps appending to one table would record cases twice: the second is refused (exit 2)."""
+    import fcntl
+
+    from flexflight.errors import InputError
+    from flexflight.sweep import run_sweep
+
+    out = tmp_path / "out"
+    out.mkdir()
+    sweep = load_sweep(_sweep_file(tmp_path, TINY))
+    with open(out / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
+        with pytest.raises(InputError, match="no other flexflight sweep is writing to"):
+            run_sweep(sweep, out)
+    assert not (out / "results.csv").exists()

@@ -427,6 +427,26 @@ def _check_manifest(out: Path, sweep: Sweep):
         path.write_text(json.dumps({"sweep": sweep.source, **want}, indent=1) + "\n")
 
 
+@contextmanager
+def _folder_lock(out: Path):
+    """Hold an exclusive lock on ``out`` for the sweep's lifetime: two sweeps appending to one table would
+    run and record the same cases twice. The lock (flock) goes with the process, so none is ever stale."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InputError(str(out), "--out", "a results folder no other flexflight sweep is writing to "
+                             "(another one holds its lock)") from None
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        yield
+
+
 def _write_atomic(path: Path, text: str):
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.part")
     tmp.write_text(text)
@@ -486,6 +506,11 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    with _folder_lock(out):
+        return _run_locked(sweep, out, scheduler, workers, client, log)
+
+
+def _run_locked(sweep: Sweep, out: Path, scheduler, workers, client, log) -> dict:
     _check_manifest(out, sweep)
     cases_dir = out / "cases"
     if sweep.histories:
