@@ -55,7 +55,8 @@ def main():
         print(json.dumps({"cases": rows, "profile_s": prof}))
         return
     for r in rows:
-        print(f"{'flexible' if r['flexible'] else 'rigid':>8s}: {r['real_time_factor']:.2f}x real time "
+        kind = ("flexible" + ("" if r["symmetric"] else " (both wings)")) if r["flexible"] else "rigid"
+        print(f"{kind:>22s}: {r['real_time_factor']:.2f}x real time "
               f"(median of {len(r['runs'])})")
     print("profile of one flexible run (cumulative seconds, cProfile overhead included):")
     for k, v in prof.items():

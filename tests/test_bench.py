@@ -39,7 +39,8 @@ def test_bench_quick_json(quick):
     assert (static["bend45_follower", "i", 8]["iterations"], static["bend45_follower", "i", 8]["load_steps"]) == (8, 1)
     assert [c["case"] for c in groups["wing_body_tail"]] == ["all-d", "d+i", "modal+i", "modal+s"]
     assert len(groups["dynamic_step"]) >= 2 and math.isfinite(res["exponents"]["dynamic_step_time_vs_elements"])
-    assert [c["case"] for c in groups["flight"]] == ["hale_gust flexible", "hale_gust rigid"]
+    assert [c["case"] for c in groups["flight"]] == ["hale_gust flexible", "hale_gust flexible both wings",
+                                                     "hale_gust rigid"]
     assert [c["workers"] for c in groups["sweep"]] == [1, 2]
     for c in res["cases"]:
         for k in ("median_s", "median_step_s", "real_time_factor", "cases_per_minute"):
@@ -55,7 +56,9 @@ def test_bench_quick_json(quick):
     assert res["ratios"]["sweep/2_over_1_workers_throughput"] == pytest.approx(
         sw[1]["cases_per_minute"] / sw[0]["cases_per_minute"])
     fl = groups["flight"]
-    assert fl[1]["real_time_factor"] > fl[0]["real_time_factor"]  # rigid is JSBSim alone: always faster
+    assert fl[2]["real_time_factor"] > fl[0]["real_time_factor"]  # rigid is JSBSim alone: always faster
+    assert res["ratios"]["flight/one_over_two_wings_real_time_factor"] == pytest.approx(
+        fl[0]["real_time_factor"] / fl[1]["real_time_factor"])
     table = format_table(res)
     for g in groups:
         assert g in table

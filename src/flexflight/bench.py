@@ -232,14 +232,17 @@ def ibeam_moving_base_steps(repeat: int = 3, steps: int = 100, meshes=(10, 20, 4
 # --------------------------------------------------------------------------- 4. the main job
 
 
-def flight_simulation(sc, flexible: bool):
-    """The scenario's aircraft in JSBSim, trimmed at the scenario's speed (benchmarks time ``run`` only)."""
+def flight_simulation(sc, flexible: bool, symmetric: bool | None = None):
+    """The scenario's aircraft in JSBSim, trimmed at the scenario's speed (benchmarks time ``run`` only).
+    ``symmetric``: compute one wing and mirror it; default as ``flexflight run`` decides."""
     from flexflight.flight.aircraft import load_aircraft
+    from flexflight.flight.run import is_symmetric
     from flexflight.flight.simulation import FlightSimulation
 
     a = load_aircraft(sc.aircraft_path)
+    sym = is_symmetric(sc, a) if symmetric is None else symmetric
     sim = FlightSimulation(a, altitude=sc.altitude, gust=sc.gust, flexible=flexible, substeps=sc.substeps,
-                           jsbsim_dt=sc.jsbsim_dt)
+                           jsbsim_dt=sc.jsbsim_dt, symmetric=sym)
     sim.trim(sc.speed)
     return sim
 
@@ -253,14 +256,16 @@ def flight_real_time(repeat: int = 3, duration: float | None = None):
 
     sc = load_scenario(scenarios_dir() / "hale_gust.toml")
     rows = []
-    for flexible in (True, False):
+    # as flexflight run flies it (symmetric: one wing computed), both wings computed, rigid
+    for flexible, symmetric in ((True, None), (True, False), (False, None)):
         rtf = []
         for _ in range(repeat):
-            sim = flight_simulation(sc, flexible)
+            sim = flight_simulation(sc, flexible, symmetric)
             t0 = time.perf_counter()
             res = sim.run(sc.duration if duration is None else duration)
             rtf.append(res["sim_time_s"] / (time.perf_counter() - t0))
-        rows.append({"flexible": flexible, "real_time_factor": statistics.median(rtf), "runs": rtf})
+        rows.append({"flexible": flexible, "symmetric": sim.symmetric, "real_time_factor": statistics.median(rtf),
+                     "runs": rtf})
     return sc, rows
 
 
@@ -374,10 +379,12 @@ def run_suite(*, quick: bool = False, repeat: int | None = None, log=None) -> di
     say("real-time factor of scenarios/hale_gust.toml")
     sc, rows = flight_real_time(rep_long, duration=1.0 if quick else None)
     for r in rows:
-        cases.append({"group": "flight", "case": f"hale_gust {'flexible' if r['flexible'] else 'rigid'}",
+        kind = ("flexible" + ("" if r["symmetric"] else " both wings")) if r["flexible"] else "rigid"
+        cases.append({"group": "flight", "case": f"hale_gust {kind}",
                       "sim_time_s": 1.0 if quick else sc.duration, "real_time_factor": r["real_time_factor"],
                       "runs": r["runs"]})
-    ratios["flight/rigid_over_flexible_real_time_factor"] = rows[1]["real_time_factor"] / rows[0]["real_time_factor"]
+    ratios["flight/rigid_over_flexible_real_time_factor"] = rows[2]["real_time_factor"] / rows[0]["real_time_factor"]
+    ratios["flight/one_over_two_wings_real_time_factor"] = rows[0]["real_time_factor"] / rows[1]["real_time_factor"]
 
     say("sweep throughput, 1 and 2 workers")
     rows = sweep_throughput(repeat=rep_long, cases=2 if quick else 4, duration=1.0 if quick else 2.0,
