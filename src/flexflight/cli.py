@@ -286,10 +286,17 @@ def _cmd_run(args) -> int:
     from flexflight.flight.run import run_scenario
     from flexflight.flight.scenario import load_scenario
 
+    from flexflight.telemetry import build_observers
+
     sc = load_scenario(args.scenario)
     out = args.out if args.out is not None else sc.output
     flexible = None if not args.rigid else False
-    summary = run_scenario(sc, out=out, flexible=flexible, progress=(not args.json) and sys.stderr.isatty())
+    observers = build_observers(rrd=args.rrd, spawn=args.spawn, rerun_url=args.rerun_url,
+                                display_rate=args.display_rate, mavlink=args.mavlink, mavlink_sysid=args.mavlink_sysid,
+                                mavlink_rates=args.mavlink_rate, mavlink_origin=args.mavlink_origin, pilot=args.pilot,
+                                realtime=args.realtime)
+    summary = run_scenario(sc, out=out, flexible=flexible, progress=(not args.json) and sys.stderr.isatty(),
+                           observers=observers)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -304,7 +311,15 @@ def _cmd_run(args) -> int:
               f"{summary['max_load_factor']:.3f}")
         if out:
             print(f"  history: {out}")
+        if args.rrd:
+            print(f"  recording: {args.rrd} (flexflight replay {args.rrd})")
     return 0
+
+
+def _cmd_replay(args) -> int:
+    from flexflight.telemetry.rerun_log import replay
+
+    return replay(args.file)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -371,7 +386,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="CSV time history, written as the run goes (default: the scenario's run.output)")
     r.add_argument("--rigid", action="store_true", help="rigid wings: JSBSim alone (plus the gust increment)")
     r.add_argument("--json", action="store_true", help="print one JSON summary")
+    t = r.add_argument_group("telemetry (docs/telemetry.md)")
+    t.add_argument("--rrd", metavar="FILE", help="record the run with Rerun to FILE (.rrd)")
+    t.add_argument("--spawn", action="store_true", help="show the run live in a Rerun viewer (bound to 127.0.0.1)")
+    t.add_argument("--rerun-url", metavar="URL", help="stream to a Rerun viewer or server, e.g. "
+                   "rerun+http://127.0.0.1:9876/proxy")
+    t.add_argument("--display-rate", type=float, metavar="HZ", help="Rerun geometry frames per simulated second "
+                   "(default 10; the time series get every step)")
+    t.add_argument("--mavlink", metavar="URL", help="stream MAVLink 2 to a ground station: udpout:HOST:PORT "
+                   "(e.g. udpout:127.0.0.1:14550) or listen with udpin:HOST:PORT")
+    t.add_argument("--mavlink-sysid", type=int, default=1, metavar="N", help="MAVLink system id (default 1)")
+    t.add_argument("--mavlink-rate", action="append", metavar="NAME=HZ",
+                   help="rate of one MAVLink stream (repeatable; 0 switches it off), e.g. attitude=20")
+    t.add_argument("--mavlink-origin", metavar="LAT,LON", help="geodetic position of the start point in degrees "
+                   "(default -35.363262,149.165237, ArduPilot SITL's home)")
+    t.add_argument("--pilot", action="store_true", help="MANUAL_CONTROL / RC_CHANNELS_OVERRIDE from the ground "
+                   "station drive elevator, aileron and rudder")
+    t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     r.set_defaults(func=_cmd_run)
+
+    rp = sub.add_parser("replay", help="open a Rerun recording (flexflight run --rrd FILE) in the viewer")
+    rp.add_argument("file")
+    rp.set_defaults(func=_cmd_replay)
 
     v = sub.add_parser("validate", help="run the validation suite against published and analytic references")
     v.add_argument("--json", action="store_true")

@@ -6,6 +6,8 @@ import csv
 import sys
 import time
 
+from typing import Protocol
+
 import numpy as np
 
 from flexflight.flight.aircraft import load_aircraft
@@ -18,9 +20,28 @@ BASE_COLUMNS = ("t", "north", "east", "altitude", "phi", "theta", "psi", "alpha"
                 "elevator", "throttle", "q", "tip", "root_moment")
 
 
+class Observer(Protocol):
+    """What ``run_scenario`` calls on each of its ``observers`` (telemetry: Rerun, MAVLink, pacing).
+
+    ``start(sim, scenario)`` once after trim; ``step(rec, sim)`` after every structural step with the
+    history's record; ``close(summary)`` once at the end, with the summary (``None`` when the run
+    failed), returning a dict for ``summary["telemetry"][name]`` or ``None``. An observer may also
+    have ``name`` and ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
+    added to the scenario's inputs. Observers read the simulation; they never change its state.
+    """
+
+    def start(self, sim, scenario) -> None: ...
+
+    def step(self, rec: dict, sim) -> None: ...
+
+    def close(self, summary: dict | None) -> dict | None: ...
+
+
 def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None = None, progress: bool = False,
-                 stiffness_scale: float | None = None) -> dict:
-    """Trim and run ``sc``; write every structural step to ``out`` (CSV, flushed per row). Returns the summary."""
+                 stiffness_scale: float | None = None, observers=()) -> dict:
+    """Trim and run ``sc``; write every structural step to ``out`` (CSV, flushed per row). Returns the summary.
+
+    ``observers``: see :class:`Observer`; none by default (then nothing else runs per step)."""
     wall0 = time.perf_counter()
     aircraft = load_aircraft(sc.aircraft_path)
     flex = sc.flexible if flexible is None else flexible
@@ -49,22 +70,48 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
             writer.writerow([f"{rec.get(c, float('nan')):.9g}" for c in columns])
             fh.flush()
         done[0] += 1
+        for o in observers:
+            o.step(rec, sim)
         if progress and (done[0] % 10 == 0 or done[0] == n_total):
             frac = done[0] / n_total
             bar = "#" * int(30 * frac)
             sys.stderr.write(f"\r[{bar:<30s}] {100 * frac:5.1f} %  t = {rec['t']:7.3f} s")
             sys.stderr.flush()
 
+    pilots = [o.control_input for o in observers if hasattr(o, "control_input")]
+
+    def control_input(t):
+        u = sc.control_input(t)
+        for pilot in pilots:
+            for name, v in pilot(t).items():
+                u[name] = u.get(name, 0.0) + v
+        return u
+
     if out is not None:
         fh = open(out, "w", newline="")
+    started, summary = [], None
     try:
-        res = sim.run(sc.duration, on_output=on_output, control_input=sc.control_input)
+        for o in observers:
+            o.start(sim, sc)
+            started.append(o)
+        res = sim.run(sc.duration, on_output=on_output, control_input=control_input if pilots else sc.control_input)
+        summary = _summary(sc, aircraft, flex, trim, guess, res, time.perf_counter() - wall0, out)
     finally:
         if fh is not None:
             fh.close()
         if progress:
             sys.stderr.write("\n")
-    wall = time.perf_counter() - wall0
+        extra = {}
+        for o in started:  # every started observer is closed, also when the run failed
+            info = o.close(summary)
+            if info is not None:
+                extra[getattr(o, "name", type(o).__name__)] = info
+    if extra:
+        summary["telemetry"] = extra
+    return summary
+
+
+def _summary(sc, aircraft, flex, trim, guess, res, wall, out) -> dict:
     return {
         "scenario": sc.source,
         "aircraft": aircraft.name,

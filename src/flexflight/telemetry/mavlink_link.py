@@ -1,0 +1,488 @@
+"""A MAVLink 2 vehicle streaming a run to a ground station (QGroundControl, MAVProxy, Mission Planner).
+
+Sent (rates in simulated time, configurable; ``STREAMS``): HEARTBEAT (fixed wing, generic
+autopilot), SYS_STATUS, ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD, HIGHRES_IMU and NAMED_VALUE_FLOAT
+for the flexible quantities (``NAMED_VALUES``). ``time_boot_ms`` is the simulated time since the
+start of the run.
+
+Received: every datagram is read without blocking (a bounded number per step), parsed by a fresh
+parser, and every message checked (CRC, type, target ids, field ranges) before it is acted on.
+Answered: REQUEST_DATA_STREAM and COMMAND_LONG SET_MESSAGE_INTERVAL (stream rates),
+REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES (AUTOPILOT_VERSION), GET_HOME_POSITION
+(HOME_POSITION), any other COMMAND_LONG/COMMAND_INT (COMMAND_ACK, unsupported), MISSION_REQUEST_LIST
+(an empty mission). PARAM_REQUEST_LIST gets no answer: the vehicle has no parameters, and the
+MAVLink parameter protocol says a component without parameters ignores the request (the ground
+station times out). MANUAL_CONTROL (x pitch, y roll, r yaw) and RC_CHANNELS_OVERRIDE (channels
+1-4: roll, pitch, throttle, yaw, 1000-2000 us) drive elevator, aileron and rudder increments when
+``pilot=True``; throttle is not an increment of the simulation's control input and is not driven.
+Everything else, and everything that fails a check, is counted and ignored. See docs/telemetry.md.
+
+Position: flat earth about an origin (latitude, longitude) at the run's start point:
+lat = lat0 + north / R, lon = lon0 + east / (R cos lat0), R = 6378137 m (WGS-84 equatorial radius).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import math
+import os
+import select
+import socket
+import time
+from collections import Counter
+
+import numpy as np
+
+from flexflight.errors import InputError
+from flexflight.flight import units
+
+#: the default origin: ArduPilot SITL's home (Canberra Model Aircraft Club), familiar to ground tools
+DEFAULT_ORIGIN_DEG = (-35.363262, 149.165237)
+EARTH_RADIUS_M = 6378137.0
+#: stream name -> default rate [Hz of simulated time]; 0 switches a stream off
+STREAMS = {"heartbeat": 1.0, "sys_status": 1.0, "attitude": 10.0, "global_position_int": 5.0, "vfr_hud": 4.0,
+           "highres_imu": 10.0, "named_value_float": 5.0}
+#: NAMED_VALUE_FLOAT name (<= 10 characters) -> (record key, unit)
+NAMED_VALUES = {"tip_defl": ("tip", "m"), "root_mom": ("root_moment", "N m"), "load_fac": ("load_factor", "-"),
+                "alpha": ("alpha", "rad"), "elevator": ("elevator", "rad"), "corr_fz": ("corr_fz", "N")}
+#: REQUEST_DATA_STREAM stream ids (MAV_DATA_STREAM) -> our streams
+DATA_STREAMS = {1: ("highres_imu",), 2: ("sys_status",), 6: ("global_position_int",), 10: ("attitude",),
+                11: ("vfr_hud",), 12: ("named_value_float",)}
+DATA_STREAMS[0] = tuple(s for v in DATA_STREAMS.values() for s in v)  # MAV_DATA_STREAM_ALL
+#: largest datagram parsed (a MAVLink 2 frame is at most 280 bytes; a few may share a datagram)
+MAX_DATAGRAM = 4096
+#: datagrams read per step at most (the rest wait in the socket; the run never stalls on a flood)
+MAX_READS = 256
+SCHEMES = ("udpout", "udpin", "udp")
+#: manual control: full stick (MANUAL_CONTROL 1000, RC 500 us from 1500) -> this fraction of the control's limit
+PILOT_AUTHORITY = 0.5
+
+
+def parse_address(url: str):
+    """``udpout:HOST:PORT`` (send to a ground station listening there), ``udpin:HOST:PORT`` or
+    ``udp:HOST:PORT`` (listen there and answer whoever sends). HOST is an IPv4 address or ``localhost``;
+    an empty HOST is 127.0.0.1. Returns (scheme, host, port)."""
+    expected = "udpout:HOST:PORT or udpin:HOST:PORT (HOST an IPv4 address, PORT 1-65535), e.g. udpout:127.0.0.1:14550"
+    parts = str(url).split(":")
+    if len(parts) != 3 or parts[0] not in SCHEMES:
+        raise InputError("command line", "--mavlink", expected, url)
+    scheme, host, port = parts
+    scheme = "udpin" if scheme == "udp" else scheme
+    host = "127.0.0.1" if host in ("", "localhost") else host
+    try:
+        ipaddress.IPv4Address(host)
+        port = int(port)
+    except ValueError:
+        raise InputError("command line", "--mavlink", expected, url) from None
+    if not 1 <= port <= 65535:
+        raise InputError("command line", "--mavlink", expected, url)
+    return scheme, host, port
+
+
+def parse_rates(items) -> dict:
+    """``["attitude=20", ...]`` -> {stream: Hz}, checked against :data:`STREAMS`."""
+    rates = dict(STREAMS)
+    for item in items or ():
+        name, _, value = str(item).partition("=")
+        name = name.strip().lower()
+        try:
+            hz = float(value)
+        except ValueError:
+            hz = math.nan
+        if name not in STREAMS or not (0.0 <= hz < math.inf):
+            raise InputError("command line", "--mavlink-rate", f"NAME=HZ with NAME one of {', '.join(STREAMS)} and "
+                             "HZ >= 0 (0 switches it off)", item)
+        rates[name] = hz
+    return rates
+
+
+def geodetic(north, east, origin_deg):
+    """(latitude, longitude) [deg] of a point ``north``/``east`` [m] of the origin (flat earth)."""
+    lat0, lon0 = origin_deg
+    lat = lat0 + np.degrees(north / EARTH_RADIUS_M)
+    lon = lon0 + np.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    return lat, lon
+
+
+def _mavlink():
+    os.environ["MAVLINK20"] = "1"  # pymavlink's mavutil reads it on import; the v20 dialect is MAVLink 2 anyway
+    from pymavlink.dialects.v20 import common
+
+    return common
+
+
+class _Sender:
+    """The ``file`` of a pymavlink encoder: one datagram per message to the current peer, never blocking."""
+
+    def __init__(self, link):
+        self.link = link
+
+    def write(self, buf):
+        link = self.link
+        if link.peer is None:
+            return
+        try:
+            link.sock.sendto(buf, link.peer)
+            link.sent_bytes += len(buf)
+        except OSError:  # full buffer, no listener (ICMP), no route: a lost datagram, as on a radio
+            link.send_errors += 1
+
+
+class MavlinkLink:
+    """Observer of a run that is a MAVLink 2 vehicle on a UDP link (see the module docstring).
+
+    Parameters
+    ----------
+    url : str
+        ``udpout:HOST:PORT`` or ``udpin:HOST:PORT`` (:func:`parse_address`).
+    system_id : int
+        The vehicle's MAVLink system id (1-255); its component id is 1 (autopilot).
+    rates : dict, optional
+        Stream name -> rate [Hz]; defaults :data:`STREAMS`. Capped at the structural step rate.
+    origin_deg : (lat, lon)
+        The geodetic position of the run's start point.
+    pilot : bool
+        Let MANUAL_CONTROL / RC_CHANNELS_OVERRIDE drive elevator, aileron and rudder increments.
+    """
+
+    name = "mavlink"
+
+    def __init__(self, url: str, *, system_id: int = 1, rates: dict | None = None,
+                 origin_deg=DEFAULT_ORIGIN_DEG, pilot: bool = False):
+        self.scheme, host, port = parse_address(url)
+        if not (isinstance(system_id, int) and 1 <= system_id <= 255):
+            raise InputError("command line", "--mavlink-sysid", "an integer 1-255", system_id)
+        lat0, lon0 = (float(v) for v in origin_deg)
+        if not (-89.0 <= lat0 <= 89.0 and -180.0 <= lon0 <= 180.0):
+            raise InputError("command line", "--mavlink-origin", "LAT,LON in degrees (|LAT| <= 89, |LON| <= 180)",
+                             origin_deg)
+        self.origin = (lat0, lon0)
+        self.url = url
+        self.sysid, self.compid = system_id, 1
+        self.m = _mavlink()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            if self.scheme == "udpin":
+                self.sock.bind((host, port))
+                self.peer = None  # whoever sends first (then last) a valid message
+            else:
+                # answers come back to our source port: listen on loopback when the ground tool is local
+                self.sock.bind(("127.0.0.1" if ipaddress.IPv4Address(host).is_loopback else "0.0.0.0", 0))
+                self.peer = (host, port)
+        except OSError as exc:
+            self.sock.close()
+            raise InputError("command line", "--mavlink", f"an address this machine can use ({exc.strerror})",
+                             url) from None
+        self.sock.setblocking(False)
+        self.mav = self.m.MAVLink(_Sender(self), srcSystem=self.sysid, srcComponent=self.compid)
+        self.default_rates = dict(STREAMS if rates is None else rates)
+        self.pilot = pilot
+        self.received = Counter()  # valid messages by type
+        self.ignored = Counter()  # valid but not for us / not supported, by type
+        self.rejected = Counter()  # failed a check, by type
+        self.answered = Counter()  # what we sent in answer, by type
+        self.bad_frames = 0  # CRC errors, junk bytes, truncated frames
+        self.oversize = 0
+        self.send_errors = 0
+        self.sent_bytes = 0
+        self.sent = Counter()
+        self.rec = None  # the last record (REQUEST_MESSAGE answers from it)
+        self.stick = {}  # last valid pilot command: control -> fraction of authority in [-1, 1]
+        self.wall = 0.0
+
+    # ------------------------------------------------------------------ observer
+    def start(self, sim, scenario) -> None:
+        t0 = time.perf_counter()
+        self.sim = sim
+        self.step_dt = sim.dt
+        self.limits = dict(sim.aircraft.control_limits)
+        self.altitude0 = sim.altitude0
+        self.intervals = {}
+        for name in STREAMS:
+            self._set_rate(name, self.default_rates.get(name, 0.0))
+        self.due = dict.fromkeys(STREAMS, 0.0)
+        self.t = 0.0
+        self.poll()
+        self._heartbeat()
+        self.wall += time.perf_counter() - t0
+
+    def step(self, rec: dict, sim) -> None:
+        t0 = time.perf_counter()
+        self.t = t = rec["t"]
+        self.rec = rec
+        self.poll()
+        send = self._senders()
+        st = None
+        for name, interval in self.intervals.items():
+            if interval is None or t + 1e-9 < self.due[name]:
+                continue
+            self.due[name] = max(self.due[name] + interval, t + 0.5 * self.step_dt)
+            if name == "heartbeat":
+                self._heartbeat()
+            else:
+                if st is None:
+                    st = sim.jsb.state()
+                send[name](rec, st, sim)
+            self.sent[name] += 1
+        self.wall += time.perf_counter() - t0
+
+    def close(self, summary) -> dict:
+        try:
+            self.poll()
+        finally:
+            self.sock.close()
+        return {"url": self.url, "system_id": self.sysid, "sent": dict(self.sent), "sent_bytes": self.sent_bytes,
+                "received": dict(self.received), "answered": dict(self.answered), "ignored": dict(self.ignored),
+                "rejected": dict(self.rejected), "bad_frames": self.bad_frames, "oversize": self.oversize,
+                "send_errors": self.send_errors, "peer": None if self.peer is None else f"{self.peer[0]}:{self.peer[1]}",
+                "logging_wall_s": self.wall}
+
+    def control_input(self, t: float) -> dict:
+        """Control increments [rad] from the last valid pilot command (empty unless ``pilot``)."""
+        return {name: PILOT_AUTHORITY * frac * self.limits.get(name, 0.0) for name, frac in self.stick.items()}
+
+    def wait(self, timeout: float) -> None:
+        """Block up to ``timeout`` seconds for incoming traffic and handle it (used by realtime pacing)."""
+        if timeout > 0:
+            select.select([self.sock], [], [], timeout)
+        self.poll()
+
+    # ------------------------------------------------------------------ sending
+    def _t_ms(self) -> int:
+        return int(round(self.t * 1000.0))
+
+    def _heartbeat(self):
+        m = self.m
+        self.mav.heartbeat_send(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_GENERIC,
+                                m.MAV_MODE_FLAG_SAFETY_ARMED | (m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.pilot else 0),
+                                0, m.MAV_STATE_ACTIVE)
+
+    def _senders(self):
+        return {"sys_status": self._sys_status, "attitude": self._attitude, "global_position_int": self._position,
+                "vfr_hud": self._vfr_hud, "highres_imu": self._imu, "named_value_float": self._named}
+
+    def _sys_status(self, rec, st, sim):
+        m = self.m
+        sensors = m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        self.mav.sys_status_send(sensors, sensors, sensors, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
+
+    def _attitude(self, rec, st, sim):
+        p, q, r = st.omega_body
+        self.mav.attitude_send(self._t_ms(), rec["phi"], rec["theta"], rec["psi"], p, q, r)
+
+    def _position(self, rec, st, sim):
+        lat, lon = geodetic(rec["north"], rec["east"], self.origin)
+        v = 100.0 * st.v_ned  # cm/s
+        hdg = int(round(math.degrees(rec["psi"]) * 100.0)) % 36000
+        self.mav.global_position_int_send(self._t_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                          int(round(rec["altitude"] * 1000.0)),
+                                          int(round((rec["altitude"] - self.altitude0) * 1000.0)),
+                                          *(int(np.clip(round(x), -32768, 32767)) for x in v), hdg)
+
+    def _vfr_hud(self, rec, st, sim):
+        ground = float(np.hypot(st.v_ned[0], st.v_ned[1]))
+        heading = int(round(math.degrees(rec["psi"]))) % 360
+        throttle = int(np.clip(round(100.0 * rec["throttle"]), 0, 100))
+        self.mav.vfr_hud_send(rec["airspeed"], ground, heading, throttle, rec["altitude"], -float(st.v_ned[2]))
+
+    def _imu(self, rec, st, sim):
+        # specific force in body axes (x fwd, y right, z down) from JSBSim's load factors (Nz is positive up)
+        g = sim.jsb.get
+        f = units.G0 * np.array([g("accelerations/Nx"), g("accelerations/Ny"), -g("accelerations/Nz")])
+        p, q, r = st.omega_body
+        self.mav.highres_imu_send(int(round(rec["t"] * 1e6)), *f, p, q, r, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                  rec["altitude"], 0.0, 0b1000_0011_1111)  # acc, gyro, pressure_alt
+
+    def _named(self, rec, st, sim):
+        for name, (key, _unit) in NAMED_VALUES.items():
+            if key in rec:
+                self.mav.named_value_float_send(self._t_ms(), name.encode(), float(rec[key]))
+
+    # ------------------------------------------------------------------ rates
+    def _set_rate(self, name, hz):
+        """Stream ``name`` at ``hz`` (0: off), at most once per structural step."""
+        self.intervals[name] = None if hz <= 0 else max(1.0 / hz, self.step_dt)
+        if hasattr(self, "due"):
+            self.due[name] = self.t
+
+    # ------------------------------------------------------------------ receiving
+    def poll(self) -> None:
+        """Read and handle what has arrived, without blocking; never raises on bad input."""
+        for _ in range(MAX_READS):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # e.g. ICMP port unreachable reported on the socket
+                self.send_errors += 1
+                continue
+            if len(data) > MAX_DATAGRAM:
+                self.oversize += 1
+                continue
+            parser = self.m.MAVLink(None)
+            parser.robust_parsing = True
+            try:
+                msgs = parser.parse_buffer(data) or []
+            except Exception:  # noqa: BLE001 -- untrusted bytes: any parser failure is a bad frame
+                self.bad_frames += 1
+                continue
+            tail = len(parser.buf) - parser.buf_index  # bytes of an unfinished (truncated) frame
+            if tail > 0:
+                self.bad_frames += 1
+            for msg in msgs:
+                self._handle(msg, addr)
+
+    def _for_us(self, msg) -> bool:
+        return msg.target_system in (0, self.sysid) and getattr(msg, "target_component", 0) in (0, self.compid)
+
+    def _handle(self, msg, addr) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.bad_frames += 1
+            return
+        if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
+            self.ignored["own_id"] += 1  # our own echo, or someone using our ids
+            return
+        self.received[kind] += 1
+        if self.scheme == "udpin":
+            self.peer = addr  # answer and stream to the ground station that spoke last
+        handler = getattr(self, f"_on_{kind.lower()}", None)
+        if handler is None:
+            self.ignored[kind] += 1
+            return
+        try:
+            ok = handler(msg)
+        except Exception:  # noqa: BLE001 -- a message we cannot interpret is ignored, never fatal
+            ok = False
+        if ok is False:
+            self.rejected[kind] += 1
+        elif ok is None:
+            self.ignored[kind] += 1
+
+    # handlers return True (acted on), None (valid, nothing to do), False (rejected)
+    def _on_heartbeat(self, msg):
+        return None
+
+    def _on_param_request_list(self, msg):
+        return None if self._for_us(msg) else False  # no parameters: the protocol says ignore
+
+    def _on_request_data_stream(self, msg):
+        if not self._for_us(msg) or msg.req_stream_id not in DATA_STREAMS or msg.start_stop not in (0, 1):
+            return False
+        for name in DATA_STREAMS[msg.req_stream_id]:
+            self._set_rate(name, float(msg.req_message_rate) if msg.start_stop else 0.0)
+        return True
+
+    def _on_mission_request_list(self, msg):
+        if not self._for_us(msg) or msg.mission_type not in (0, 1, 2):
+            return False
+        self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type)
+        self.answered["MISSION_COUNT"] += 1
+        return True
+
+    def _message_ids(self):
+        m = self.m
+        return {m.MAVLINK_MSG_ID_HEARTBEAT: "heartbeat", m.MAVLINK_MSG_ID_SYS_STATUS: "sys_status",
+                m.MAVLINK_MSG_ID_ATTITUDE: "attitude", m.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "global_position_int",
+                m.MAVLINK_MSG_ID_VFR_HUD: "vfr_hud", m.MAVLINK_MSG_ID_HIGHRES_IMU: "highres_imu",
+                m.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: "named_value_float"}
+
+    def _ack(self, msg, result):
+        self.mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+        self.answered["COMMAND_ACK"] += 1
+
+    def _on_command_int(self, msg):
+        if not self._for_us(msg):
+            return False
+        self._ack(msg, self.m.MAV_RESULT_UNSUPPORTED)
+        return None
+
+    def _on_command_long(self, msg):
+        m = self.m
+        if not self._for_us(msg):
+            return False
+        params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+        ids = self._message_ids()
+        cmd = msg.command
+        if cmd == m.MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, interval_us = params[0], params[1]
+            if not (math.isfinite(mid) and mid in ids and math.isfinite(interval_us)
+                    and (interval_us in (-1.0, 0.0) or 0 < interval_us <= 1e9)):
+                self._ack(msg, m.MAV_RESULT_DENIED)
+                return False
+            name = ids[int(mid)]
+            if interval_us == 0:
+                self._set_rate(name, self.default_rates.get(name, 0.0))
+            else:
+                self._set_rate(name, 0.0 if interval_us < 0 else 1e6 / interval_us)
+            self._ack(msg, m.MAV_RESULT_ACCEPTED)
+            return True
+        if cmd in (m.MAV_CMD_REQUEST_MESSAGE, m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, m.MAV_CMD_GET_HOME_POSITION):
+            wanted = {m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: m.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                      m.MAV_CMD_GET_HOME_POSITION: m.MAVLINK_MSG_ID_HOME_POSITION}.get(cmd, params[0])
+            if not self._send_once(wanted):
+                self._ack(msg, m.MAV_RESULT_UNSUPPORTED)
+                return None
+            self._ack(msg, m.MAV_RESULT_ACCEPTED)
+            return True
+        self._ack(msg, m.MAV_RESULT_UNSUPPORTED)
+        return None
+
+    def _send_once(self, mid) -> bool:
+        m = self.m
+        if mid == m.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            self.mav.autopilot_version_send(m.MAV_PROTOCOL_CAPABILITY_MAVLINK2, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+                                            0, 0, 0)
+            self.answered["AUTOPILOT_VERSION"] += 1
+            return True
+        if mid == m.MAVLINK_MSG_ID_HOME_POSITION:
+            lat, lon = self.origin
+            self.mav.home_position_send(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                        int(round(self.altitude0 * 1000.0)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                        0.0, 0.0, 0.0)
+            self.answered["HOME_POSITION"] += 1
+            return True
+        ids = self._message_ids()
+        if mid == m.MAVLINK_MSG_ID_HEARTBEAT:
+            self._heartbeat()
+            self.answered["HEARTBEAT"] += 1
+            return True
+        if math.isfinite(mid) and mid in ids and self.rec is not None:
+            self._senders()[ids[int(mid)]](self.rec, self.sim.jsb.state(), self.sim)
+            self.answered[ids[int(mid)].upper()] += 1
+            return True
+        return False
+
+    # ------------------------------------------------------------------ pilot in the loop
+    def _on_manual_control(self, msg):
+        if not self.pilot:
+            return None
+        if msg.target != self.sysid:
+            return False
+        x, y, r = msg.x, msg.y, msg.r  # pitch (forward stick +), roll (right +), yaw; -1000..1000, INT16_MAX unused
+        if any(v != 32767 and not -1000 <= v <= 1000 for v in (x, y, r)):
+            return False
+        for name, v, sign in (("elevator", x, 1.0), ("aileron", y, 1.0), ("rudder", r, 1.0)):
+            if v != 32767:
+                self.stick[name] = sign * v / 1000.0
+        return True
+
+    def _on_rc_channels_override(self, msg):
+        if not self.pilot:
+            return None
+        if not self._for_us(msg):
+            return False
+        chans = (msg.chan1_raw, msg.chan2_raw, msg.chan4_raw)  # roll, pitch, yaw (channel 3: throttle, not driven)
+        if any(c not in (0, 65535) and not 800 <= c <= 2200 for c in chans):
+            return False
+        for name, c, sign in (("aileron", chans[0], 1.0), ("elevator", chans[1], 1.0), ("rudder", chans[2], 1.0)):
+            if c in (0, 65535):  # 0 / UINT16_MAX: release / ignore this channel
+                if c == 0:
+                    self.stick.pop(name, None)
+                continue
+            self.stick[name] = sign * float(np.clip((c - 1500) / 500.0, -1.0, 1.0))
+        return True
+
+
+__all__ = ["MavlinkLink", "parse_address", "parse_rates", "geodetic", "STREAMS", "NAMED_VALUES",
+           "DEFAULT_ORIGIN_DEG"]

@@ -1,0 +1,289 @@
+"""A Rerun recording of a run: the deformed aircraft in 3D, its lift, the gust field, time series.
+
+World frame: earth axes NED (x north, y east, z down; origin at the run's start point) logged as
+they are, with ``ViewCoordinates.FRD`` on ``world`` so the viewer takes -z as up and the aircraft
+appears upright. ``world/aircraft`` carries the pose (structural -> NED rotation and the NED position
+of the structural origin, from ``FlightSimulation.pose()``); everything below it is in structural
+axes (x aft, y right, z up, metres), exactly as ``FlightSimulation.geometry()`` returns it.
+
+Timeline ``sim_time`` (a duration, the history's ``t``). Time series go to ``series/*`` at every
+structural step, batched with ``send_columns`` once per display frame; geometry, lift and the gust
+field at the display rate. Entity paths, units and scales are listed in docs/telemetry.md.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from flexflight.errors import InputError
+
+#: time series: (entity under ``series/``, record key, factor from the record's SI value, colour)
+SERIES = (
+    ("tip_deflection_m", "tip", 1.0, (31, 119, 180)),
+    ("root_bending_moment_nm", "root_moment", 1.0, (214, 39, 40)),
+    ("load_factor", "load_factor", 1.0, (44, 160, 44)),
+    ("alpha_deg", "alpha", 180.0 / math.pi, (255, 127, 14)),
+    ("airspeed_m_s", "airspeed", 1.0, (148, 103, 189)),
+    ("altitude_m", "altitude", 1.0, (140, 86, 75)),
+    ("elevator_deg", "elevator", 180.0 / math.pi, (227, 119, 194)),
+)
+#: lift arrows on the wings: metres of arrow per N/m of lift per unit span
+LIFT_ARROW_M_PER_N_PER_M = 0.05
+#: gust arrows: metres of arrow per m/s of gust velocity
+GUST_ARROW_M_PER_M_S = 2.0
+#: gust sampling grid around the aircraft: points along track x across track
+GUST_GRID = (13, 5)
+TIMELINE = "sim_time"
+#: the 3D view's eye at the start [NED, m]: behind, to the left of and above the aircraft, which it follows
+EYE_NED = (-30.0, -35.0, -18.0)
+VIEWER_PORT = 9876
+#: how long the end of a run waits for a live viewer to take the rest of the stream [s]
+FLUSH_TIMEOUT_S = 10.0
+
+_WING = (70, 130, 220)
+_SURFACE = (120, 170, 120)
+_BODY = (90, 90, 90)
+_LIFT = (230, 160, 30)
+
+
+def _panel_triangles(n: int) -> np.ndarray:
+    """Triangles of the quad strip between two lines of n points (vertices: line a then line b)."""
+    i = np.arange(n - 1)
+    return np.concatenate([np.stack([i, i + 1, n + i], 1), np.stack([i + 1, n + i + 1, n + i], 1)]).astype(np.uint32)
+
+
+def viewer_command(*args: str) -> list[str]:
+    """The Rerun viewer shipped with rerun-sdk, bound to 127.0.0.1 (it binds 0.0.0.0 by default)."""
+    exe = shutil.which("rerun")
+    base = [exe] if exe else [sys.executable, "-m", "rerun_cli"]
+    return base + ["--bind", "127.0.0.1", *args]
+
+
+def _port_open(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def spawn_viewer(port: int = VIEWER_PORT) -> str:
+    """A live viewer on 127.0.0.1:``port`` (reused if one is already listening); its gRPC URL."""
+    if not _port_open(port):
+        subprocess.Popen(viewer_command("--port", str(port), "--expect-data-soon"), stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        deadline = time.monotonic() + 10.0
+        while not _port_open(port) and time.monotonic() < deadline:
+            time.sleep(0.1)
+    return f"rerun+http://127.0.0.1:{port}/proxy"
+
+
+def blueprint():
+    """The default layout: the 3D view following the aircraft beside a grid of plots and the lift."""
+    import rerun.blueprint as rrb
+
+    plots = [rrb.TimeSeriesView(origin=f"series/{name}", name=name) for name, *_ in SERIES]
+    lift = rrb.BarChartView(origin="lift/span", name="lift per span (N/m) against y (m)")
+    view3d = rrb.Spatial3DView(origin="world", name="aircraft (NED, -z up)",
+                               eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=EYE_NED,
+                                                              look_target=(0.0, 0.0, 0.0), eye_up=(0.0, 0.0, -1.0),
+                                                              tracking_entity="world/aircraft"))
+    return rrb.Blueprint(rrb.Horizontal(view3d, rrb.Grid(*plots, lift, grid_columns=2), column_shares=[3, 2]),
+                         collapse_panels=True)
+
+
+class RerunLogger:
+    """Observer of a run that records it with Rerun (see the module docstring).
+
+    Parameters
+    ----------
+    rrd : path, optional
+        Write the recording to this ``.rrd`` file.
+    url : str, optional
+        Stream to a running viewer or gRPC server at this URL (``rerun+http://HOST:PORT/proxy``).
+    spawn : bool
+        Start a viewer on 127.0.0.1 (or reuse the one listening on port 9876) and stream to it.
+    display_rate : float
+        Geometry, lift and gust frames per simulated second [Hz]; the time series get every step.
+    """
+
+    name = "rerun"
+
+    def __init__(self, *, rrd=None, url: str | None = None, spawn: bool = False, display_rate: float = 10.0):
+        if not (display_rate > 0 and math.isfinite(display_rate)):
+            raise InputError("command line", "--display-rate", "a positive rate in Hz", display_rate)
+        if rrd is None and url is None and not spawn:
+            raise InputError("command line", "--rrd/--spawn/--rerun-url", "at least one Rerun destination")
+        if url is not None and not (url.startswith("rerun+http://") or url.startswith("rerun+https://")
+                                    or url.startswith("rerun://")):
+            raise InputError("command line", "--rerun-url", "a Rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy",
+                             url)
+        if rrd is not None:
+            try:  # fail now, with one message, rather than in Rerun's writer thread later
+                Path(rrd).open("wb").close()
+            except OSError as exc:
+                raise InputError("command line", "--rrd", f"a writable file path ({exc.strerror})", str(rrd)) from None
+        import rerun as rr
+
+        self.rr = rr
+        self.rrd = None if rrd is None else str(rrd)
+        self.url = url
+        self.spawn = spawn
+        self.display_dt = 1.0 / display_rate
+        self.rec = rr.RecordingStream("flexflight", recording_id=None)
+        self.frames = 0
+        self.wall = 0.0
+
+    # ------------------------------------------------------------------ observer
+    def start(self, sim, scenario) -> None:
+        t0 = time.perf_counter()
+        rr = self.rr
+        geo = sim.geometry()
+        bp = blueprint()
+        sinks = []
+        if self.rrd is not None:
+            sinks.append(rr.FileSink(self.rrd))
+        if self.spawn:
+            self.url = spawn_viewer()
+        if self.url is not None:
+            sinks.append(rr.GrpcSink(self.url))
+        self.rec.set_sinks(*sinks, default_blueprint=bp)
+        self.rec.send_recording_name(scenario.title or scenario.source)
+        log = self.rec.log
+        log("world", rr.ViewCoordinates.FRD, static=True)
+        for name, _key, _factor, colour in SERIES:
+            log(f"series/{name}", rr.SeriesLines(names=name, colors=[colour]), static=True)
+        # rigid parts: fixed in structural axes, logged once
+        for name, lines in geo["surfaces"].items():
+            strips, verts, tris = [], [], []
+            for le, te in lines:
+                strips += [le, te]
+                tris.append(_panel_triangles(len(le)) + sum(len(v) for v in verts))
+                verts.append(np.concatenate([le, te]))
+            log(f"world/aircraft/surfaces/{name}/edges", rr.LineStrips3D(strips, colors=[_SURFACE], radii=0.02),
+                static=True)
+            log(f"world/aircraft/surfaces/{name}/surface",
+                rr.Mesh3D(vertex_positions=np.concatenate(verts), triangle_indices=np.concatenate(tris),
+                          albedo_factor=(*_SURFACE, 160)), static=True)
+        for name, line in geo["bodies"].items():
+            log(f"world/aircraft/bodies/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.08), static=True)
+        self.gust = sim.gust
+        self.span = max(float(np.ptp(np.concatenate([le[:, 1] for le, _ in geo["wings"].values()]))), 1.0)
+        self.buffer = {"t": []} | {key: [] for _name, key, _f, _c in SERIES}
+        self.path = []
+        self.next_frame = 0.0
+        self.wall += time.perf_counter() - t0
+        self._frame(0.0, sim, geo)  # the trimmed aircraft
+
+    def step(self, rec: dict, sim) -> None:
+        t0 = time.perf_counter()
+        buf = self.buffer
+        buf["t"].append(rec["t"])
+        for _name, key, _f, _c in SERIES:
+            buf[key].append(rec.get(key, math.nan))
+        if rec["t"] >= self.next_frame - 1e-9:
+            self._flush_series()
+            self._frame(rec["t"], sim, sim.geometry(), rec)
+        self.wall += time.perf_counter() - t0
+
+    def close(self, summary) -> dict:
+        t0 = time.perf_counter()
+        self._flush_series()
+        error = None
+        try:  # a viewer that went away must not hold the run: bounded wait when streaming
+            self.rec.flush(timeout_sec=FLUSH_TIMEOUT_S if self.url is not None else 1e9)
+        except RuntimeError as exc:
+            error = str(exc)
+        self.rec.disconnect()  # finishes the file (footer) and lets a viewer know the stream ended
+        self.wall += time.perf_counter() - t0
+        return {"rrd": self.rrd, "url": self.url, "frames": self.frames, "logging_wall_s": self.wall,
+                "stream_error": error}
+
+    # ------------------------------------------------------------------ logging
+    def _flush_series(self) -> None:
+        buf = self.buffer
+        if not buf["t"]:
+            return
+        rr = self.rr
+        index = [rr.TimeColumn(TIMELINE, duration=np.asarray(buf["t"]))]
+        for name, key, factor, _c in SERIES:
+            self.rec.send_columns(f"series/{name}", indexes=index,
+                                  columns=rr.Scalars.columns(scalars=factor * np.asarray(buf[key], float)))
+        for v in buf.values():
+            v.clear()
+
+    def _frame(self, t: float, sim, geo: dict, rec: dict | None = None) -> None:
+        """One display frame: pose, deformed wings with their lift, extra lines, gust field, path."""
+        rr = self.rr
+        log = self.rec.log
+        self.rec.set_time(TIMELINE, duration=t)
+        rot, origin = sim.pose()
+        log("world/aircraft", rr.Transform3D(translation=origin, mat3x3=rot))
+        self.path.append(origin)
+        log("world/path", rr.LineStrips3D([np.asarray(self.path)], colors=[(200, 60, 60)], radii=0.05))
+        # all wings in one entity per kind (one log call each: the display frame's cost)
+        les, tes = zip(*geo["wings"].values())
+        n = [len(le) for le in les]
+        offsets = np.concatenate([[0], np.cumsum(2 * np.asarray(n))[:-1]])
+        log("world/aircraft/wings/edges", rr.LineStrips3D([*les, *tes], colors=[_WING], radii=0.03))
+        log("world/aircraft/wings/surface",
+            rr.Mesh3D(vertex_positions=np.concatenate([np.concatenate([le, te]) for le, te in zip(les, tes)]),
+                      triangle_indices=np.concatenate([_panel_triangles(k) + o for k, o in zip(n, offsets)]),
+                      albedo_factor=(*_WING, 170)))
+        mid = 0.5 * (np.concatenate(les) + np.concatenate(tes))
+        lift = np.concatenate([np.asarray(geo["wing_lift"][name], float) for name in geo["wings"]])
+        vectors = np.zeros_like(mid)
+        vectors[:, 2] = LIFT_ARROW_M_PER_N_PER_M * lift  # the history's lift: structural z, per unit span
+        log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
+        order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
+        log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
+        for key, entry in geo.items():  # anything else (e.g. a modal fuselage): name -> deformed (n, 3) line
+            if key in ("wings", "wing_lift", "surfaces", "bodies") or not isinstance(entry, dict):
+                continue
+            for name, line in entry.items():
+                line = np.asarray(line, float)
+                if line.ndim == 2 and line.shape[1] == 3:
+                    log(f"world/aircraft/{key}/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.06))
+        if self.gust is not None:
+            pts = self._gust_points(rot, origin)
+            vel = np.asarray(self.gust.field.velocity(t, pts), float)
+            log("world/gust", rr.Arrows3D(origins=pts, vectors=GUST_ARROW_M_PER_M_S * vel, colors=[(40, 170, 200)],
+                                          radii=0.04))
+        self.frames += 1
+        self.next_frame = self.frames * self.display_dt
+
+    def _gust_points(self, rot, origin) -> np.ndarray:
+        """A horizontal grid through the structural origin, from half a span behind to 2.5 spans ahead
+        along the heading and one span wide [NED, m]."""
+        fwd = -rot[:, 0]  # structural x is aft
+        fwd = np.array([fwd[0], fwd[1], 0.0])
+        fwd = fwd / np.linalg.norm(fwd) if np.linalg.norm(fwd) > 1e-9 else np.array([1.0, 0.0, 0.0])
+        right = np.array([-fwd[1], fwd[0], 0.0])
+        a = np.linspace(-0.5, 2.5, GUST_GRID[0]) * self.span
+        c = np.linspace(-0.5, 0.5, GUST_GRID[1]) * self.span
+        return (origin + a[:, None, None] * fwd + c[None, :, None] * right).reshape(-1, 3)
+
+
+def replay(path) -> int:
+    """``flexflight replay FILE.rrd``: check that FILE is a Rerun recording, then open it in the viewer
+    (bound to 127.0.0.1); returns the viewer's exit status."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(str(path), "<file>", "an existing .rrd file (flexflight run SCENARIO --rrd FILE)")
+    import rerun.chunk
+
+    try:
+        if not rerun.chunk.RrdReader(str(p)).recordings():
+            raise ValueError("no recording")
+    except Exception as exc:  # noqa: BLE001 -- whatever the reader says, the file is not a recording
+        raise InputError(str(path), "<file>", f"a Rerun recording (.rrd) ({exc})") from None
+    return subprocess.call(viewer_command(str(p)))
+
+
+__all__ = ["RerunLogger", "SERIES", "blueprint", "replay", "spawn_viewer", "viewer_command"]
