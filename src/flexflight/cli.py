@@ -395,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 10; the time series get every step)")
     t.add_argument("--mavlink", metavar="URL", help="stream MAVLink 2 to a ground station: udpout:HOST:PORT "
                    "(e.g. udpout:127.0.0.1:14550) or listen with udpin:HOST:PORT")
-    t.add_argument("--mavlink-sysid", type=int, default=1, metavar="N", help="MAVLink system id (default 1)")
+    t.add_argument("--mavlink-sysid", type=int, metavar="N", help="MAVLink system id (default 1)")
     t.add_argument("--mavlink-rate", action="append", metavar="NAME=HZ",
                    help="rate of one MAVLink stream (repeatable; 0 switches it off), e.g. attitude=20")
     t.add_argument("--mavlink-origin", metavar="LAT,LON", help="geodetic position of the start point in degrees "

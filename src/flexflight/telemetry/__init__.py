@@ -14,7 +14,7 @@ observer is made, so a run without telemetry imports neither. See docs/telemetry
 from __future__ import annotations
 
 
-def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None, mavlink=None, mavlink_sysid=1,
+def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None, mavlink=None, mavlink_sysid=None,
                     mavlink_rates=(), mavlink_origin=None, pilot=False, realtime=False) -> list:
     """The observers the ``run`` command's options ask for (none: an empty list). Bad options raise
     InputError before anything is started; rerun / pymavlink are imported only when asked for."""
@@ -34,12 +34,12 @@ def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None,
                 origin = ()
             if len(origin) != 2:
                 raise InputError("command line", "--mavlink-origin", "LAT,LON in degrees", mavlink_origin)
-        link = MavlinkLink(mavlink, system_id=mavlink_sysid, rates=parse_rates(mavlink_rates), origin_deg=origin,
+        link = MavlinkLink(mavlink, system_id=1 if mavlink_sysid is None else mavlink_sysid, rates=parse_rates(mavlink_rates), origin_deg=origin,
                            pilot=pilot)
         obs.append(link)
         links.append(link)
-    elif mavlink_rates or mavlink_origin is not None:
-        raise InputError("command line", "--mavlink-rate/--mavlink-origin", "--mavlink too")
+    elif mavlink_rates or mavlink_origin is not None or mavlink_sysid is not None:
+        raise InputError("command line", "--mavlink-rate/--mavlink-origin/--mavlink-sysid", "--mavlink too")
     if rrd is not None or spawn or rerun_url is not None:
         from flexflight.telemetry.rerun_log import RerunLogger
 

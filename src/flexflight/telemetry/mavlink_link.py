@@ -264,11 +264,14 @@ class MavlinkLink:
     def _sys_status(self, rec, st, sim):
         m = self.m
         sensors = m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-        self.mav.sys_status_send(sensors, sensors, sensors, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
+        # no geofence: its health bit set means "not breached" to ground stations (MAVProxy says "fence breach")
+        self.mav.sys_status_send(sensors, sensors, sensors | m.MAV_SYS_STATUS_GEOFENCE, 0, 0, -1, -1, 0, 0, 0, 0, 0,
+                                 0)
 
     def _attitude(self, rec, st, sim):
         p, q, r = st.omega_body
-        self.mav.attitude_send(self._t_ms(), rec["phi"], rec["theta"], rec["psi"], p, q, r)
+        yaw = (rec["psi"] + math.pi) % (2.0 * math.pi) - math.pi  # JSBSim's psi is 0..2 pi, ATTITUDE's -pi..pi
+        self.mav.attitude_send(self._t_ms(), rec["phi"], rec["theta"], yaw, p, q, r)
 
     def _position(self, rec, st, sim):
         lat, lon = geodetic(rec["north"], rec["east"], self.origin)

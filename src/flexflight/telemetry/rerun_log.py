@@ -236,13 +236,14 @@ class RerunLogger:
             rr.Mesh3D(vertex_positions=np.concatenate([np.concatenate([le, te]) for le, te in zip(les, tes)]),
                       triangle_indices=np.concatenate([_panel_triangles(k) + o for k, o in zip(n, offsets)]),
                       albedo_factor=(*_WING, 170)))
-        mid = 0.5 * (np.concatenate(les) + np.concatenate(tes))
-        lift = np.concatenate([np.asarray(geo["wing_lift"][name], float) for name in geo["wings"]])
-        vectors = np.zeros_like(mid)
-        vectors[:, 2] = LIFT_ARROW_M_PER_N_PER_M * lift  # the history's lift: structural z, per unit span
-        log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
-        order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
-        log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
+        if rec is not None:  # geometry() has the lift of the last step: none before the first
+            mid = 0.5 * (np.concatenate(les) + np.concatenate(tes))
+            lift = np.concatenate([np.asarray(geo["wing_lift"][name], float) for name in geo["wings"]])
+            vectors = np.zeros_like(mid)
+            vectors[:, 2] = LIFT_ARROW_M_PER_N_PER_M * lift  # the history's lift: structural z, per unit span
+            log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
+            order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
+            log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
         for key, entry in geo.items():  # anything else (e.g. a modal fuselage): name -> deformed (n, 3) line
             if key in ("wings", "wing_lift", "surfaces", "bodies") or not isinstance(entry, dict):
                 continue
