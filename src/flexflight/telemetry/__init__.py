@@ -34,7 +34,8 @@ def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None,
                 origin = ()
             if len(origin) != 2:
                 raise InputError("command line", "--mavlink-origin", "LAT,LON in degrees", mavlink_origin)
-        link = MavlinkLink(mavlink, system_id=1 if mavlink_sysid is None else mavlink_sysid, rates=parse_rates(mavlink_rates), origin_deg=origin,
+        link = MavlinkLink(mavlink, system_id=1 if mavlink_sysid is None else mavlink_sysid,
+                           rates=parse_rates(mavlink_rates), origin_deg=origin,
                            pilot=pilot)
         obs.append(link)
         links.append(link)

@@ -12,9 +12,11 @@ REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES (AUTOPILOT_VERSION), GET_HOME_PO
 (HOME_POSITION), any other COMMAND_LONG/COMMAND_INT (COMMAND_ACK, unsupported), MISSION_REQUEST_LIST
 (an empty mission). PARAM_REQUEST_LIST gets no answer: the vehicle has no parameters, and the
 MAVLink parameter protocol says a component without parameters ignores the request (the ground
-station times out). MANUAL_CONTROL (x pitch, y roll, r yaw) and RC_CHANNELS_OVERRIDE (channels
-1-4: roll, pitch, throttle, yaw, 1000-2000 us) drive elevator, aileron and rudder increments when
-``pilot=True``; throttle is not an increment of the simulation's control input and is not driven.
+station times out). MANUAL_CONTROL (x pitch, forward +; y roll, right +; r yaw, right +; -1000..1000) and
+RC_CHANNELS_OVERRIDE (channels 1 roll, 2 pitch, 4 yaw; 800-2200 us about 1500, ArduPilot's sense:
+pitch low = forward) drive elevator, aileron and rudder increments (at full stick
+``PILOT_AUTHORITY`` of each control's limit) when ``pilot=True``. Throttle is not an increment of
+the simulation's control input and is not driven.
 Everything else, and everything that fails a check, is counted and ignored. See docs/telemetry.md.
 
 Position: flat earth about an origin (latitude, longitude) at the run's start point:
@@ -234,7 +236,8 @@ class MavlinkLink:
         return {"url": self.url, "system_id": self.sysid, "sent": dict(self.sent), "sent_bytes": self.sent_bytes,
                 "received": dict(self.received), "answered": dict(self.answered), "ignored": dict(self.ignored),
                 "rejected": dict(self.rejected), "bad_frames": self.bad_frames, "oversize": self.oversize,
-                "send_errors": self.send_errors, "peer": None if self.peer is None else f"{self.peer[0]}:{self.peer[1]}",
+                "send_errors": self.send_errors,
+                "peer": None if self.peer is None else f"{self.peer[0]}:{self.peer[1]}",
                 "logging_wall_s": self.wall}
 
     def control_input(self, t: float) -> dict:
@@ -253,9 +256,8 @@ class MavlinkLink:
 
     def _heartbeat(self):
         m = self.m
-        self.mav.heartbeat_send(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_GENERIC,
-                                m.MAV_MODE_FLAG_SAFETY_ARMED | (m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.pilot else 0),
-                                0, m.MAV_STATE_ACTIVE)
+        mode = m.MAV_MODE_FLAG_SAFETY_ARMED | (m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.pilot else 0)
+        self.mav.heartbeat_send(m.MAV_TYPE_FIXED_WING, m.MAV_AUTOPILOT_GENERIC, mode, 0, m.MAV_STATE_ACTIVE)
 
     def _senders(self):
         return {"sys_status": self._sys_status, "attitude": self._attitude, "global_position_int": self._position,
@@ -465,7 +467,9 @@ class MavlinkLink:
         x, y, r = msg.x, msg.y, msg.r  # pitch (forward stick +), roll (right +), yaw; -1000..1000, INT16_MAX unused
         if any(v != 32767 and not -1000 <= v <= 1000 for v in (x, y, r)):
             return False
-        for name, v, sign in (("elevator", x, 1.0), ("aileron", y, 1.0), ("rudder", r, 1.0)):
+        # positive elevator (trailing edge down) pitches down, positive aileron rolls left, positive rudder
+        # yaws left (checked on the HALE): forward stick, right roll and right yaw are +, -, -
+        for name, v, sign in (("elevator", x, 1.0), ("aileron", y, -1.0), ("rudder", r, -1.0)):
             if v != 32767:
                 self.stick[name] = sign * v / 1000.0
         return True
@@ -478,7 +482,8 @@ class MavlinkLink:
         chans = (msg.chan1_raw, msg.chan2_raw, msg.chan4_raw)  # roll, pitch, yaw (channel 3: throttle, not driven)
         if any(c not in (0, 65535) and not 800 <= c <= 2200 for c in chans):
             return False
-        for name, c, sign in (("aileron", chans[0], 1.0), ("elevator", chans[1], 1.0), ("rudder", chans[2], 1.0)):
+        # ArduPilot's sense: roll and yaw high PWM = right, pitch low PWM = stick forward (nose down)
+        for name, c, sign in (("aileron", chans[0], -1.0), ("elevator", chans[1], -1.0), ("rudder", chans[2], -1.0)):
             if c in (0, 65535):  # 0 / UINT16_MAX: release / ignore this channel
                 if c == 0:
                     self.stick.pop(name, None)

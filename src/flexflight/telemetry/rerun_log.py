@@ -122,8 +122,8 @@ class RerunLogger:
             raise InputError("command line", "--rrd/--spawn/--rerun-url", "at least one Rerun destination")
         if url is not None and not (url.startswith("rerun+http://") or url.startswith("rerun+https://")
                                     or url.startswith("rerun://")):
-            raise InputError("command line", "--rerun-url", "a Rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy",
-                             url)
+            raise InputError("command line", "--rerun-url",
+                             "a Rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy", url)
         if rrd is not None:
             try:  # fail now, with one message, rather than in Rerun's writer thread later
                 Path(rrd).open("wb").close()
