@@ -7,7 +7,7 @@ of the structural origin, from ``FlightSimulation.pose()``); everything below it
 axes (x aft, y right, z up, metres), exactly as ``FlightSimulation.geometry()`` returns it.
 
 Timeline ``sim_time`` (a duration, the history's ``t``). Time series go to ``series/*`` at every
-structural step, batched with ``send_columns`` once per display frame; geometry, lift and the gust
+structural step, batched with ``send_columns`` every ``SERIES_FLUSH_S`` of simulated time; geometry, lift and the gust
 field at the display rate. Entity paths, units and scales are listed in docs/telemetry.md.
 """
 
@@ -45,6 +45,8 @@ TIMELINE = "sim_time"
 #: the 3D view's eye at the start [NED, m]: behind, to the left of and above the aircraft, which it follows
 EYE_NED = (-30.0, -35.0, -18.0)
 VIEWER_PORT = 9876
+#: the time series are sent in columns every this many simulated seconds (and at the end)
+SERIES_FLUSH_S = 0.5
 #: how long the end of a run waits for a live viewer to take the rest of the stream [s]
 FLUSH_TIMEOUT_S = 10.0
 
@@ -174,10 +176,13 @@ class RerunLogger:
         for name, line in geo["bodies"].items():
             log(f"world/aircraft/bodies/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.08), static=True)
         self.gust = sim.gust
+        # a rigid run's geometry never changes (and geometry() rebuilds the rigid wings on every call)
+        self.rigid_geometry = None if getattr(sim, "flexible", True) else geo
         self.span = max(float(np.ptp(np.concatenate([le[:, 1] for le, _ in geo["wings"].values()]))), 1.0)
         self.buffer = {"t": []} | {key: [] for _name, key, _f, _c in SERIES}
         self.path = []
         self.next_frame = 0.0
+        self.next_flush = SERIES_FLUSH_S
         self.wall += time.perf_counter() - t0
         self._frame(0.0, sim, geo)  # the trimmed aircraft
 
@@ -187,9 +192,11 @@ class RerunLogger:
         buf["t"].append(rec["t"])
         for _name, key, _f, _c in SERIES:
             buf[key].append(rec.get(key, math.nan))
-        if rec["t"] >= self.next_frame - 1e-9:
+        if rec["t"] >= self.next_flush - 1e-9:
             self._flush_series()
-            self._frame(rec["t"], sim, sim.geometry(), rec)
+            self.next_flush = rec["t"] + SERIES_FLUSH_S
+        if rec["t"] >= self.next_frame - 1e-9:
+            self._frame(rec["t"], sim, self.rigid_geometry or sim.geometry(), rec)
         self.wall += time.perf_counter() - t0
 
     def close(self, summary) -> dict:
