@@ -6,7 +6,8 @@ Run: python benchmarks/bench_telemetry.py [--repeat N] [--duration S] [--display
 ``scenarios/hale_gust.toml`` (8 s; ``--duration`` shortens it) through ``run_scenario`` exactly as
 ``flexflight run`` does, the three configurations interleaved N times (default 3) so that a busy
 machine slows them alike. Reported per configuration: the median wall time of the whole run (trim
-included, as ``flexflight run`` takes it) and of the flight loop alone, the overhead against the run
+included, as ``flexflight run`` takes it) and of the flight loop alone, the process CPU time (all
+threads: Rerun encodes and writes in threads of its own), the overhead against the run
 without telemetry, and the median time the observer itself measured inside its calls (less noisy
 than a difference of two wall times), and the import time of rerun and pymavlink in a fresh process
 (the first run of a process pays it; the medians do not show it). The issue's goal: logging under 10 % of the run's wall time.
@@ -73,6 +74,7 @@ def bench(repeat, duration, display_rate):
         rows.append({"telemetry": k, **m,
                      "overhead_wall": m["wall_s"] / base["wall_s"] - 1.0,
                      "overhead_flight": m["run_wall_s"] / base["run_wall_s"] - 1.0,
+                     "overhead_cpu": m["cpu_s"] / base["cpu_s"] - 1.0,
                      "observer_share_of_wall": m["observer_s"] / m["wall_s"],
                      "rrd_bytes": runs[k][-1]["rrd_bytes"]})
     imports = {}
@@ -97,11 +99,12 @@ def main(argv=None) -> int:
         return 0
     print(f"{res['scenario']}, {res['duration_s']:g} s, display rate {res['display_rate_hz']:g} Hz, "
           f"medians of {res['repeat']}; load average {res['load_average'][0]:.2f}")
-    print(f"{'telemetry':10s} {'wall s':>8s} {'flight s':>9s} {'overhead':>9s} {'(flight)':>9s} "
-          f"{'observer s':>11s} {'share':>7s}")
+    print(f"{'telemetry':10s} {'wall s':>8s} {'overhead':>9s} {'flight s':>9s} {'overhead':>9s} {'CPU s':>7s} "
+          f"{'overhead':>9s} {'observer s':>11s} {'share':>7s}")
     for r in res["rows"]:
-        print(f"{r['telemetry']:10s} {r['wall_s']:8.2f} {r['run_wall_s']:9.2f} {100 * r['overhead_wall']:8.1f}% "
-              f"{100 * r['overhead_flight']:8.1f}% {r['observer_s']:11.3f} {100 * r['observer_share_of_wall']:6.1f}%")
+        print(f"{r['telemetry']:10s} {r['wall_s']:8.2f} {100 * r['overhead_wall']:8.1f}% {r['run_wall_s']:9.2f} "
+              f"{100 * r['overhead_flight']:8.1f}% {r['cpu_s']:7.2f} {100 * r['overhead_cpu']:8.1f}% "
+              f"{r['observer_s']:11.3f} {100 * r['observer_share_of_wall']:6.1f}%")
     print("import, once per process: " + ", ".join(f"{k} {v:.2f} s" for k, v in res["import_s"].items()))
     return 0
 

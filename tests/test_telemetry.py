@@ -136,7 +136,7 @@ def test_rerun_series_equal_the_history(recorded):
 
 
 def test_rerun_geometry_pose_lift_and_gust(recorded, baseline):
-    """Display frames at 8 Hz from the trimmed state on; the aircraft upright in the NED world; the lift
+    """Display frames at 8 Hz; the aircraft upright in the NED world; the lift
     bars equal the history's lift of the right wing; the gust arrows equal the scenario's gust field."""
     from flexflight.telemetry.rerun_log import GUST_ARROW_M_PER_M_S
 
@@ -146,23 +146,23 @@ def test_rerun_geometry_pose_lift_and_gust(recorded, baseline):
     assert _rows(chunks, "/world", "ViewCoordinates:xyz")[0][1] == [[5, 3, 2]]
     pose = _rows(chunks, "/world/aircraft", "Transform3D:mat3x3")
     times = [t for t, _ in pose]
-    assert np.allclose(times, np.arange(0.0, DURATION + 1e-9, 0.125), atol=2e-9)  # t = 0 is the trim
+    # the first step's, then every 1/8 s (before the first step geometry() has the undeformed wings)
+    assert np.allclose(times, [0.025, *np.arange(0.125, DURATION + 1e-9, 0.125)], atol=2e-9)
     trans = [np.ravel(v) for _, v in _rows(chunks, "/world/aircraft", "Transform3D:translation")]
     for (t, m), x in zip(pose, trans):
         r = np.array(m).reshape(3, 3).T  # Rerun stores column-major
         assert np.allclose(r @ r.T, np.eye(3), atol=1e-6) and np.linalg.det(r) == pytest.approx(1.0, abs=1e-6)
         assert (r @ [0, 0, 1])[2] < -0.95  # structural z (up) points to NED -z: upright
         assert (r @ [-1, 0, 0])[0] > 0.95  # the nose (structural -x) points north
-        if t > 0:  # and up by the history's pitch angle (NED z is down)
-            i = int(np.argmin(abs(h["t"] - t)))
-            assert (r @ [-1, 0, 0])[2] == pytest.approx(-math.sin(h["theta"][i]), abs=1e-6)
+        i = int(np.argmin(abs(h["t"] - t)))  # and up by the history's pitch angle (NED z is down)
+        assert (r @ [-1, 0, 0])[2] == pytest.approx(-math.sin(h["theta"][i]), abs=1e-6)
         assert x[0] == pytest.approx(25.0 * t, abs=1.5)  # flying north at 25 m/s from the start point
     # wings: 4 edge lines (leading and trailing edge of each semi-wing), mesh, lift bars over the span
     edges = _rows(chunks, "/world/aircraft/wings/edges", "LineStrips3D:strips")
     assert len(edges) == len(times) and all(len(v) == 4 for _, v in edges)
     lift_cols = sorted((k for k in h if k.startswith("lift_")), key=lambda k: int(k[5:]))
     bars = _rows(chunks, "/lift/span", "BarChart:values")
-    assert [t for t, _ in bars] == times[1:]  # from the first step on (geometry() has no lift before)
+    assert [t for t, _ in bars] == times
     for t, bar in bars:
         i = int(np.argmin(abs(h["t"] - t)))
         assert abs(h["t"][i] - t) < 2e-9
@@ -212,6 +212,7 @@ def test_rerun_draws_extra_geometry_lines(tmp_path, baseline):
 
     logger = RerunLogger(rrd=tmp_path / "x.rrd")
     logger.start(WithFuselage(), sc)
+    logger.step({"t": 0.025}, WithFuselage())  # a frame (the series get NaN for the keys it lacks)
     logger.close(None)
     chunks = _rrd_chunks(tmp_path / "x.rrd")
     rows = _rows(chunks, "/world/aircraft/fuselage/fuselage", "LineStrips3D:strips")

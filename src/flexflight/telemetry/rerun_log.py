@@ -181,10 +181,10 @@ class RerunLogger:
         self.span = max(float(np.ptp(np.concatenate([le[:, 1] for le, _ in geo["wings"].values()]))), 1.0)
         self.buffer = {"t": []} | {key: [] for _name, key, _f, _c in SERIES}
         self.path = []
+        # the first frame is the first step's: before it, geometry() has the undeformed wings, not the trimmed
         self.next_frame = 0.0
         self.next_flush = SERIES_FLUSH_S
         self.wall += time.perf_counter() - t0
-        self._frame(0.0, sim, geo)  # the trimmed aircraft
 
     def step(self, rec: dict, sim) -> None:
         t0 = time.perf_counter()
@@ -225,7 +225,7 @@ class RerunLogger:
         for v in buf.values():
             v.clear()
 
-    def _frame(self, t: float, sim, geo: dict, rec: dict | None = None) -> None:
+    def _frame(self, t: float, sim, geo: dict, rec: dict) -> None:
         """One display frame: pose, deformed wings with their lift, extra lines, gust field, path."""
         rr = self.rr
         log = self.rec.log
@@ -243,14 +243,13 @@ class RerunLogger:
             rr.Mesh3D(vertex_positions=np.concatenate([np.concatenate([le, te]) for le, te in zip(les, tes)]),
                       triangle_indices=np.concatenate([_panel_triangles(k) + o for k, o in zip(n, offsets)]),
                       albedo_factor=(*_WING, 170)))
-        if rec is not None:  # geometry() has the lift of the last step: none before the first
-            mid = 0.5 * (np.concatenate(les) + np.concatenate(tes))
-            lift = np.concatenate([np.asarray(geo["wing_lift"][name], float) for name in geo["wings"]])
-            vectors = np.zeros_like(mid)
-            vectors[:, 2] = LIFT_ARROW_M_PER_N_PER_M * lift  # the history's lift: structural z, per unit span
-            log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
-            order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
-            log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
+        mid = 0.5 * (np.concatenate(les) + np.concatenate(tes))
+        lift = np.concatenate([np.asarray(geo["wing_lift"][name], float) for name in geo["wings"]])
+        vectors = np.zeros_like(mid)
+        vectors[:, 2] = LIFT_ARROW_M_PER_N_PER_M * lift  # the history's lift: structural z, per unit span
+        log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
+        order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
+        log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
         for key, entry in geo.items():  # anything else (e.g. a modal fuselage): name -> deformed (n, 3) line
             if key in ("wings", "wing_lift", "surfaces", "bodies") or not isinstance(entry, dict):
                 continue
