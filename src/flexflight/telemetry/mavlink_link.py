@@ -191,6 +191,8 @@ class MavlinkLink:
         self.rec = None  # the last record (REQUEST_MESSAGE answers from it)
         self.stick = {}  # last valid pilot command: control -> fraction of authority in [-1, 1]
         self.wall = 0.0
+        if pilot:  # only then is the link a pilot of the run (run_scenario looks for control_input)
+            self.control_input = self.pilot_input
 
     # ------------------------------------------------------------------ observer
     def start(self, sim, scenario) -> None:
@@ -240,8 +242,8 @@ class MavlinkLink:
                 "peer": None if self.peer is None else f"{self.peer[0]}:{self.peer[1]}",
                 "logging_wall_s": self.wall}
 
-    def control_input(self, t: float) -> dict:
-        """Control increments [rad] from the last valid pilot command (empty unless ``pilot``)."""
+    def pilot_input(self, t: float) -> dict:
+        """Control increments [rad] from the last valid pilot command (the ``control_input`` with ``pilot``)."""
         return {name: PILOT_AUTHORITY * frac * self.limits.get(name, 0.0) for name, frac in self.stick.items()}
 
     def wait(self, timeout: float) -> None:
