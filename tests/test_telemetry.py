@@ -225,6 +225,7 @@ def test_rerun_draws_extra_geometry_lines(tmp_path, baseline):
     (["--rrd", "{tmp}/x.rrd", "--display-rate", "0"], "--display-rate"),
     (["--display-rate", "5"], "--display-rate"),
     (["--rerun-url", "http://127.0.0.1:9876"], "--rerun-url"),
+    (["--spawn", "--rerun-url", "rerun+http://127.0.0.1:9876/proxy"], "--spawn/--rerun-url"),
 ])
 def test_rerun_bad_options_are_one_error(tmp_path, capsys, baseline, args, key):
     status, out, err = _run(capsys, baseline[0], *[a.format(tmp=tmp_path) for a in args])

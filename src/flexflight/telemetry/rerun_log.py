@@ -76,12 +76,17 @@ def _port_open(port: int) -> bool:
 
 
 def spawn_viewer(port: int = VIEWER_PORT) -> str:
-    """A live viewer on 127.0.0.1:``port`` (reused if one is already listening); its gRPC URL."""
+    """A live viewer on 127.0.0.1:``port`` (reused if one is already listening); its gRPC URL.
+    A viewer that cannot start (no display) or does not listen within 20 s is one InputError."""
     if not _port_open(port):
-        subprocess.Popen(viewer_command("--port", str(port), "--expect-data-soon"), stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.monotonic() + 10.0
-        while not _port_open(port) and time.monotonic() < deadline:
+        viewer = subprocess.Popen(viewer_command("--port", str(port), "--expect-data-soon"), stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        deadline = time.monotonic() + 20.0
+        while not _port_open(port):
+            if viewer.poll() is not None or time.monotonic() > deadline:
+                why = "did not listen" if viewer.poll() is None else f"exited with status {viewer.returncode}"
+                raise InputError("command line", "--spawn", f"a Rerun viewer that starts here (it {why}; without a "
+                                 "display, record with --rrd and open it with flexflight replay elsewhere)")
             time.sleep(0.1)
     return f"rerun+http://127.0.0.1:{port}/proxy"
 
@@ -122,6 +127,8 @@ class RerunLogger:
             raise InputError("command line", "--display-rate", "a positive rate in Hz", display_rate)
         if rrd is None and url is None and not spawn:
             raise InputError("command line", "--rrd/--spawn/--rerun-url", "at least one Rerun destination")
+        if spawn and url is not None:
+            raise InputError("command line", "--spawn/--rerun-url", "one live destination, not both")
         if url is not None and not (url.startswith("rerun+http://") or url.startswith("rerun+https://")
                                     or url.startswith("rerun://")):
             raise InputError("command line", "--rerun-url",
@@ -135,8 +142,7 @@ class RerunLogger:
 
         self.rr = rr
         self.rrd = None if rrd is None else str(rrd)
-        self.url = url
-        self.spawn = spawn
+        self.url = spawn_viewer() if spawn else url  # before the trim: a viewer that cannot start fails now
         self.display_dt = 1.0 / display_rate
         self.rec = rr.RecordingStream("flexflight", recording_id=None)
         self.frames = 0
@@ -151,8 +157,6 @@ class RerunLogger:
         sinks = []
         if self.rrd is not None:
             sinks.append(rr.FileSink(self.rrd))
-        if self.spawn:
-            self.url = spawn_viewer()
         if self.url is not None:
             sinks.append(rr.GrpcSink(self.url))
         self.rec.set_sinks(*sinks, default_blueprint=bp)
