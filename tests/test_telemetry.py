@@ -180,9 +180,10 @@ def test_rerun_geometry_pose_lift_and_gust(recorded, baseline):
         assert np.allclose(v, GUST_ARROW_M_PER_M_S * gust.velocity(t, o), atol=1e-5)
         peak = max(peak, np.abs(v).max())
     assert peak > 1.0  # the grid reaches into the gust ahead (front 40 m north of the start)
-    # the rigid parts are static, the tail and the boom
-    assert _rows(chunks, "/world/aircraft/bodies/boom", "LineStrips3D:strips")[0][0] is None
-    assert "/world/aircraft/surfaces/htail/surface" in chunks
+    # the rigid tail and boom: sent once, at the first frame (they do not move)
+    assert [t for t, _ in _rows(chunks, "/world/aircraft/bodies/boom", "LineStrips3D:strips")] == times[:1]
+    assert [t for t, _ in _rows(chunks, "/world/aircraft/surfaces/htail/surface", "Mesh3D:vertex_positions")] \
+        == times[:1]
 
 
 def test_rerun_recording_has_default_blueprint(recorded):
@@ -194,7 +195,8 @@ def test_rerun_recording_has_default_blueprint(recorded):
 
 def test_rerun_draws_extra_geometry_lines(tmp_path, baseline):
     """An entry of geometry() the logger does not know (e.g. a modal fuselage: name -> deformed (n, 3)
-    line) is drawn as a line strip under world/aircraft/<entry>/<name>."""
+    line) is drawn as a line strip under world/aircraft/<entry>/<name>; tail surfaces riding on such a
+    fuselage are sent again when they move."""
     from flexflight.flight.aircraft import load_aircraft
     from flexflight.flight.simulation import FlightSimulation
     from flexflight.telemetry.rerun_log import RerunLogger
@@ -204,19 +206,30 @@ def test_rerun_draws_extra_geometry_lines(tmp_path, baseline):
     line = np.column_stack([np.linspace(-1.0, 10.0, 7), np.zeros(7), 0.1 * np.linspace(0, 1, 7) ** 2])
 
     class WithFuselage:  # the simulation as main will have it: geometry() with a "fuselage" entry
+        lift = 0.0  # how far the tail has moved up [m]
+
         def __getattr__(self, name):
             return getattr(sim, name)
 
         def geometry(self):
-            return sim.geometry() | {"fuselage": {"fuselage": line}}
+            g = sim.geometry()
+            g["surfaces"] = {k: [(le + [0, 0, self.lift], te + [0, 0, self.lift]) for le, te in v]
+                             for k, v in g["surfaces"].items()}
+            return g | {"fuselage": {"fuselage": line + [0, 0, self.lift]}}
 
-    logger = RerunLogger(rrd=tmp_path / "x.rrd")
-    logger.start(WithFuselage(), sc)
-    logger.step({"t": 0.025}, WithFuselage())  # a frame (the series get NaN for the keys it lacks)
+    flex = WithFuselage()
+    logger = RerunLogger(rrd=tmp_path / "x.rrd", display_rate=40.0)
+    logger.start(flex, sc)
+    for k, dz in enumerate((0.0, 0.0, 0.3)):  # three frames: the tail moves at the third
+        flex.lift = dz
+        logger.step({"t": 0.025 * (k + 1)}, flex)  # (the series get NaN for the keys it lacks)
     logger.close(None)
     chunks = _rrd_chunks(tmp_path / "x.rrd")
     rows = _rows(chunks, "/world/aircraft/fuselage/fuselage", "LineStrips3D:strips")
-    assert len(rows) == 1 and np.allclose(rows[0][1][0], line, atol=1e-6)
+    assert len(rows) == 3 and np.allclose(rows[2][1][0], line + [0, 0, 0.3], atol=1e-6)
+    tail = _rows(chunks, "/world/aircraft/surfaces/htail/edges", "LineStrips3D:strips")
+    assert [t for t, _ in tail] == pytest.approx([0.025, 0.075])
+    assert np.allclose(np.array(tail[1][1][0]) - tail[0][1][0], [0, 0, 0.3], atol=1e-6)
 
 
 @pytest.mark.parametrize("args, key", [

@@ -165,20 +165,7 @@ class RerunLogger:
         log("world", rr.ViewCoordinates.FRD, static=True)
         for name, _key, _factor, colour in SERIES:
             log(f"series/{name}", rr.SeriesLines(names=name, colors=[colour]), static=True)
-        # rigid parts: fixed in structural axes, logged once
-        for name, lines in geo["surfaces"].items():
-            strips, verts, tris = [], [], []
-            for le, te in lines:
-                strips += [le, te]
-                tris.append(_panel_triangles(len(le)) + sum(len(v) for v in verts))
-                verts.append(np.concatenate([le, te]))
-            log(f"world/aircraft/surfaces/{name}/edges", rr.LineStrips3D(strips, colors=[_SURFACE], radii=0.02),
-                static=True)
-            log(f"world/aircraft/surfaces/{name}/surface",
-                rr.Mesh3D(vertex_positions=np.concatenate(verts), triangle_indices=np.concatenate(tris),
-                          albedo_factor=(*_SURFACE, 160)), static=True)
-        for name, line in geo["bodies"].items():
-            log(f"world/aircraft/bodies/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.08), static=True)
+        self.logged = {}  # entity -> the arrays last logged there (parts that did not move are not sent again)
         self.gust = sim.gust
         # a rigid run's geometry never changes (and geometry() rebuilds the rigid wings on every call)
         self.rigid_geometry = None if getattr(sim, "flexible", True) else geo
@@ -254,6 +241,21 @@ class RerunLogger:
         log("world/aircraft/wings/lift", rr.Arrows3D(origins=mid, vectors=vectors, colors=[_LIFT], radii=0.02))
         order = np.argsort(mid[:, 1], kind="stable")  # the whole span, left tip to right tip
         log("lift/span", rr.BarChart(lift[order], abscissa=mid[order, 1], color=_LIFT))
+        # the tail surfaces and bodies: rigid, or riding on a flexible fuselage; sent again only when they moved
+        for name, lines in geo["surfaces"].items():
+            base = f"world/aircraft/surfaces/{name}"
+            if self._moved(base, [a for pair in lines for a in pair]):
+                strips, verts, tris = [], [], []
+                for le, te in lines:
+                    strips += [le, te]
+                    tris.append(_panel_triangles(len(le)) + sum(len(v) for v in verts))
+                    verts.append(np.concatenate([le, te]))
+                log(f"{base}/edges", rr.LineStrips3D(strips, colors=[_SURFACE], radii=0.02))
+                log(f"{base}/surface", rr.Mesh3D(vertex_positions=np.concatenate(verts),
+                                                 triangle_indices=np.concatenate(tris), albedo_factor=(*_SURFACE, 160)))
+        for name, line in geo["bodies"].items():
+            if self._moved(f"world/aircraft/bodies/{name}", [line]):
+                log(f"world/aircraft/bodies/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.08))
         for key, entry in geo.items():  # anything else (e.g. a modal fuselage): name -> deformed (n, 3) line
             if key in ("wings", "wing_lift", "surfaces", "bodies") or not isinstance(entry, dict):
                 continue
@@ -268,6 +270,15 @@ class RerunLogger:
                                           radii=0.04))
         self.frames += 1
         self.next_frame = self.frames * self.display_dt
+
+    def _moved(self, entity, arrays) -> bool:
+        """True (and remembered) when ``arrays`` differ from what was last logged at ``entity``."""
+        last = self.logged.get(entity)
+        if last is not None and len(last) == len(arrays) and all(
+                a.shape == b.shape and np.array_equal(a, b) for a, b in zip(last, arrays)):
+            return False
+        self.logged[entity] = [np.array(a, float) for a in arrays]
+        return True
 
     def _gust_points(self, rot, origin) -> np.ndarray:
         """A horizontal grid through the structural origin, from half a span behind to 2.5 spans ahead
