@@ -522,3 +522,41 @@ def test_pilot_in_the_loop_moves_the_elevator(tmp_path, capsys, baseline):
     assert len(moved) > 0.8 * len(flown)  # from the first steps on
     assert np.allclose(flown[moved] - trim[moved], 0.2 * PILOT_AUTHORITY * limit, rtol=1e-6)
     assert json.loads(out)["telemetry"]["mavlink"]["received"]["MANUAL_CONTROL"] > 0
+
+
+# ====================================================================== layering and cost
+def test_physics_never_imports_telemetry():
+    """No module outside flexflight.telemetry (but the CLI) imports it, rerun or pymavlink."""
+    import ast
+
+    import flexflight
+
+    root = os.path.dirname(flexflight.__file__)
+    offenders = []
+    for folder, _, files in os.walk(root):
+        for f in files:
+            path = os.path.join(folder, f)
+            rel = os.path.relpath(path, root)
+            if not f.endswith(".py") or rel.startswith("telemetry") or rel == "cli.py":
+                continue
+            for node in ast.walk(ast.parse(open(path).read())):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                    [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+                offenders += [(rel, n) for n in names
+                              if n.split(".")[0] in ("rerun", "pymavlink") or n.startswith("flexflight.telemetry")]
+    assert offenders == []
+
+
+def test_a_run_without_telemetry_imports_neither_sdk():
+    """The run command's options without telemetry build no observer and import neither rerun nor pymavlink."""
+    import sys
+
+    code = ("import sys; from flexflight.cli import build_parser; from flexflight.telemetry import build_observers; "
+            "a = build_parser().parse_args(['run', 'x.toml']); "
+            "obs = build_observers(rrd=a.rrd, spawn=a.spawn, rerun_url=a.rerun_url, display_rate=a.display_rate, "
+            "mavlink=a.mavlink, mavlink_sysid=a.mavlink_sysid, mavlink_rates=a.mavlink_rate, "
+            "mavlink_origin=a.mavlink_origin, pilot=a.pilot, realtime=a.realtime); "
+            "import flexflight.flight.run; "
+            "print(len(obs), sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'pymavlink')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["0", "[]"]
