@@ -285,7 +285,6 @@ def _cmd_gust(args) -> int:
 def _cmd_run(args) -> int:
     from flexflight.flight.run import run_scenario
     from flexflight.flight.scenario import load_scenario
-
     from flexflight.telemetry import build_observers
 
     sc = load_scenario(args.scenario)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import sys
 import time
-
 from typing import Protocol
 
 import numpy as np
@@ -89,30 +88,23 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
 
     if out is not None:
         fh = open(out, "w", newline="")
-    started, summary = [], None
+    started = []
     try:
         for o in observers:
             o.start(sim, sc)
             started.append(o)
         res = sim.run(sc.duration, on_output=on_output, control_input=control_input if pilots else sc.control_input)
-        summary = _summary(sc, aircraft, flex, trim, guess, res, time.perf_counter() - wall0, out)
+    except BaseException:
+        for o in started:  # a failed run closes its observers too (files finished, sockets closed)
+            o.close(None)
+        raise
     finally:
         if fh is not None:
             fh.close()
         if progress:
             sys.stderr.write("\n")
-        extra = {}
-        for o in started:  # every started observer is closed, also when the run failed
-            info = o.close(summary)
-            if info is not None:
-                extra[getattr(o, "name", type(o).__name__)] = info
-    if extra:
-        summary["telemetry"] = extra
-    return summary
-
-
-def _summary(sc, aircraft, flex, trim, guess, res, wall, out) -> dict:
-    return {
+    wall = time.perf_counter() - wall0
+    summary = {
         "scenario": sc.source,
         "aircraft": aircraft.name,
         "flexible": flex,
@@ -130,3 +122,7 @@ def _summary(sc, aircraft, flex, trim, guess, res, wall, out) -> dict:
         "min_load_factor": res["load_factor_min"],
         "output": out,
     }
+    telemetry = {getattr(o, "name", type(o).__name__): o.close(summary) for o in started}
+    if any(v is not None for v in telemetry.values()):
+        summary["telemetry"] = {k: v for k, v in telemetry.items() if v is not None}
+    return summary
