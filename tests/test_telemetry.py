@@ -436,6 +436,7 @@ def _hostile(mav, rng):
         pack(m.mission_request_list_encode(1, 1, 0)),
         pack(m.command_long_encode(1, 1, 520, 0, 1, 0, 0, 0, 0, 0, 0)),  # REQUEST_AUTOPILOT_CAPABILITIES
         pack(m.command_long_encode(1, 1, 511, 0, 30, 10000, 0, 0, 0, 0, 0)),  # ATTITUDE every 10 ms
+        pack(m.request_data_stream_encode(1, 1, 11, 20, 1)),  # EXTRA2 (VFR_HUD) at 20 Hz
     ]
     hostile = [
         os.urandom(40), os.urandom(300), b"", b"\xfd", b"\xfe\x09", bytes(bad_crc), pack(m.attitude_encode(
@@ -492,6 +493,8 @@ def test_mavlink_survives_a_hostile_ground_station(tmp_path, capsys, baseline):
     assert (511, 2) in acks  # the NaN and out-of-range intervals were denied
     att = [m.time_boot_ms for m in got["ATTITUDE"]]
     assert min(np.diff(sorted(set(att)))) >= 25  # at most once a step, though 10 ms was asked for
+    # VFR_HUD (no time field) at the 20 Hz requested, not the default 4 Hz: 30 in the run (some may be lost)
+    assert 0.7 * 20 * DURATION <= len(got["VFR_HUD"]) <= 20 * DURATION + 1, len(got["VFR_HUD"])
 
 
 def test_pilot_in_the_loop_moves_the_elevator(tmp_path, capsys, baseline):

@@ -307,8 +307,11 @@ class MavlinkLink:
 
     # ------------------------------------------------------------------ rates
     def _set_rate(self, name, hz):
-        """Stream ``name`` at ``hz`` (0: off), at most once per structural step."""
-        self.intervals[name] = None if hz <= 0 else max(1.0 / hz, self.step_dt)
+        """Stream ``name`` at ``hz`` (0: off), at most once per structural step; a new rate starts now."""
+        interval = None if hz <= 0 else max(1.0 / hz, self.step_dt)
+        if name in self.intervals and interval == self.intervals[name]:
+            return  # a repeated request changes nothing
+        self.intervals[name] = interval
         if hasattr(self, "due"):
             self.due[name] = self.t
 
