@@ -91,9 +91,8 @@ def spawn_viewer(port: int = VIEWER_PORT) -> str:
     return f"rerun+http://127.0.0.1:{port}/proxy"
 
 
-def blueprint(*parts):
-    """The default layout: the 3D view following the aircraft beside a grid of plots and the lift
-    (``parts``: more blueprint parts, e.g. a ``TimePanel``)."""
+def blueprint():
+    """The default layout: the 3D view following the aircraft beside a grid of plots and the lift."""
     import rerun.blueprint as rrb
 
     plots = [rrb.TimeSeriesView(origin=f"series/{name}", name=name) for name, *_ in SERIES]
@@ -103,7 +102,7 @@ def blueprint(*parts):
                                                               look_target=(0.0, 0.0, 0.0), eye_up=(0.0, 0.0, -1.0),
                                                               tracking_entity="world/aircraft"))
     return rrb.Blueprint(rrb.Horizontal(view3d, rrb.Grid(*plots, lift, grid_columns=2), column_shares=[3, 2]),
-                         *parts, collapse_panels=True)
+                         collapse_panels=True)
 
 
 class RerunLogger:
