@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import sys
 import time
+from typing import Protocol
 
 import numpy as np
 
@@ -28,16 +29,38 @@ def is_symmetric(sc: Scenario, aircraft) -> bool:
             and all(inp.control not in ("aileron", "rudder") for inp in sc.inputs))
 
 
+class Observer(Protocol):
+    """What ``run_scenario`` calls on each of its ``observers`` (telemetry: Rerun, MAVLink, pacing).
+
+    ``start(sim, scenario)`` once after trim; ``step(rec, sim)`` after every structural step with the
+    history's record; ``close(summary)`` once at the end, with the summary (``None`` when the run
+    failed), returning a dict for ``summary["telemetry"][name]`` or ``None``. An observer may also
+    have ``name`` and ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
+    added to the scenario's inputs. Observers read the simulation; they never change its state.
+    """
+
+    def start(self, sim, scenario) -> None: ...
+
+    def step(self, rec: dict, sim) -> None: ...
+
+    def close(self, summary: dict | None) -> dict | None: ...
+
+
 def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None = None, progress: bool = False,
-                 stiffness_scale: float | None = None) -> dict:
-    """Trim and run ``sc``; write every structural step to ``out`` (CSV, flushed per row). Returns the summary."""
+                 stiffness_scale: float | None = None, observers=()) -> dict:
+    """Trim and run ``sc``; write every structural step to ``out`` (CSV, flushed per row). Returns the summary.
+
+    ``observers``: see :class:`Observer`; none by default (then nothing else runs per step)."""
     wall0 = time.perf_counter()
     aircraft = load_aircraft(sc.aircraft_path)
     flex = sc.flexible if flexible is None else flexible
     sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
                            jsbsim_dt=sc.jsbsim_dt,
                            stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
-                           inertial_coupling=sc.inertial_coupling, symmetric=is_symmetric(sc, aircraft))
+                           inertial_coupling=sc.inertial_coupling,
+                           # a pilot in the loop may move the ailerons or the rudder: both wings then
+                           symmetric=is_symmetric(sc, aircraft) and not any(hasattr(o, "control_input")
+                                                                           for o in observers))
     rigid = FlightSimulation(aircraft, altitude=sc.altitude, flexible=False) if flex and sc.trim == "flexible" else None
     guess = rigid.trim(sc.speed) if rigid is not None else None
     trim = sim.trim(sc.speed, flexible=(sc.trim == "flexible" and flex),
@@ -59,23 +82,42 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
             writer.writerow([f"{rec.get(c, float('nan')):.9g}" for c in columns])
             fh.flush()
         done[0] += 1
+        for o in observers:
+            o.step(rec, sim)
         if progress and (done[0] % 10 == 0 or done[0] == n_total):
             frac = done[0] / n_total
             bar = "#" * int(30 * frac)
             sys.stderr.write(f"\r[{bar:<30s}] {100 * frac:5.1f} %  t = {rec['t']:7.3f} s")
             sys.stderr.flush()
 
+    pilots = [o.control_input for o in observers if hasattr(o, "control_input")]
+
+    def control_input(t):
+        u = sc.control_input(t)
+        for pilot in pilots:
+            for name, v in pilot(t).items():
+                u[name] = u.get(name, 0.0) + v
+        return u
+
     if out is not None:
         fh = open(out, "w", newline="")
+    started = []
     try:
-        res = sim.run(sc.duration, on_output=on_output, control_input=sc.control_input)
+        for o in observers:
+            o.start(sim, sc)
+            started.append(o)
+        res = sim.run(sc.duration, on_output=on_output, control_input=control_input if pilots else sc.control_input)
+    except BaseException:
+        for o in started:  # a failed run closes its observers too (files finished, sockets closed)
+            o.close(None)
+        raise
     finally:
         if fh is not None:
             fh.close()
         if progress:
             sys.stderr.write("\n")
     wall = time.perf_counter() - wall0
-    return {
+    summary = {
         "scenario": sc.source,
         "aircraft": aircraft.name,
         "flexible": flex,
@@ -94,3 +136,7 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
         "min_load_factor": res["load_factor_min"],
         "output": out,
     }
+    telemetry = {getattr(o, "name", type(o).__name__): o.close(summary) for o in started}
+    if any(v is not None for v in telemetry.values()):
+        summary["telemetry"] = {k: v for k, v in telemetry.items() if v is not None}
+    return summary
