@@ -35,7 +35,7 @@ def profile(sc):
     prof.disable()
     st = pstats.Stats(prof)
     groups = {"wing step (Newton)": ("step", "coupling.py"), "wing outputs": ("outputs", "coupling.py"),
-              "rigid gust increment": ("gust_increment", "aircraft.py")}
+              "rigid tail correction": ("tail_correction", "aircraft.py")}
     out = {}
     for name, (func, file) in groups.items():
         out[name] = sum(v[3] for k, v in st.stats.items() if func == k[2] and file in k[0])

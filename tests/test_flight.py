@@ -315,3 +315,71 @@ def test_symmetric_flight_computes_one_wing_and_equals_two(aircraft):
     assert out[True]["load_factor"].max() > out[True]["load_factor"][0] + 0.05  # the gust was met
     with pytest.raises(ValueError, match="aileron"):
         sim.run(0.05, control_input=lambda t: {"aileron": 0.01})
+
+
+def test_structure_weighs_the_aircraft_as_jsbsim_does(aircraft):
+    """In a trimmed steady state JSBSim's total force over its mass is minus the apparent gravity
+    (gravitation less the Earth's centrifugal relief, 0.034 m/s^2 at the equator: 0.35 % of g). The
+    structure's specific force (Earth-relative acceleration minus FlightState.gravity_ned) must equal
+    it to the trim's residual (1e-9 g), and the bare gravitation would miss it by that 0.35 %."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, flexible=False)
+    sim.trim(25.0)
+    st, g = sim.jsb.state(), sim.jsb.get
+    jsb = units.body_to_struct(units.ft_to_m(np.array([g(f"forces/fb{c}-total-lbs") for c in "xyz"]))
+                               / g("inertia/mass-slugs"))
+    ours, _ = st.struct_specific_force(st.cg_struct)
+    assert np.abs(ours - jsb).max() < 1e-8 * units.G0
+    w2r = units.EARTH_RATE ** 2 * st.radius
+    assert abs(np.linalg.norm(jsb) - (st.gravity - w2r)) < 1e-8 * units.G0
+    assert w2r > 3e-3 * st.gravity  # the relief is real at this latitude (the equator)
+
+
+def test_symmetry_predicates():
+    """Which gusts and aircraft are mirror-symmetric about the x-z plane (the one-wing shortcut)."""
+    from flexflight.aero.gusts import CompositeGust, NoGust, OneMinusCosine, symmetric_about_xz
+
+    base = dict(amplitude=1.0, gradient=5.0, direction=(0, 0, -1), front=(10, 0, 0), normal=(-1, 0, 0))
+    assert symmetric_about_xz(None) and symmetric_about_xz(NoGust()) and symmetric_about_xz(OneMinusCosine(**base))
+    assert symmetric_about_xz(OneMinusCosine(**base, lateral_axis=(0, -1, 0), lateral_wavelength=30.0))
+    for change in ({"direction": (0, 0.6, -0.8)}, {"front": (10, 2, 0)}, {"normal": (-0.8, 0.6, 0)}):
+        assert not symmetric_about_xz(OneMinusCosine(**{**base, **change}))
+    assert not symmetric_about_xz(OneMinusCosine(**base, lateral_axis=(0, 0.6, 0.8), lateral_wavelength=30.0))
+    assert not symmetric_about_xz(CompositeGust([OneMinusCosine(**base), OneMinusCosine(**{**base, "front": (0, 1, 0)})]))
+    a = load_aircraft(aircraft_file("patil_hale", "aircraft.toml"))
+    assert a.symmetric_about_xz()
+    for change in ({"wing_root": np.array([0.0, 0.5, 0.0])}, {"thrust_location": np.array([0.0, 1.0, 0.0])},
+                   {"masses": (("pod", 5.0, np.array([0.0, 2.0, 0.0])),)}, {"wing_mirror": False},
+                   {"surfaces": (dataclasses.replace(a.surfaces[0], mirror=False),)}):
+        assert not dataclasses.replace(a, **change).symmetric_about_xz(), change
+
+
+def test_concatenated_strips_equal_their_parts():
+    """RigidAero evaluates all its surfaces as one strip set: the loads equal those of the parts one by
+    one (round-off), with flaps remapped to the union of names."""
+    from flexflight.aero.strip import StripAero
+
+    a = load_aircraft(aircraft_file("patil_hale", "aircraft.toml"))
+    merged = RigidAero(a, 0.0889)
+    parts = RigidAero.__new__(RigidAero)
+    parts.ref = merged.ref
+    assert len(merged.parts) == 1
+    # rebuild the per-part list the constructor concatenated
+    from flexflight.beams.ibeam import IBeamSystem
+    from flexflight.flight.aircraft import _surface_models
+    plist = []
+    for _, wm in a.wing_models():
+        wm = dataclasses.replace(wm, aero=dataclasses.replace(wm.aero, unsteady="quasi_steady"))
+        beam = IBeamSystem(wm)
+        st = StripAero(beam, wm.aero, density=0.0889, unsteady="quasi_steady")
+        plist.append((st, beam.node_frame0[st.nodes], a.wing_root + beam.x0[st.nodes] - beam.x0[beam.root]))
+    for surf in a.surfaces:
+        for sm in _surface_models(surf):
+            beam = IBeamSystem(sm)
+            st = StripAero(beam, sm.aero, density=0.0889, unsteady="quasi_steady")
+            plist.append((st, beam.node_frame0[st.nodes], beam.x0[st.nodes]))
+    parts.parts = plist
+    ctrl = surface_controls({"elevator": 0.05, "aileron": -0.03, "rudder": 0.02})
+    args = (np.array([-25.0, 1.0, -2.0]), np.array([0.05, -0.1, 0.02]), np.zeros(3), ctrl)
+    fm, mm = merged.loads(*args)
+    fp, mp = parts.loads(*args)
+    assert np.allclose(fm, fp, rtol=1e-12, atol=1e-10) and np.allclose(mm, mp, rtol=1e-12, atol=1e-9)

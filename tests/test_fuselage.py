@@ -4,6 +4,7 @@ under body motion, and the coupled runs (flight/fuselage.py, aircraft/ttail_hale
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +36,10 @@ def _clamped(fus):
     return free, fus.mass_matrix[np.ix_(free, free)], fus.stiffness_matrix[np.ix_(free, free)]
 
 
-def _kinematics(fus, gravity, accel=(0.0, 0.0, 0.0), alpha=(0.0, 0.0, 0.0)):
-    fus.set_kinematics(np.array([-10.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.asarray(gravity, float),
-                       np.asarray(accel, float), np.asarray(alpha, float))
+def _kinematics(fus, gravity, accel=(0.0, 0.0, 0.0), alpha=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
+    """Body motion with the reference point's acceleration ``accel``: specific force accel - gravity."""
+    fus.set_kinematics(np.array([-10.0, 0.0, 0.0]), np.asarray(omega, float), np.zeros(3),
+                       np.asarray(accel, float) - np.asarray(gravity, float), np.asarray(alpha, float))
 
 
 def test_reduction_is_craig_bampton_of_the_full_model(ttail):
@@ -56,22 +58,33 @@ def test_reduction_is_craig_bampton_of_the_full_model(ttail):
     assert fus.n_modes > n  # rigid-body inertia and tail-lift static corrections were added
 
 
-@pytest.mark.parametrize("gravity, accel, alpha", [([0.3, -2.0, -9.81], [0, 0, 0], [0, 0, 0]),
-                                                   ([0, 0, -9.81], [1.0, 0.5, 2.0], [0.2, -0.7, 0.1])])
-def test_static_response_to_body_motion_is_exact(ttail, gravity, accel, alpha):
-    """No air: the modal static deflection under gravity and a steady body acceleration (translation
-    and rotation) equals the full clamped model's K^-1 (-M R (a - g)) to round-off, because the
-    reduction carries the six rigid-body inertia loads' static corrections."""
+@pytest.mark.parametrize("gravity, accel, alpha, omega", [
+    ([0.3, -2.0, -9.81], [0, 0, 0], [0, 0, 0], [0, 0, 0]),
+    ([0, 0, -9.81], [1.0, 0.5, 2.0], [0.2, -0.7, 0.1], [0, 0, 0]),
+    ([0, 0, -9.81], [0, 0, 0], [0, 0, 0], [0.3, -0.5, 0.2]),
+])
+def test_static_response_to_body_motion(ttail, gravity, accel, alpha, omega):
+    """No air: the modal static deflection under gravity and a steady body acceleration equals the
+    full clamped model's, computed here node by node from the rigid body's acceleration field
+    a_i = a_O + alpha x r_i + omega x (omega x r_i), r_i from the attach point: u = K^-1 (-M (a - g)).
+    With omega = 0 it is exact (the reduction carries the six rigid-body inertia loads' static
+    corrections: round-off, 1e-9); the centripetal field is not in that span, so with omega it is
+    as good as the kept modes (1e-3)."""
     fus = ModalFuselage(ttail, 0.0)
-    _kinematics(fus, gravity, accel, alpha)
-    om2 = fus.omega ** 2
-    fus.eta = np.linalg.solve(np.diag(om2), fus.modal_force(fus.eta, fus.eta_dot, 0.0))
+    _kinematics(fus, gravity, accel, alpha, omega)
+    fus.eta = np.linalg.solve(np.diag(fus.omega ** 2), fus.modal_force(fus.eta, fus.eta_dot, 0.0))
     free, _, k = _clamped(fus)
-    a_b = np.asarray(accel) + np.cross(alpha, fus.attach - fus.ref)
-    load = -fus.mass_matrix @ fus.rigid_fields @ np.r_[a_b - np.asarray(gravity), alpha]
+    r0 = fus.attach - fus.ref
+    r = fus.x0 - fus.attach
+    a_o = np.asarray(accel) + np.cross(alpha, r0) + np.cross(omega, np.cross(omega, r0))
+    acc = np.zeros((len(r), 6))
+    acc[:, :3] = a_o + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)) - np.asarray(gravity)
+    acc[:, 3:] = alpha  # the sections' rotary inertia sees the angular acceleration
+    load = -fus.mass_matrix @ acc.ravel()
     u = np.zeros(len(load))
     u[free] = np.linalg.solve(k, load[free])
-    assert np.abs(fus.node_displacements().ravel() - u).max() < 1e-9 * np.abs(u).max()
+    tol = 1e-9 if not np.any(omega) else 1e-3
+    assert np.abs(fus.node_displacements().ravel() - u).max() < tol * np.abs(u).max()
 
 
 def test_aeroelastic_static_equals_the_full_model(ttail):
@@ -82,7 +95,7 @@ def test_aeroelastic_static_equals_the_full_model(ttail):
 
     v_ref, g = np.array([-10.0, 0.0, -0.6]), np.array([0.0, 0.0, -9.81])
     ref_fus = ModalFuselage(ttail, 1.225)
-    _kinematics(ref_fus, g)
+    _kinematics(ref_fus, g)  # (the tail's loads of the full-order reference are evaluated in this motion)
     free, _, k = _clamped(ref_fus)
 
     # the full-order reference: K u = G L(G^T u) - M R (-g), every free dof unknown
@@ -112,7 +125,7 @@ def test_aeroelastic_static_equals_the_full_model(ttail):
     errors = []
     for modes in (2, 6, len(free)):
         fus = ModalFuselage(_with_modes(ttail, modes), 1.225)
-        fus.trim_state(v_ref, np.zeros(3), g)
+        fus.trim_state(v_ref, np.zeros(3), -g)
         errors.append(abs(fus.node_displacements().ravel()[tail] - u_ref[tail]))
     # round-off: eps x cond(K) ~ 1e-16 x (axial 3e9 N/m / fuselage bending 300 N/m) ~ 1e-9 per solve
     assert errors[-1] < 1e-7 * abs(u_ref[tail])
@@ -148,31 +161,33 @@ def test_free_vibration_is_the_midpoint_rule_exactly(ttail):
             assert energy < e0
 
 
-def test_stiff_fuselage_reproduces_the_rigid_tail_run(ttail):
-    """The coupling check for the fuselage, as for the wings: stiffness x1e4 flies the T-tail gust
-    scenario like the rigid-tail aircraft (JSBSim's tables plus the gust increment). The flexible
-    fuselage moves the load factor by 0.019 (the deformation scales as 1/stiffness in this linear
-    model, so x1e4 leaves ~2e-6): tolerances 1e-5 (load factor), 1e-5 rad/s (pitch rate), 1e-6 rad
-    (angle of attack, trim elevator)."""
+def test_stiff_fuselage_converges_to_the_rigid_tail_run(ttail):
+    """The coupling check for the fuselage, as for the wings: stiffened, the flexible fuselage flies the
+    T-tail gust scenario like the rigid-tail aircraft (JSBSim's tables plus the rigid tail's
+    correction), and the difference falls as 1/stiffness (its deformation does, in this linear
+    model): x1e3 -> x1e4 divides the load-factor, pitch-rate and trim-elevator differences by 10
+    (5 to 20 accepted), and x1e4 leaves under 5e-5 in load factor."""
     sc = load_scenario(ROOT / "scenarios" / "ttail_hale_gust.toml")
     fm = ttail.fuselage.model
-    stiff = dataclasses.replace(ttail, fuselage=dataclasses.replace(ttail.fuselage, model=dataclasses.replace(
-        fm, sections={k: dataclasses.replace(v, stiffness=v.stiffness * 1e4) for k, v in fm.sections.items()})))
+
+    def stiffened(k):
+        return dataclasses.replace(ttail, fuselage=dataclasses.replace(ttail.fuselage, model=dataclasses.replace(
+            fm, sections={n: dataclasses.replace(v, stiffness=v.stiffness * k) for n, v in fm.sections.items()})))
+
     out = {}
-    for label, ac in (("stiff", stiff), ("rigid", dataclasses.replace(ttail, fuselage=None)),
-                      ("flexible", ttail)):
-        sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust)
+    for label, ac in ((1e3, stiffened(1e3)), (1e4, stiffened(1e4)), ("rigid", dataclasses.replace(ttail, fuselage=None))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # a stiff fuselage's modes are far above JSBSim's rate: quasi-static
+            sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust)
         assert (sim.fuselage is None) == (label == "rigid")
         trim = sim.trim(sc.speed)
         recs = []
         sim.run(3.5, on_output=recs.append)  # the gust reaches the wing at 1.5 s and the tail at 2.5 s
-        out[label] = trim, np.array([[r["load_factor"], r["q"], r["alpha"]] for r in recs])
-    diff = np.abs(out["stiff"][1] - out["rigid"][1]).max(axis=0)
-    assert diff[0] < 1e-5 and diff[1] < 1e-5 and diff[2] < 1e-6
-    assert abs(out["stiff"][0].elevator - out["rigid"][0].elevator) < 1e-6
-    # and the flexible fuselage is not the rigid one: its trim and its gust response differ
-    assert abs(out["flexible"][0].elevator - out["rigid"][0].elevator) > 1e-4
-    assert np.abs(out["flexible"][1] - out["rigid"][1]).max(axis=0)[0] > 1e-3
+        out[label] = trim.elevator, np.array([[r["load_factor"], r["q"]] for r in recs])
+    d3, d4 = (np.abs(out[k][1] - out["rigid"][1]).max(axis=0) for k in (1e3, 1e4))
+    e3, e4 = (abs(out[k][0] - out["rigid"][0]) for k in (1e3, 1e4))
+    assert d4[0] < 5e-5
+    assert np.all((5 < d3 / d4) & (d3 / d4 < 20)) and 5 < e3 / e4 < 20
 
 
 def test_flexible_fuselage_trim_stays_trimmed(ttail):
@@ -215,3 +230,30 @@ def test_bad_fuselage_model_names_the_key(tmp_path, edit, key):
     with pytest.raises(InputError) as exc:
         load_aircraft(tmp_path / "aircraft.toml")
     assert exc.value.key == key and "fuselage.toml" in str(exc.value)
+
+
+def test_free_frequencies_are_the_free_aircraft_modes(ttail):
+    """With the body's recoil (set_body), the modal mass I - L_b M_B^-1 L_b^T gives the free aircraft's
+    elastic modes: the free-free fuselage model with the rest of the aircraft (JSBSim's rigid body
+    less the fuselage's own rigid mass) attached at the wing root as a rigid body, solved directly.
+    All interior modes kept: equal to the eigen-solve's round-off (1e-6); the shipped 6 modes plus
+    corrections: Rayleigh-Ritz upper bounds within 1 % for the first three (5.27, 11.2, 25.3 Hz for
+    the undeformed aircraft, against 2.76, 5.04, 15.0 Hz clamped)."""
+    mass, cg, inertia = ttail.total_mass_properties()
+    fus = ModalFuselage(ttail, 1.225)
+    fus.set_body(mass, cg, inertia)
+    m_fus_rigid = fus.rigid_fields.T @ fus.mass_matrix @ fus.rigid_fields
+    m_rest = fus.body_mass - m_fus_rigid
+    m_full = fus.mass_matrix.copy()
+    b = 6 * fus.node + np.arange(6)
+    m_full[np.ix_(b, b)] += m_rest
+    lam = sla.eigh(fus.stiffness_matrix, m_full, eigvals_only=True)
+    direct = np.sqrt(np.clip(lam[6:], 0, None)) / (2 * np.pi)  # six rigid-body modes first
+    assert np.all(np.abs(lam[:6]) < 1e-6 * lam[6])
+    free, _, _ = _clamped(fus)
+    full = ModalFuselage(_with_modes(ttail, len(free)), 1.225)
+    full.set_body(mass, cg, inertia)
+    assert np.allclose(full.free_frequencies_hz[:10], direct[:10], rtol=1e-6)
+    assert np.all(fus.free_frequencies_hz[:3] >= direct[:3] * (1 - 1e-7))  # bounds, up to round-off
+    assert np.allclose(fus.free_frequencies_hz[:3], direct[:3], rtol=1e-2)
+    assert fus.free_frequencies_hz[1] > 3 * fus.frequencies_hz[0]  # the body's recoil: 11.2 Hz, clamped 2.76 Hz

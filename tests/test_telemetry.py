@@ -464,6 +464,11 @@ def test_mavlink_survives_a_hostile_ground_station(tmp_path, capsys, baseline):
     """Junk, truncated and wrong-CRC frames, oversize datagrams, unexpected types, wrong targets and
     out-of-range values at the vehicle's port (listening, with the pilot enabled) while it runs: the run
     finishes with the same history as without them; valid requests are answered, the rest is counted."""
+    # the same run with the pilot enabled and nobody talking: a pilot may move the ailerons, so both
+    # wings are computed (the baseline mirrors one), and that is what the hostile run must equal
+    status, _, err = _run(capsys, baseline[0], "--out", tmp_path / "quiet.csv", "--mavlink",
+                          f"udpin:127.0.0.1:{_free_udp_port()}", "--pilot")
+    assert status == 0, err
     port = _free_udp_port()
     gcs = _GroundStation(port, _hostile)
     gcs.start()
@@ -474,7 +479,7 @@ def test_mavlink_survives_a_hostile_ground_station(tmp_path, capsys, baseline):
         gcs.stop.set()
         gcs.join(10)
     assert status == 0, err
-    assert _history(tmp_path / "h.csv") == _history(baseline[1])
+    assert _history(tmp_path / "h.csv") == _history(tmp_path / "quiet.csv")
     link = json.loads(out)["telemetry"]["mavlink"]
     assert gcs.sent > 100
     assert link["bad_frames"] > 0 and link["oversize"] > 0 and link["ignored"].get("own_id", 0) > 0

@@ -103,12 +103,14 @@ def craig_bampton(mass, stiffness, boundary, n_modes: int, *, load_vectors=None)
         f = np.asarray(load_vectors, float).reshape(n, -1)[i]
         g = sla.cho_solve(cho, f)
         norm = np.sqrt(np.einsum("ij,ik,kj->j", g, mii, g))
-        g = g[:, norm > 0] / norm[norm > 0]  # unit columns: "already represented" is relative to each
-        g = g - phi @ (phi.T @ (mii @ g))
+        live = norm > 1e-12 * norm.max(initial=0.0)  # loads that are round-off next to the others: none
+        g = g[:, live] / norm[live]  # unit columns: "already represented" is relative to each
+        for _ in range(2):  # projected twice: one pass leaves round-off of the modes' size behind
+            g = g - phi @ (phi.T @ (mii @ g))
         if g.shape[1]:
             gram = g.T @ mii @ g
             w, v = np.linalg.eigh(0.5 * (gram + gram.T))
-            keep = w > 1e-16  # a residual amplitude of 1e-8 of the unit column: already in the span
+            keep = w > 1e-24  # residual amplitude under 1e-12 of the unit column (round-off after two passes: 1e-30)
             extra = g @ (v[:, keep] / np.sqrt(w[keep]))
     nr = len(b) + n_modes + extra.shape[1]
     t = np.zeros((n, nr))

@@ -144,10 +144,33 @@ class Aircraft:
                             - beam.x0[beam.root]))
         return out
 
-    def total_mass_properties(self):
-        """Mass, CG and inertia about the CG of the whole undeformed aircraft (structural axes)."""
+    def symmetric_about_xz(self) -> bool:
+        """Whether the aircraft is its own mirror image in y = 0: mirrored wings rooted on the plane; the
+        reference point, thrust, point masses and bodies on it; every surface mirrored or lying in it;
+        the fuselage model's points symmetric (its sections are taken as symmetric)."""
+        def on(v):
+            return abs(float(np.asarray(v)[1])) <= 1e-12
+
+        if not (self.wing_mirror and on(self.wing_root) and on(self.reference_point) and on(self.thrust_location)):
+            return False
+        if not all(on(x) for _, _, x in self.masses) or not all(on(a) and on(b) for _, a, b, _ in self.bodies):
+            return False
+        if not all(s.mirror or (on(s.root) and on(s.tip) and on(s.chord_direction)) for s in self.surfaces):
+            return False
+        if self.fuselage is not None:
+            pts = np.array(list(self.fuselage.model.points.values()), float)
+            gap = np.linalg.norm(pts[:, None, :] - (pts * [1.0, -1.0, 1.0])[None, :, :], axis=2).min(axis=1)
+            if np.any(gap > 1e-9):
+                return False
+        return True
+
+    def total_mass_properties(self, wing_positions=None):
+        """Mass, CG and inertia about the CG of the whole aircraft (structural axes), its wing nodes
+        undeformed or at ``wing_positions`` (n, 3) (the order of :meth:`wing_point_masses`)."""
         m0, c0, j0 = self.rigid_mass_properties()
         pts = self.wing_point_masses()
+        if wing_positions is not None:
+            pts = [(n, m, np.asarray(x, float)) for (n, m, _), x in zip(pts, wing_positions, strict=True)]
         mass = m0 + sum(m for _, m, _ in pts)
         cg = (m0 * c0 + sum(m * x for _, m, x in pts)) / mass
         r0 = c0 - cg
@@ -247,13 +270,18 @@ class RigidAero:
             self.parts = [(StripAero.concatenate([p[0] for p in self.parts]),
                            np.concatenate([p[1] for p in self.parts]), np.concatenate([p[2] for p in self.parts]))]
 
-    def gust_increment(self, v_ref, omega, wind, controls, gust, t):
-        """Loads with the gust minus loads without it; (0, 0) at once where no strip is in the gust."""
-        if not any(np.any(np.asarray(gust.velocity(t, pos + np.einsum("nij,nj->ni", fr, st.r_le))) != 0)
-                   for st, fr, pos in self.parts):
+    def tail_correction(self, v_ref, v_ref_tables, omega, wind, controls, gust, t):
+        """What JSBSim's tables miss on these rigid strips: their loads in the actual motion with the
+        gust (``gust`` may be None) minus their loads at the tables' velocity without it (JSBSim turns
+        the aircraft about the undeformed CG). (0, 0) at once when the two motions agree and no strip
+        is in the gust."""
+        in_gust = gust is not None and any(
+            np.any(np.asarray(gust.velocity(t, pos + np.einsum("nij,nj->ni", fr, st.r_le))) != 0)
+            for st, fr, pos in self.parts)
+        if not in_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
             return np.zeros(3), np.zeros(3)
-        fg, mg = self.loads(v_ref, omega, wind, controls, gust=gust, t=t)
-        f0, m0 = self.loads(v_ref, omega, wind, controls)
+        fg, mg = self.loads(v_ref, omega, wind, controls, gust=gust if in_gust else None, t=t)
+        f0, m0 = self.loads(v_ref_tables, omega, wind, controls)
         return fg - f0, mg - m0
 
     def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):

@@ -149,7 +149,9 @@ class JSBSimModel:
                            accel_body=units.ft_to_m(np.array([g("accelerations/udot-ft_sec2"),
                                                               g("accelerations/vdot-ft_sec2"),
                                                               g("accelerations/wdot-ft_sec2")])),
-                           gravity=units.ft_to_m(g("accelerations/gravity-ft_sec2")))
+                           gravity=units.ft_to_m(g("accelerations/gravity-ft_sec2")),
+                           latitude=g("position/lat-gc-rad"),
+                           radius=units.ft_to_m(g("position/radius-to-vehicle-ft")))
 
 
 @dataclass
@@ -168,20 +170,35 @@ class FlightState:
     load_factor: float
     accel_body: np.ndarray
     omega_dot_body: np.ndarray
-    gravity: float
+    gravity: float  # JSBSim's gravitation [m/s^2]
+    latitude: float  # geocentric [rad]
+    radius: float  # from the Earth's centre [m]
 
     @property
     def rot_se(self):
         return units.struct_to_earth(*self.euler)
 
-    def struct_acceleration(self, point):
-        """(inertial acceleration of ``point``, angular acceleration), structural axes: the CG's
-        u-dot + omega x v from JSBSim, carried to the point as on a rigid body."""
+    @property
+    def gravity_ned(self) -> np.ndarray:
+        """The apparent gravity in earth (NED) axes [m/s^2]: JSBSim's gravitation minus the centrifugal
+        acceleration of the Earth's rotation, Ω² r cos φ (cos φ up - sin φ north) at geocentric
+        latitude φ and radius r. It is what JSBSim's trim balances: in steady level flight its total
+        force over its mass is exactly minus this (tests/test_flight.py); the structure uses it, with
+        the Earth-relative accelerations JSBSim reports, so the two weigh the aircraft alike."""
+        w2r = units.EARTH_RATE ** 2 * self.radius
+        c, s = np.cos(self.latitude), np.sin(self.latitude)
+        return np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c])
+
+    def struct_specific_force(self, point):
+        """(specific force at ``point``, angular acceleration), structural axes: the Earth-relative
+        acceleration of the CG (u-dot + omega x v from JSBSim) minus the apparent gravity, carried to
+        the point as on a rigid body."""
         omega = units.body_to_struct(self.omega_body)
         alpha = units.body_to_struct(self.omega_dot_body)
         a_cg = units.body_to_struct(self.accel_body + np.cross(self.omega_body, self.v_cg_body))
         r = point - self.cg_struct
-        return a_cg + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)), alpha
+        gravity = self.rot_se.T @ self.gravity_ned
+        return a_cg - gravity + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)), alpha
 
     def struct_kinematics(self, ref, ahead: float = 0.0, turn_about=None):
         """(velocity of ``ref`` [struct axes], angular velocity [struct], air velocity [struct], gravity [struct]).
@@ -195,7 +212,7 @@ class FlightState:
         v_cg = units.body_to_struct(self.v_cg_body + ahead * self.accel_body)
         v_ref = v_cg + np.cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
         wind = rot.T @ self.wind_ned
-        gravity = rot.T @ np.array([0.0, 0.0, self.gravity])
+        gravity = rot.T @ self.gravity_ned
         return v_ref, omega, wind, gravity
 
 

@@ -14,26 +14,39 @@ deformation; the Coriolis and centrifugal terms of the elastic motion are left o
 .. math::
 
     \ddot\eta + 2\zeta\Omega\dot\eta + \Omega^2\eta
-      = \Phi^T G\,L(\eta, \dot\eta) - L_b\,(\hat a_b - \hat g),
+      = \Phi^T G\,L(\eta, \dot\eta) - L_b\,\hat a_b - \Phi^T M c(\omega),
 
 with :math:`L_b = \Phi^T M T_b` the coupling of the modes to the boundary's rigid-body
 motion :math:`T_b` (for one clamped node the constraint modes are its rigid-body modes),
-:math:`\hat a_b` the clamped node's inertial acceleration (translation, rotation),
-:math:`\hat g = (g, 0)`, and :math:`L` the strip loads of the tail surfaces. Each strip
+:math:`\hat a_b` the clamped node's specific force (inertial acceleration minus
+gravitation) and angular acceleration, :math:`c_i = \omega\times(\omega\times r_i)` the
+body's own centripetal field, and :math:`L` the strip loads of the tail surfaces. Each strip
 rides rigidly on its nearest structural node (displacement :math:`u + \theta\times r`,
 rotation :math:`\theta`): a surface modelled in the beam model bends with it, a surface
 that is not rides on the node it is attached to. :math:`G` transfers the strip loads to
 those nodes; its transpose gives the strips' motion.
 
+**The body's side.** The modes are fixed-interface modes, so they load the body:
+its equation is :math:`M_B \hat a_b + L_b^T \ddot\eta = F`, with :math:`M_B` the rigid
+aircraft's 6x6 mass matrix (JSBSim's, the fuselage's mass included). The plugin sends JSBSim
+the elastic reaction :math:`w = -L_b^T\ddot\eta` with the corrections. Fed back one step
+late it would be unstable, since the tail is most of the aircraft's pitch inertia about the wing
+root. So the step solves it with the body's response: :math:`\hat a_b = \hat a_0 + M_B^{-1} w`,
+with :math:`\hat a_0` JSBSim's acceleration without the reaction it is applying. The modal
+mass becomes :math:`I - L_b M_B^{-1} L_b^T`: the free aircraft's elastic modes, not the
+clamped fuselage's (a test checks the frequencies against the free-free model with the rest of
+the aircraft attached). JSBSim's next steps then see the reaction the step assumed.
+
 The tail's strip loads are evaluated on the deformed tail (quasi-steady, as JSBSim's
-tables are), with our gust field; JSBSim receives their difference from the rigid tail's
-loads without the gust, which its tables already apply. The deformation is small, so the
-fuselage's masses stay at their undeformed positions in JSBSim (docs/flight.md).
+tables are), with our gust field, at the step's mid-point state and time. JSBSim receives
+their difference from the rigid tail's loads without the gust at the tables' velocity, which
+its tables already apply. The deformation is small, so the fuselage's masses stay at their
+undeformed positions in JSBSim (docs/flight.md).
 
 Each structural step is one implicit mid-point step of the modal equations, the tail's
 loads evaluated at the mid-point and solved by simplified Newton with a finite-difference
 Jacobian of the modal aerodynamic force (all its columns in one batched strip evaluation),
-rebuilt every ``JACOBIAN_AGE`` steps or when Newton slows.
+rebuilt when Newton slows.
 """
 
 from __future__ import annotations
@@ -41,6 +54,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import scipy.linalg as sla
 
 from flexflight.analysis.substructure import craig_bampton
 from flexflight.beams.dbeam import DBeamSystem
@@ -51,9 +65,6 @@ from flexflight.rotations import cross, skew
 
 class ModalFuselage:
     """The aircraft's ``[fuselage]`` model, Craig–Bampton reduced, carrying the tail surfaces' strips."""
-
-    #: steps a Newton matrix serves before it is rebuilt (sooner when Newton needs over 3 iterations)
-    JACOBIAN_AGE = 40
 
     def __init__(self, aircraft: Aircraft, density: float, *, gust=None):
         spec = aircraft.fuselage
@@ -102,13 +113,26 @@ class ModalFuselage:
         red = craig_bampton(mmat, kmat, boundary, spec.modes,
                             load_vectors=np.column_stack([mmat @ rigid] + lift))
         t_b, t_e = red.T[:, :6], red.T[:, 6:]
-        lam, vec = np.linalg.eigh(t_e.T @ kmat @ t_e)  # t_e is mass-orthonormal: a standard eigenproblem
+        k_e, m_e = t_e.T @ kmat @ t_e, t_e.T @ mmat @ t_e
+        lam, vec = sla.eigh(0.5 * (k_e + k_e.T), 0.5 * (m_e + m_e.T))  # mass-normalised modes of the basis
         order = np.argsort(lam)
         self.phi = t_e @ vec[:, order]
         self.omega = np.sqrt(np.clip(lam[order], 0.0, None))
         self.frequencies_hz = self.omega / (2 * np.pi)
         self.n_fixed_interface_modes = spec.modes
         self.coupling = self.phi.T @ mmat @ t_b  # L_b (m, 6)
+        # the body's own centripetal field omega x (omega x (x - x_a)) = W (x - x_a), W = omega omega^T - |omega|^2 I:
+        # its modal load -Phi^T M c is linear in W's nine entries
+        rel = x0 - self.attach
+        centripetal = np.zeros((n_dof, 3, 3))
+        for j in range(3):
+            for k in range(3):
+                centripetal[np.arange(len(x0)) * 6 + j, j, k] = rel[:, k]
+        self._centripetal = np.einsum("dm,de,ejk->mjk", self.phi, mmat, centripetal)
+        self.body_mass = None  # the rigid aircraft's 6x6 mass matrix about the attach point (set_body)
+        self._body_inv = None
+        self.modal_mass = np.eye(len(self.omega))
+        self.wrench = np.zeros(6)  # the elastic reaction on the body JSBSim is applying (about the attach point)
         self.boundary_modes = t_b  # = the rigid-body fields (one clamped node)
         self.rigid_fields = rigid
         self.mass_matrix, self.stiffness_matrix = mmat, kmat
@@ -117,7 +141,9 @@ class ModalFuselage:
         m = len(self.omega)
         self.eta, self.eta_dot = np.zeros(m), np.zeros(m)
         self._kin = None
-        self._newton, self._newton_age = None, 0  # (inverse Newton matrix, its dt), steps it has served
+        self._newton = None  # (inverse Newton matrix, its dt)
+        self._accel = np.zeros(m)  # the last step's modal acceleration
+        self._mid = (self.eta.copy(), self.eta_dot.copy())  # the last step's mid-point state
         self.controls = {}
 
     # ------------------------------------------------------------------ the pieces
@@ -136,24 +162,56 @@ class ModalFuselage:
             start += len(pos)
         return out
 
-    def set_kinematics(self, v_ref, omega, wind, gravity, accel_ref, alpha):
+    def set_body(self, mass: float, cg, inertia_cg):
+        """The rigid aircraft as JSBSim integrates it (all its mass, the fuselage's included): mass [kg],
+        CG [m] and inertia about the CG [kg m^2], structural axes. Sets the body's 6x6 mass matrix about
+        the attach point and the modal mass I - L_b M^-1 L_b^T the body's recoil leaves the modes."""
+        r = np.asarray(cg, float) - self.attach
+        rx = skew(r)
+        body = np.zeros((6, 6))
+        body[:3, :3] = mass * np.eye(3)
+        body[:3, 3:] = -mass * rx
+        body[3:, :3] = mass * rx
+        body[3:, 3:] = np.asarray(inertia_cg, float) - mass * rx @ rx
+        self.body_mass, self._body_inv = body, np.linalg.inv(body)
+        mm = np.eye(self.n_modes) - self.coupling @ self._body_inv @ self.coupling.T
+        self.modal_mass = 0.5 * (mm + mm.T)
+        #: the free aircraft's elastic frequencies [Hz] (the fuselage's, with the body rigid)
+        self.free_frequencies_hz = np.sqrt(np.clip(sla.eigh(np.diag(self.omega ** 2), self.modal_mass,
+                                                            eigvals_only=True), 0.0, None)) / (2 * np.pi)
+        self._newton = None
+
+    def set_kinematics(self, v_ref, omega, wind, specific_force_ref, alpha, *, v_ref_tables=None):
         """The body motion over the coming step (structural axes): the reference point's velocity, the
-        angular velocity, the air velocity, gravity, the reference point's inertial acceleration and
-        the angular acceleration."""
-        a_b = accel_ref + cross(alpha, self.attach - self.ref) + cross(omega, cross(omega, self.attach - self.ref))
-        self._kin = (v_ref, omega, wind, np.concatenate([a_b - gravity, alpha]))
+        angular velocity, the air velocity, the specific force at the reference point (inertial
+        acceleration minus gravitation, what JSBSim's forces give) and the angular acceleration.
+        ``v_ref_tables``: the reference point's velocity as JSBSim's tables take it (for the rigid
+        tail's loads it applies; default ``v_ref``)."""
+        r = self.attach - self.ref
+        f_b = specific_force_ref + cross(alpha, r) + cross(omega, cross(omega, r))
+        w2 = np.outer(omega, omega) - (omega @ omega) * np.eye(3)
+        base = np.concatenate([f_b, alpha])
+        self._kin = (v_ref, omega, wind, base, np.einsum("mjk,jk->m", self._centripetal, w2),
+                     v_ref if v_ref_tables is None else v_ref_tables)
 
     def _strip_loads(self, eta, eta_dot, t, gust_on=None):
-        v_ref, omega, wind, _ = self._kin
+        v_ref, omega, wind = self._kin[:3]
         return self.tail.strip_loads(v_ref, omega, wind, self.controls, gust=self.gust, t=t,
                                      deformation=self._deformation(eta, eta_dot), gust_on=gust_on)
 
     def modal_force(self, eta, eta_dot, t):
-        """Right-hand side Φᵀ G L(η, η̇) - L_b (â_b - ĝ) at the current kinematics; states (..., m)."""
+        """The modal load Φᵀ G L(η, η̇) - L_b â₀ - Φᵀ M c(ω) at the current kinematics; states (..., m).
+
+        â₀ is the attach point's specific force and angular acceleration without the elastic reaction
+        JSBSim is applying (:attr:`wrench`); the body's response to the new reaction is in the modal
+        mass (:meth:`set_body`)."""
         loads = self._strip_loads(eta, eta_dot, t)
         vec = np.concatenate([np.concatenate([f, m], axis=-1) for f, m, _ in loads], axis=-2)
         vec = vec.reshape(vec.shape[:-2] + (-1,))
-        return np.einsum("sm,...s->...m", self.strip_modes, vec) - self.coupling @ self._kin[3]
+        base = self._kin[3]
+        if self._body_inv is not None:
+            base = base - self._body_inv @ self.wrench
+        return np.einsum("sm,...s->...m", self.strip_modes, vec) - self.coupling @ base - self._kin[4]
 
     def _force_and_jacobians(self, eta, eta_dot, t):
         """The modal force and its finite-difference Jacobians in η and η̇, in one batched evaluation."""
@@ -166,11 +224,14 @@ class ModalFuselage:
         return q[0], ((q[1: m + 1] - q[0]) / he[:, None]).T, ((q[m + 1:] - q[0]) / hv[:, None]).T
 
     # ------------------------------------------------------------------ static and dynamic solves
-    def trim_state(self, v_ref, wind, gravity, *, tol=1e-10, max_iterations=20):
-        """Static equilibrium in steady straight flight (no rates, no acceleration): Ω²η = Φᵀ G L(η) + L_b ĝ."""
-        self.set_kinematics(v_ref, np.zeros(3), wind, gravity, np.zeros(3), np.zeros(3))
+    def trim_state(self, v_ref, wind, specific_force_ref, *, v_ref_tables=None, tol=1e-10, max_iterations=20):
+        """Static equilibrium in steady straight flight (no rates, no acceleration but the specific force
+        that holds the aircraft up): Ω²η = Φᵀ G L(η) - L_b (f, 0)."""
+        self.set_kinematics(v_ref, np.zeros(3), wind, specific_force_ref, np.zeros(3), v_ref_tables=v_ref_tables)
         gust, self.gust = self.gust, None
         om2 = self.omega ** 2
+        self.wrench = np.zeros(6)
+        self._newton, self._accel = None, np.zeros(self.n_modes)
         try:
             self.eta_dot = np.zeros(self.n_modes)
             for _ in range(max_iterations):
@@ -184,42 +245,55 @@ class ModalFuselage:
                                         iterations=max_iterations, residual=float(np.linalg.norm(res)))
         finally:
             self.gust = gust
+        self._mid = (self.eta.copy(), self.eta_dot.copy())
         return self.eta.copy()
+
+    def _newton_matrix(self, dt, e0, v0, tm):
+        q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * v0, v0, tm)
+        a = 2.0 * self.modal_mass - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping)
+                                          - 0.5 * dt * np.diag(self.omega ** 2))
+        self._newton = (np.linalg.inv(a), dt)
+        return q
 
     def step(self, t, dt, *, tol=1e-9, max_iterations=10):
         """One implicit mid-point step over [t, t + dt] at the kinematics of :meth:`set_kinematics`.
 
-        Unknown: the mid-point modal velocity v_m (η_m = η₀ + dt v_m / 2):
-        2 (v_m - η̇₀) - dt (Q(η_m, v_m) - D v_m - Ω² η_m) = 0, solved by Newton with the Jacobian
-        taken at the predictor v_m = η̇₀ (one batched evaluation) and kept for up to
-        ``JACOBIAN_AGE`` steps while Newton converges in 3 iterations or fewer. Returns the iterations."""
+        Unknown: the mid-point modal velocity v_m (η_m = η₀ + dt v_m / 2, modal acceleration
+        a = 2 (v_m - η̇₀) / dt): M_η a + D v_m + Ω² η_m = Q(η_m, v_m), with M_η the modal mass
+        the body's recoil leaves (:meth:`set_body`). Simplified Newton: the matrix is taken at
+        the step's predictor and kept while each iteration contracts the correction tenfold; a
+        step that fails with a kept matrix is redone with a fresh one. Afterwards :attr:`wrench`
+        is the elastic reaction -L_bᵀ a the body receives. Returns the iterations."""
         e0, v0 = self.eta, self.eta_dot
         tm = t + 0.5 * dt
         om2 = self.omega ** 2
-        vm = v0.copy()
-        q = None
-        fresh = self._newton is None or self._newton[1] != dt or self._newton_age >= self.JACOBIAN_AGE
-        if fresh:  # the Jacobian at the predictor v_m = eta-dot_0, kept while Newton converges fast
-            q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * vm, vm, tm)
-            a = 2.0 * np.eye(self.n_modes) - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping)
-                                                  - 0.5 * dt * np.diag(om2))
-            self._newton, self._newton_age = (np.linalg.inv(a), dt), 0
-        a_inv = self._newton[0]
-        self._newton_age += 1
-        for it in range(1, max_iterations + 1):
-            em = e0 + 0.5 * dt * vm
-            if q is None or it > 1:
-                q = self.modal_force(em, vm, tm)
-            res = 2.0 * (vm - v0) - dt * (q - self.damping * vm - om2 * em)
-            dv = -a_inv @ res
-            vm = vm + dv
-            if np.linalg.norm(dv) <= tol * max(1.0, np.linalg.norm(vm)):
-                self.eta = e0 + dt * vm
-                self.eta_dot = 2.0 * vm - v0
-                if it > 3:
-                    self._newton = None  # slow: a fresh Jacobian next step
-                return it
-        self._newton = None
+        for attempt in range(2):
+            vm = v0 + 0.5 * dt * self._accel  # predictor: the last step's modal acceleration
+            q = None
+            if self._newton is None or self._newton[1] != dt:
+                q = self._newton_matrix(dt, e0, vm, tm)
+            a_inv = self._newton[0]
+            prev = None
+            for it in range(1, max_iterations + 1):
+                em = e0 + 0.5 * dt * vm
+                if q is None:
+                    q = self.modal_force(em, vm, tm)
+                res = 2.0 * self.modal_mass @ (vm - v0) - dt * (q - self.damping * vm - om2 * em)
+                q = None
+                dv = -a_inv @ res
+                vm = vm + dv
+                size = np.linalg.norm(dv)
+                if size <= tol * max(1.0, np.linalg.norm(vm)):
+                    self._mid = (e0 + 0.5 * dt * vm, vm.copy())
+                    self.eta = e0 + dt * vm
+                    self.eta_dot = 2.0 * vm - v0
+                    self._accel = 2.0 * (vm - v0) / dt
+                    self.wrench = -self.coupling.T @ self._accel
+                    return it
+                if prev is not None and size > 0.1 * prev:
+                    break  # slow: a fresh matrix
+                prev = size
+            self._newton = None
         raise NotConvergedError(f"the fuselage's structural step at t = {t:.3f} s did not converge",
                                 iterations=max_iterations, residual=float(np.linalg.norm(res)))
 
@@ -236,15 +310,22 @@ class ModalFuselage:
         return points + d[near, :3] + cross(d[near, 3:], points - self.x0[near])
 
     def correction(self, t):
-        """Force and moment about the reference point (structural axes) for JSBSim: the deformed tail's
-        loads with our gust minus the rigid tail's without it (what JSBSim's tables apply)."""
-        eta = np.stack([self.eta, np.zeros(self.n_modes)])
-        eta_dot = np.stack([self.eta_dot, np.zeros(self.n_modes)])
-        loads = self._strip_loads(eta, eta_dot, t, gust_on=np.array([1.0, 0.0]))
+        """Force and moment about the reference point (structural axes) for JSBSim over the last step: the
+        deformed tail's loads at the step's mid-point state with our gust at ``t`` (the mid-point time),
+        minus the rigid tail's without it at the tables' velocity (what JSBSim's tables apply), plus the
+        elastic reaction :attr:`wrench` on the body."""
+        em, vm = self._mid
+        eta = np.stack([em, np.zeros(self.n_modes)])
+        eta_dot = np.stack([vm, np.zeros(self.n_modes)])
+        flex = self._strip_loads(eta, eta_dot, t, gust_on=np.array([1.0, 0.0]))
+        v_ref, omega, wind = self._kin[:3]
+        rigid = self.tail.strip_loads(self._kin[5], omega, wind, self.controls)
         force, moment = np.zeros(3), np.zeros(3)
-        for f, m, pos in loads:
-            force += f[0].sum(axis=0) - f[1].sum(axis=0)
-            moment += (cross(pos[0] - self.ref, f[0]) + m[0]).sum(axis=0) - (cross(pos[1] - self.ref, f[1]) + m[1]).sum(axis=0)
+        for (f, m, pos), (fr, mr, pr) in zip(flex, rigid):
+            force += f[0].sum(axis=0) - fr.sum(axis=0)
+            moment += (cross(pos[0] - self.ref, f[0]) + m[0]).sum(axis=0) - (cross(pr - self.ref, fr) + mr).sum(axis=0)
+        force += self.wrench[:3]
+        moment += self.wrench[3:] + cross(self.attach - self.ref, self.wrench[:3])
         return force, moment
 
     def point_displacements(self) -> dict:

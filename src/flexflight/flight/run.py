@@ -21,11 +21,12 @@ BASE_COLUMNS = ("t", "north", "east", "altitude", "phi", "theta", "psi", "alpha"
 
 
 def is_symmetric(sc: Scenario, aircraft) -> bool:
-    """Whether the scenario's flight stays in the aircraft's plane of symmetry: mirrored wings, a gust
+    """Whether the scenario's flight stays in the aircraft's plane of symmetry: a symmetric aircraft
+    (:meth:`~flexflight.flight.aircraft.Aircraft.symmetric_about_xz`), a gust
     symmetric about the earth x-z plane (the aircraft starts on it, heading north), no aileron or
     rudder input and no ``[jsbsim]`` properties (JSBSim's own winds and turbulence may be lateral).
     Then only the right wing is computed (FlightSimulation ``symmetric``)."""
-    return (aircraft.wing_mirror and symmetric_about_xz(sc.gust) and not sc.jsbsim_properties
+    return (aircraft.symmetric_about_xz() and symmetric_about_xz(sc.gust) and not sc.jsbsim_properties
             and all(inp.control not in ("aileron", "rudder") for inp in sc.inputs))
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,11 @@ class Trim:
     tip_displacement: float  # right wing, vertical [m]
 
 
+#: JSBSim (and flexible-fuselage) steps per period of the fuselage's first free elastic mode, at least
+#: (docs/flight.md: at 8 steps the T-tail's coupled body-fuselage response is wrong, at 24 it agrees with 48)
+STEPS_PER_PERIOD = 20
+
+
 class FlightSimulation:
     """The aircraft in JSBSim with flexible (or rigid) wings and our gust field.
 
@@ -44,8 +50,8 @@ class FlightSimulation:
     scheme on the HALE (the wings are 31 % of the mass): the mean-axes approximation then holds
     (docs/flight.md). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
     mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
-    the left wing is then the mirror image of the right one and is not computed (about 1.5x
-    faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
+    the left wing is then the mirror image of the right one and is not computed (the default
+    gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
     """
 
     def __init__(self, aircraft: Aircraft, *, altitude: float, gust=None, flexible: bool = True,
@@ -66,11 +72,19 @@ class FlightSimulation:
                                    stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
         # symmetric flight: the left wing is the right one's mirror image, not computed
         self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
-        if self.symmetric and not symmetric_about_xz(gust):
-            raise ValueError("a symmetric run needs a gust field symmetric about the x-z plane")
+        if self.symmetric and not (symmetric_about_xz(gust) and aircraft.symmetric_about_xz()):
+            raise ValueError("a symmetric run needs an aircraft and a gust field symmetric about the x-z plane")
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
+        if self.fuselage is not None:
+            self.fuselage.set_body(*aircraft.total_mass_properties())
+            f1 = self.fuselage.free_frequencies_hz[0]
+            if jsbsim_dt * f1 * STEPS_PER_PERIOD > 1.0:  # an accuracy warning, not an error: stiff is fine
+                warnings.warn(f"{aircraft.source}: the fuselage steps with JSBSim, {1e3 * jsbsim_dt:.2f} ms, that is "
+                              f"{1 / (jsbsim_dt * f1):.1f} steps per period of its first free mode ({f1:.3g} Hz); "
+                              f"{STEPS_PER_PERIOD} or more resolve it (jsbsim_dt <= "
+                              f"{1e3 / (STEPS_PER_PERIOD * f1):.2f} ms)", stacklevel=2)
         # gust increments on the rigid parts: the tail unless it is flexible, the wings too when they are rigid
         self.rigid_gust = RigidAero(aircraft, self.density, include_wings=not flexible) if self.fuselage is None else None
         self.position_ned = np.zeros(3)
@@ -217,13 +231,16 @@ class FlightSimulation:
         if self.fuselage is not None:
             fus = self.fuselage
             fus.controls = surface_controls(controls)
-            fus.trim_state(v_ref, wind, gravity)
+            st = self.jsb.state()
+            fus.set_body(*self.aircraft.total_mass_properties(np.concatenate(pos) if pos else None))
+            fus.trim_state(v_ref, wind, -gravity, v_ref_tables=self._table_velocity(st))  # at rest in the body
             df, dm = fus.correction(0.0)
             force += df
             moment += dm
         if pos:
             self.jsb.set_point_masses(np.concatenate(pos))
         self.jsb.set_correction(force, moment)
+        self.last_wing_outputs = outs  # the trimmed wings, for observers
 
     # ------------------------------------------------------------------ time run
     def run(self, duration: float, *, on_output=None, control_input=None, stop=None) -> dict:
@@ -272,26 +289,40 @@ class FlightSimulation:
                     force += out["inertial"][0]
                     moment += out["inertial"][1]
             fus = self.fuselage
-            if fus is not None:
-                fus.controls = surface_controls(ctrl)
-                fus.set_kinematics(v_ref, omega, wind, gravity, *st.struct_acceleration(self.aircraft.reference_point))
-                self._pose_gust(st, 0.0)  # the tail's loads at the step's start, as the rigid tail's gust increment
-                df, dm = fus.correction(t)
-                force += df
-                moment += dm
-                self._pose_gust(st, 0.5 * self.dt)
-                fus_its = fus.step(t, self.dt)
-            elif self.gust is not None:
-                self._pose_gust(st, 0.0)
-                df, dm = self.rigid_gust.gust_increment(v_ref, omega, wind, surface_controls(ctrl), self.gust, t)
-                force += df
-                moment += dm
             self.last_wing_outputs = wing_out
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
-            self.jsb.set_correction(force, moment)
             self.jsb.set_controls(ctrl, self.throttle)
-            for _ in range(self.substeps):
+            # the tail's corrections at every JSBSim step, at its mid-point: the flexible fuselage steps with
+            # JSBSim (its modes coupled with the body are fast); the rigid tail's gust increment follows it
+            fus_f, fus_m, fus_its = np.zeros(3), np.zeros(3), 0
+            controls = surface_controls(ctrl)
+            if fus is not None:
+                fus.controls = controls
+            # (a rigid aircraft out of any gust: nothing to correct, and JSBSim runs alone)
+            tail_each_step = fus is not None or self.gust is not None or bool(self.wings)
+            if not tail_each_step:
+                self.jsb.set_correction(force, moment)
+            for j in range(self.substeps):
+                if not tail_each_step:
+                    v_ned = self.jsb.v_ned()
+                    self.jsb.fdm.run()
+                    self.position_ned = self.position_ned + v_ned * self.jsb.dt
+                    continue
+                st_j = st if j == 0 else self.jsb.state()
+                h, t_j = self.jsb.dt, t + j * self.jsb.dt
+                v_j, w_j, wind_j, _ = st_j.struct_kinematics(self.aircraft.reference_point, ahead=0.5 * h)
+                v_tab_j = self._table_velocity(st_j, 0.5 * h)
+                self._pose_gust(st_j, 0.5 * h)
+                if fus is not None:
+                    fus.set_kinematics(v_j, w_j, wind_j, *st_j.struct_specific_force(self.aircraft.reference_point),
+                                       v_ref_tables=v_tab_j)
+                    fus_its = max(fus_its, fus.step(t_j, h))
+                    fus_f, fus_m = fus.correction(t_j + 0.5 * h)
+                else:
+                    fus_f, fus_m = self.rigid_gust.tail_correction(v_j, v_tab_j, w_j, wind_j, controls, self.gust,
+                                                                   t_j + 0.5 * h)
+                self.jsb.set_correction(force + fus_f, moment + fus_m)
                 v_ned = self.jsb.v_ned()
                 self.jsb.fdm.run()
                 self.position_ned = self.position_ned + v_ned * self.jsb.dt
@@ -299,7 +330,7 @@ class FlightSimulation:
             st = self.jsb.state()
             if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < 0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
-            rec = self._record(t, st, ctrl, wing_out, force, moment)
+            rec = self._record(t, st, ctrl, wing_out, force + fus_f, moment + fus_m)
             if fus is not None:
                 rec["fuselage_iterations"] = fus_its
             for key in ("tip", "root_moment"):

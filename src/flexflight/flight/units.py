@@ -23,6 +23,7 @@ LBF = 4.4482216152605  # N
 SLUG = 14.593902937206364  # kg
 LBM = 0.45359237  # kg
 G0 = 9.80665  # m/s^2
+EARTH_RATE = 7.292115e-5  # rad/s, the Earth's rotation rate as JSBSim takes it (FGInertial)
 
 #: structural <-> body axes (its own inverse)
 STRUCT_TO_BODY = np.diag([-1.0, 1.0, -1.0])
