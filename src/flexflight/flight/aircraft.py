@@ -280,9 +280,22 @@ class RigidAero:
             for st, fr, pos in self.parts)
         if not in_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
             return np.zeros(3), np.zeros(3)
-        fg, mg = self.loads(v_ref, omega, wind, controls, gust=gust if in_gust else None, t=t)
-        f0, m0 = self.loads(v_ref_tables, omega, wind, controls)
-        return fg - f0, mg - m0
+        # one batched evaluation: column 0 the actual motion with the gust, column 1 the tables' (a uniform
+        # velocity offset, carried as a rigid "deformation" velocity) without it
+        dv = np.asarray(v_ref_tables, float) - np.asarray(v_ref, float)
+        deformation = []
+        for _, _, pos in self.parts:
+            d = np.zeros((2, len(pos), 12))
+            d[1, :, 6:9] = dv
+            deformation.append(d)
+        force, moment = np.zeros(3), np.zeros(3)
+        for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust if in_gust else None, t=t,
+                                          deformation=deformation, gust_on=np.array([1.0, 0.0])):
+            fm = f.sum(axis=1)
+            mm = (cross(pos - self.ref, f) + m).sum(axis=1)
+            force += fm[0] - fm[1]
+            moment += mm[0] - mm[1]
+        return force, moment
 
     def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):
         """``gust``: a field of structural positions returning structural velocities (EarthGust).
@@ -309,7 +322,10 @@ class RigidAero:
             v_rel = 0.0
             if deformation is not None:
                 d = deformation[k]
-                frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
+                if np.any(d[..., 3:6]):
+                    frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
+                else:
+                    frames = np.broadcast_to(frames, d.shape[:-1] + (3, 3))
                 pos = pos + d[..., 0:3]
                 w = w + d[..., 9:12]
                 v_rel = d[..., 6:9]

@@ -299,10 +299,13 @@ class FlightSimulation:
             controls = surface_controls(ctrl)
             if fus is not None:
                 fus.controls = controls
-            # (a rigid aircraft out of any gust: nothing to correct, and JSBSim runs alone)
-            tail_each_step = fus is not None or self.gust is not None or bool(self.wings)
+            # a rigid aircraft: its gust increment once per step, at the mid-point (JSBSim runs alone between)
+            tail_each_step = fus is not None or bool(self.wings)
             if not tail_each_step:
-                self.jsb.set_correction(force, moment)
+                self._pose_gust(st, 0.5 * self.dt)
+                fus_f, fus_m = self.rigid_gust.tail_correction(v_ref, v_tab, omega, wind, controls, self.gust,
+                                                               t + 0.5 * self.dt)
+                self.jsb.set_correction(force + fus_f, moment + fus_m)
             for j in range(self.substeps):
                 if not tail_each_step:
                     v_ned = self.jsb.v_ned()
