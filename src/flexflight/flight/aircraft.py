@@ -500,6 +500,8 @@ def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source):
 
 
 # ---------------------------------------------------------------------- JSBSim aircraft
+#: the property that scales every aerodynamic term of the generated model (set to 1 at load)
+AERO_SCALE = "flexflight/aero-scale"
 ALPHA_TABLE_DEG = np.arange(-10.0, 20.01, 1.0)
 
 
@@ -614,11 +616,10 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
                   "r": ("aero/bi2vel", "velocities/r-aero-rad_sec")}
     for axis, (base, tables, cname) in terms.items():
         parts = [f"<product><property>aero/{base}</property>{t}</product>" for t in tables]
-        prod = {"qbar-area": "<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property>",
-                "qbar-area-span": "<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property>"
-                                  "<property>metrics/bw-ft</property>",
-                "qbar-area-chord": "<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property>"
-                                   "<property>metrics/cbarw-ft</property>"}[base]
+        # every term carries AERO_SCALE (1; 0 switches JSBSim's aerodynamics off, for structural checks)
+        qs = f"<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property><property>{AERO_SCALE}</property>"
+        prod = {"qbar-area": qs, "qbar-area-span": qs + "<property>metrics/bw-ft</property>",
+                "qbar-area-chord": qs + "<property>metrics/cbarw-ft</property>"}[base]
         parts = [f"<product>{prod}{t}</product>" for t in tables]
         for var in ("beta", "p", "q", "r") + tuple(aircraft.control_limits):
             val = d.get(f"{cname}_{var}")

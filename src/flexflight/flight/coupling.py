@@ -44,7 +44,7 @@ from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.analysis.dynamics import MidpointStepper
 from flexflight.beams.tree import NS
 from flexflight.flight import units
-from flexflight.flight.aircraft import (FORCE_NAMES, MOMENT_NAMES, Aircraft, RigidAero, write_jsbsim_root)
+from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, Aircraft, RigidAero, write_jsbsim_root)
 from flexflight.rotations import cross
 
 
@@ -83,6 +83,7 @@ class JSBSimModel:
         self.fdm = fdm
         for name in ("elevator", "aileron", "rudder"):  # the aero tables read them: create them now
             fdm.set_property_value(f"fcs/{name}-pos-rad", 0.0)
+        fdm.set_property_value(AERO_SCALE, 1.0)
         self.dt = dt
         self.n_points = len(aircraft.wing_point_masses())
 
@@ -122,6 +123,16 @@ class JSBSimModel:
             self.set(f"external_reactions/{name}/magnitude", v)
         for name, v in zip(MOMENT_NAMES, mb):
             self.set(f"external_reactions/{name}/magnitude-lbsft", v)
+
+    def apply(self):
+        """Make what was just set (corrections, point masses, controls) act in the coming ``run()``.
+
+        JSBSim integrates each step with the derivatives of the previous one, so a force set before a
+        ``run()`` would act one step late. A run with integration suspended recomputes the mass
+        properties, forces and derivatives at the current time without advancing it."""
+        self.fdm.suspend_integration()
+        self.fdm.run()
+        self.fdm.resume_integration()
 
     def v_ned(self) -> np.ndarray:
         """The CG's velocity over the ground, NED axes [m/s]."""

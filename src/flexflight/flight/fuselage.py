@@ -248,10 +248,35 @@ class ModalFuselage:
         self._mid = (self.eta.copy(), self.eta_dot.copy())
         return self.eta.copy()
 
+    #: coordinates with Omega dt above this are quasi-static in a step (no inertia, no velocity of
+    #: their own): the mid-point rule cannot resolve them, and undamped it would ring at the step rate
+    QUASI_STATIC_OMEGA_DT = 1.0
+
+    def dynamic_mask(self, dt) -> np.ndarray:
+        """The coordinates that keep their inertia in a step of ``dt``: the lowest ones whose free modes
+        (with the body's recoil, which raises them) all have Omega dt <= QUASI_STATIC_OMEGA_DT."""
+        cached = getattr(self, "_dyn_cache", None)
+        if cached is not None and cached[0] == dt and cached[1] is self.modal_mass:
+            return cached[2]
+        dyn = self.omega * dt <= self.QUASI_STATIC_OMEGA_DT
+        while dyn.any():
+            sel = np.nonzero(dyn)[0]
+            lam = sla.eigh(np.diag(self.omega[sel] ** 2), self.modal_mass[np.ix_(sel, sel)], eigvals_only=True)
+            if np.sqrt(max(lam.max(), 0.0)) * dt <= self.QUASI_STATIC_OMEGA_DT:
+                break
+            dyn[sel[-1]] = False  # the highest goes quasi-static
+        self._dyn_cache = (dt, self.modal_mass, dyn)
+        return dyn
+
+    def _inertia(self, dt):
+        """(the columns of the modal mass that carry inertia in a step of ``dt``, the dynamic mask)."""
+        dyn = self.dynamic_mask(dt)
+        return self.modal_mass * dyn[None, :], dyn
+
     def _newton_matrix(self, dt, e0, v0, tm):
         q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * v0, v0, tm)
-        a = 2.0 * self.modal_mass - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping)
-                                          - 0.5 * dt * np.diag(self.omega ** 2))
+        mass, dyn = self._inertia(dt)
+        a = 2.0 * mass - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping * dyn) - 0.5 * dt * np.diag(self.omega ** 2))
         self._newton = (np.linalg.inv(a), dt)
         return q
 
@@ -260,13 +285,17 @@ class ModalFuselage:
 
         Unknown: the mid-point modal velocity v_m (η_m = η₀ + dt v_m / 2, modal acceleration
         a = 2 (v_m - η̇₀) / dt): M_η a + D v_m + Ω² η_m = Q(η_m, v_m), with M_η the modal mass
-        the body's recoil leaves (:meth:`set_body`). Simplified Newton: the matrix is taken at
-        the step's predictor and kept while each iteration contracts the correction tenfold; a
-        step that fails with a kept matrix is redone with a fresh one. Afterwards :attr:`wrench`
-        is the elastic reaction -L_bᵀ a the body receives. Returns the iterations."""
+        the body's recoil leaves (:meth:`set_body`). Coordinates with Ω dt > 1 are quasi-static:
+        no acceleration or damping of their own (Ω² η_m + M_η,sd a_d = Q), their rate the step's
+        mean. Simplified Newton: the matrix is taken at the step's predictor and kept while each
+        iteration contracts the correction tenfold; a step that fails with a kept matrix is redone
+        with a fresh one. Afterwards :attr:`wrench` is the elastic reaction -L_bᵀ a the body
+        receives. Returns the iterations."""
         e0, v0 = self.eta, self.eta_dot
         tm = t + 0.5 * dt
         om2 = self.omega ** 2
+        mass, dyn = self._inertia(dt)
+        damping = self.damping * dyn
         for attempt in range(2):
             vm = v0 + 0.5 * dt * self._accel  # predictor: the last step's modal acceleration
             q = None
@@ -278,7 +307,7 @@ class ModalFuselage:
                 em = e0 + 0.5 * dt * vm
                 if q is None:
                     q = self.modal_force(em, vm, tm)
-                res = 2.0 * self.modal_mass @ (vm - v0) - dt * (q - self.damping * vm - om2 * em)
+                res = 2.0 * mass @ (vm - v0) - dt * (q - damping * vm - om2 * em)
                 q = None
                 dv = -a_inv @ res
                 vm = vm + dv
@@ -286,8 +315,8 @@ class ModalFuselage:
                 if size <= tol * max(1.0, np.linalg.norm(vm)):
                     self._mid = (e0 + 0.5 * dt * vm, vm.copy())
                     self.eta = e0 + dt * vm
-                    self.eta_dot = 2.0 * vm - v0
-                    self._accel = 2.0 * (vm - v0) / dt
+                    self.eta_dot = np.where(dyn, 2.0 * vm - v0, vm)
+                    self._accel = np.where(dyn, 2.0 * (vm - v0) / dt, 0.0)
                     self.wrench = -self.coupling.T @ self._accel
                     return it
                 if prev is not None and size > 0.1 * prev:

@@ -13,7 +13,7 @@ from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
-from flexflight.flight.aircraft import Aircraft, RigidAero, surface_controls
+from flexflight.flight.aircraft import AERO_SCALE, Aircraft, RigidAero, surface_controls
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
@@ -56,13 +56,18 @@ class FlightSimulation:
 
     def __init__(self, aircraft: Aircraft, *, altitude: float, gust=None, flexible: bool = True,
                  substeps: int = 3, jsbsim_dt: float = 1.0 / 120.0, stiffness_scale: float = 1.0,
-                 inertial_coupling: bool = False, symmetric: bool = False):
+                 inertial_coupling: bool = False, symmetric: bool = False, aerodynamics: bool = True):
         self.aircraft = aircraft
         self.inertial_coupling = inertial_coupling
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
         self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)
         self.jsb.initialise(altitude=altitude, speed=20.0, alpha=0.0)
-        self.density = self.jsb.state().density
+        # aerodynamics=False: no air loads anywhere (JSBSim's tables scaled by 0, the strips at zero
+        # density) -- the structural checks (free fall)
+        self.aerodynamics = bool(aerodynamics)
+        if not self.aerodynamics:
+            self.jsb.set(AERO_SCALE, 0.0)
+        self.density = self.jsb.state().density if self.aerodynamics else 0.0
         self.altitude0 = altitude
         self.flexible = flexible
         self.substeps = int(substeps)
@@ -306,6 +311,7 @@ class FlightSimulation:
                 fus_f, fus_m = self.rigid_gust.tail_correction(v_ref, v_tab, omega, wind, controls, self.gust,
                                                                t + 0.5 * self.dt)
                 self.jsb.set_correction(force + fus_f, moment + fus_m)
+                self.jsb.apply()
             for j in range(self.substeps):
                 if not tail_each_step:
                     v_ned = self.jsb.v_ned()
@@ -326,6 +332,7 @@ class FlightSimulation:
                     fus_f, fus_m = self.rigid_gust.tail_correction(v_j, v_tab_j, w_j, wind_j, controls, self.gust,
                                                                    t_j + 0.5 * h)
                 self.jsb.set_correction(force + fus_f, moment + fus_m)
+                self.jsb.apply()  # acting in this JSBSim step, not the next
                 v_ned = self.jsb.v_ned()
                 self.jsb.fdm.run()
                 self.position_ned = self.position_ned + v_ned * self.jsb.dt
