@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 
 from flexflight.errors import NotConvergedError  # noqa: E402
 from flexflight.flight.aircraft import load_aircraft  # noqa: E402
+from flexflight.flight.run import is_symmetric  # noqa: E402
 from flexflight.flight.scenario import load_scenario  # noqa: E402
 from flexflight.flight.simulation import FlightSimulation  # noqa: E402
 from flexflight.paths import aircraft_file, scenarios_dir  # noqa: E402
@@ -80,8 +81,9 @@ def gust():
     # quasi-steady gust increment: also no lift lag)
     for key, flex, scale in (("flexible", True, 1.0), ("stiff wings (x1e4), same aerodynamics", True, 1e4),
                              ("rigid (JSBSim, quasi-steady gust)", False, 1.0)):
+        # as flexflight run flies it: the symmetric gust computes one wing and mirrors it
         sim = FlightSimulation(a, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
-                               jsbsim_dt=sc.jsbsim_dt, stiffness_scale=scale)
+                               jsbsim_dt=sc.jsbsim_dt, stiffness_scale=scale, symmetric=is_symmetric(sc, a))
         sim.trim(sc.speed)
         rec = []
         sim.run(sc.duration, on_output=rec.append)
