@@ -251,7 +251,7 @@ def test_envelope_plot_and_without_matplotlib(tmp_path, monkeypatch):
     import io
     import sys
 
-    pytest.importorskip("matplotlib")
+    import matplotlib  # noqa: F401 -- a dependency: the plot is drawn on every install
     from flexflight.sweep import plot_envelope
 
     path = _sweep_file(tmp_path, '[vary]\n"gust.gradient" = [10.0, 20.0]\n"run.flexible" = [true, false]\n')
@@ -303,3 +303,12 @@ def test_one_sweep_at_a_time_per_folder(tmp_path):
         with pytest.raises(InputError, match="no other flexflight sweep is writing to"):
             run_sweep(sweep, out)
     assert not (out / "results.csv").exists()
+
+
+def test_case_ids_count_numbers_by_value():
+    """25 and 25.0 are one case (a refined integer grid keeps its old points' ids); other values differ."""
+    from flexflight.sweep import case_id
+
+    assert case_id({"flight.speed": 25}) == case_id({"flight.speed": 25.0})
+    assert case_id({"flight.speed": 25}) != case_id({"flight.speed": 25.5})
+    assert case_id({"a": [1, 2.0]}) == case_id({"a": [1.0, 2]})

@@ -186,7 +186,7 @@ def _cmd_flutter(args) -> int:
             matplotlib.use("Agg")
             import matplotlib.pyplot as plt
         except ImportError:
-            raise InputError("command line", "--plot", "matplotlib installed (pip install -e '.[docs]')") from None
+            raise InputError("command line", "--plot", "matplotlib installed (pip install matplotlib)") from None
     res = flutter_sweep(model, speeds, n_modes=args.modes, load_scale=args.load_scale, **kw)
     out = res.as_dict()
     if args.plot:
@@ -399,7 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--speeds", type=float, nargs=3, metavar=("FIRST", "LAST", "COUNT"),
                    help="speed sweep in m/s (default: the file's aero.flutter_speeds)")
     f.add_argument("--modes", type=int, default=6, help="modes tracked (default 6)")
-    f.add_argument("--plot", metavar="PNG", help="write the V-f / V-g plot (needs matplotlib: the [docs] extra)")
+    f.add_argument("--plot", metavar="PNG", help="write the V-f / V-g plot (matplotlib)")
     f.add_argument("--load-scale", type=float, default=1.0,
                    help="multiplier of the model's loads, e.g. a tip force that deforms the wing (default 1)")
     aero_opts(f)

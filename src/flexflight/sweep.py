@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexflight import __version__
 from flexflight.errors import FlexflightError, InputError, NotConvergedError, StructuralFailureError
 from flexflight.flight.scenario import Scenario, scenario_from_dict
 
@@ -103,9 +104,21 @@ class Sweep:
 # --------------------------------------------------------------------------- parsing
 
 
+def _canonical(value):
+    """A value as the case id sees it: an integral float is its integer (25.0 and 25 are one case)."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, list):
+        return [_canonical(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    return value
+
+
 def case_id(parameters: dict) -> str:
-    """A stable id of a case: the first 16 hex digits of the SHA-256 of its parameters as canonical JSON."""
-    text = json.dumps(parameters, sort_keys=True, separators=(",", ":"))
+    """A stable id of a case: the first 16 hex digits of the SHA-256 of its parameters as canonical JSON
+    (numbers by value: 25 and 25.0 give one id, so a refined grid keeps the old cases' ids)."""
+    text = json.dumps(_canonical(parameters), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -186,7 +199,7 @@ class _SweepReader:
                 self.fail(label, "a non-empty list of values, or a grid {start, stop, count}", spec, has_got=True)
             seen = set()
             for v in spec:
-                token = json.dumps(v, sort_keys=True)
+                token = json.dumps(_canonical(v), sort_keys=True)
                 if token in seen:
                     self.fail(label, "a list of distinct values", v, has_got=True)
                 seen.add(token)
@@ -290,7 +303,7 @@ def load_sweep(path) -> Sweep:
         if not _delete(base_data, p):
             r.fail(f'remove."{k}"', f"a key present in the base scenario {base}", k, has_got=True)
     blame = {k: f'remove."{k}"' for k in remove} | {k: f'set."{k}"' for k in fixed} | {k: f'vary."{k}"' for k in vary}
-    cases = []
+    cases, aircraft_dirs = [], set()
     for combo in itertools.product(*values.values()):
         params = dict(zip(values, combo))
         cid = case_id(params)  # distinct values (checked above) give distinct JSON, hence distinct ids
@@ -302,7 +315,7 @@ def load_sweep(path) -> Sweep:
         case = Case(id=cid, parameters=params, data=case_data, source=f"{base} [sweep case {cid}]",
                     base_dir=str(base.parent))
         try:
-            case.build_scenario()  # every case is checked here; workers build their own
+            aircraft_dirs.add(str(case.build_scenario().aircraft_path.parent))  # every case checked; workers build their own
         except InputError as exc:
             culprit = next((k for k in [*vary, *fixed, *remove]
                             if exc.key == k or exc.key.startswith((k + ".", k + "["))), None)
@@ -316,8 +329,14 @@ def load_sweep(path) -> Sweep:
             r.fail(blame[culprit], f"a value the scenario accepts ({exc.key}: expected {exc.expected})", value,
                    has_got=True)
         cases.append(case)
+    # the physics the results come from: the base scenario, the aircraft files its cases fly, the code
+    digest = hashlib.sha256(base_text)
+    for folder in sorted(aircraft_dirs):
+        for f in sorted(Path(folder).glob("*.toml")):
+            digest.update(f.name.encode() + f.read_bytes())
+    digest.update(f"flexflight {__version__}".encode())
     return Sweep(source=src, title=data.get("title", ""), scenario_path=base,
-                 scenario_sha256=hashlib.sha256(base_text).hexdigest(), fixed=dict(fixed), remove=tuple(remove),
+                 scenario_sha256=digest.hexdigest(), fixed=dict(fixed), remove=tuple(remove),
                  parameters=tuple(vary), cases=tuple(cases), histories=flags["histories"],
                  envelope=flags["envelope"], envelope_x=ex)
 
@@ -613,7 +632,7 @@ def plot_envelope(sweep: Sweep, results, png, *, log=None):
             matplotlib.use("Agg")
             import matplotlib.pyplot as plt
         except ImportError:
-            why = "matplotlib is not installed (pip install -e '.[docs]')"
+            why = "matplotlib is not installed (pip install matplotlib)"
     if why is not None:
         if log is not None:
             print(f"envelope plot skipped: {why}", file=log, flush=True)

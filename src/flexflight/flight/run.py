@@ -83,14 +83,21 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
             writer.writerow([f"{rec.get(c, float('nan')):.9g}" for c in columns])
             fh.flush()
         done[0] += 1
-        for o in observers:
-            o.step(rec, sim)
+        for o in list(active):
+            try:
+                o.step(rec, sim)
+            except Exception as exc:  # noqa: BLE001 -- an observer's failure must not stop the physics
+                active.remove(o)
+                failed.append((o, exc))
+                sys.stderr.write(f"\nflexflight: {getattr(o, 'name', type(o).__name__)} stopped at t = {rec['t']:.3f} s "
+                                 f"and the run goes on without it: {exc}\n")
         if progress and (done[0] % 10 == 0 or done[0] == n_total):
             frac = done[0] / n_total
             bar = "#" * int(30 * frac)
             sys.stderr.write(f"\r[{bar:<30s}] {100 * frac:5.1f} %  t = {rec['t']:7.3f} s")
             sys.stderr.flush()
 
+    active, failed = list(observers), []
     pilots = [o.control_input for o in observers if hasattr(o, "control_input")]
 
     def control_input(t):
@@ -137,7 +144,16 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
         "min_load_factor": res["load_factor_min"],
         "output": out,
     }
-    telemetry = {getattr(o, "name", type(o).__name__): o.close(summary) for o in started}
+    telemetry = {}
+    for o in started:
+        name = getattr(o, "name", type(o).__name__)
+        try:
+            telemetry[name] = o.close(summary)
+        except Exception as exc:  # noqa: BLE001 -- the run's results stand whatever an observer does
+            telemetry[name] = {"failed": str(exc)}
+    for o, exc in failed:
+        name = getattr(o, "name", type(o).__name__)
+        telemetry[name] = {**(telemetry.get(name) or {}), "failed": str(exc)}
     if any(v is not None for v in telemetry.values()):
         summary["telemetry"] = {k: v for k, v in telemetry.items() if v is not None}
     return summary

@@ -52,9 +52,11 @@ DATA_STREAMS = {1: ("highres_imu",), 2: ("sys_status",), 6: ("global_position_in
                 11: ("vfr_hud",), 12: ("named_value_float",)}
 DATA_STREAMS[0] = tuple(s for v in DATA_STREAMS.values() for s in v)  # MAV_DATA_STREAM_ALL
 #: largest datagram parsed (a MAVLink 2 frame is at most 280 bytes; a few may share a datagram)
-MAX_DATAGRAM = 4096
-#: datagrams read per step at most (the rest wait in the socket; the run never stalls on a flood)
-MAX_READS = 256
+MAX_DATAGRAM = 1024
+#: datagrams read and messages handled per step at most (the rest wait in the socket or are dropped,
+#: counted: a flood costs a bounded time per step and never stalls the run)
+MAX_READS = 32
+MAX_MESSAGES = 64
 SCHEMES = ("udpout", "udpin", "udp")
 #: manual control: full stick (MANUAL_CONTROL 1000, RC 500 us from 1500) -> this fraction of the control's limit
 PILOT_AUTHORITY = 0.5
@@ -124,7 +126,10 @@ class _Sender:
         if link.peer is None:
             return
         try:
-            link.sock.sendto(buf, link.peer)
+            if link.scheme == "udpin":
+                link.sock.sendto(buf, link.peer)
+            else:
+                link.sock.send(buf)  # connected to the ground station
             link.sent_bytes += len(buf)
         except OSError:  # full buffer, no listener (ICMP), no route: a lost datagram, as on a radio
             link.send_errors += 1
@@ -166,10 +171,12 @@ class MavlinkLink:
         try:
             if self.scheme == "udpin":
                 self.sock.bind((host, port))
-                self.peer = None  # whoever sends first (then last) a valid message
+                self.peer = None  # the ground station whose heartbeat came last (nobody else is obeyed)
             else:
-                # answers come back to our source port: listen on loopback when the ground tool is local
+                # answers come back to our source port; connected, the kernel picks the source address and
+                # delivers only the ground station's datagrams
                 self.sock.bind(("127.0.0.1" if ipaddress.IPv4Address(host).is_loopback else "0.0.0.0", 0))
+                self.sock.connect((host, port))
                 self.peer = (host, port)
         except OSError as exc:
             self.sock.close()
@@ -317,7 +324,9 @@ class MavlinkLink:
 
     # ------------------------------------------------------------------ receiving
     def poll(self) -> None:
-        """Read and handle what has arrived, without blocking; never raises on bad input."""
+        """Read and handle what has arrived, without blocking; never raises on bad input. At most
+        MAX_READS datagrams and MAX_MESSAGES messages per call: a flood costs a bounded time."""
+        handled = 0
         for _ in range(MAX_READS):
             try:
                 data, addr = self.sock.recvfrom(65535)
@@ -340,6 +349,10 @@ class MavlinkLink:
             if tail > 0:
                 self.bad_frames += 1
             for msg in msgs:
+                if handled >= MAX_MESSAGES:
+                    self.ignored["over_budget"] += 1
+                    continue
+                handled += 1
                 self._handle(msg, addr)
 
     def _for_us(self, msg) -> bool:
@@ -355,7 +368,11 @@ class MavlinkLink:
             return
         self.received[kind] += 1
         if self.scheme == "udpin":
-            self.peer = addr  # answer and stream to the ground station that spoke last
+            if kind == "HEARTBEAT" and msg.type == self.m.MAV_TYPE_GCS and msg.get_srcSystem() != self.sysid:
+                self.peer = addr  # stream to, and obey, the ground station whose heartbeat came last
+            elif addr != self.peer:
+                self.ignored["other_sender"] += 1  # only the ground station is answered or obeyed
+                return
         handler = getattr(self, f"_on_{kind.lower()}", None)
         if handler is None:
             self.ignored[kind] += 1

@@ -42,6 +42,8 @@ GUST_ARROW_M_PER_M_S = 2.0
 #: gust sampling grid around the aircraft: points along track x across track
 GUST_GRID = (13, 5)
 TIMELINE = "sim_time"
+#: points of the flight path drawn at once (the last ones: 30 s at the default 10 Hz display rate)
+PATH_POINTS = 300
 #: the 3D view's eye at the start [NED, m]: behind, to the left of and above the aircraft, which it follows
 EYE_NED = (-30.0, -35.0, -18.0)
 VIEWER_PORT = 9876
@@ -224,6 +226,7 @@ class RerunLogger:
         rot, origin = sim.pose()
         log("world/aircraft", rr.Transform3D(translation=origin, mat3x3=rot))
         self.path.append(origin)
+        del self.path[:-PATH_POINTS]  # a trail of bounded size: a long flight's recording grows linearly
         log("world/path", rr.LineStrips3D([np.asarray(self.path)], colors=[(200, 60, 60)], radii=0.05))
         # all wings in one entity per kind (one log call each: the display frame's cost)
         les, tes = zip(*geo["wings"].values())
@@ -265,9 +268,13 @@ class RerunLogger:
                     log(f"world/aircraft/{key}/{name}", rr.LineStrips3D([line], colors=[_BODY], radii=0.06))
         if self.gust is not None:
             pts = self._gust_points(rot, origin)
-            vel = np.asarray(self.gust.field.velocity(t, pts), float)
-            log("world/gust", rr.Arrows3D(origins=pts, vectors=GUST_ARROW_M_PER_M_S * vel, colors=[(40, 170, 200)],
-                                          radii=0.04))
+            try:
+                vel = np.asarray(self.gust.field.velocity(t, pts), float)
+            except ValueError:  # e.g. a turbulence field sampled beyond its generated extent: no arrows now
+                vel = None
+            if vel is not None:
+                log("world/gust", rr.Arrows3D(origins=pts, vectors=GUST_ARROW_M_PER_M_S * vel,
+                                              colors=[(40, 170, 200)], radii=0.04))
         self.frames += 1
         self.next_frame = self.frames * self.display_dt
 
