@@ -568,3 +568,53 @@ def test_a_run_without_telemetry_imports_neither_sdk():
             "print(len(obs), sorted(m for m in sys.modules if m.split('.')[0] in ('rerun', 'pymavlink')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["0", "[]"]
+
+
+def test_mavlink_obeys_only_its_ground_station_and_bounds_a_flood():
+    """udpin: the sender of a GCS heartbeat becomes the peer; a third party's pilot input and commands are
+    ignored (counted as other_sender) and do not redirect the stream; a flood of datagrams costs at most
+    MAX_MESSAGES handled messages per poll (the rest wait or are dropped: counted, never stalling)."""
+    from pymavlink.dialects.v20 import common
+
+    from flexflight.telemetry import mavlink_link as ml
+
+    port = _free_udp_port()
+    link = ml.MavlinkLink(f"udpin:127.0.0.1:{port}", pilot=True)
+    gcs, intruder = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    try:
+        for s in (gcs, intruder):
+            s.bind(("127.0.0.1", 0))
+        mav_gcs = common.MAVLink(None, srcSystem=255, srcComponent=190)
+        mav_bad = common.MAVLink(None, srcSystem=254, srcComponent=190)
+        gcs.sendto(mav_gcs.heartbeat_encode(6, 8, 0, 0, 4).pack(mav_gcs), ("127.0.0.1", port))
+        time.sleep(0.05)
+        link.poll()
+        assert link.peer == gcs.getsockname()
+        # the intruder: a non-GCS heartbeat, pilot input and a stream request
+        for msg in (mav_bad.heartbeat_encode(1, 8, 0, 0, 4), mav_bad.manual_control_encode(1, 1000, 1000, 0, 500, 0),
+                    mav_bad.request_data_stream_encode(1, 1, 10, 50, 1)):
+            intruder.sendto(msg.pack(mav_bad), ("127.0.0.1", port))
+        time.sleep(0.05)
+        link.poll()
+        assert link.peer == gcs.getsockname() and not link.stick
+        assert link.ignored["other_sender"] == 3
+        # the ground station's own pilot input is obeyed
+        gcs.sendto(mav_gcs.manual_control_encode(1, 500, 0, 0, 500, 0).pack(mav_gcs), ("127.0.0.1", port))
+        time.sleep(0.05)
+        link.poll()
+        assert link.stick.get("elevator") == pytest.approx(0.5)
+        # a flood: many messages per datagram, many datagrams
+        frame = mav_gcs.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav_gcs)
+        burst = frame * (ml.MAX_DATAGRAM // len(frame))
+        for _ in range(200):
+            gcs.sendto(burst, ("127.0.0.1", port))
+        time.sleep(0.1)
+        before = sum(link.received.values())
+        t0 = time.perf_counter()
+        link.poll()
+        assert sum(link.received.values()) - before <= ml.MAX_MESSAGES
+        assert link.ignored["over_budget"] > 0 and time.perf_counter() - t0 < 1.0
+    finally:
+        gcs.close()
+        intruder.close()
+        link.sock.close()
