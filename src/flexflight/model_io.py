@@ -129,6 +129,12 @@ def load_model(path) -> Model:
     or unreadable file (key ``<file>``), a TOML syntax error (key ``<toml>``) or
     any schema violation.
     """
+    return model_from_dict(read_toml(path), str(path))
+
+
+def read_toml(path) -> dict:
+    """The TOML document at ``path`` (model, aircraft, scenario, sweep files): one InputError naming
+    the file for a missing or unreadable file (key ``<file>``) or bad TOML or UTF-8 (key ``<toml>``)."""
     source = str(path)
     try:
         with open(path, "rb") as fh:
@@ -136,12 +142,11 @@ def load_model(path) -> Model:
     except OSError as exc:
         raise InputError(source, "<file>", "a readable TOML file", exc.strerror or str(exc)) from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise InputError(source, "<toml>", "a UTF-8 encoded TOML document", str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(source, "<toml>", "valid TOML syntax", str(exc)) from None
-    return model_from_dict(data, source)
 
 
 def model_from_dict(data: dict, source: str) -> Model:

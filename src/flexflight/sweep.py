@@ -38,6 +38,7 @@ import numpy as np
 from flexflight import __version__
 from flexflight.errors import FlexflightError, InputError, NotConvergedError, StructuralFailureError
 from flexflight.flight.scenario import Scenario, scenario_from_dict
+from flexflight.model_io import read_toml
 
 _TOP = ("title", "description", "scenario", "remove", "set", "vary", "output")
 _OUTPUT = ("histories", "envelope", "envelope_x")
@@ -233,12 +234,7 @@ def load_sweep(path) -> Sweep:
     """Parse a sweep file and build every case's scenario (so every case is checked before any runs)."""
     path = Path(path)
     src = str(path)
-    if not path.is_file():
-        raise InputError(src, "<file>", "an existing sweep file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "<toml>", f"valid TOML ({exc})") from None
+    data = read_toml(path)
     r = _SweepReader(src)
     for k in data:
         if k not in _TOP:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
 from flexflight.flight import units
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
-from flexflight.model_io import TableReader, load_model
+from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
 
 _TOP = ("title", "description", "reference", "wing", "surfaces", "masses", "bodies", "propulsion", "controls",
@@ -381,10 +380,7 @@ def load_aircraft(path) -> Aircraft:
     """Read ``aircraft.toml`` (strict: unknown keys and bad values are one InputError naming the key)."""
     path = Path(path)
     src = str(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "<toml>", f"valid TOML ({exc})") from None
+    data = read_toml(path)
     r = TableReader(src)
     data = r.table(data, "<toml>")
     r.keys(data, "", _TOP)

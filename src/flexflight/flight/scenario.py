@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from flexflight.errors import InputError
-from flexflight.model_io import TableReader
+from flexflight.model_io import TableReader, read_toml
 
 _TOP = ("title", "description", "aircraft", "flight", "gust", "inputs", "run", "jsbsim")
 _PROPERTY = re.compile(r"^[a-z][a-z0-9_\-]*(/[A-Za-z0-9_\-\[\]]+)+$")
@@ -90,14 +88,7 @@ def _aircraft_path(name: str, base: Path) -> Path | None:
 
 def load_scenario(path) -> Scenario:
     path = Path(path)
-    src = str(path)
-    if not path.is_file():
-        raise InputError(src, "<file>", "an existing scenario file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(src, "<toml>", f"valid TOML ({exc})") from None
-    return scenario_from_dict(data, src, path.parent)
+    return scenario_from_dict(read_toml(path), str(path), path.parent)
 
 
 def scenario_from_dict(data: dict, source: str, base_dir) -> Scenario:
