@@ -421,6 +421,20 @@ class _GroundStation(threading.Thread):
                     pass
 
 
+def _piloted_run(capsys, baseline, tmp_path, port, traffic):
+    """The baseline scenario with the pilot enabled, listening on ``port``, while a ground station
+    thread sends ``traffic``; the history goes to tmp_path/h.csv. Returns (status, stdout, stderr, the
+    ground station)."""
+    gcs = _GroundStation(port, traffic)
+    gcs.start()
+    try:
+        return (*_run(capsys, baseline[0], "--out", tmp_path / "h.csv", "--mavlink", f"udpin:127.0.0.1:{port}",
+                      "--pilot"), gcs)
+    finally:
+        gcs.stop.set()
+        gcs.join(10)
+
+
 def _hostile(mav, rng):
     m = mav  # encoder of the ground station (system 255)
 
@@ -469,15 +483,7 @@ def test_mavlink_survives_a_hostile_ground_station(tmp_path, capsys, baseline):
     status, _, err = _run(capsys, baseline[0], "--out", tmp_path / "quiet.csv", "--mavlink",
                           f"udpin:127.0.0.1:{_free_udp_port()}", "--pilot")
     assert status == 0, err
-    port = _free_udp_port()
-    gcs = _GroundStation(port, _hostile)
-    gcs.start()
-    try:
-        status, out, err = _run(capsys, baseline[0], "--out", tmp_path / "h.csv", "--mavlink",
-                                f"udpin:127.0.0.1:{port}", "--pilot")
-    finally:
-        gcs.stop.set()
-        gcs.join(10)
+    status, out, err, gcs = _piloted_run(capsys, baseline, tmp_path, _free_udp_port(), _hostile)
     assert status == 0, err
     assert _history(tmp_path / "h.csv") == _history(tmp_path / "quiet.csv")
     link = json.loads(out)["telemetry"]["mavlink"]
@@ -514,14 +520,7 @@ def test_pilot_in_the_loop_moves_the_elevator(tmp_path, capsys, baseline):
         return [mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav), mav.manual_control_encode(1, 200, 0, 500, 0, 0)
                 .pack(mav)]
 
-    gcs = _GroundStation(port, stick)
-    gcs.start()
-    try:
-        status, out, err = _run(capsys, baseline[0], "--out", tmp_path / "h.csv", "--mavlink",
-                                f"udpin:127.0.0.1:{port}", "--pilot")
-    finally:
-        gcs.stop.set()
-        gcs.join(10)
+    status, out, err, _ = _piloted_run(capsys, baseline, tmp_path, port, stick)
     assert status == 0, err
     limit = load_aircraft(load_scenario(baseline[0]).aircraft_path).control_limits["elevator"]
     trim = _columns(baseline[1])["elevator"]
