@@ -37,7 +37,7 @@ def _clamped(fus):
 
 
 def _kinematics(fus, gravity, accel=(0.0, 0.0, 0.0), alpha=(0.0, 0.0, 0.0), omega=(0.0, 0.0, 0.0)):
-    """Body motion with the reference point's acceleration ``accel``: specific force accel - gravity."""
+    """Body motion with the attach point's acceleration ``accel``: specific force accel - gravity there."""
     fus.set_kinematics(np.array([-10.0, 0.0, 0.0]), np.asarray(omega, float), np.zeros(3),
                        np.asarray(accel, float) - np.asarray(gravity, float), np.asarray(alpha, float))
 
@@ -74,9 +74,8 @@ def test_static_response_to_body_motion(ttail, gravity, accel, alpha, omega):
     _kinematics(fus, gravity, accel, alpha, omega)
     fus.eta = np.linalg.solve(np.diag(fus.omega ** 2), fus.modal_force(fus.eta, fus.eta_dot, 0.0))
     free, _, k = _clamped(fus)
-    r0 = fus.attach - fus.ref
     r = fus.x0 - fus.attach
-    a_o = np.asarray(accel) + np.cross(alpha, r0) + np.cross(omega, np.cross(omega, r0))
+    a_o = np.asarray(accel, float)  # the attach point's
     acc = np.zeros((len(r), 6))
     acc[:, :3] = a_o + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)) - np.asarray(gravity)
     acc[:, 3:] = alpha  # the sections' rotary inertia sees the angular acceleration

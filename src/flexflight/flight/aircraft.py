@@ -269,27 +269,30 @@ class RigidAero:
             self.parts = [(StripAero.concatenate([p[0] for p in self.parts]),
                            np.concatenate([p[1] for p in self.parts]), np.concatenate([p[2] for p in self.parts]))]
 
-    def tail_correction(self, v_ref, v_ref_tables, omega, wind, controls, gust, t):
-        """What JSBSim's tables miss on these rigid strips: their loads in the actual motion with the
-        gust (``gust`` may be None) minus their loads at the tables' velocity without it (JSBSim turns
-        the aircraft about the undeformed CG). (0, 0) at once when the two motions agree and no strip
-        is in the gust."""
-        in_gust = gust is not None and any(
+    def tail_correction(self, v_ref, v_ref_tables, omega, wind, controls, gust, t, *, deformation=None):
+        """What JSBSim's tables miss on these strips: their loads in the actual motion with the gust
+        (``gust`` may be None), deformed by ``deformation`` if given (see :meth:`loads`), minus their
+        undeformed loads at the tables' velocity without it (JSBSim turns the aircraft about the
+        undeformed CG). (0, 0) at once when nothing differs: undeformed, the two motions alike, no
+        strip in the gust."""
+        use_gust = gust is not None and (deformation is not None or any(
             np.any(np.asarray(gust.velocity(t, pos + np.einsum("nij,nj->ni", fr, st.r_le))) != 0)
-            for st, fr, pos in self.parts)
-        if not in_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
+            for st, fr, pos in self.parts))
+        if deformation is None and not use_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
             return np.zeros(3), np.zeros(3)
-        # one batched evaluation: column 0 the actual motion with the gust, column 1 the tables' (a uniform
-        # velocity offset, carried as a rigid "deformation" velocity) without it
+        # one batched evaluation: column 0 the actual (deformed) motion with the gust, column 1 the tables'
+        # (a uniform velocity offset, carried as a rigid "deformation" velocity) without it
         dv = np.asarray(v_ref_tables, float) - np.asarray(v_ref, float)
-        deformation = []
-        for _, _, pos in self.parts:
+        batch = []
+        for k, (_, _, pos) in enumerate(self.parts):
             d = np.zeros((2, len(pos), 12))
+            if deformation is not None:
+                d[0] = deformation[k]
             d[1, :, 6:9] = dv
-            deformation.append(d)
+            batch.append(d)
         force, moment = np.zeros(3), np.zeros(3)
-        for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust if in_gust else None, t=t,
-                                          deformation=deformation, gust_on=np.array([1.0, 0.0])):
+        for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust if use_gust else None, t=t,
+                                          deformation=batch, gust_on=np.array([1.0, 0.0])):
             fm = f.sum(axis=1)
             mm = (cross(pos - self.ref, f) + m).sum(axis=1)
             force += fm[0] - fm[1]

@@ -181,16 +181,14 @@ class ModalFuselage:
                                                             eigvals_only=True), 0.0, None)) / (2 * np.pi)
         self._newton = None
 
-    def set_kinematics(self, v_ref, omega, wind, specific_force_ref, alpha, *, v_ref_tables=None):
+    def set_kinematics(self, v_ref, omega, wind, specific_force, alpha, *, v_ref_tables=None):
         """The body motion over the coming step (structural axes): the reference point's velocity, the
-        angular velocity, the air velocity, the specific force at the reference point (inertial
-        acceleration minus gravitation, what JSBSim's forces give) and the angular acceleration.
+        angular velocity, the air velocity, the specific force at the attach point (acceleration minus
+        gravity, :meth:`FlightState.struct_specific_force`) and the angular acceleration.
         ``v_ref_tables``: the reference point's velocity as JSBSim's tables take it (for the rigid
         tail's loads it applies; default ``v_ref``)."""
-        r = self.attach - self.ref
-        f_b = specific_force_ref + cross(alpha, r) + cross(omega, cross(omega, r))
         w2 = np.outer(omega, omega) - (omega @ omega) * np.eye(3)
-        base = np.concatenate([f_b, alpha])
+        base = np.concatenate([specific_force, alpha])
         self._kin = (v_ref, omega, wind, base, np.einsum("mjk,jk->m", self._centripetal, w2),
                      v_ref if v_ref_tables is None else v_ref_tables)
 
@@ -343,19 +341,11 @@ class ModalFuselage:
         deformed tail's loads at the step's mid-point state with our gust at ``t`` (the mid-point time),
         minus the rigid tail's without it at the tables' velocity (what JSBSim's tables apply), plus the
         elastic reaction :attr:`wrench` on the body."""
-        em, vm = self._mid
-        eta = np.stack([em, np.zeros(self.n_modes)])
-        eta_dot = np.stack([vm, np.zeros(self.n_modes)])
-        flex = self._strip_loads(eta, eta_dot, t, gust_on=np.array([1.0, 0.0]))
         v_ref, omega, wind = self._kin[:3]
-        rigid = self.tail.strip_loads(self._kin[5], omega, wind, self.controls)
-        force, moment = np.zeros(3), np.zeros(3)
-        for (f, m, pos), (fr, mr, pr) in zip(flex, rigid):
-            force += f[0].sum(axis=0) - fr.sum(axis=0)
-            moment += (cross(pos[0] - self.ref, f[0]) + m[0]).sum(axis=0) - (cross(pr - self.ref, fr) + mr).sum(axis=0)
-        force += self.wrench[:3]
-        moment += self.wrench[3:] + cross(self.attach - self.ref, self.wrench[:3])
-        return force, moment
+        force, moment = self.tail.tail_correction(v_ref, self._kin[5], omega, wind, self.controls, self.gust, t,
+                                                  deformation=self._deformation(*self._mid))
+        return (force + self.wrench[:3],
+                moment + self.wrench[3:] + cross(self.attach - self.ref, self.wrench[:3]))
 
     def point_displacements(self) -> dict:
         """Displacement [m] of each named point of the fuselage model (structural axes)."""

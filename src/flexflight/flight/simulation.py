@@ -130,15 +130,19 @@ class FlightSimulation:
             le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
             te = pos + np.einsum("nij,nj->ni", frames, st.r_le + st.chord[:, None] * st.c)
             wings[w.name] = (le, te)
-        if not self.wings:  # rigid aircraft: the undeformed wings
-            for name, wm in self.aircraft.wing_models():
-                beam = IBeamSystem(wm)
-                st = StripAero(beam, wm.aero, density=self.density, unsteady="quasi_steady")
-                frames = beam.node_frame0[st.nodes]
-                pos = self.aircraft.wing_root + beam.x0[st.nodes] - beam.x0[beam.root]
-                le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
-                wings[name] = (le, le + np.einsum("nij,nj->ni", frames, st.chord[:, None] * st.c))
-                lift[name] = np.zeros(st.na)
+        if not self.wings:  # rigid aircraft: the undeformed wings, built once
+            if getattr(self, "_rigid_wing_lines", None) is None:
+                self._rigid_wing_lines = {}
+                for name, wm in self.aircraft.wing_models():
+                    beam = IBeamSystem(wm)
+                    st = StripAero(beam, wm.aero, density=self.density, unsteady="quasi_steady")
+                    frames = beam.node_frame0[st.nodes]
+                    pos = self.aircraft.wing_root + beam.x0[st.nodes] - beam.x0[beam.root]
+                    le = pos + np.einsum("nij,nj->ni", frames, st.r_le)
+                    self._rigid_wing_lines[name] = (le, le + np.einsum("nij,nj->ni", frames, st.chord[:, None] * st.c))
+            for name, lines in self._rigid_wing_lines.items():
+                wings[name] = lines
+                lift[name] = np.zeros(len(lines[0]))
         surfaces = {}
         for surf in self.aircraft.surfaces:
             halves = [(surf.root, surf.tip)]
@@ -298,41 +302,23 @@ class FlightSimulation:
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
-            # the tail's corrections at every JSBSim step, at its mid-point: the flexible fuselage steps with
-            # JSBSim (its modes coupled with the body are fast); the rigid tail's gust increment follows it
-            fus_f, fus_m, fus_its = np.zeros(3), np.zeros(3), 0
             controls = surface_controls(ctrl)
-            if fus is not None:
-                fus.controls = controls
-            # a rigid aircraft: its gust increment once per step, at the mid-point (JSBSim runs alone between)
-            tail_each_step = fus is not None or bool(self.wings)
-            if not tail_each_step:
-                self._pose_gust(st, 0.5 * self.dt)
-                fus_f, fus_m = self.rigid_gust.tail_correction(v_ref, v_tab, omega, wind, controls, self.gust,
-                                                               t + 0.5 * self.dt)
+            # the tail's corrections at every JSBSim step, at its mid-point: the flexible fuselage steps with
+            # JSBSim (its modes coupled with the body are fast), the rigid tail's correction follows it; a
+            # rigid aircraft's gust increment once per step (JSBSim runs alone between)
+            every_step = fus is not None or bool(self.wings)
+            if not every_step:
+                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
                 self.jsb.set_correction(force + fus_f, moment + fus_m)
                 self.jsb.apply()
             for j in range(self.substeps):
-                if not tail_each_step:
-                    v_ned = self.jsb.v_ned()
-                    self.jsb.fdm.run()
-                    self.position_ned = self.position_ned + v_ned * self.jsb.dt
-                    continue
-                st_j = st if j == 0 else self.jsb.state()
-                h, t_j = self.jsb.dt, t + j * self.jsb.dt
-                v_j, w_j, wind_j, _ = st_j.struct_kinematics(self.aircraft.reference_point, ahead=0.5 * h)
-                v_tab_j = self._table_velocity(st_j, 0.5 * h)
-                self._pose_gust(st_j, 0.5 * h)
-                if fus is not None:
-                    fus.set_kinematics(v_j, w_j, wind_j, *st_j.struct_specific_force(self.aircraft.reference_point),
-                                       v_ref_tables=v_tab_j)
-                    fus_its = max(fus_its, fus.step(t_j, h))
-                    fus_f, fus_m = fus.correction(t_j + 0.5 * h)
-                else:
-                    fus_f, fus_m = self.rigid_gust.tail_correction(v_j, v_tab_j, w_j, wind_j, controls, self.gust,
-                                                                   t_j + 0.5 * h)
-                self.jsb.set_correction(force + fus_f, moment + fus_m)
-                self.jsb.apply()  # acting in this JSBSim step, not the next
+                if every_step:
+                    t_j = t + j * self.jsb.dt
+                    fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
+                                                                self.jsb.dt, controls)
+                    fus_its = its_j if j == 0 else max(fus_its, its_j)
+                    self.jsb.set_correction(force + fus_f, moment + fus_m)
+                    self.jsb.apply()  # acting in this JSBSim step, not the next
                 v_ned = self.jsb.v_ned()
                 self.jsb.fdm.run()
                 self.position_ned = self.position_ned + v_ned * self.jsb.dt
@@ -361,6 +347,22 @@ class FlightSimulation:
             if stop is not None and stop():
                 break
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
+
+    def _tail_correction(self, st, t, h, controls):
+        """(force, moment, fuselage Newton iterations) for JSBSim's step [t, t + h] from state ``st``, taken
+        at its mid-point: the flexible fuselage stepped over it and its correction, or the rigid tail's
+        (rigid surfaces, and the wings when they are rigid too)."""
+        ref = self.aircraft.reference_point
+        v, w, wind, _ = st.struct_kinematics(ref, ahead=0.5 * h)
+        v_tab = self._table_velocity(st, 0.5 * h)
+        self._pose_gust(st, 0.5 * h)
+        fus = self.fuselage
+        if fus is None:
+            return (*self.rigid_gust.tail_correction(v, v_tab, w, wind, controls, self.gust, t + 0.5 * h), 0)
+        fus.controls = controls
+        fus.set_kinematics(v, w, wind, *st.struct_specific_force(fus.attach), v_ref_tables=v_tab)
+        its = fus.step(t, h)
+        return (*fus.correction(t + 0.5 * h), its)
 
     def _record(self, t, st, ctrl, wing_out, force, moment):
         rec = {"t": t, "north": self.position_ned[0], "east": self.position_ned[1], "altitude": st.altitude,
