@@ -76,7 +76,6 @@ class ModalFuselage:
         self.point_nodes = dict(system.mesh.point_nodes)
         self.node = node = self.point_nodes[spec.attach]
         self.attach = x0[node]
-        self.connectivity = system.mesh.connectivity
         self.member_nodes = {}
         for im, member in enumerate(spec.model.members):
             conn = system.mesh.connectivity[system.mesh.element_member == im]
@@ -119,7 +118,6 @@ class ModalFuselage:
         self.phi = t_e @ vec[:, order]
         self.omega = np.sqrt(np.clip(lam[order], 0.0, None))
         self.frequencies_hz = self.omega / (2 * np.pi)
-        self.n_fixed_interface_modes = spec.modes
         self.coupling = self.phi.T @ mmat @ t_b  # L_b (m, 6)
         # the body's own centripetal field omega x (omega x (x - x_a)) = W (x - x_a), W = omega omega^T - |omega|^2 I:
         # its modal load -Phi^T M c is linear in W's nine entries
