@@ -119,8 +119,8 @@ def test_stiff_wings_reproduce_plain_jsbsim(aircraft):
 
 def test_flexible_trim_stays_trimmed(aircraft):
     """No gust, no input: from the flexible trim the aircraft keeps its angle of attack, altitude and
-    wing deflection (drift limits: 1e-3 rad, 0.1 m, 1 cm over 2 s -- the explicit exchange and the
-    first step's finite-difference relative acceleration are the only sources)."""
+    wing deflection (drift limits: 1e-3 rad, 0.1 m, 1 cm over 2 s -- the explicit parts of the exchange
+    are the only sources)."""
     sim = FlightSimulation(aircraft, altitude=20000.0, flexible=True, jsbsim_dt=1 / 60, substeps=1)
     tr = sim.trim(25.0, x0=[0.154, -0.107, 0.038])
     assert tr.flexible and tr.residual < 1e-6

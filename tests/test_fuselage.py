@@ -177,7 +177,9 @@ def test_stiff_fuselage_converges_to_the_rigid_tail_run(ttail):
     for label, ac in ((1e3, stiffened(1e3)), (1e4, stiffened(1e4)), ("rigid", dataclasses.replace(ttail, fuselage=None))):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # a stiff fuselage's modes are far above JSBSim's rate: quasi-static
-            sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust)
+            # mean-axes wings throughout: the comparison is the fuselage's alone (a flexible fuselage's
+            # aircraft flies them, docs/flight.md)
+            sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust, inertial_coupling=False)
         assert (sim.fuselage is None) == (label == "rigid")
         trim = sim.trim(sc.speed)
         recs = []

@@ -41,7 +41,6 @@ import numpy as np
 from flexflight.aero.strip import StripAero, resultant
 from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.aeroelastic import equilibrium
-from flexflight.analysis.dynamics import MidpointStepper
 from flexflight.beams.tree import NS
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, Aircraft, RigidAero, write_jsbsim_root)
@@ -238,8 +237,7 @@ def mirror_outputs(out: dict) -> dict:
     axial = -_S
     return {**out, "positions": out["positions"] @ _S, "frames": _S @ out["frames"] @ np.diag([1.0, 1.0, -1.0]),
             "aero": (_S @ out["aero"][0], axial @ out["aero"][1]),
-            "inertial": (_S @ out["inertial"][0], axial @ out["inertial"][1]),
-            "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
+            "air": (_S @ out["air"][0], axial @ out["air"][1]), "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
             "root_bending": axial @ out["root_bending"], "lift": out["lift"] @ _S, "mirrored": True}
 
 
@@ -258,7 +256,6 @@ class FlexibleWing:
         self.beam = self.system.beam
         self.beam.gravity = np.zeros(3)
         self.beam.has_dead = True
-        self.masses = self.beam.node_mass[:, 0, 0].copy()
         x0 = self.beam.x0 - self.beam.x0[self.beam.root]
         self._tip = int(np.argmax(np.linalg.norm(x0, axis=1)))  # the node farthest from the root
         self._tip0 = self.root + x0[self._tip]
@@ -266,9 +263,22 @@ class FlexibleWing:
         st = StripAero(self.beam, model.aero, density=density, unsteady="quasi_steady")
         self._rigid = RigidAero.from_parts(self.ref, [(st, self.beam.node_frame0[st.nodes], self.root
                                                        + self.beam.x0[st.nodes] - self.beam.x0[self.beam.root])])
+        # the free nodes' lumped masses (6x6, local), point masses and undeformed rotary inertia (structural
+        # axes): what JSBSim's rigid body carries of them (flexflight.flight.wingbody)
+        fn = self.beam.free_nodes
+        node_mass = self.beam.node_mass[fn]
+        self.free_masses = node_mass[:, 0, 0].copy()
+        c0 = self.beam.node_frame0[fn]
+        self.free_rotary0 = np.einsum("nij,njk,nlk->il", c0, node_mass[:, 3:, 3:], c0)
+        self.free_mass = node_mass
+        # the strips' apparent mass at the free nodes (local, 6x6): its force -M_a dV/dt is inside E, not in
+        # the strips' loads
+        self.free_added = np.zeros_like(node_mass)
+        st = self.system.strip
+        slot = self.beam.node_slot[st.nodes]
+        for k in np.nonzero(slot >= 0)[0]:
+            self.free_added[slot[k]] = st.added_mass[k]
         self.y = None
-        self._stepper = MidpointStepper(self.system, tol=1e-8, max_iterations=20, contraction=0.2)
-        self._v_rel = None
         self.controls = {}
 
     def _drive(self, v_ref, omega, wind, gravity):
@@ -277,6 +287,32 @@ class FlexibleWing:
         beam.root_override = (self.root.copy(), beam.node_frame0[beam.root].copy(), v_root, omega.copy())
         beam.gravity = gravity
         self.system.wind = wind
+
+    def drive_root(self, v_root, omega, wind, gravity):
+        """Drive the root with velocity ``v_root`` and the body rates (structural axes), held over a step."""
+        self._drive(v_root + cross(omega, self.ref - self.root), omega, wind, gravity)
+
+    def shift_velocity(self, dv_ref, domega, frames, pos):
+        """Add the rigid-body velocity field (dv_ref at the reference point, domega) to every free node's
+        velocities (local components; ``frames`` and ``pos`` of the current shape)."""
+        beam = self.beam
+        fn = beam.free_nodes
+        dv = dv_ref + cross(np.broadcast_to(domega, (len(fn), 3)), pos[fn] - self.ref)
+        v6 = self.y[: beam.n_v].reshape(-1, NS)
+        ct = np.swapaxes(frames[fn], 1, 2)
+        v6[:, :3] += np.einsum("nij,nj->ni", ct, dv)
+        v6[:, 3:] += np.einsum("nij,j->ni", ct, domega)
+
+    def node_momenta(self, y):
+        """(p, h, positions, frames): the free nodes' absolute linear and angular momentum (nf, 3) from the
+        state (their lumped masses times {V; Ω}, turned to structural axes), and every node's position and
+        frame (structural axes) from the strains."""
+        beam = self.beam
+        x = y[: beam.n_state]
+        frames, pos = beam.kinematics(x, beam.node_frame0[beam.root], self.root)
+        mom = np.einsum("nij,nj->ni", self.free_mass, x[: beam.n_v].reshape(-1, NS))
+        c = frames[beam.free_nodes]
+        return np.einsum("nij,nj->ni", c, mom[:, :3]), np.einsum("nij,nj->ni", c, mom[:, 3:]), pos, frames
 
     def trim_state(self, v_ref, wind, gravity, y0=None):
         """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""
@@ -293,46 +329,40 @@ class FlexibleWing:
         y[: self.beam.n_v] = np.concatenate([vn[fn], np.zeros((len(fn), 3))], axis=1).ravel()
         self._drive(v_ref, np.zeros(3), wind, gravity)
         self.y = y
-        self._v_rel = None
         return eq.y
 
-    def step(self, t, dt, v_ref, omega, wind, gravity):
-        """One implicit mid-point step of structure and aerodynamics with the root motion held over it."""
-        self._drive(v_ref, omega, wind, gravity)
-        y_new, it = self._stepper.step(self.y, t, dt, what=f"{self.name}: structural step")
-        self.y = y_new
-        return it
-
-    def outputs(self, t, v_ref, omega, wind, dt, v_ref_tables=None):
-        """Deformed node positions, and the correction force and moment about the reference point
-        (structural axes): flexible minus rigid aerodynamics, plus the relative-motion inertia.
-
-        ``v_ref_tables``: the reference point's velocity as JSBSim's tables take it (CG velocity
-        plus omega x (ref - undeformed CG)); the rigid loads subtracted are evaluated with it."""
+    def _air_loads(self, y, t, wind):
+        """(frames, positions, strip loads, strip forces, force, moment about the reference point) of the
+        flexible wing's air loads in state ``y`` at time ``t``, structural axes (the gust field as posed)."""
         beam, st, sysm = self.beam, self.system.strip, self.system
-        x, z = sysm.split(self.y)
+        x, z = sysm.split(y)
         frames, pos = beam.kinematics(x, beam.node_frame0[beam.root], self.root)
         vn, _ = beam._split(x)
         vn[beam.root] = beam.root_velocity(t)[0]
         a_loc, g_loc, _ = st.local_flow(frames[st.nodes], pos[st.nodes], wind, sysm.gust, t)
         loads, _ = st.evaluate(vn[st.nodes], a_loc, g_loc, z, sysm.controls)
-        f, force, moment = resultant(frames[st.nodes], pos[st.nodes], loads, self.ref)
-        fr, mr = self._rigid.loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind, sysm.controls)
-        # relative motion of the node masses in the body frame, from the deformed positions (the output
-        # equation of the strains: no rigid-body motion in them, so a lag of the root's motion behind
-        # the body's cannot show up as a relative acceleration)
-        rr = pos - self.ref
-        if self._v_rel is None:
-            v_rel = np.zeros_like(pos)
-            a_rel = np.zeros_like(pos)
-        else:
-            v_rel = (pos - self._pos) / dt
-            a_rel = (v_rel - self._v_rel) / dt
-        self._pos, self._v_rel = pos, v_rel
-        acc = a_rel + 2.0 * cross(np.broadcast_to(omega, v_rel.shape), v_rel)
-        f_in = -(self.masses[:, None] * acc)
+        return (frames, pos, loads, *resultant(frames[st.nodes], pos[st.nodes], loads, self.ref))
+
+    def air_loads(self, y, t, wind):
+        """Force and moment about the reference point of the flexible wing's air loads in state ``y``."""
+        return self._air_loads(y, t, wind)[4:]
+
+    def rigid_loads(self, v_ref_tables, omega, wind):
+        """Force and moment about the reference point of the undeformed wing's quasi-steady air loads in the
+        rigid motion (v_ref_tables, omega): what JSBSim's tables apply for it."""
+        return self._rigid.loads(v_ref_tables, omega, wind, self.system.controls)
+
+    def outputs(self, t, v_ref, omega, wind, v_ref_tables=None):
+        """Deformed node positions, and the aerodynamic correction force and moment about the reference
+        point (structural axes): flexible minus rigid aerodynamics.
+
+        ``v_ref_tables``: the reference point's velocity as JSBSim's tables take it (CG velocity
+        plus omega x (ref - undeformed CG)); the rigid loads subtracted are evaluated with it."""
+        beam, sysm = self.beam, self.system
+        x = sysm.split(self.y)[0]
+        frames, pos, loads, f, force, moment = self._air_loads(self.y, t, wind)
+        fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
         aero_corr = (force - fr, moment - mr)
-        inertial = (f_in.sum(axis=0), cross(rr, f_in).sum(axis=0))
         tip = pos[self._tip]
         tip_disp = tip - self._tip0
         # the moment the wing puts on its root (its root node's balance, rotated to structural axes);
@@ -343,6 +373,6 @@ class FlexibleWing:
         root_m = m_root - (m_root @ span) * span
         bending = np.concatenate([[np.linalg.norm(root_m)],
                                   np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
-        return {"positions": pos, "frames": frames, "aero": aero_corr, "inertial": inertial, "tip": tip, "tip_displacement": tip_disp,
+        return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip, "tip_displacement": tip_disp,
                 "root_bending": root_m, "lift": f, "max_bending_moment": float(bending.max()),
                 "max_bending_element": int(bending.argmax()) - 1}  # -1: the root

@@ -55,7 +55,7 @@ class Scenario:
     jsbsim_dt: float
     flexible: bool
     stiffness_scale: float
-    inertial_coupling: bool
+    inertial_coupling: bool | None  # None: coupled unless the aircraft has a flexible fuselage
     output: str | None
     title: str = ""
     jsbsim_properties: tuple[tuple[str, float], ...] = ()
@@ -148,7 +148,7 @@ def scenario_from_dict(data: dict, source: str, base_dir) -> Scenario:
                     duration=r.num(run, "run", "duration", default=10.0, above=0.0),
                     structure_dt=sdt, jsbsim_dt=jdt, flexible=r.flag(run, "run", "flexible", True),
                     stiffness_scale=r.num(run, "run", "stiffness_scale", default=1.0, above=0.0), output=output,
-                    inertial_coupling=r.flag(run, "run", "inertial_coupling", False),
+                    inertial_coupling=r.flag(run, "run", "inertial_coupling", None),
                     title=r.text(data, "", "title", ""))
 
 

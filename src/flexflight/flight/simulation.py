@@ -17,6 +17,7 @@ from flexflight.flight.aircraft import AERO_SCALE, Aircraft, RigidAero, surface_
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
+from flexflight.flight.wingbody import WingBodyStep
 
 
 
@@ -34,6 +35,9 @@ class Trim:
     tip_displacement: float  # right wing, vertical [m]
 
 
+#: JSBSim's integrator of the body's velocity (0 none, 1 rectangular Euler, 2 trapezoidal, 3 Adams-Bashforth 2, ...)
+TRANSLATIONAL_RATE_INTEGRATOR = "simulation/integrator/rate/translational"
+
 #: JSBSim (and flexible-fuselage) steps per period of the fuselage's first free elastic mode, at least
 #: (docs/flight.md: at 8 steps the T-tail's coupled body-fuselage response is wrong, at 24 it agrees with 48)
 STEPS_PER_PERIOD = 20
@@ -44,11 +48,11 @@ class FlightSimulation:
 
     ``flexible=False`` is the rigid aircraft: JSBSim alone plus the gust increment of the
     rigid strips. ``stiffness_scale`` multiplies the wing stiffness (1e4: a practically rigid
-    wing through the flexible path -- the coupling check). ``inertial_coupling`` feeds the wing
-    masses' relative-motion inertia (-sum m (a_rel + 2 omega x v_rel) and its moment) back to
-    JSBSim; off by default, because fed back one exchange late it destabilises the loosely coupled
-    scheme on the HALE (the wings are 31 % of the mass): the mean-axes approximation then holds
-    (docs/flight.md). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
+    wing through the flexible path -- the coupling check). ``inertial_coupling`` feeds the wings'
+    relative-motion inertia back to JSBSim (-sum m (a_rel + 2 omega x v_rel), its moment, J-dot omega and
+    the relative angular momentum), solved with the body inside the wing step
+    (:mod:`flexflight.flight.wingbody`); ``False`` is the mean-axes approximation; ``None`` (default)
+    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
     mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
     the left wing is then the mirror image of the right one and is not computed (the default
     gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
@@ -56,11 +60,23 @@ class FlightSimulation:
 
     def __init__(self, aircraft: Aircraft, *, altitude: float, gust=None, flexible: bool = True,
                  substeps: int = 3, jsbsim_dt: float = 1.0 / 120.0, stiffness_scale: float = 1.0,
-                 inertial_coupling: bool = False, symmetric: bool = False, aerodynamics: bool = True):
+                 inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True):
         self.aircraft = aircraft
-        self.inertial_coupling = inertial_coupling
+        has_fuselage = flexible and aircraft.fuselage is not None
+        if inertial_coupling is None:
+            inertial_coupling = not has_fuselage
+        elif inertial_coupling and has_fuselage:
+            warnings.warn(f"{aircraft.source}: the wings' inertial coupling with a flexible fuselage destabilises the "
+                          "body-fuselage mode (docs/flight.md, Limits); for study only", stacklevel=2)
+        self.inertial_coupling = bool(inertial_coupling) and flexible
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
         self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)
+        if self.inertial_coupling:
+            # the wings' wrench is held over each exchange and changes at the next: a multistep integrator
+            # (JSBSim's translational default, Adams-Bashforth 2) would integrate 1.5 W_n - 0.5 W_(n-1) in the
+            # first JSBSim step after an exchange, so the body's momentum would not take the wings' impulse.
+            # Rectangular Euler, JSBSim's default for the rotational rates already (docs/flight.md)
+            self.jsb.set(TRANSLATIONAL_RATE_INTEGRATOR, 1)
         self.jsb.initialise(altitude=altitude, speed=20.0, alpha=0.0)
         # aerodynamics=False: no air loads anywhere (JSBSim's tables scaled by 0, the strips at zero
         # density) -- the structural checks (free fall)
@@ -79,6 +95,9 @@ class FlightSimulation:
         self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
         if self.symmetric and not (symmetric_about_xz(gust) and aircraft.symmetric_about_xz()):
             raise ValueError("a symmetric run needs an aircraft and a gust field symmetric about the x-z plane")
+        # the computed wings stepped with the body's recoil (the mirrored one follows)
+        self.coupler = (WingBodyStep(self.wings[:1] if self.symmetric else self.wings, aircraft,
+                                     mirrored=self.symmetric, coupled=self.inertial_coupling) if self.wings else None)
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
@@ -163,6 +182,19 @@ class FlightSimulation:
             out["fuselage"] = self.fuselage.lines()
         return out
 
+    def momentum(self):
+        """(linear momentum [N s], angular momentum about the CG [N m s]) of the aircraft, earth (NED)
+        axes, Earth-relative velocities: JSBSim's rigid body (m v_cg, J ω) plus the wings' relative
+        momentum (:mod:`flexflight.flight.wingbody`). A flexible fuselage's elastic momentum is not in it."""
+        st = self.jsb.state()
+        s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
+        if self.coupler is not None:
+            p, h = self.coupler.momentum(s, st.cg_struct)
+        else:
+            mass, _, inertia = self.aircraft.total_mass_properties()
+            p, h = mass * s[:3], inertia @ s[3:]
+        return st.rot_se @ p, st.rot_se @ h
+
     # ------------------------------------------------------------------ trim
     def trim(self, speed: float, *, flexible: bool | None = None, x0=None) -> Trim:
         """Level flight at ``speed``: angle of attack, elevator and throttle with udot = wdot = qdot = 0.
@@ -202,7 +234,7 @@ class FlightSimulation:
         self.throttle = float(thr)
         tip = 0.0
         if flex and self.wings:
-            out = self.wings[0].outputs(0.0, *self._kin()[:3], self.dt)
+            out = self.wings[0].outputs(0.0, *self._kin()[:3])
             tip = float(out["tip_displacement"][2])
         self.trim_result = Trim(speed=speed, altitude=alt, alpha=float(alpha), elevator=float(elev),
                                 throttle=float(thr), flexible=flex, residual=res, evaluations=count[0],
@@ -231,8 +263,7 @@ class FlightSimulation:
             else:
                 w.system.controls = surface_controls(controls)
                 ys[k] = w.trim_state(v_ref, wind, gravity, y0=ys[k])
-                out = w.outputs(0.0, v_ref, omega, wind, self.dt, v_ref_tables=self._table_velocity(self.jsb.state()))
-                w._v_rel = None
+                out = w.outputs(0.0, v_ref, omega, wind, v_ref_tables=self._table_velocity(self.jsb.state()))
             outs.append(out)
             pos.append(out["positions"])
             force += out["aero"][0]
@@ -248,6 +279,8 @@ class FlightSimulation:
             moment += dm
         if pos:
             self.jsb.set_point_masses(np.concatenate(pos))
+        if self.coupler is not None:  # at rest in the body: no relative momentum, no wrench to take out
+            self.coupler.reset(np.concatenate([sum(o["air"][0] for o in outs), sum(o["air"][1] for o in outs)]))
         self.jsb.set_correction(force, moment)
         self.last_wing_outputs = outs  # the trimmed wings, for observers
 
@@ -259,9 +292,16 @@ class FlightSimulation:
         n = int(round(duration / self.dt))
         wall0 = time.perf_counter()
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
-        for w in self.wings:
-            w._v_rel = None
+        coupled = self.coupler is not None and self.coupler.coupled
+        last = None  # the correction of the last JSBSim step, less the rigid wings'
         for k in range(n):
+            if coupled and last is not None:
+                # JSBSim's accelerations at this instant, the body step's starting rates: the rigid wings taken
+                # out at this state (one JSBSim step old, their roll damping would act explicitly on the body
+                # less its wings, which is light in roll)
+                wr_f, wr_m = self._rigid_wings(self.jsb.state())
+                self.jsb.set_correction(last[0] - wr_f, last[1] - wr_m)
+                self.jsb.apply()
             st = self.jsb.state()
             # the wing steps over [t, t + dt] driven by the body motion at the step's mid-point: JSBSim's
             # velocities extrapolated half a step with its current rates
@@ -280,23 +320,34 @@ class FlightSimulation:
             positions, wing_out = [], []
             if self.symmetric and (ctrl.get("aileron", 0.0) != 0.0 or ctrl.get("rudder", 0.0) != 0.0):
                 raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
+            if self.wings:
+                # the computed wings over [t, t + dt], with the body's recoil when the inertia is coupled;
+                # driven at the step's mid-point, s_n + ds/2
+                self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
+                for w in self.wings:
+                    w.system.controls = surface_controls(ctrl)
+                s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
+                sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
+                v_end, w_end, cg_n, its = self.coupler.step(t, self.dt, s_n, sdot, wind, gravity)
+                self._pose_gust(st, self.dt)
+                if self.coupler.coupled:
+                    # the wings' relative-motion inertia, about cg_n: a force at the reference point plus a
+                    # couple; and their aerodynamic correction, solved with it
+                    wrench = self.coupler.wrench
+                    force += wrench[:3] + self.coupler.aero[:3]
+                    moment += (wrench[3:] + np.cross(cg_n - self.aircraft.reference_point, wrench[:3])
+                               + self.coupler.aero[3:])
             for k_w, w in enumerate(self.wings):
                 if k_w == 1 and self.symmetric:
                     out = mirror_outputs(wing_out[0])
                 else:
-                    w.system.controls = surface_controls(ctrl)
-                    self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
-                    its = w.step(t, self.dt, v_ref, omega, wind, gravity)
-                    self._pose_gust(st, self.dt)
-                    out = w.outputs(t + self.dt, v_end, w_end, wind, self.dt, v_ref_tables=v_tab)
+                    out = w.outputs(t + self.dt, v_end, w_end, wind, v_ref_tables=v_tab)
                     out["iterations"] = its
                 wing_out.append(out)
                 positions.append(out["positions"])
-                force += out["aero"][0]
-                moment += out["aero"][1]
-                if self.inertial_coupling:
-                    force += out["inertial"][0]
-                    moment += out["inertial"][1]
+                if not self.coupler.coupled:  # the end state's, one step late
+                    force += out["aero"][0]
+                    moment += out["aero"][1]
             fus = self.fuselage
             self.last_wing_outputs = wing_out
             if positions:
@@ -317,14 +368,20 @@ class FlightSimulation:
                     fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
                                                                 self.jsb.dt, controls)
                     fus_its = its_j if j == 0 else max(fus_its, its_j)
-                    self.jsb.set_correction(force + fus_f, moment + fus_m)
+                    last = (force + fus_f, moment + fus_m)
+                    if coupled:  # JSBSim's tables apply the rigid wings at its state: taken out there
+                        wr_f, wr_m = self._rigid_wings(st if j == 0 else self.jsb.state())
+                        self.jsb.set_correction(last[0] - wr_f, last[1] - wr_m)
+                    else:
+                        self.jsb.set_correction(*last)
                     self.jsb.apply()  # acting in this JSBSim step, not the next
                 v_ned = self.jsb.v_ned()
                 self.jsb.fdm.run()
                 self.position_ned = self.position_ned + v_ned * self.jsb.dt
             t += self.dt
             st = self.jsb.state()
-            if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < 0:
+            # a blow-up (there is no terrain: a sea-level scenario may dip below 0 m; a kilometre down is not flight)
+            if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < -1000.0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
             rec = self._record(t, st, ctrl, wing_out, force + fus_f, moment + fus_m)
             if fus is not None:
@@ -347,6 +404,16 @@ class FlightSimulation:
             if stop is not None and stop():
                 break
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
+
+    def _rigid_wings(self, st):
+        """Force and moment about the reference point of the rigid wings' air loads as JSBSim's tables take
+        them at state ``st`` (turned about the undeformed CG, no gust)."""
+        v, w, wind, _ = st.struct_kinematics(self.aircraft.reference_point, turn_about=self.cg0)
+        force, moment = np.zeros(3), np.zeros(3)
+        for wing in self.wings:
+            f, m = wing.rigid_loads(v, w, wind)
+            force, moment = force + f, moment + m
+        return force, moment
 
     def _tail_correction(self, st, t, h, controls):
         """(force, moment, fuselage Newton iterations) for JSBSim's step [t, t + h] from state ``st``, taken

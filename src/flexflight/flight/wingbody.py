@@ -1,0 +1,394 @@
+r"""The wings stepped together with the aircraft's body: the relative-motion inertia JSBSim cannot see.
+
+**What JSBSim carries.** JSBSim's rigid body holds every wing node's mass as a point mass at its
+deformed position, moving with the body, and the sections' rotary inertia undeformed (in its base
+inertia). Its equations are Newton's at the current CG and Euler's about it with the current inertia;
+when the point masses move it keeps the CG velocity and the body rates (``NudgeBodyLocation``). What
+it leaves out are the inertial terms of the wings' motion relative to the body:
+-Σ mᵢ(a_rel + 2ω × v_rel), their moment, J̇ω and the relative angular momentum.
+
+**The step.** Fed back one step late, those terms destabilise the exchange: the added-mass
+instability of staggered schemes (the HALE's wings are 31 % of its mass, and nearly all of its roll
+inertia). So each structural step [tₙ, tₙ + h] is solved monolithically, the wings and the rest of
+the aircraft together, and JSBSim is then handed the wrench W that makes its own rigid body follow.
+
+- *Unknowns:* each computed wing's state yⁿ⁺¹ and the change Δs of the body's velocity
+  s = (v_A, ω) at the reference point A (structural axes).
+- *Wings:* the implicit mid-point step of structure and aerodynamics, the root driven by the rigid
+  body at the step's mid-point, sⁿ + Δs/2.
+- *Body:* the total momentum T = M₀ s + Π(y) about A. M₀ is the spatial inertia of everything
+  but the wings' free nodes: the rigid parts, the wing roots, the sections' rotary inertia. Π is
+  the free nodes' absolute momentum, their lumped 6x6 masses times {V; Ω} turned to structural axes.
+  Its balance is taken in body axes at the mid-point:
+
+  .. math::
+
+     T^{n+1} - T^n + h\,X(s_{1/2})\,T_{1/2} = h\,F_{1/2},\qquad
+     X(s)\,T = (\omega\times T_P,\ \omega\times T_H + v_A\times T_P).
+
+  F is every external load about A: JSBSim's at the step's start, less the wrench and the wings'
+  air loads it was given; plus the wings' air loads at the mid-point state; plus the weight turned to
+  the mid-point attitude.
+- *Newton:* simplified, on the bordered system. Each wing keeps its mid-point iteration matrix (as
+  :class:`~flexflight.analysis.dynamics.MidpointStepper`). Its sensitivity U to the body's velocity
+  comes from six finite differences of its right-hand side. The reduced Jacobian of the balance, with
+  the wings following as y - U dΔs, comes from six finite differences of the balance. Per iteration:
+  a wing update at fixed Δs, then Δs from the balance there (block Gauss-Seidel-Newton).
+
+**To JSBSim.** The wrench about the CG that makes JSBSim's equations (Newton at its CG with the
+wings' new point masses, Euler with their inertia) take the body to sⁿ + Δs. The wings' air loads
+go with it, as computed, while JSBSim's tables' rigid wings are taken out at every JSBSim step at its
+own state (:meth:`~flexflight.flight.simulation.FlightSimulation.run`). Total linear and angular
+momentum then change by the external impulse alone (tests/test_flight.py: free fall). JSBSim has to
+integrate the body's velocity with rectangular Euler for this: a multistep method would carry the
+previous step's wrench into the next.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from flexflight.analysis.dynamics import _iteration_matrix
+from flexflight.errors import NotConvergedError
+from flexflight.rotations import cross, skew
+
+_S = np.diag([1.0, -1.0, 1.0])
+#: the reflection y -> -y of a (force or linear momentum; moment or angular momentum) pair
+MIRROR6 = np.block([[_S, np.zeros((3, 3))], [np.zeros((3, 3)), -_S]])
+_SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
+
+
+class MassModel:
+    """Mass, CG and inertia about the CG (structural axes) of the aircraft with its wing nodes at given
+    positions, vectorised: :meth:`Aircraft.total_mass_properties`, the rigid parts computed once."""
+
+    def __init__(self, aircraft):
+        self.m0, self.c0, self.j0 = aircraft.rigid_mass_properties()
+        self.masses = np.array([m for _, m, _ in aircraft.wing_point_masses()])
+
+    def properties(self, positions):
+        """(mass, CG, inertia about the CG) with the wing nodes at ``positions`` (n, 3), in the order of
+        :meth:`Aircraft.wing_point_masses`."""
+        mw = self.masses
+        mass = self.m0 + mw.sum()
+        cg = (self.m0 * self.c0 + mw @ positions) / mass
+        r0 = self.c0 - cg
+        r = positions - cg
+        inertia = (self.j0 + self.m0 * (r0 @ r0 * np.eye(3) - np.outer(r0, r0))
+                   + (mw @ np.einsum("ni,ni->n", r, r)) * np.eye(3) - np.einsum("n,ni,nj->ij", mw, r, r))
+        return mass, cg, inertia
+
+
+def spatial_inertia(mass, cg, inertia, point):
+    """The 6x6 inertia about ``point`` of a body of ``mass``, ``cg`` and ``inertia`` about the CG: its
+    momentum (linear; angular about the point) for velocity (v_point, ω)."""
+    c = skew(np.asarray(cg, float) - point)
+    out = np.zeros((6, 6))
+    out[:3, :3] = mass * np.eye(3)
+    out[:3, 3:] = -mass * c
+    out[3:, :3] = mass * c
+    out[3:, 3:] = inertia - mass * c @ c
+    return out
+
+
+class WingBodyStep:
+    """One structural step of the computed wings with the body (module docstring).
+
+    ``wings``: the computed :class:`~flexflight.flight.coupling.FlexibleWing` s; ``mirrored``: a second,
+    mirror-image wing that is not computed (symmetric flight). ``coupled=False`` drives the roots with
+    JSBSim's extrapolated velocities and feeds nothing back: the mean-axes approximation.
+    """
+
+    def __init__(self, wings, aircraft, *, mirrored: bool = False, coupled: bool = True, tol: float = 1e-8,
+                 max_iterations: int = 20, contraction: float = 0.2):
+        self.wings = list(wings)
+        self.mirrored = bool(mirrored)
+        self.coupled = bool(coupled)
+        self.ref = np.asarray(aircraft.reference_point, float)
+        self.mass = MassModel(aircraft)
+        self.tol, self.max_iterations, self.contraction = tol, max_iterations, contraction
+        self._lu = [None] * len(self.wings)
+        self._h = None
+        self._sens = None  # (U per wing, inverse reduced Jacobian) of the last refresh
+        self.last_iterations = 0
+        self.wrench = np.zeros(6)  # the last step's W about the CG (force; moment), structural axes
+        self.aero = np.zeros(6)  # coupled: the wings' air loads applied (force; moment about the reference)
+        self._s_end = None  # coupled: the body velocity (v_ref, ω) the last step ended with
+        # M0: the whole aircraft's spatial inertia about the reference point less the free wing nodes' (point
+        # masses and undeformed rotary inertia), from the undeformed shape (it does not depend on the shape)
+        pos0 = self.positions([w.root + w.beam.x0 - w.beam.x0[w.beam.root] for w in self.wings])
+        self.m0 = spatial_inertia(*self.mass.properties(pos0), self.ref)
+        for k, w in enumerate(self.wings):
+            rig = _rigid_part(w, pos0[self._offsets()[k]:][: w.beam.n_nodes], self.ref)
+            self.m0 = self.m0 - rig - (MIRROR6 @ rig @ MIRROR6 if self.mirrored and k == 0 else 0.0)
+
+    def reset(self, aero):
+        """The wings were put at rest in the body (trim): no wrench in JSBSim's accelerations; ``aero``
+        (force; moment about the reference point) is the wings' air loads it applies."""
+        self.wrench = np.zeros(6)
+        self.aero = np.asarray(aero, float)
+        self._s_end = None
+
+    # ------------------------------------------------------------------ the wings' state
+    def _offsets(self):
+        return np.cumsum([0] + [w.beam.n_nodes for w in self.wings])
+
+    def positions(self, pos_computed):
+        """Every wing node's position (the order of :meth:`Aircraft.wing_point_masses`) from the computed
+        wings' node positions: the mirror image appended for a mirrored wing."""
+        pos = list(pos_computed)
+        if self.mirrored:
+            pos.append(pos[0] @ _S)
+        return np.concatenate(pos)
+
+    def _momenta(self, ys):
+        """Per computed wing (p, h, positions, frames) of :meth:`FlexibleWing.node_momenta`; every wing
+        node's position; and the free nodes' absolute momentum Π about the reference point, the mirror
+        image included."""
+        parts = [w.node_momenta(y) for w, y in zip(self.wings, ys)]
+        pi = np.zeros(6)
+        for w, (p, hh, pos, _) in zip(self.wings, parts):
+            pi += _absolute(w, p, hh, pos, self.ref)
+        if self.mirrored:
+            pi += MIRROR6 @ _absolute(self.wings[0], *parts[0][:3], self.ref)
+        return parts, self.positions([p[2] for p in parts]), pi
+
+    def _to_ref(self, s_cg, cg):
+        return np.concatenate([s_cg[:3] + cross(s_cg[3:], self.ref - cg), s_cg[3:]])
+
+    def momentum(self, s_cg, cg):
+        """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for
+        JSBSim's body velocity ``s_cg`` = (v_cg, ω) and the wings' current states."""
+        _, _, pi = self._momenta([w.y for w in self.wings])
+        t = self.m0 @ self._to_ref(np.asarray(s_cg, float), cg) + pi
+        return t[:3], t[3:] + cross(self.ref - cg, t[:3])
+
+    # ------------------------------------------------------------------ the step
+    def step(self, t, h, s_n, sdot_jsb, wind, gravity):
+        """Step the wings over [t, t + h] from JSBSim's body velocity ``s_n`` = (v_cg, ω) and rates
+        ``sdot_jsb``, structural axes. Returns (velocity of the reference point and ω at the step's
+        mid-point, CG, iterations). Coupled, the wrench for JSBSim is left in :attr:`wrench` (about that
+        CG) and the wings' air loads over the step in :attr:`aero` (moment about the reference point)."""
+        wings = self.wings
+        c = self._start(t, h, s_n, sdot_jsb, wind, gravity)
+        ds = c.ds0
+        refresh = any(lu is None for lu in self._lu) or self._h != h or self.last_iterations > 3
+        x_new = [y.copy() for y in c.y_n]
+        prev = None
+        body = None
+        for it in range(self.max_iterations + 1):
+            gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
+            if self.coupled:
+                body = self._body(c, x_new, ds)
+                rel = max(rel, np.linalg.norm(body.b) / c.scale_b)
+            if rel <= self.tol:
+                break
+            if it == self.max_iterations or not np.isfinite(rel):
+                names = ", ".join(w.name for w in wings)
+                raise NotConvergedError(f"{names}: structural step with the body (t = {t + h:.6g} s) did not "
+                                        f"converge: residual {rel:.3e}", iterations=it, residual=rel)
+            if prev is not None and rel > self.contraction * prev and not refresh:
+                refresh = True
+                gs, rs, jacs, yms, _ = self._wings(c, x_new, ds, refresh)
+            if refresh:
+                self._refresh(c, jacs, rs, yms, x_new, ds, body)
+                refresh = False
+            us = [lu.solve(g) for lu, g in zip(self._lu, gs)]
+            x_new = [x - u for x, u in zip(x_new, us)]
+            if self.coupled:
+                # block Gauss-Seidel-Newton: the wings' update at fixed Δs, then Δs from the body's balance
+                # there with the reduced Jacobian (the wings following Δs linearly)
+                u_mats, jac_inv = self._sens
+                dds = -jac_inv @ self._body(c, x_new, ds).b
+                if self.mirrored:
+                    dds = _SYM @ dds
+                x_new = [x - u @ dds for x, u in zip(x_new, u_mats)]
+                ds = ds + dds
+            prev = rel
+        self.last_iterations = it
+        for w, y in zip(wings, x_new):
+            w.y = y
+        if self.coupled:
+            self.wrench = self._wrench(c, body, ds)
+            self.aero = body.aero
+            self._s_end = c.s_a + ds
+        s_mid = c.s_a + 0.5 * ds
+        return s_mid[:3], s_mid[3:], c.cg, it
+
+    def _start(self, t, h, s_n, sdot_jsb, wind, gravity):
+        """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench and the
+        wings' air loads it was given."""
+        c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity)
+        s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
+        if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
+            s_n, sdot = _SYM @ s_n, _SYM @ sdot
+        c.s_n = s_n
+        parts, pos_n, c.pi_n = self._momenta([w.y for w in self.wings])
+        c.mass, c.cg, c.j_n = self.mass.properties(pos_n)
+        c.s_a = self._to_ref(s_n, c.cg)
+        if self.coupled and self._s_end is not None:
+            # JSBSim moved the body a little off the last step's end: the loads that changed within it (the
+            # tail, a flexible fuselage's reaction) acted on its rigid body, wings included. The wings take
+            # that change rigidly, so they stay on the body and the momentum it took stays theirs too
+            ds_j = c.s_a - self._s_end
+            for w, part in zip(self.wings, parts):
+                w.shift_velocity(ds_j[:3], ds_j[3:], part[3], part[2])
+            _, _, c.pi_n = self._momenta([w.y for w in self.wings])
+        c.y_n = [w.y.copy() for w in self.wings]
+        # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
+        sdot_a = np.concatenate([sdot[:3] + cross(sdot[3:], self.ref - c.cg), sdot[3:]])
+        c.ds0 = h * sdot_a
+        c.scales = [None] * len(self.wings)
+        if not self.coupled:
+            return c
+        # JSBSim's loads (Newton at its CG, Euler about it), less the wrench and the wings' air loads
+        mm = np.zeros((6, 6))
+        mm[:3, :3] = c.mass * np.eye(3)
+        mm[3:, 3:] = c.j_n
+        loads = mm @ sdot + _axes_rate(mm, s_n) - self.wrench  # about the CG
+        loads[3:] += cross(c.cg - self.ref, loads[:3])  # about the reference point
+        c.f_fixed = loads - self.aero
+        c.t_n = self.m0 @ c.s_a + c.pi_n
+        c.scale_b = max(np.linalg.norm(h * loads), np.linalg.norm(c.t_n) * 1e-3, c.mass * np.linalg.norm(gravity) * h,
+                        1e-300)
+        return c
+
+    def _drive_all(self, c, ds):
+        """Drive every computed wing for the body velocity change ``ds``; returns the mid-point gravity."""
+        s_mid = c.s_a + 0.5 * ds
+        # gravity (an earth vector) at the step's mid-point attitude: body axes turn with omega
+        g_mid = c.gravity - 0.5 * c.h * cross(s_mid[3:], c.gravity)
+        for w in self.wings:
+            w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - self.ref), s_mid[3:], c.wind, g_mid)
+        return g_mid
+
+    def _wings(self, c, x_new, ds, jacobian):
+        """The wings' mid-point residuals g = E (x_new - y_n)/h - r(mid-point) with the drive of ``ds``:
+        (g, r, Jacobians, mid-point states per wing, the largest relative residual)."""
+        self._drive_all(c, ds)
+        gs, rs, jacs, yms = [], [], [], []
+        for k, w in enumerate(self.wings):
+            ym = 0.5 * (c.y_n[k] + x_new[k])
+            r, jac = w.system.rhs(ym, c.tm, jacobian=jacobian, dead_load_jacobian=False)
+            e_mat = w.system.E
+            if c.scales[k] is None:
+                c.scales[k] = max(np.linalg.norm(r), np.linalg.norm(e_mat @ c.y_n[k]) / c.h, 1e-300)
+            gs.append(e_mat @ (x_new[k] - c.y_n[k]) / c.h - r)
+            rs.append(r)
+            jacs.append(jac)
+            yms.append(ym)
+        return gs, rs, jacs, yms, max(np.linalg.norm(g) / sc for g, sc in zip(gs, c.scales))
+
+    def _body(self, c, x_new, ds):
+        """The total momentum balance b(x_new, Δs) about the reference point (module docstring)."""
+        h = c.h
+        s_mid = c.s_a + 0.5 * ds
+        g_mid = self._drive_all(c, ds)  # the wings' air loads below see their root velocity
+        parts, pos_end, pi_end = self._momenta(x_new)
+        t_end = self.m0 @ (c.s_a + ds) + pi_end
+        t_mid = 0.5 * (c.t_n + t_end)
+        w_mid, v_mid = s_mid[3:], s_mid[:3]
+        turn = np.concatenate([cross(w_mid, t_mid[:3]), cross(w_mid, t_mid[3:]) + cross(v_mid, t_mid[:3])])
+        # the wings' air loads at the mid-point state, with the strips' apparent-mass force -M_a dV/dt (local
+        # components, as in the wings' equations)
+        aero = np.zeros(6)
+        for w, y0, y1, part in zip(self.wings, c.y_n, x_new, parts):
+            air = np.concatenate(w.air_loads(0.5 * (y0 + y1), c.tm, c.wind))
+            aero += air - _apparent_momentum(w, y1 - y0, part[3], part[2], self.ref) / h
+        if self.mirrored:
+            aero += MIRROR6 @ aero
+        dg = c.mass * (g_mid - c.gravity)  # the weight turned to the mid-point attitude, at the CG
+        weight = np.concatenate([dg, cross(c.cg - self.ref, dg)])
+        b = t_end - c.t_n + h * turn - h * (c.f_fixed + aero + weight)
+        return SimpleNamespace(b=b, aero=aero, pos_end=pos_end, weight=weight)
+
+    def _wrench(self, c, body, ds):
+        """The wrench about the CG (force; moment) that takes JSBSim's body to the step's end: its CG
+        velocity is the rigid field at the new shape's CG, its inertia the new shape's."""
+        h = c.h
+        mass, cg_end, j_end = self.mass.properties(body.pos_end)
+        s_end = c.s_a + ds
+        v_end = s_end[:3] + cross(s_end[3:], cg_end - self.ref)
+        w_n, w_end = c.s_n[3:], s_end[3:]
+        v_mid, w_mid = 0.5 * (c.s_n[:3] + v_end), 0.5 * (w_n + w_end)
+        need = np.concatenate([mass * ((v_end - c.s_n[:3]) / h + cross(w_mid, v_mid)),
+                               j_end @ (w_end - w_n) / h + cross(w_mid, j_end @ w_mid)])
+        given = c.f_fixed + body.aero + body.weight  # about the reference point
+        given = np.concatenate([given[:3], given[3:] + cross(self.ref - c.cg, given[:3])])  # about the CG
+        return need - given
+
+    def _refresh(self, c, jacs, rs, yms, x_new, ds, body):
+        """New iteration matrices; with the coupling, the wings' sensitivity to the body's velocity
+        U = (E/h - J/2)^-1 dg/dΔs (six finite differences of the right-hand side) and the inverse of the
+        reduced Jacobian of the balance, db/dΔs with the wings following (x - U dΔs): six finite
+        differences of b. They hold the large changes of the wings' absolute momentum as their frames turn
+        the flight velocity, which a Jacobian with the frames held would miss."""
+        h = c.h
+        self._h = h
+        self._lu = [spla.splu(_iteration_matrix(w.system.E, jac, h)) for w, jac in zip(self.wings, jacs)]
+        if body is None:
+            return
+        u_mats = []
+        for k, w in enumerate(self.wings):
+            dg = np.zeros((len(rs[k]), 6))
+            for j in range(6):
+                e = np.zeros(6)
+                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
+                self._drive_all(c, ds + e)
+                r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
+                dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
+            u_mats.append(self._lu[k].solve(dg))
+        self._drive_all(c, ds)
+        jac = np.zeros((6, 6))
+        for j in range(6):
+            e = np.zeros(6)
+            e[j] = 1e-5 * max(1.0, abs(c.s_a[j] + ds[j]))
+            xj = [x - u[:, j] * e[j] for x, u in zip(x_new, u_mats)]
+            jac[:, j] = (self._body(c, xj, ds + e).b - body.b) / e[j]
+        self._drive_all(c, ds)
+        if self.mirrored:  # the antisymmetric motions are not solved for: keep their rows regular
+            jac = _SYM @ jac @ _SYM + (np.eye(6) - _SYM) @ self.m0 @ (np.eye(6) - _SYM)
+        self._sens = (u_mats, np.linalg.inv(jac))
+
+
+def _absolute(wing, p, hh, pos, point):
+    """Π (6,): the absolute momentum of one wing's free nodes (linear; angular about ``point``) from their
+    node momenta ``p``, ``hh`` (nf, 3) and the node positions ``pos``, structural axes."""
+    rho = pos[wing.beam.free_nodes] - point
+    return np.concatenate([p.sum(axis=0), (cross(rho, p) + hh).sum(axis=0)])
+
+
+def _apparent_momentum(wing, dy, frames, pos, point):
+    """The strips' apparent mass times the free nodes' velocity change ``dy`` (their local components),
+    turned to structural axes (frames ``frames``): force and moment about ``point`` (6,)."""
+    beam = wing.beam
+    fn = beam.free_nodes
+    loc = np.einsum("nij,nj->ni", wing.free_added, dy[: beam.n_v].reshape(-1, 6))
+    c = frames[fn]
+    f = np.einsum("nij,nj->ni", c, loc[:, :3])
+    m = np.einsum("nij,nj->ni", c, loc[:, 3:])
+    return np.concatenate([f.sum(axis=0), (cross(pos[fn] - point, f) + m).sum(axis=0)])
+
+
+def _rigid_part(wing, pos, point):
+    """The 6x6 spatial inertia about ``point`` that JSBSim's rigid body gives one wing's free nodes at
+    ``pos``: point masses plus their undeformed rotary inertia."""
+    rho = pos[wing.beam.free_nodes] - point
+    m = wing.free_masses
+    mr = m @ rho
+    out = np.zeros((6, 6))
+    out[:3, :3] = m.sum() * np.eye(3)
+    out[:3, 3:] = -skew(mr)
+    out[3:, :3] = skew(mr)
+    out[3:, 3:] = (m @ np.einsum("ni,ni->n", rho, rho)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, rho, rho) \
+        + wing.free_rotary0
+    return out
+
+
+def _axes_rate(mm, s):
+    """(m ω x v, ω x J ω): the turning axes' terms of a rigid body's balance at its CG."""
+    v, w = s[:3], s[3:]
+    return np.concatenate([mm[0, 0] * cross(w, v), cross(w, mm[3:, 3:] @ w)])

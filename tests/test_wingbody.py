@@ -1,0 +1,119 @@
+"""The wings stepped with the body (flexflight.flight.wingbody): mass bookkeeping, momentum, free fall."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexflight.flight import units
+from flexflight.flight.aircraft import load_aircraft
+from flexflight.flight.simulation import FlightSimulation
+from flexflight.flight.wingbody import MassModel, _absolute, _rigid_part, spatial_inertia
+from flexflight.paths import aircraft_file
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return load_aircraft(aircraft_file("patil_hale", "aircraft.toml"))
+
+
+def test_mass_model_equals_the_aircraft_definition(aircraft):
+    """The vectorised mass model is Aircraft.total_mass_properties, undeformed and at moved nodes."""
+    model = MassModel(aircraft)
+    pts = np.array([x for _, _, x in aircraft.wing_point_masses()])
+    rng = np.random.default_rng(1)
+    for pos in (pts, pts + rng.normal(scale=0.5, size=pts.shape)):
+        m0, c0, j0 = aircraft.total_mass_properties(pos)
+        m1, c1, j1 = model.properties(pos)
+        assert m1 == pytest.approx(m0, rel=1e-14)
+        np.testing.assert_allclose(c1, c0, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(j1, j0, rtol=0, atol=1e-11 * np.abs(j0).max())
+
+
+def test_rest_inertia_does_not_depend_on_the_shape(aircraft):
+    """M0 = the aircraft's spatial inertia less what JSBSim's point masses give the free wing nodes:
+    the same (to round-off) whatever the wings' shape, so the body's momentum balance has a constant
+    mass matrix."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
+    cpl, ref = sim.coupler, aircraft.reference_point
+    rng = np.random.default_rng(2)
+    pos = np.array([x for _, _, x in aircraft.wing_point_masses()])
+    for k, w in enumerate(cpl.wings):  # the free nodes move, the roots stay on the body
+        pos[17 * k + w.beam.free_nodes] += rng.normal(scale=0.3, size=(len(w.beam.free_nodes), 3))
+    m_all = spatial_inertia(*cpl.mass.properties(pos), ref)
+    rest = m_all - sum(_rigid_part(w, pos[17 * k:17 * (k + 1)], ref) for k, w in enumerate(cpl.wings))
+    np.testing.assert_allclose(rest, cpl.m0, rtol=0, atol=1e-10 * np.abs(cpl.m0).max())
+
+
+def test_a_wing_moving_with_the_body_has_no_relative_momentum(aircraft):
+    """An undeformed wing whose nodes move with the rigid body (V = C^T (v + w x r), Omega = C^T w) has
+    exactly the momentum JSBSim's rigid body gives its point masses and rotary inertia."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
+    w, ref = sim.wings[0], aircraft.reference_point
+    beam = w.beam
+    y = np.zeros(w.system.n_state)
+    frames = beam.node_frame0
+    pos = w.root + beam.x0 - beam.x0[beam.root]
+    s = np.array([-25.0, 0.4, -2.0, 0.05, -0.03, 0.02])
+    fn = beam.free_nodes
+    v_nodes = s[:3] + np.cross(s[3:], pos[fn] - ref)
+    v6 = np.concatenate([np.einsum("nji,nj->ni", frames[fn], v_nodes),
+                         np.einsum("nji,j->ni", frames[fn], s[3:])], axis=1)
+    y[: beam.n_v] = v6.ravel()
+    p, hh, pos1, _ = w.node_momenta(y)
+    np.testing.assert_allclose(pos1, pos, atol=1e-12)
+    np.testing.assert_allclose(_absolute(w, p, hh, pos, ref), _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
+
+
+def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):
+    """The HALE without air loads, released at 25 m/s from its wings' 1 g sag (2.9 m at the tip): the
+    wings spring up and swing about the body. Returns the histories of the total momentum less its start
+    and the weight's and Earth's Coriolis impulse, and of the angular momentum about the CG less its
+    start (earth axes), and the largest relative momentum of the wings."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
+                           substeps=int(round(structure_dt * 120)), inertial_coupling=coupled)
+    sim.jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.0)
+    sim._apply_static_wings(25.0, 0.0, {}, [None, None])
+    sim.jsb.fdm.run_ic()
+    mass = aircraft.total_mass_properties()[0]
+    rows = []
+
+    def sample(_rec=None):
+        p, h = sim.momentum()
+        st = sim.jsb.state()
+        s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
+        rel = np.linalg.norm(sim.coupler.momentum(s, st.cg_struct)[0] - mass * s[:3])
+        rows.append((st.t, p, h, st.gravity_ned, st.latitude, rel))
+
+    sample()
+    sim.run(duration, on_output=sample)
+    t = np.array([r[0] for r in rows])
+    p, h, g = (np.array([r[k] for r in rows]) for k in (1, 2, 3))
+    lat = np.array([r[4] for r in rows])
+    om = units.EARTH_RATE * np.stack([np.cos(lat), 0 * lat, -np.sin(lat)], axis=1)  # NED components
+    force = mass * g - 2.0 * np.cross(om, p)  # Earth-relative momentum: the weight and the Coriolis force
+    impulse = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (force[1:] + force[:-1]) * np.diff(t)[:, None], axis=0)])
+    return p - p[0] - impulse, h - h[0], max(r[5] for r in rows)
+
+
+def test_free_fall_conserves_momentum(aircraft):
+    """Issue 7's coupled free-fall check. With no air loads, the aircraft's total momentum (JSBSim's
+    rigid body plus the wings' relative momentum) changes by the weight's and the Earth's Coriolis
+    impulse alone, and its angular momentum about the CG not at all. Reference: exact conservation.
+
+    Measured over 2 s, against the wings' 74 N s relative momentum:
+    - momentum error 0.007 N s fore-aft, 0.025 N s vertical (3e-4), whatever JSBSim's step;
+    - pitch angular momentum drift 0.22 N m s at the shipped 25 ms structural step, 0.066 at 8.3 ms:
+      the step's own truncation error, which the bound below requires to fall.
+    The mean-axes approximation, without the relative-motion inertia, misses 64 N s: the check fails
+    without the coupling. Plane of symmetry only (north, down, pitch): the mirrored run keeps the wings
+    in it while JSBSim's Coriolis force drifts the body east."""
+    err, dh, rel = _free_fall(aircraft, 0.025)
+    assert rel > 60.0  # the wings swing hard
+    assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel
+    h25 = np.abs(dh[:, 1]).max()
+    assert h25 < 0.5
+    _, dh8, _ = _free_fall(aircraft, 1 / 120)
+    assert np.abs(dh8[:, 1]).max() < 0.5 * h25
+    err_mean_axes, _, _ = _free_fall(aircraft, 0.025, coupled=False)
+    assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
