@@ -6,8 +6,10 @@ rigid parts. Everything is in the structural frame (x aft, y right, z up, metres
 :mod:`flexflight.flight.units`). From it :func:`jsbsim_xml` writes the JSBSim aircraft:
 mass balance (the rigid parts as the empty mass and inertia; every wing node as a point
 mass the plugin moves with the deformation), metrics, the rigid aerodynamics as tables
-and derivatives computed from the same strip model on the undeformed aircraft, and the
-external forces and moments the plugin drives (flexible corrections and thrust). The
+and derivatives computed from the same strip model on the undeformed aircraft, the
+external forces and moments the plugin drives (flexible corrections, and the thrust of an
+aircraft propelled by ``max_thrust``), and the engines and propellers of an aircraft with
+``[propulsion.engines]`` (:mod:`flexflight.flight.propulsion`). The
 undeformed model and the JSBSim model therefore agree in mass, CG, inertia and rigid
 aerodynamic derivatives by construction; the tests check it through JSBSim.
 """
@@ -25,6 +27,7 @@ from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
 from flexflight.flight import units
+from flexflight.flight.propulsion import Engine, engine_files, engines_symmetric_about_xz, propulsion_xml, read_engines
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
 from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
@@ -38,7 +41,7 @@ _SURF = ("root", "tip", "chord", "strips", "chord_direction", "lift_direction", 
          "flap", "flap_hinge", "elastic_axis", "mass_per_length")
 _MASS = ("mass", "location")
 _BODY = ("start", "end", "mass_per_length")
-_PROP = ("max_thrust", "location")
+_PROP = ("max_thrust", "location", "engines", "propellers")
 _CTRL = ("elevator", "aileron", "rudder")
 
 
@@ -96,6 +99,7 @@ class Aircraft:
     control_limits: dict = field(default_factory=dict)  # name -> max deflection [rad]
     bending_moment_limit: float | None = None  # N m, any wing element; exceeding it stops a run
     fuselage: "FuselageSpec | None" = None  # a linear modal fuselage and tail; None: rigid
+    engines: tuple[Engine, ...] = ()  # JSBSim engines; () : thrust from max_thrust (an external force)
 
     # ------------------------------------------------------------------ the parts
     def wing_models(self) -> list[tuple[str, Model]]:
@@ -145,14 +149,17 @@ class Aircraft:
 
     def symmetric_about_xz(self) -> bool:
         """Whether the aircraft is its own mirror image in y = 0: mirrored wings rooted on the plane; the
-        reference point, thrust, point masses and bodies on it; every surface mirrored or lying in it;
-        the fuselage model's points symmetric (its sections are taken as symmetric)."""
+        reference point, thrust force, point masses and bodies on it; the engines in mirrored pairs
+        turning opposite ways (their torques and gyroscopic moments cancel); every surface mirrored or
+        lying in it; the fuselage model's points symmetric (its sections are taken as symmetric)."""
         def on(v):
             return abs(float(np.asarray(v)[1])) <= 1e-12
 
         if not (self.wing_mirror and on(self.wing_root) and on(self.reference_point) and on(self.thrust_location)):
             return False
         if not all(on(x) for _, _, x in self.masses) or not all(on(a) and on(b) for _, a, b, _ in self.bodies):
+            return False
+        if not engines_symmetric_about_xz(self.engines):
             return False
         if not all(s.mirror or (on(s.root) and on(s.tip) and on(s.chord_direction)) for s in self.surfaces):
             return False
@@ -452,6 +459,7 @@ def load_aircraft(path) -> Aircraft:
         _check_fuselage_mass(fuselage, bodies, surfaces, str(ffile))
     prop = r.section(data, "propulsion", required=False)
     r.keys(prop, "propulsion", _PROP)
+    engines = read_engines(r, prop)
     ctrl = r.section(data, "controls", required=False)
     r.keys(ctrl, "controls", _CTRL)
     limits = {k: math.radians(r.num(ctrl, "controls", k, 0.0)) for k in ctrl}
@@ -463,7 +471,8 @@ def load_aircraft(path) -> Aircraft:
         surfaces=tuple(surfaces), masses=tuple(masses), bodies=tuple(bodies),
         max_thrust=r.num(prop, "propulsion", "max_thrust", 0.0, default=0.0),
         thrust_location=r.vec(prop, "propulsion", "location", default=[0.0, 0.0, 0.0]), control_limits=limits,
-        bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage)
+        bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage,
+        engines=engines)
 
 
 def _part_model(r: TableReader, table: dict, key: str, aircraft_path: Path):
@@ -587,8 +596,12 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
     for name, m, x in aircraft.wing_point_masses():
         lines.append(f'    <pointmass name="{name}"><weight unit="LBS">{units.kg_to_lbm(m):.9g}</weight>'
                      + _vec_xml("location", units.m_to_in(x)) + "</pointmass>")
-    lines += ["  </mass_balance>", "  <ground_reactions/>", "  <propulsion/>", "  <external_reactions>"]
-    for name, axis in zip(FORCE_NAMES + ("thrust",), ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0))):
+    lines += ["  </mass_balance>", "  <ground_reactions/>"]
+    lines += propulsion_xml(aircraft.engines) if aircraft.engines else ["  <propulsion/>"]
+    lines.append("  <external_reactions>")
+    # the thrust force only without engines (max_thrust: the plugin sets it from the throttle)
+    thrust = () if aircraft.engines else ("thrust",)
+    for name, axis in zip(FORCE_NAMES + thrust, ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0))):
         loc = units.m_to_in(aircraft.thrust_location if name == "thrust" else aircraft.reference_point)
         lines.append(f'    <force name="{name}" frame="BODY">' + _vec_xml("location", loc)
                      + f"<direction><x>{axis[0]}</x><y>{axis[1]}</y><z>{axis[2]}</z></direction></force>")
@@ -640,13 +653,16 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
 
 
 def write_jsbsim_root(aircraft: Aircraft, directory) -> Path:
-    """Write ``directory/aircraft/<name>/<name>.xml`` and return ``directory`` (the JSBSim root)."""
+    """Write ``directory/aircraft/<name>/<name>.xml`` and the engine and propeller files of its engines
+    (``directory/engine/``), and return ``directory`` (the JSBSim root)."""
     root = Path(directory)
     d = root / "aircraft" / aircraft.name
     d.mkdir(parents=True, exist_ok=True)
     (d / f"{aircraft.name}.xml").write_text(jsbsim_xml(aircraft))
     for sub in ("engine", "systems"):
         (root / sub).mkdir(exist_ok=True)
+    for name, text in engine_files(aircraft.engines).items():
+        (root / "engine" / f"{name}.xml").write_text(text)
     return root
 
 

@@ -43,6 +43,7 @@ from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.analysis.dynamics import MidpointStepper
 from flexflight.beams.tree import NS
+from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, Aircraft, RigidAero, write_jsbsim_root)
 from flexflight.rotations import cross
@@ -86,6 +87,12 @@ class JSBSimModel:
         fdm.set_property_value(AERO_SCALE, 1.0)
         self.dt = dt
         self.n_points = len(aircraft.wing_point_masses())
+        self.n_engines = len(aircraft.engines)
+        if self.n_engines:
+            if fdm.get_propulsion().get_num_engines() != self.n_engines:
+                raise RuntimeError(f"JSBSim loaded {fdm.get_propulsion().get_num_engines()} engines of the "
+                                   f"{self.n_engines} generated in {self.dir}")
+            self.set("propulsion/set-running", -1)  # every engine running from the start
 
     def get(self, prop):
         return self.fdm.get_property_value(prop)
@@ -94,12 +101,20 @@ class JSBSimModel:
         self.fdm.set_property_value(prop, float(value))
 
     def set_controls(self, controls: dict, throttle: float):
+        """The control surfaces [rad] and the throttle (0..1): every engine's ``fcs/throttle-cmd-norm[i]``,
+        or, without engines, the thrust force throttle x max_thrust."""
         for name in ("elevator", "aileron", "rudder"):
             self.set(f"fcs/{name}-pos-rad", controls.get(name, 0.0))
-        self.set("external_reactions/thrust/magnitude", units.n_to_lbf(throttle * self.aircraft.max_thrust))
+        if self.n_engines:
+            for i in range(self.n_engines):
+                self.set(f"fcs/throttle-cmd-norm[{i}]", throttle)
+        else:
+            self.set("external_reactions/thrust/magnitude", units.n_to_lbf(throttle * self.aircraft.max_thrust))
 
     def initialise(self, *, altitude, speed, alpha, theta=None, controls=None, throttle=0.0):
-        """Straight flight at ``speed`` (body x-z plane), angle of attack ``alpha``, pitch ``theta``."""
+        """Straight flight at ``speed`` (body x-z plane), angle of attack ``alpha``, pitch ``theta``; the
+        propellers, if any, turning at their steady state for that throttle and air
+        (:meth:`settle_propellers`)."""
         th = alpha if theta is None else theta
         for prop, v in (("ic/h-sl-ft", units.m_to_ft(altitude)), ("ic/u-fps", units.m_to_ft(speed * np.cos(alpha))),
                         ("ic/v-fps", 0.0), ("ic/w-fps", units.m_to_ft(speed * np.sin(alpha))),
@@ -108,6 +123,60 @@ class JSBSimModel:
             self.set(prop, v)
         self.set_controls(controls or {}, throttle)
         self.fdm.run_ic()
+        if self.n_engines:
+            self.settle_propellers()
+
+    #: a propeller this slow is at rest: JSBSim's first steady-state step would fling it far past its speed
+    RPM_AT_REST = 1.0
+    #: the spin-up's throttle fractions of the target, from rest (see settle_propellers)
+    SPIN_UP = (1.0 / 256.0, 1.0 / 64.0, 1.0 / 16.0, 0.25)
+    #: relative mismatch of absorbed and motor power accepted as steady (JSBSim's iteration ends on
+    #: thrust changes below 1e-4 lbf for 120 steps; from a warm start it reaches round-off)
+    STEADY_TOLERANCE = 1e-9
+
+    def settle_propellers(self):
+        """Bring every propeller to its steady state at the current throttle and air data, and recompute
+        JSBSim's forces and derivatives with it (an initial condition: the time does not advance).
+
+        JSBSim's ``FGPropulsion::GetSteadyState`` (what its own trim uses) steps each engine's shaft
+        equation I dOmega/dt = (P_motor - P_absorbed)/Omega with 0.5 s explicit steps until the thrust
+        settles. From rest its first step divides by Omega = 1 rad/s (FGPropeller) and throws the
+        propeller far past its speed, where the explicit step is unstable: a propeller at rest is
+        therefore spun up through the throttle fractions ``SPIN_UP`` first, each settled in turn. The
+        result is checked: every propeller must absorb its motor's power to ``STEADY_TOLERANCE``."""
+        prop = self.fdm.get_propulsion()
+        throttle = [self.get(f"fcs/throttle-cmd-norm[{i}]") for i in range(self.n_engines)]
+        if any(self.get(f"propulsion/engine[{i}]/propeller-rpm") < self.RPM_AT_REST and throttle[i] > 0
+               for i in range(self.n_engines)):
+            for frac in self.SPIN_UP:
+                for i, t in enumerate(throttle):
+                    self.set(f"fcs/throttle-cmd-norm[{i}]", frac * t)
+                self.apply()  # the FCS passes the throttle to the engines
+                prop.get_steady_state()
+            for i, t in enumerate(throttle):
+                self.set(f"fcs/throttle-cmd-norm[{i}]", t)
+            self.apply()
+        prop.get_steady_state()
+        self.fdm.run_ic()  # forces and derivatives at the settled speeds
+        for i, e in enumerate(self.aircraft.engines):
+            p_motor = self.get(f"propulsion/engine[{i}]/power-hp") * 550.0  # ft lbf/s
+            p_prop = self.get(f"propulsion/engine[{i}]/propeller-power-ftlbps")
+            if p_motor > 0 and not abs(p_prop - p_motor) <= self.STEADY_TOLERANCE * p_motor:
+                raise NotConvergedError(
+                    f"{self.aircraft.source}: engine {e.name}: JSBSim's propeller did not reach its steady state "
+                    f"(it absorbs {p_prop / p_motor:.6g} of the motor's power at "
+                    f"{self.get(f'propulsion/engine[{i}]/propeller-rpm'):.1f} rpm)")
+
+    def engine_states(self) -> list[dict]:
+        """Per engine, from JSBSim: propeller ``rpm``, ``advance_ratio``, ``thrust`` [N], motor ``power``
+        [W] and the propeller's reaction ``torque`` [N m] about its axis."""
+        out = []
+        for i in range(self.n_engines):
+            g = lambda p: self.get(f"propulsion/engine[{i}]/{p}")  # noqa: E731
+            out.append({"rpm": g("propeller-rpm"), "advance_ratio": g("advance-ratio"),
+                        "thrust": g("thrust-lbs") * units.LBF, "power": g("power-hp") * 550.0 * units.LBF * units.FT,
+                        "torque": g("propeller-torque-ftlb") * units.LBF * units.FT})
+        return out
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)

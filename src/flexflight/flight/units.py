@@ -24,6 +24,7 @@ SLUG = 14.593902937206364  # kg
 LBM = 0.45359237  # kg
 G0 = 9.80665  # m/s^2
 EARTH_RATE = 7.292115e-5  # rad/s, the Earth's rotation rate as JSBSim takes it (FGInertial)
+JSBSIM_WATTS_PER_HP = 745.7  # W: JSBSim's horsepower in watts (FGJSBBase::hptowatts), against 550 ft lbf/s
 
 #: structural <-> body axes (its own inverse)
 STRUCT_TO_BODY = np.diag([-1.0, 1.0, -1.0])
@@ -55,6 +56,13 @@ def kg_to_lbm(x):
 
 def kgm2_to_slugft2(x):
     return np.asarray(x) / (SLUG * FT * FT)
+
+
+def w_to_jsbsim_watts(x):
+    """The wattage to write in a JSBSim engine file for a shaft power of ``x`` W. JSBSim turns watts into
+    horsepower with 745.7 W and horsepower into 550 ft lbf/s, 1.7e-7 less than the watt: this undoes it,
+    so that its shaft power is exactly ``x``."""
+    return np.asarray(x) * JSBSIM_WATTS_PER_HP / (550.0 * LBF * FT)
 
 
 def slugft3_to_kgm3(x):
