@@ -124,14 +124,24 @@ def test_flexible_trim_stays_trimmed(aircraft):
     sim = FlightSimulation(aircraft, altitude=20000.0, flexible=True, jsbsim_dt=1 / 60, substeps=1)
     tr = sim.trim(25.0, x0=[0.154, -0.107, 0.038])
     assert tr.flexible and tr.residual < 1e-6
-    rec = []
-    sim.run(2.0, on_output=rec.append)
+    rpm0 = np.array([e["rpm"] for e in sim.jsb.engine_states()])
+    rec, rpm = [], []
+
+    def record(r):
+        rec.append(r)
+        rpm.append([e["rpm"] for e in sim.jsb.engine_states()])
+
+    sim.run(2.0, on_output=record)
     alpha = np.array([r["alpha"] for r in rec])
     alt = np.array([r["altitude"] for r in rec])
     tip = np.array([r["tip"] for r in rec])
     assert np.abs(alpha - tr.alpha).max() < 1e-3
     assert np.abs(alt - 20000.0).max() < 0.1
     assert np.abs(tip - tr.tip_displacement).max() < 0.01
+    # the trim leaves the propellers at their steady state: their speed follows only the airspeed's drift
+    # (2e-4 m/s: 0.01 rpm); measured 1.5e-6 of the 1478 rpm. One not settled would run away from it
+    # at (P_motor - P_absorbed) / (I Omega) -- a 1 % power mismatch moves it 1 rpm/s.
+    assert rpm0.min() > 1000.0 and np.abs(np.array(rpm) / rpm0 - 1.0).max() < 1e-5
     # the flexible aircraft trims at a higher angle of attack than the rigid one (the bent wing's lift
     # is tilted inboard, and twist-down of the swept-up tips)
     rigid = FlightSimulation(aircraft, altitude=20000.0, flexible=False).trim(25.0)
@@ -347,9 +357,12 @@ def test_symmetry_predicates():
     assert not symmetric_about_xz(CompositeGust([OneMinusCosine(**base), OneMinusCosine(**{**base, "front": (0, 1, 0)})]))
     a = load_aircraft(aircraft_file("patil_hale", "aircraft.toml"))
     assert a.symmetric_about_xz()
+    right, left = a.engines
     for change in ({"wing_root": np.array([0.0, 0.5, 0.0])}, {"thrust_location": np.array([0.0, 1.0, 0.0])},
                    {"masses": (("pod", 5.0, np.array([0.0, 2.0, 0.0])),)}, {"wing_mirror": False},
-                   {"surfaces": (dataclasses.replace(a.surfaces[0], mirror=False),)}):
+                   {"surfaces": (dataclasses.replace(a.surfaces[0], mirror=False),)},
+                   {"engines": (right, dataclasses.replace(left, sense=right.sense))},
+                   {"engines": (right,)}):
         assert not dataclasses.replace(a, **change).symmetric_about_xz(), change
 
 

@@ -213,8 +213,8 @@ def _read_propeller(r, name, t) -> Propeller:
         r.fail(f"{key}.advance_ratio", "a list of at least 2 advance ratios", t["advance_ratio"], has_got=True)
     if np.any(np.diff(j) <= 0.0):
         k = int(np.argmax(np.diff(j) <= 0.0))
-        r.fail(f"{key}.advance_ratio", f"advance ratios strictly increasing (entry {k + 1}, {j[k + 1]:g}, does not "
-               f"exceed entry {k}, {j[k]:g})")
+        r.fail(f"{key}.advance_ratio", f"advance ratios strictly increasing (advance_ratio[{k + 1}] = {j[k + 1]:g} "
+               f"does not exceed advance_ratio[{k}] = {j[k]:g})")
     tables = {}
     for col in ("thrust_coefficient", "power_coefficient"):
         v = _numbers(r, t, key, col)
