@@ -167,6 +167,8 @@ def test_run_cli_writes_history_as_it_goes(tmp_path, capsys):
     assert summary["sim_time_s"] == pytest.approx(0.5)
     assert summary["max_tip_deflection_m"] == pytest.approx(max(abs(float(r["tip"])) for r in rows))
     assert summary["trim"]["alpha_deg"] > summary["trim"]["rigid_alpha_deg"]
+    rpm = summary["trim"]["propeller_rpm"]  # the counter-rotating pair, at one speed
+    assert len(rpm) == 2 and rpm[0] == pytest.approx(rpm[1], rel=1e-12) and 1000.0 < rpm[0] < 2500.0
 
 
 @pytest.mark.parametrize("edit, key", [

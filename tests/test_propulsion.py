@@ -69,6 +69,30 @@ def test_jsbsim_thrust_equals_the_propeller_definition(aircraft, throttle, speed
         assert 90.0 < total < 110.0  # sized like the former max_thrust = 100 N
 
 
+def test_steady_state_where_jsbsim_own_iteration_fails(aircraft):
+    """JSBSim's GetSteadyState steps the shaft with 0.5 s explicit steps: unstable below a 0.25 s shaft
+    time constant (here a 50x lighter rotor), and lost from rest. There the propellers are placed at
+    our predicted speed by JSBSim's own shaft step with the airframe frozen: JSBSim's power balance then
+    holds (the settle check), its speed is our steady state, and the airframe and clock are as set."""
+    light = dataclasses.replace(aircraft, engines=tuple(
+        dataclasses.replace(e, propeller=dataclasses.replace(e.propeller, inertia=0.003)) for e in aircraft.engines))
+    jsb = JSBSimModel(light)
+    jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.12, throttle=0.05)  # from rest
+    jsb.set("fcs/throttle-cmd-norm[0]", 0.8)
+    jsb.set("fcs/throttle-cmd-norm[1]", 0.8)
+    jsb.apply()
+    jsb.fdm.get_propulsion().get_steady_state()
+    jsb.fdm.run_ic()
+    assert jsb._power_mismatch() is not None  # JSBSim's own iteration does not settle this rotor
+    for throttle in (0.8, 0.09, 1.0):
+        jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.12, throttle=throttle)
+        assert jsb._power_mismatch() is None and jsb.get("simulation/sim-time-sec") == 0.0
+        assert jsb.get("velocities/u-fps") == pytest.approx(units.m_to_ft(25.0 * np.cos(0.12)), rel=1e-12)
+        v_air, rho = _air_velocity_struct(jsb), jsb.state().density
+        for e, s in zip(light.engines, jsb.engine_states()):
+            assert s["rpm"] == pytest.approx(e.steady_state(throttle, v_air, rho)["rpm"], rel=1e-9)
+
+
 def test_counter_rotating_pair_cancels_torque_and_gyroscopic_moments(aircraft):
     """The mirrored pair turns opposite ways: each propeller's reaction torque (-sense P/Omega) is
     there, but the two cancel in JSBSim's propulsion roll moment, and so do their gyroscopic moments

@@ -92,7 +92,10 @@ class JSBSimModel:
             if fdm.get_propulsion().get_num_engines() != self.n_engines:
                 raise RuntimeError(f"JSBSim loaded {fdm.get_propulsion().get_num_engines()} engines of the "
                                    f"{self.n_engines} generated in {self.dir}")
-            self.set("propulsion/set-running", -1)  # every engine running from the start
+            # every engine running from the start. (propulsion/set-running = -1 leaves an electric engine's
+            # flag at 0 in JSBSim 1.3.3, and settles the propellers at full throttle.)
+            for i in range(self.n_engines):
+                self.set(f"propulsion/engine[{i}]/set-running", 1)
 
     def get(self, prop):
         return self.fdm.get_property_value(prop)
@@ -126,46 +129,98 @@ class JSBSimModel:
         if self.n_engines:
             self.settle_propellers()
 
-    #: a propeller this slow is at rest: JSBSim's first steady-state step would fling it far past its speed
+    #: a propeller this slow is at rest: JSBSim's steady-state iteration cannot start from it (see below)
     RPM_AT_REST = 1.0
-    #: the spin-up's throttle fractions of the target, from rest (see settle_propellers)
-    SPIN_UP = (1.0 / 256.0, 1.0 / 64.0, 1.0 / 16.0, 0.25)
     #: relative mismatch of absorbed and motor power accepted as steady (JSBSim's iteration ends on
     #: thrust changes below 1e-4 lbf for 120 steps; from a warm start it reaches round-off)
     STEADY_TOLERANCE = 1e-9
+    #: JSBSim's integrators of the body's rates and position: set to 0 (none), the airframe holds its state
+    _INTEGRATORS = tuple(f"simulation/integrator/{a}/{b}" for a in ("rate", "position")
+                         for b in ("rotational", "translational"))
 
     def settle_propellers(self):
         """Bring every propeller to its steady state at the current throttle and air data, and recompute
         JSBSim's forces and derivatives with it (an initial condition: the time does not advance).
 
-        JSBSim's ``FGPropulsion::GetSteadyState`` (what its own trim uses) steps each engine's shaft
-        equation I dOmega/dt = (P_motor - P_absorbed)/Omega with 0.5 s explicit steps until the thrust
-        settles. From rest its first step divides by Omega = 1 rad/s (FGPropeller) and throws the
-        propeller far past its speed, where the explicit step is unstable: a propeller at rest is
-        therefore spun up through the throttle fractions ``SPIN_UP`` first, each settled in turn. The
-        result is checked: every propeller must absorb its motor's power to ``STEADY_TOLERANCE``."""
-        prop = self.fdm.get_propulsion()
-        throttle = [self.get(f"fcs/throttle-cmd-norm[{i}]") for i in range(self.n_engines)]
-        if any(self.get(f"propulsion/engine[{i}]/propeller-rpm") < self.RPM_AT_REST and throttle[i] > 0
-               for i in range(self.n_engines)):
-            for frac in self.SPIN_UP:
-                for i, t in enumerate(throttle):
-                    self.set(f"fcs/throttle-cmd-norm[{i}]", frac * t)
-                self.apply()  # the FCS passes the throttle to the engines
-                prop.get_steady_state()
-            for i, t in enumerate(throttle):
-                self.set(f"fcs/throttle-cmd-norm[{i}]", t)
-            self.apply()
-        prop.get_steady_state()
-        self.fdm.run_ic()  # forces and derivatives at the settled speeds
+        First JSBSim's own way, ``FGPropulsion::GetSteadyState`` (what its trim uses): it steps each
+        shaft equation I dOmega/dt = (P_motor - P_absorbed)/Omega with explicit 0.5 s steps until the
+        thrust settles. It fails where that step is unstable: a shaft time constant under 0.25 s (small
+        propellers, dense air), and from rest, where its first step divides the power by
+        Omega = 1 rad/s and flings the propeller to tens of thousands of rpm. There, each propeller is
+        placed at the speed our definition predicts (:meth:`Engine.steady_state`, the same model) by
+        JSBSim's own shaft step with the airframe frozen (:meth:`_place_propellers`). Either way the
+        result is JSBSim's, and checked: every propeller must absorb its motor's power to
+        ``STEADY_TOLERANCE``."""
+        at_rest = any(self.get(f"propulsion/engine[{i}]/propeller-rpm") < self.RPM_AT_REST
+                      and self.get(f"fcs/throttle-cmd-norm[{i}]") > 0 for i in range(self.n_engines))
+        if not at_rest:
+            self.fdm.get_propulsion().get_steady_state()
+            self.fdm.run_ic()  # forces and derivatives at the settled speeds
+        if at_rest or self._power_mismatch() is not None:
+            self._place_propellers()
+        bad = self._power_mismatch()
+        if bad is not None:
+            i, ratio = bad
+            raise NotConvergedError(
+                f"{self.aircraft.source}: engine {self.aircraft.engines[i].name}: JSBSim's propeller did not reach "
+                f"its steady state (it absorbs {ratio:.6g} of the motor's power at "
+                f"{self.get(f'propulsion/engine[{i}]/propeller-rpm'):.1f} rpm)")
+
+    def _power_mismatch(self):
+        """(engine index, absorbed / motor power) of the first propeller not at its steady state, or None.
+
+        The mismatch is measured against the larger of the motor's power and what the propeller would
+        absorb at its speed without inflow, C_P(0) rho n^3 D^5: near windmilling (C_P -> 0) a round-off
+        in the speed is a large fraction of a small motor power."""
+        rho = self.get("atmosphere/rho-slugs_ft3")
         for i, e in enumerate(self.aircraft.engines):
             p_motor = self.get(f"propulsion/engine[{i}]/power-hp") * 550.0  # ft lbf/s
             p_prop = self.get(f"propulsion/engine[{i}]/propeller-power-ftlbps")
-            if p_motor > 0 and not abs(p_prop - p_motor) <= self.STEADY_TOLERANCE * p_motor:
-                raise NotConvergedError(
-                    f"{self.aircraft.source}: engine {e.name}: JSBSim's propeller did not reach its steady state "
-                    f"(it absorbs {p_prop / p_motor:.6g} of the motor's power at "
-                    f"{self.get(f'propulsion/engine[{i}]/propeller-rpm'):.1f} rpm)")
+            n = self.get(f"propulsion/engine[{i}]/propeller-rpm") / 60.0
+            p_scale = max(p_motor, e.propeller.power_coefficient[0] * rho * n ** 3 * units.m_to_ft(e.propeller.diameter) ** 5)
+            if p_motor > 0 and not abs(p_prop - p_motor) <= self.STEADY_TOLERANCE * p_scale:
+                return i, p_prop / p_motor
+        return None
+
+    def _place_propellers(self, max_steps: int = 20):
+        """Put each propeller at its predicted steady speed n* through JSBSim's own shaft step,
+        n' = n + (P_motor - P_absorbed) / (Omega 2 pi I) dt, with the airframe frozen (its integrators
+        off) and dt chosen to land on n*. One step lands every engine that needs the same dt (a
+        mirrored pair); the others move part of the way, and the next step takes the next. The
+        integrators, time step and simulation time are restored, and ``run_ic`` recomputes the forces."""
+        st = self.state()
+        v_air = -units.body_to_struct(units.ft_to_m(np.array([self.get(f"velocities/{c}-aero-fps") for c in "uvw"])))
+        target = [e.steady_state(self.get(f"fcs/throttle-pos-norm[{i}]"), v_air, st.density)["rpm"]
+                  for i, e in enumerate(self.aircraft.engines)]
+        saved = [self.get(p) for p in self._INTEGRATORS]
+        t0, dt0 = self.get("simulation/sim-time-sec"), self.fdm.get_delta_t()
+        try:
+            for p in self._INTEGRATORS:
+                self.set(p, 0)
+            for _ in range(max_steps):
+                self.fdm.run_ic()  # the absorbed power at the current speeds
+                steps = []
+                for i, e in enumerate(self.aircraft.engines):
+                    rpm = self.get(f"propulsion/engine[{i}]/propeller-rpm")
+                    if abs(rpm - target[i]) <= 1e-13 * max(target[i], 1.0):
+                        continue
+                    omega = 2.0 * np.pi * rpm / 60.0
+                    excess = (self.get(f"propulsion/engine[{i}]/power-hp") * 550.0
+                              - self.get(f"propulsion/engine[{i}]/propeller-power-ftlbps"))  # ft lbf/s
+                    torque = excess / omega if omega > 0.01 else excess  # FGPropeller's shaft step
+                    dn = (target[i] - rpm) / 60.0
+                    if torque * dn > 0:
+                        steps.append(dn * 2.0 * np.pi * units.kgm2_to_slugft2(e.propeller.inertia) / torque)
+                if not steps:
+                    break
+                self.fdm.set_dt(min(steps))
+                self.fdm.run()
+        finally:
+            for p, v in zip(self._INTEGRATORS, saved):
+                self.set(p, v)
+            self.fdm.set_dt(dt0)
+            self.fdm.set_sim_time(t0)
+        self.fdm.run_ic()
 
     def engine_states(self) -> list[dict]:
         """Per engine, from JSBSim: propeller ``rpm``, ``advance_ratio``, ``thrust`` [N], motor ``power``

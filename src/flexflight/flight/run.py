@@ -133,6 +133,7 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
         "trim": {"speed_m_s": trim.speed, "altitude_m": trim.altitude, "alpha_deg": float(np.degrees(trim.alpha)),
                  "elevator_deg": float(np.degrees(trim.elevator)), "throttle": trim.throttle,
                  "flexible": trim.flexible, "tip_displacement_m": trim.tip_displacement,
+                 "propeller_rpm": list(trim.propeller_rpm),
                  "rigid_alpha_deg": None if guess is None else float(np.degrees(guess.alpha))},
         "sim_time_s": res["sim_time_s"],
         "wall_s": wall,

@@ -32,6 +32,7 @@ class Trim:
     residual: float
     evaluations: int
     tip_displacement: float  # right wing, vertical [m]
+    propeller_rpm: tuple = ()  # every engine's propeller speed at its steady state (none: a thrust force)
 
 
 #: JSBSim (and flexible-fuselage) steps per period of the fuselage's first free elastic mode, at least
@@ -168,7 +169,10 @@ class FlightSimulation:
         """Level flight at ``speed``: angle of attack, elevator and throttle with udot = wdot = qdot = 0.
 
         Flexible trim puts the wings in their static aeroelastic equilibrium at each trial (their
-        flexible-minus-rigid loads and deformed masses go to JSBSim); rigid trim does not.
+        flexible-minus-rigid loads and deformed masses go to JSBSim); rigid trim does not. Engines'
+        propellers are at their steady state for each trial's throttle and airspeed
+        (:meth:`JSBSimModel.settle_propellers`), so the trimmed thrust is the steady one and the
+        propellers hold their speed when the run starts.
         """
         flex = self.flexible if flexible is None else flexible
         ys = [None] * len(self.wings)
@@ -206,7 +210,8 @@ class FlightSimulation:
             tip = float(out["tip_displacement"][2])
         self.trim_result = Trim(speed=speed, altitude=alt, alpha=float(alpha), elevator=float(elev),
                                 throttle=float(thr), flexible=flex, residual=res, evaluations=count[0],
-                                tip_displacement=tip)
+                                tip_displacement=tip,
+                                propeller_rpm=tuple(float(e["rpm"]) for e in self.jsb.engine_states()))
         return self.trim_result
 
     def _pose_gust(self, st, ahead):
