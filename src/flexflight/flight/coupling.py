@@ -177,7 +177,8 @@ class JSBSimModel:
             p_motor = self.get(f"propulsion/engine[{i}]/power-hp") * 550.0  # ft lbf/s
             p_prop = self.get(f"propulsion/engine[{i}]/propeller-power-ftlbps")
             n = self.get(f"propulsion/engine[{i}]/propeller-rpm") / 60.0
-            p_scale = max(p_motor, e.propeller.power_coefficient[0] * rho * n ** 3 * units.m_to_ft(e.propeller.diameter) ** 5)
+            d_ft = units.m_to_ft(e.propeller.diameter)
+            p_scale = max(p_motor, e.propeller.power_coefficient[0] * rho * n ** 3 * d_ft ** 5)
             if p_motor > 0 and not abs(p_prop - p_motor) <= self.STEADY_TOLERANCE * p_scale:
                 return i, p_prop / p_motor
         return None
@@ -227,7 +228,9 @@ class JSBSimModel:
         [W] and the propeller's reaction ``torque`` [N m] about its axis."""
         out = []
         for i in range(self.n_engines):
-            g = lambda p: self.get(f"propulsion/engine[{i}]/{p}")  # noqa: E731
+            def g(p, i=i):
+                return self.get(f"propulsion/engine[{i}]/{p}")
+
             out.append({"rpm": g("propeller-rpm"), "advance_ratio": g("advance-ratio"),
                         "thrust": g("thrust-lbs") * units.LBF, "power": g("power-hp") * 550.0 * units.LBF * units.FT,
                         "torque": g("propeller-torque-ftlb") * units.LBF * units.FT})
