@@ -140,7 +140,7 @@ def test_flexible_trim_stays_trimmed(aircraft):
     assert np.abs(tip - tr.tip_displacement).max() < 0.01
     # the trim leaves the propellers at their steady state: their speed follows only the airspeed's drift
     # (2e-4 m/s: 0.01 rpm); measured 1.5e-6 of the 1478 rpm. One not settled would run away from it
-    # at (P_motor - P_absorbed) / (I Omega) -- a 1 % power mismatch moves it 1 rpm/s.
+    # at (P_motor - P_absorbed) / (I Omega) -- a 1 % power mismatch moves it 0.7 rpm/s.
     assert rpm0.min() > 1000.0 and np.abs(np.array(rpm) / rpm0 - 1.0).max() < 1e-5
     # the flexible aircraft trims at a higher angle of attack than the rigid one (the bent wing's lift
     # is tilted inboard, and twist-down of the swept-up tips)
