@@ -166,6 +166,8 @@ class AeroelasticSystem:
         eps, frames, pos, vn, a_loc, g_loc, g_glob = self._flow(x, t)
         nodes = st.nodes
         loads, zdot = st.evaluate(vn[nodes], a_loc, g_loc, z, self.controls)
+        if not np.iscomplexobj(loads):  # the strips' frames, positions and loads, for a caller that needs them too
+            self.last_strip_loads = (frames[nodes], pos[nodes], loads)
         node_loads = np.zeros((beam.n_nodes, NS), dtype=loads.dtype)
         node_loads[nodes] = loads
         r_s, j_s = beam.rhs(x, t, jacobian=jacobian, load_scale=load_scale, frames=frames,

@@ -510,18 +510,23 @@ def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source):
 # ---------------------------------------------------------------------- JSBSim aircraft
 #: the property that scales every aerodynamic term of the generated model (set to 1 at load)
 AERO_SCALE = "flexflight/aero-scale"
+#: scales the wings' share of JSBSim's aerodynamics (1; 0 when the plugin applies the flexible wings' air
+#: loads whole: the wings stepped with the body, flexflight.flight.wingbody)
+WING_AERO_SCALE = "flexflight/wing-aero-scale"
 ALPHA_TABLE_DEG = np.arange(-10.0, 20.01, 1.0)
 
 
-def aero_coefficients(aircraft: Aircraft, *, density: float = 1.0, speed: float = 20.0) -> dict:
-    """Rigid aerodynamic coefficients of the undeformed aircraft, body axes, about the reference point.
+def aero_coefficients(aircraft: Aircraft, *, density: float = 1.0, speed: float = 20.0,
+                      include_wings: bool = True) -> dict:
+    """Rigid aerodynamic coefficients of the undeformed aircraft, body axes, about the reference point
+    (``include_wings=False``: of everything but the wings).
 
     Tables over alpha (beta = 0, no rates, controls neutral) for CX, CZ, Cm, and, also as tables
     over alpha, their derivatives by complex step with respect to beta, the rates
     (nondimensional p b/2V, q c/2V, r b/2V) and the controls. Quasi-steady strip theory: the
     coefficients do not depend on speed or density.
     """
-    ra = RigidAero(aircraft, density)
+    ra = RigidAero(aircraft, density, include_wings=include_wings)
     q = 0.5 * density * speed ** 2
     S, b, c = aircraft.area, aircraft.span, aircraft.chord
     cg0 = aircraft.total_mass_properties()[1]
@@ -571,7 +576,13 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
     """The JSBSim aircraft XML of ``aircraft`` (see the module docstring)."""
     m0, c0, j0 = aircraft.rigid_mass_properties()
     ft2 = units.m_to_ft(1.0) ** 2
-    coef = aero_coefficients(aircraft)
+    # the aerodynamics in two shares, the wings' scaled by WING_AERO_SCALE: everything but the wings, and
+    # the wings (the whole aircraft's less the rest's; the strip loads add)
+    full = aero_coefficients(aircraft)
+    rest = aero_coefficients(aircraft, include_wings=False)
+    wing = {k: full[k] - rest[k] for k in full if k not in ("alpha_rad", "derivatives")}
+    wing["derivatives"] = {k: full["derivatives"][k] - rest["derivatives"][k] for k in full["derivatives"]}
+    coef = full
     ref_in = units.m_to_in(aircraft.reference_point)
     lines = ['<?xml version="1.0"?>',
              f'<fdm_config name="{aircraft.name}" version="2.0" release="BETA">',
@@ -609,41 +620,39 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
         lines.append(f'    <moment name="{name}" frame="BODY"><direction><x>{axis[0]}</x><y>{axis[1]}</y>'
                      f"<z>{axis[2]}</z></direction></moment>")
     lines += ["  </external_reactions>", "  <aerodynamics>"]
-    d = coef["derivatives"]
     alpha_rows = "\n".join(f"            {a:.8f} {{}}" for a in coef["alpha_rad"])
 
     def table(values):
         return ("<table><independentVar>aero/alpha-rad</independentVar><tableData>\n"
                 + alpha_rows.format(*[f"{v:.9g}" for v in values]) + "\n          </tableData></table>")
 
-    terms = {
-        "X": ("qbar-area", [table(coef["CX"])], "CX"),
-        "Y": ("qbar-area", [], "CY"),
-        "Z": ("qbar-area", [table(coef["CZ"])], "CZ"),
-        "ROLL": ("qbar-area-span", [], "Cl"),
-        "PITCH": ("qbar-area-chord", [table(coef["Cm"])], "Cm"),
-        "YAW": ("qbar-area-span", [], "Cn"),
-    }
+    axes = {"X": ("qbar-area", "CX", "CX"), "Y": ("qbar-area", None, "CY"), "Z": ("qbar-area", "CZ", "CZ"),
+            "ROLL": ("qbar-area-span", None, "Cl"), "PITCH": ("qbar-area-chord", "Cm", "Cm"),
+            "YAW": ("qbar-area-span", None, "Cn")}
     rate_props = {"p": ("aero/bi2vel", "velocities/p-aero-rad_sec"), "q": ("aero/ci2vel", "velocities/q-aero-rad_sec"),
                   "r": ("aero/bi2vel", "velocities/r-aero-rad_sec")}
-    for axis, (base, tables, cname) in terms.items():
-        parts = [f"<product><property>aero/{base}</property>{t}</product>" for t in tables]
-        # every term carries AERO_SCALE (1; 0 switches JSBSim's aerodynamics off, for structural checks)
-        qs = f"<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property><property>{AERO_SCALE}</property>"
-        prod = {"qbar-area": qs, "qbar-area-span": qs + "<property>metrics/bw-ft</property>",
-                "qbar-area-chord": qs + "<property>metrics/cbarw-ft</property>"}[base]
-        parts = [f"<product>{prod}{t}</product>" for t in tables]
-        for var in ("beta", "p", "q", "r") + tuple(aircraft.control_limits):
-            val = d.get(f"{cname}_{var}")
-            if val is None or np.abs(val).max() < 1e-12:
-                continue
-            if var == "beta":
-                x = "<property>aero/beta-rad</property>"
-            elif var in rate_props:
-                x = f"<property>{rate_props[var][0]}</property><property>{rate_props[var][1]}</property>"
-            else:
-                x = f"<property>fcs/{var}-pos-rad</property>"
-            parts.append(f"<product>{prod}{x}{table(val)}</product>")
+    for axis, (base, static, cname) in axes.items():
+        parts = []
+        for share, scale in ((rest, ""), (wing, f"<property>{WING_AERO_SCALE}</property>")):
+            # every term carries AERO_SCALE (1; 0 switches JSBSim's aerodynamics off, for structural checks)
+            qs = (f"<property>aero/qbar-psf</property><property>metrics/Sw-sqft</property>"
+                  f"<property>{AERO_SCALE}</property>{scale}")
+            prod = {"qbar-area": qs, "qbar-area-span": qs + "<property>metrics/bw-ft</property>",
+                    "qbar-area-chord": qs + "<property>metrics/cbarw-ft</property>"}[base]
+            if static is not None:
+                parts.append(f"<product>{prod}{table(share[static])}</product>")
+            d = share["derivatives"]
+            for var in ("beta", "p", "q", "r") + tuple(aircraft.control_limits):
+                val = d.get(f"{cname}_{var}")
+                if val is None or np.abs(val).max() < 1e-12:
+                    continue
+                if var == "beta":
+                    x = "<property>aero/beta-rad</property>"
+                elif var in rate_props:
+                    x = f"<property>{rate_props[var][0]}</property><property>{rate_props[var][1]}</property>"
+                else:
+                    x = f"<property>fcs/{var}-pos-rad</property>"
+                parts.append(f"<product>{prod}{x}{table(val)}</product>")
         lines.append(f'    <axis name="{axis}">')
         lines.append(f'      <function name="aero/coefficient/{cname}"><sum>' + "".join(parts)
                      + "<value>0</value></sum></function>")

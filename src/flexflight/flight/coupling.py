@@ -44,7 +44,8 @@ from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.beams.tree import NS
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
-from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, Aircraft, RigidAero, write_jsbsim_root)
+from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
+                                       write_jsbsim_root)
 from flexflight.rotations import cross
 
 
@@ -84,6 +85,7 @@ class JSBSimModel:
         for name in ("elevator", "aileron", "rudder"):  # the aero tables read them: create them now
             fdm.set_property_value(f"fcs/{name}-pos-rad", 0.0)
         fdm.set_property_value(AERO_SCALE, 1.0)
+        fdm.set_property_value(WING_AERO_SCALE, 1.0)
         self.dt = dt
         self.n_points = len(aircraft.wing_point_masses())
         self.n_engines = len(aircraft.engines)
@@ -473,6 +475,11 @@ class FlexibleWing:
     def air_loads(self, y, t, wind):
         """Force and moment about the reference point of the flexible wing's air loads in state ``y``."""
         return self._air_loads(y, t, wind)[4:]
+
+    def last_air_loads(self):
+        """Force and moment about the reference point of the air loads of the last right-hand side the
+        wing's system evaluated (its state, time and drive)."""
+        return resultant(*self.system.last_strip_loads, self.ref)[1:]
 
     def rigid_loads(self, v_ref_tables, omega, wind):
         """Force and moment about the reference point of the undeformed wing's quasi-steady air loads in the

@@ -13,7 +13,7 @@ from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
-from flexflight.flight.aircraft import AERO_SCALE, Aircraft, RigidAero, surface_controls
+from flexflight.flight.aircraft import AERO_SCALE, WING_AERO_SCALE, Aircraft, RigidAero, surface_controls
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
@@ -78,6 +78,8 @@ class FlightSimulation:
             # first JSBSim step after an exchange, so the body's momentum would not take the wings' impulse.
             # Rectangular Euler, JSBSim's default for the rotational rates already (docs/flight.md)
             self.jsb.set(TRANSLATIONAL_RATE_INTEGRATOR, 1)
+            # the wings' air loads come whole from the plugin: JSBSim's tables leave their share out
+            self.jsb.set(WING_AERO_SCALE, 0.0)
         self.jsb.initialise(altitude=altitude, speed=20.0, alpha=0.0)
         # aerodynamics=False: no air loads anywhere (JSBSim's tables scaled by 0, the strips at zero
         # density) -- the structural checks (free fall)
@@ -210,6 +212,8 @@ class FlightSimulation:
         ys = [None] * len(self.wings)
         count = [0]
         alt = self.altitude0
+        # a rigid trim flies JSBSim's tables whole, the wings' share included
+        self.jsb.set(WING_AERO_SCALE, 0.0 if flex and self.inertial_coupling else 1.0)
 
         def residual(u):
             alpha, elev, thr = u
@@ -233,6 +237,7 @@ class FlightSimulation:
         alpha, elev, thr = sol.x
         if (self.wings or self.fuselage is not None) and not flex:
             # rigid trim of a flexible aircraft: its wings (and fuselage) start at rest in that state
+            self.jsb.set(WING_AERO_SCALE, 0.0 if self.inertial_coupling else 1.0)
             self._apply_static_wings(speed, alpha, {"elevator": elev}, ys)
         self.controls = {"elevator": float(elev)}
         self.throttle = float(thr)
@@ -271,8 +276,9 @@ class FlightSimulation:
                 out = w.outputs(0.0, v_ref, omega, wind, v_ref_tables=self._table_velocity(self.jsb.state()))
             outs.append(out)
             pos.append(out["positions"])
-            force += out["aero"][0]
-            moment += out["aero"][1]
+            # coupled: the wings' air loads whole (JSBSim's tables leave the wings out); else flexible minus rigid
+            force += out["air" if self.inertial_coupling else "aero"][0]
+            moment += out["air" if self.inertial_coupling else "aero"][1]
         if self.fuselage is not None:
             fus = self.fuselage
             fus.controls = surface_controls(controls)
@@ -298,15 +304,9 @@ class FlightSimulation:
         wall0 = time.perf_counter()
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
         coupled = self.coupler is not None and self.coupler.coupled
-        last = None  # the correction of the last JSBSim step, less the rigid wings'
         for k in range(n):
-            if coupled and last is not None:
-                # JSBSim's accelerations at this instant, the body step's starting rates: the rigid wings taken
-                # out at this state (one JSBSim step old, their roll damping would act explicitly on the body
-                # less its wings, which is light in roll)
-                wr_f, wr_m = self._rigid_wings(self.jsb.state())
-                self.jsb.set_correction(last[0] - wr_f, last[1] - wr_m)
-                self.jsb.apply()
+            if coupled and k:
+                self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
             st = self.jsb.state()
             # the wing steps over [t, t + dt] driven by the body motion at the step's mid-point: JSBSim's
             # velocities extrapolated half a step with its current rates
@@ -373,12 +373,7 @@ class FlightSimulation:
                     fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
                                                                 self.jsb.dt, controls)
                     fus_its = its_j if j == 0 else max(fus_its, its_j)
-                    last = (force + fus_f, moment + fus_m)
-                    if coupled:  # JSBSim's tables apply the rigid wings at its state: taken out there
-                        wr_f, wr_m = self._rigid_wings(st if j == 0 else self.jsb.state())
-                        self.jsb.set_correction(last[0] - wr_f, last[1] - wr_m)
-                    else:
-                        self.jsb.set_correction(*last)
+                    self.jsb.set_correction(force + fus_f, moment + fus_m)
                     self.jsb.apply()  # acting in this JSBSim step, not the next
                 v_ned = self.jsb.v_ned()
                 self.jsb.fdm.run()
@@ -409,16 +404,6 @@ class FlightSimulation:
             if stop is not None and stop():
                 break
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
-
-    def _rigid_wings(self, st):
-        """Force and moment about the reference point of the rigid wings' air loads as JSBSim's tables take
-        them at state ``st`` (turned about the undeformed CG, no gust)."""
-        v, w, wind, _ = st.struct_kinematics(self.aircraft.reference_point, turn_about=self.cg0)
-        force, moment = np.zeros(3), np.zeros(3)
-        for wing in self.wings:
-            f, m = wing.rigid_loads(v, w, wind)
-            force, moment = force + f, moment + m
-        return force, moment
 
     def _tail_correction(self, st, t, h, controls):
         """(force, moment, fuselage Newton iterations) for JSBSim's step [t, t + h] from state ``st``, taken

@@ -182,7 +182,7 @@ class WingBodyStep:
         for it in range(self.max_iterations + 1):
             gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
             if self.coupled:
-                body = self._body(c, x_new, ds)
+                body = self._body(c, x_new, ds, [w.last_air_loads() for w in wings])
                 rel = max(rel, np.linalg.norm(body.b) / c.scale_b)
             if rel <= self.tol:
                 break
@@ -282,8 +282,10 @@ class WingBodyStep:
             yms.append(ym)
         return gs, rs, jacs, yms, max(np.linalg.norm(g) / sc for g, sc in zip(gs, c.scales))
 
-    def _body(self, c, x_new, ds):
-        """The total momentum balance b(x_new, Δs) about the reference point (module docstring)."""
+    def _body(self, c, x_new, ds, air=None):
+        """The total momentum balance b(x_new, Δs) about the reference point (module docstring). ``air``:
+        the computed wings' air loads (force, moment about the reference point) at the mid-point state, if
+        they are known (the right-hand side's)."""
         h = c.h
         s_mid = c.s_a + 0.5 * ds
         g_mid = self._drive_all(c, ds)  # the wings' air loads below see their root velocity
@@ -294,10 +296,11 @@ class WingBodyStep:
         turn = np.concatenate([cross(w_mid, t_mid[:3]), cross(w_mid, t_mid[3:]) + cross(v_mid, t_mid[:3])])
         # the wings' air loads at the mid-point state, with the strips' apparent-mass force -M_a dV/dt (local
         # components, as in the wings' equations)
+        if air is None:
+            air = [w.air_loads(0.5 * (y0 + y1), c.tm, c.wind) for w, y0, y1 in zip(self.wings, c.y_n, x_new)]
         aero = np.zeros(6)
-        for w, y0, y1, part in zip(self.wings, c.y_n, x_new, parts):
-            air = np.concatenate(w.air_loads(0.5 * (y0 + y1), c.tm, c.wind))
-            aero += air - _apparent_momentum(w, y1 - y0, part[3], part[2], self.ref) / h
+        for w, a, y0, y1, part in zip(self.wings, air, c.y_n, x_new, parts):
+            aero += np.concatenate(a) - _apparent_momentum(w, y1 - y0, part[3], part[2], self.ref) / h
         if self.mirrored:
             aero += MIRROR6 @ aero
         dg = c.mass * (g_mid - c.gravity)  # the weight turned to the mid-point attitude, at the CG
