@@ -156,6 +156,16 @@ class WingBodyStep:
             pi += MIRROR6 @ _absolute(self.wings[0], *parts[0][:3], self.ref)
         return parts, self.positions([p[2] for p in parts]), pi
 
+    def _rigid_momentum(self, parts, s):
+        """The free nodes' momentum about the reference point if they moved with the rigid body at ``s``
+        (point masses and rotary inertia in the current shape), the mirror image included."""
+        out = np.zeros(6)
+        for k, (w, part) in enumerate(zip(self.wings, parts)):
+            part_s = _moving_with(w, part[3], part[2], self.ref, s)
+            out += part_s + (MIRROR6 @ _moving_with(w, part[3], part[2], self.ref, MIRROR6 @ s)
+                             if self.mirrored and k == 0 else 0.0)
+        return out
+
     def _to_ref(self, s_cg, cg):
         return np.concatenate([s_cg[:3] + cross(s_cg[3:], self.ref - cg), s_cg[3:]])
 
@@ -221,7 +231,7 @@ class WingBodyStep:
     def _start(self, t, h, s_n, sdot_jsb, wind, gravity):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench and the
         wings' air loads it was given."""
-        c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity)
+        c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=None)
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
             s_n, sdot = _SYM @ s_n, _SYM @ sdot
@@ -236,7 +246,8 @@ class WingBodyStep:
             ds_j = c.s_a - self._s_end
             for w, part in zip(self.wings, parts):
                 w.shift_velocity(ds_j[:3], ds_j[3:], part[3], part[2])
-            _, _, c.pi_n = self._momenta([w.y for w in self.wings])
+            # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
+            c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
         c.y_n = [w.y.copy() for w in self.wings]
         # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
         sdot_a = np.concatenate([sdot[:3] + cross(sdot[3:], self.ref - c.cg), sdot[3:]])
@@ -257,12 +268,15 @@ class WingBodyStep:
         return c
 
     def _drive_all(self, c, ds):
-        """Drive every computed wing for the body velocity change ``ds``; returns the mid-point gravity."""
+        """Drive every computed wing for the body velocity change ``ds`` (unless they are already);
+        returns the mid-point gravity."""
         s_mid = c.s_a + 0.5 * ds
         # gravity (an earth vector) at the step's mid-point attitude: body axes turn with omega
         g_mid = c.gravity - 0.5 * c.h * cross(s_mid[3:], c.gravity)
-        for w in self.wings:
-            w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - self.ref), s_mid[3:], c.wind, g_mid)
+        if c.driven is None or not np.array_equal(c.driven, ds):
+            for w in self.wings:
+                w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - self.ref), s_mid[3:], c.wind, g_mid)
+            c.driven = ds.copy()
         return g_mid
 
     def _wings(self, c, x_new, ds, jacobian):
@@ -288,7 +302,7 @@ class WingBodyStep:
         they are known (the right-hand side's)."""
         h = c.h
         s_mid = c.s_a + 0.5 * ds
-        g_mid = self._drive_all(c, ds)  # the wings' air loads below see their root velocity
+        g_mid = self._drive_all(c, ds) if air is None else c.gravity - 0.5 * h * cross(s_mid[3:], c.gravity)
         parts, pos_end, pi_end = self._momenta(x_new)
         t_end = self.m0 @ (c.s_a + ds) + pi_end
         t_mid = 0.5 * (c.t_n + t_end)
@@ -341,6 +355,7 @@ class WingBodyStep:
                 e = np.zeros(6)
                 e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
                 self._drive_all(c, ds + e)
+                c.driven = None
                 r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
                 dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
             u_mats.append(self._lu[k].solve(dg))
@@ -374,6 +389,22 @@ def _apparent_momentum(wing, dy, frames, pos, point):
     f = np.einsum("nij,nj->ni", c, loc[:, :3])
     m = np.einsum("nij,nj->ni", c, loc[:, 3:])
     return np.concatenate([f.sum(axis=0), (cross(pos[fn] - point, f) + m).sum(axis=0)])
+
+
+def _moving_with(wing, frames, pos, point, s):
+    """Π of one wing's free nodes moving with the rigid-body velocity ``s`` = (v at ``point``, ω) in
+    their current shape: their lumped masses times the rigid field in their frames."""
+    beam = wing.beam
+    fn = beam.free_nodes
+    rho = pos[fn] - point
+    c = frames[fn]
+    ct = np.swapaxes(c, 1, 2)
+    v6 = np.concatenate([np.einsum("nij,nj->ni", ct, s[:3] + cross(np.broadcast_to(s[3:], rho.shape), rho)),
+                         np.einsum("nij,j->ni", ct, s[3:])], axis=1)
+    mom = np.einsum("nij,nj->ni", wing.free_mass, v6)
+    p = np.einsum("nij,nj->ni", c, mom[:, :3])
+    hh = np.einsum("nij,nj->ni", c, mom[:, 3:])
+    return np.concatenate([p.sum(axis=0), (cross(rho, p) + hh).sum(axis=0)])
 
 
 def _rigid_part(wing, pos, point):
