@@ -39,7 +39,7 @@ import numpy as np
 
 from flexflight.aero.unsteady import KUSSNER, WAGNER, peters_matrices
 from flexflight.errors import InputError
-from flexflight.rotations import cross
+from flexflight.rotations import cross, skew
 
 _AXES = {"+x2": (1, 1.0), "-x2": (1, -1.0), "+x3": (2, 1.0), "-x3": (2, -1.0)}
 #: width of the stall blend [rad]
@@ -144,6 +144,7 @@ class StripAero:
                            + (k1 * self.b ** 2 / 8)[:, None, None] * pp[:, :, None] * pp[:, None, :])
         # Peters: A lambda_dot + c g34^T v_dot = ... (the acceleration part of w_3/4 dot)
         self.g34 = np.concatenate([self.n, cross(self.r_34, self.n)], axis=1)
+        self._prepare()
 
     _PER_STRIP = ("nodes", "strip_surface", "width", "chord", "b", "c", "n", "p", "r_ac", "r_34", "r_mid", "r_le",
                   "cl0", "cla", "cd0", "cd2", "cm0", "alpha_stall", "cl_delta", "cm_delta", "added_mass", "g34")
@@ -166,7 +167,46 @@ class StripAero:
         out.flap = np.concatenate([np.array([-1 if k < 0 else out.flap_names.index(p.flap_names[k]) for k in p.flap],
                                             dtype=int) for p in parts])
         out.na = len(out.width)
+        out._prepare()
         return out
+
+    def _prepare(self):
+        """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars.
+
+        ``_flow_map`` (na, 9, 4) takes (a - V, Omega, g) to (u_t, w_3/4, w_g, omega): the velocity of
+        the air relative to the three-quarter-chord point is a - V - Omega x r_3/4, and
+        (Omega x r) . e = Omega . (r x e). ``_load_basis`` (na, 4, 6) takes the coefficients of n
+        (circulatory), c, n (apparent mass, at mid-chord) and p to the six loads about the node."""
+        na, c, n, p = self.na, self.c, self.n, self.p
+        fmap = np.zeros((na, 9, 4))
+        fmap[:, 0:3, 0], fmap[:, 3:6, 0], fmap[:, 6:9, 0] = c, -cross(self.r_34, c), c
+        fmap[:, 0:3, 1], fmap[:, 3:6, 1] = n, -cross(self.r_34, n)
+        fmap[:, 6:9, 2] = n
+        fmap[:, 3:6, 3] = p
+        self._flow_map = fmap
+        basis = np.zeros((na, 4, 6))
+        basis[:, 0, :3], basis[:, 0, 3:] = n, cross(self.r_ac, n)
+        basis[:, 1, :3], basis[:, 1, 3:] = c, cross(self.r_ac, c)
+        basis[:, 2, :3], basis[:, 2, 3:] = n, cross(self.r_mid, n)
+        basis[:, 3, 3:] = p
+        self._load_basis = basis
+        self._n_skew = skew(n)  # (Omega x a) . n = -Omega . (n~ a)
+        self._half = 0.5 * self.rho * self.chord * self.width
+        self._half_chord = self._half * self.chord
+        self._k1 = np.pi * self.rho * self.b ** 2 * self.width
+        self._k1_mnc = -self._k1 * self.b * 0.5
+        stall = ~np.isnan(self.alpha_stall)
+        self._has_stall = bool(np.any(stall))
+        self._stall_mask, self._stall_at = stall, np.where(stall, self.alpha_stall, np.inf)
+        if self.unsteady == "wagner":  # w_eff = direct w + (u_t/b) sum_j A_j beta_j z_j; z_j' = w - beta_j (u_t/b) z_j
+            self._direct = WAGNER.direct
+            self._beta = np.concatenate([np.array(WAGNER.beta), np.array(KUSSNER.beta)])
+            self._ab = np.concatenate([np.array(WAGNER.A) * np.array(WAGNER.beta),
+                                       np.array(KUSSNER.A) * np.array(KUSSNER.beta)])
+            self._z_source = np.array([1, 1, 2, 2])  # columns of (u_t, w_3/4, w_g, omega) driving each state
+        elif self.unsteady == "peters":
+            self._kussner_beta = np.array(KUSSNER.beta)
+            self._kussner_ab = np.array(KUSSNER.A) * self._kussner_beta
 
     # ------------------------------------------------------------------ the strip loads
     def local_flow(self, frames, positions, wind, gust, t):
@@ -192,63 +232,57 @@ class StripAero:
         ``z`` (..., na, n_z). ``controls`` maps flap names to deflections [rad].
         """
         V, W = vloc[..., :3], vloc[..., 3:]
-        dot = lambda u, v: np.sum(u * v, axis=-1)  # noqa: E731
-        rel34 = a_loc - V - cross(W, self.r_34)
-        ut = dot(rel34 + g_loc, self.c)
-        w34 = dot(rel34, self.n)
-        wg = dot(g_loc, self.n)
-        ub = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR) / self.b
-        zr = []
+        shape = np.broadcast_shapes(vloc.shape[:-1], a_loc.shape[:-1], g_loc.shape[:-1])
+        q = np.empty(shape + (9,), dtype=np.result_type(vloc, a_loc, g_loc))
+        q[..., 0:3] = a_loc - V
+        q[..., 3:6] = W
+        q[..., 6:9] = g_loc
+        flow = (q[..., None, :] @ self._flow_map)[..., 0, :]  # (u_t, w_3/4, w_g, omega)
+        ut, w34 = flow[..., 0], flow[..., 1]
+        ut_s = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR)
+        ub = ut_s / self.b
         if self.unsteady == "quasi_steady":
-            weff = w34 + wg
+            weff = w34 + flow[..., 2]
+            zdot = None
+        elif self.unsteady == "wagner":
+            weff = self._direct * w34 + ub * (z @ self._ab)
+            zdot = flow[..., self._z_source] - (self._beta * ub[..., None]) * z
         else:
             nm = self.n_motion
             zm, zg = z[..., :nm], z[..., nm:]
-            if self.unsteady == "wagner":
-                beta = np.array(WAGNER.beta)
-                weff = WAGNER.direct * w34 + np.sum(np.array(WAGNER.A) * beta * ub[..., None] * zm, axis=-1)
-                zr.append(w34[..., None] - beta * ub[..., None] * zm)
-            else:
-                _, pb, pc = self.peters
-                weff = w34 - 0.5 * np.einsum("k,...k->...", pb, zm)
-                wdot = -dot(cross(W, a_loc), self.n)  # w_3/4 rate other than the accelerations (those are in E)
-                zr.append(pc * wdot[..., None] - ub[..., None] * zm)
-            kb = np.array(KUSSNER.beta)
-            weff = weff + np.sum(np.array(KUSSNER.A) * kb * ub[..., None] * zg, axis=-1)
-            zr.append(wg[..., None] - kb * ub[..., None] * zg)
-        ut_s = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR)
+            _, pb, pc = self.peters
+            weff = w34 - 0.5 * (zm @ pb) + ub * (zg @ self._kussner_ab)
+            wdot = np.einsum("...ni,nij,...nj->...n", W, self._n_skew, a_loc)  # w_3/4 rate other than the accelerations (those are in E)
+            zdot = np.concatenate([pc * wdot[..., None] - ub[..., None] * zm,
+                                   flow[..., 2:3] - (self._kussner_beta * ub[..., None]) * zg], axis=-1)
         alpha = np.arctan(weff / ut_s)
-        delta = np.zeros(self.na)
-        if controls:
-            for k, name in enumerate(self.flap_names):
-                delta = np.where(self.flap == k, controls.get(name, 0.0), delta)
-        cl = self.cl0 + self.cla * alpha + self.cl_delta * delta
+        delta = None
+        if controls and self.flap_names:
+            delta = np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
+        cl = self.cl0 + self.cla * alpha
+        cm = self.cm0
+        if delta is not None:
+            cl = cl + self.cl_delta * delta
+            cm = cm + self.cm_delta * delta
         cd = self.cd0 + self.cd2 * cl * cl
-        stall = ~np.isnan(self.alpha_stall)
-        if np.any(stall):
+        if self._has_stall:
             mag = np.sqrt(alpha * alpha + 1e-12)
-            sig = 1.0 / (1.0 + np.exp(-(mag - np.where(stall, self.alpha_stall, np.inf)) / STALL_BLEND))
-            sig = np.where(stall, sig, 0.0)
+            sig = 1.0 / (1.0 + np.exp(-(mag - self._stall_at) / STALL_BLEND))
+            sig = np.where(self._stall_mask, sig, 0.0)
             cl = (1 - sig) * cl + sig * np.sin(2 * alpha)
             cd = (1 - sig) * cd + sig * (self.cd0 + 2 * np.sin(alpha) ** 2)
-        cm = self.cm0 + self.cm_delta * delta
         umag = np.sqrt(ut * ut + weff * weff)
-        half = 0.5 * self.rho * self.chord * self.width
-        force = (half * umag)[..., None] * (cl[..., None] * (ut[..., None] * self.n - weff[..., None] * self.c)
-                                            + cd[..., None] * (ut[..., None] * self.c + weff[..., None] * self.n))
-        moment = cross(self.r_ac, force) + (half * self.chord * umag * umag * cm)[..., None] * self.p
-        # apparent mass, non-acceleration parts
-        k1 = np.pi * self.rho * self.b ** 2 * self.width
-        lnc = k1 * (-dot(cross(W, a_loc), self.n))
-        f_nc = lnc[..., None] * self.n
-        omega = dot(W, self.p)
-        m_nc = (-k1 * self.b * 0.5 * ut * omega)[..., None] * self.p
-        force = force + f_nc
-        moment = moment + cross(self.r_mid, f_nc) + m_nc
-        loads = np.concatenate([force, moment], axis=-1)
-        zdot = np.concatenate(zr, axis=-1) if zr else np.zeros(loads.shape[:-1] + (0,), dtype=loads.dtype)
+        hu = self._half * umag
+        # lift along (u_t n - w_eff c)/U, drag along (u_t c + w_eff n)/U, at the aerodynamic centre; the
+        # apparent mass's non-acceleration parts: lift -pi rho b^2 (Omega x a) . n at mid-chord, and the moment
+        lnc = self._k1 * np.einsum("...ni,nij,...nj->...n", W, self._n_skew, a_loc)
+        coef = np.stack([hu * (cl * ut + cd * weff), hu * (cd * ut - cl * weff), lnc,
+                         self._half_chord * umag * umag * cm + self._k1_mnc * ut * flow[..., 3]], axis=-1)
+        loads = (coef[..., None, :] @ self._load_basis)[..., 0, :]
+        if zdot is None:
+            zdot = np.zeros(loads.shape[:-1] + (0,), dtype=loads.dtype)
         if outputs:
-            lift = half / self.width * umag * cl
+            lift = self._half / self.width * umag * cl
             return loads, zdot, {"alpha": alpha, "cl": cl, "lift_per_length": lift, "ut": ut, "weff": weff}
         return loads, zdot
 
