@@ -40,14 +40,18 @@ _SERIES_SWITCH = 1.0  # switch from Taylor series to closed form at phi^2 = 1
 _NTERMS = 14
 
 
+#: the skew matrices of the unit vectors: skew(v) = sum_k v_k _SKEW_BASIS[k]
+_SKEW_BASIS = np.zeros((3, 3, 3))
+_SKEW_BASIS[0, 2, 1], _SKEW_BASIS[0, 1, 2] = 1.0, -1.0
+_SKEW_BASIS[1, 0, 2], _SKEW_BASIS[1, 2, 0] = 1.0, -1.0
+_SKEW_BASIS[2, 1, 0], _SKEW_BASIS[2, 0, 1] = 1.0, -1.0
+
+
 def skew(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrix :math:`\\tilde v` with :math:`\\tilde v u = v \\times u`."""
-    v = np.asarray(v)
-    out = np.zeros(v.shape + (3,), dtype=np.result_type(v.dtype, float))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+    """Skew-symmetric matrix :math:`\\tilde v` with :math:`\\tilde v u = v \\times u`.
+
+    One contraction with the constant basis (each entry is one signed component, exactly)."""
+    return np.einsum("...k,kij->...ij", np.asarray(v), _SKEW_BASIS)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -86,6 +90,7 @@ def _series_matrix() -> np.ndarray:
 
 
 _SERIES = _series_matrix()
+_POWERS = np.arange(_NTERMS)
 
 
 def coefficients(s: np.ndarray) -> np.ndarray:
@@ -97,8 +102,11 @@ def coefficients(s: np.ndarray) -> np.ndarray:
     above. Complex s is accepted (complex-step differentiation); the switch uses Re s.
     """
     s = np.asarray(s)
-    out = np.empty(s.shape + (9,), dtype=np.result_type(s.dtype, float))
     small = s.real < _SERIES_SWITCH
+    if small.all():  # the usual case (rotations below one radian): the series alone, no masking
+        # einsum, not @: a tall-thin product that BLAS would spread over threads for nothing
+        return np.einsum("...k,kj->...j", s[..., None] ** _POWERS, _SERIES, optimize=False)
+    out = np.empty(s.shape + (9,), dtype=np.result_type(s.dtype, float))
     if np.any(small):
         ss = s[small]
         powers = ss[..., None] ** np.arange(_NTERMS)
@@ -143,6 +151,13 @@ def _coeffs(form, s, coef=None):
     return (sign * c[..., i1], sign * c[..., i1 + 1], sign * c[..., i1 + 2]), (c[..., i2], c[..., i2 + 1], c[..., i2 + 2])
 
 
+def _leading(form, coef):
+    """(c1, c2) of a form F = I + c1 psi~ + c2 psi~^2 from ``coefficients``' output (values only)."""
+    sign, j1, j2 = form
+    c1 = coef[..., 3 * (j1 - 1)]
+    return (c1 if sign == 1.0 else sign * c1), coef[..., 3 * (j2 - 1)]
+
+
 def _dot(a, b):
     return np.einsum("...i,...i->...", a, b)
 
@@ -157,7 +172,7 @@ def form_matrix(form, psi: np.ndarray, coef=None) -> np.ndarray:
     ``coef`` may pass ``coefficients(psi . psi)`` computed once for several forms.
     """
     psi = np.asarray(psi)
-    (c1, _, _), (c2, _, _) = _coeffs(form, _dot(psi, psi), coef)
+    c1, c2 = _leading(form, coefficients(_dot(psi, psi)) if coef is None else coef)
     ps = skew(psi)
     return np.eye(3) + c1[..., None, None] * ps + c2[..., None, None] * (ps @ ps)
 
@@ -165,7 +180,7 @@ def form_matrix(form, psi: np.ndarray, coef=None) -> np.ndarray:
 def form_apply(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
     """F(psi) v = (1 - c2 s) v + c1 psi x v + c2 psi (psi . v)."""
     s = _dot(psi, psi)
-    (c1, _, _), (c2, _, _) = _coeffs(form, s, coef)
+    c1, c2 = _leading(form, coefficients(s) if coef is None else coef)
     return (1 - c2 * s)[..., None] * v + c1[..., None] * cross(psi, v) + (c2 * _dot(psi, v))[..., None] * psi
 
 

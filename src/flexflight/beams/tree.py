@@ -115,6 +115,15 @@ class BeamTree:
             depth[n] = depth[parent_node[n]] + 1
         #: pointer-jumping passes of the output equation: ceil(log2(tree depth))
         self._jump_passes = int(np.ceil(np.log2(max(depth.max(), 1)))) if depth.max() > 1 else depth.max()
+        # the ancestor each node composes with in each pass (constant: the tree's shape)
+        anc = parent_node.copy()
+        anc[root] = root
+        self._jump_ancestors = []
+        for _ in range(self._jump_passes):
+            self._jump_ancestors.append(anc)
+            anc = anc[anc]
+        #: each node's parent element, the root's pointing past the last element (the identity transform)
+        self._node_elem = np.where(parent_elem >= 0, parent_elem, ne)
         # master frame of each node: the parent element's frame at that node (root: first element)
         node_frame = np.empty((nnode, 3, 3))
         for n in range(nnode):
@@ -131,6 +140,12 @@ class BeamTree:
         up = self.elem_sign[:, None, None] > 0
         self.rot_par = np.where(up, self.rot_a, self.rot_b)  # element's root-side end -> that node's frame
         self.rot_chi = np.where(up, self.rot_b, self.rot_a)  # element's far end -> that node's frame
+        self._rot_chi_t = np.ascontiguousarray(np.swapaxes(self.rot_chi, -1, -2))
+        eye = np.eye(3)
+        #: master-slave rotations that are exactly the identity (straight members) are skipped
+        self._par_identity = bool(np.all(self.rot_par == eye))
+        self._chi_identity = bool(np.all(self.rot_chi == eye))
+        self._all_up = bool(np.all(self.elem_sign > 0))
 
         # state layout
         free_nodes = np.array([n for n in range(nnode) if n != root], dtype=int)  # all but the root
@@ -185,23 +200,32 @@ class BeamTree:
         self.has_dead = bool(np.any(dead) or np.any(self.gravity))
 
     def _relative_transforms(self, eps):
-        """Per element: rotation parent-master -> child-master node frame and offset (parent frame).
+        """Per element, as one homogeneous 4x4 transform: rotation parent-master -> child-master node
+        frame and offset (parent frame); one more entry, the identity, after the last element.
 
         ``eps`` is (..., ne, 6); leading axes are a batch.
         """
-        kk = self.k0 + eps[..., 3:]
-        psi = kk * self.ds[:, None]
+        ne = self.n_elements
+        psi = (self.k0 + eps[..., 3:]) * self.ds[:, None]
         coef = coefficients(np.einsum("...i,...i->...", psi, psi))  # once for both forms
         h0 = form_matrix(FORM_Q, psi, coef)
         tau = self.t0 + eps[..., :3]
         d_ab = self.ds[:, None] * form_apply(FORM_T, psi, tau, coef)  # a -> b offset, frame of element at a
-        sgn = self.elem_sign
-        # from parent end to child end, in element frame at parent end
-        rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
-        off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("...ji,...j->...i", h0, d_ab))
-        node_rel = self.rot_par @ rel_rot @ np.swapaxes(self.rot_chi, -1, -2)
-        node_off = np.einsum("eij,...ej->...ei", self.rot_par, off)
-        return node_rel, node_off, h0, psi
+        if self._all_up:  # every element runs away from the root: no reversal
+            rel_rot, off = h0, d_ab
+        else:  # from parent end to child end, in element frame at parent end
+            sgn = self.elem_sign
+            rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
+            off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("...ji,...j->...i", h0, d_ab))
+        trans = np.zeros(eps.shape[:-2] + (ne + 1, 4, 4), dtype=h0.dtype)
+        if not self._par_identity:
+            rel_rot = self.rot_par @ rel_rot
+            off = (self.rot_par @ off[..., None])[..., 0]
+        trans[..., :ne, :3, :3] = rel_rot if self._chi_identity else rel_rot @ self._rot_chi_t
+        trans[..., :ne, :3, 3] = off
+        trans[..., ne, :3, :3] = np.eye(3)
+        trans[..., 3, 3] = 1.0
+        return trans
 
     def element_root_frames(self, frames):
         """Global frame of every element at its root-side end, (..., ne, 3, 3), from node frames."""
@@ -212,36 +236,21 @@ class BeamTree:
 
         The output equation (paper Eq. 8 and 12): constant-strain elements integrated exactly
         with H0/H1 along the tree, composed by pointer jumping (log2 depth vectorised passes,
-        no loop over elements). ``eps`` is (..., ne, 6), leading axes a batch; it may be
-        complex (complex-step differentiation).
+        no loop over elements) of homogeneous 4x4 transforms. ``eps`` is (..., ne, 6), leading
+        axes a batch; it may be complex (complex-step differentiation).
         """
         eps = np.asarray(eps)
-        node_rel, node_off, _, _ = self._relative_transforms(eps)
-        batch = eps.shape[:-2]
-        nnode = self.n_nodes
-        dtype = np.result_type(node_rel, *(a for a in (root_rotation, root_position) if a is not None))
         # transforms relative to the root frame: the root's own is the identity, so composing a node
         # already resolved to the root with it changes nothing (no masks needed)
-        rot = np.empty(batch + (nnode, 3, 3), dtype=dtype)
-        off = np.empty(batch + (nnode, 3), dtype=dtype)
-        pe = self.parent_elem
-        nonroot = pe >= 0
-        rot[..., nonroot, :, :] = node_rel[..., pe[nonroot], :, :]
-        off[..., nonroot, :] = node_off[..., pe[nonroot], :]
-        rot[..., self.root, :, :] = np.eye(3)
-        off[..., self.root, :] = 0.0
-        anc = self.parent_node.copy()
-        anc[self.root] = self.root
-        for _ in range(self._jump_passes):
-            rot_a = rot[..., anc, :, :]
-            off = off[..., anc, :] + np.einsum("...nij,...nj->...ni", rot_a, off)
-            rot = rot_a @ rot
-            anc = anc[anc]
+        trans = self._relative_transforms(eps)[..., self._node_elem, :, :]
+        for anc in self._jump_ancestors:
+            trans = trans[..., anc, :, :] @ trans
         r0 = self.node_frame0[self.root] if root_rotation is None else np.asarray(root_rotation)
         x0 = self.x0[self.root] if root_position is None else np.asarray(root_position)
-        rot = r0 @ rot
-        off = x0 + np.einsum("ij,...nj->...ni", r0, off)
-        return rot, off
+        pose = np.zeros((4, 4), dtype=np.result_type(r0, x0))
+        pose[:3, :3], pose[:3, 3], pose[3, 3] = r0, x0, 1.0
+        trans = pose @ trans
+        return trans[..., :3, :3], trans[..., :3, 3]
 
     def root_motion(self, t):
         """Root pose and rates at time t (real, or complex for complex-step derivatives).
