@@ -104,6 +104,18 @@ class IBeamSystem(BeamTree):
         return vn, fm
 
     def _build_constant_matrices(self):
+        eye = np.eye(3)
+        conn = self.connectivity
+        #: the node of every element end, ends a then ends b (the order of the loads in ``rhs``)
+        self._end_nodes = np.concatenate([conn[:, 0], conn[:, 1]])
+        #: element-end frames that are exactly the nodes' master frames (straight members): no rotation
+        self._ends_identity = bool(np.all(self.rot_a == eye) and np.all(self.rot_b == eye))
+        self._rot_ends = np.concatenate([self.rot_a, self.rot_b])
+        self._rot_a_t = np.ascontiguousarray(np.swapaxes(self.rot_a, -1, -2))
+        self._rot_b_t = np.ascontiguousarray(np.swapaxes(self.rot_b, -1, -2))
+        self._mass_force = np.ascontiguousarray(self.node_mass[:, :, :3])  # gravity's loads per unit acceleration
+        self._has_follower = bool(np.any(self.follower_load))
+
         nf = len(self.free_nodes)
         blocks_m = self.node_mass[self.free_nodes]
         mass = sp.block_diag(list(blocks_m), format="csr") if nf else sp.csr_matrix((0, 0))
@@ -149,58 +161,69 @@ class IBeamSystem(BeamTree):
         Jacobian is the caller's).
         """
         with_dead = self.dead_load_jacobian if dead_load_jacobian is None else dead_load_jacobian
-        conn, ne = self.connectivity, self.n_elements
+        conn, ne, nnode = self.connectivity, self.n_elements, self.n_nodes
         vroot, root_rot, root_pos = self.root_velocity(t)
         dtype = np.result_type(x, vroot, root_rot, root_pos)
         vn, fm = self._split(np.asarray(x, dtype=dtype))
         vn[self.root] = vroot
         comp = self.compliance
         F, M = fm[:, :3], fm[:, 3:]
-        eps, K, tau, h, fa, fb, ma, mb = self._element_ends(fm)
-        ra, rb = self.rot_a, self.rot_b
-        node_rhs = np.zeros((self.n_nodes, 6), dtype=dtype)
-        np.add.at(node_rhs, (conn[:, 0], slice(0, 3)), np.einsum("eij,ej->ei", ra, fa))
-        np.add.at(node_rhs, (conn[:, 0], slice(3, 6)), np.einsum("eij,ej->ei", ra, ma))
-        np.add.at(node_rhs, (conn[:, 1], slice(0, 3)), np.einsum("eij,ej->ei", rb, fb))
-        np.add.at(node_rhs, (conn[:, 1], slice(3, 6)), np.einsum("eij,ej->ei", rb, mb))
+        eps = np.einsum("eij,ej->ei", comp, fm)
+        K = self.k0 + eps[:, 3:]
+        tau = self.t0 + eps[:, :3]
+        h = 0.5 * self.ds[:, None]
+        # the element ends' velocities in the element's frame: (V, Omega) at a and at b
+        v_a, v_b = vn[conn[:, 0]], vn[conn[:, 1]]
+        if not self._ends_identity:
+            v_a = (self._rot_a_t @ v_a.reshape(ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(ne, 6)
+            v_b = (self._rot_b_t @ v_b.reshape(ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(ne, 6)
+        bar = 0.5 * (v_a + v_b)  # (vbar, wbar)
+        vbar, wbar = bar[:, :3], bar[:, 3:]
+        # K x (F, M, vbar, wbar) and tau x (F, wbar), two cross products for all of them
+        k_cross = cross(K[:, None, :], np.concatenate([fm, bar], axis=1).reshape(ne, 4, 3))
+        t_cross = cross(tau[:, None, :], np.stack([F, wbar], axis=1))
+        # loads on the ends, f = +-F + h K x F, m = +-M + h (K x M + tau x F), element frame
+        h_k = h * np.concatenate([k_cross[:, 0], k_cross[:, 1] + t_cross[:, 0]], axis=1)
+        ends = np.concatenate([fm + h_k, h_k - fm])  # end a of every element, then end b
+        if not self._ends_identity:
+            ends = (self._rot_ends @ ends.reshape(2 * ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(2 * ne, 6)
+        node_rhs = np.zeros((nnode, 6), dtype=dtype)
+        np.add.at(node_rhs, self._end_nodes, ends)
         # compatibility
-        va = np.einsum("eji,ej->ei", ra, vn[conn[:, 0], :3])
-        vb = np.einsum("eji,ej->ei", rb, vn[conn[:, 1], :3])
-        wa = np.einsum("eji,ej->ei", ra, vn[conn[:, 0], 3:])
-        wb = np.einsum("eji,ej->ei", rb, vn[conn[:, 1], 3:])
-        vbar, wbar = 0.5 * (va + vb), 0.5 * (wa + wb)
-        inv_ds = (1.0 / self.ds)[:, None]
-        cg = (vb - va) * inv_ds + cross(K, vbar) + cross(tau, wbar)
-        ck = (wb - wa) * inv_ds + cross(K, wbar)
+        compat = (v_b - v_a) * (1.0 / self.ds)[:, None] + k_cross[:, 2:].reshape(ne, 6)
+        compat[:, :3] += t_cross[:, 1]
         # gyroscopic terms and external loads at the nodes
         mass = self.node_mass
         ph = np.einsum("nij,nj->ni", mass, vn)
         P, H = ph[:, :3], ph[:, 3:]
         Vn, Wn = vn[:, :3], vn[:, 3:]
         if include_inertia:
-            node_rhs[:, :3] -= cross(Wn, P)
-            node_rhs[:, 3:] -= cross(Wn, H) + cross(Vn, P)
-        node_rhs += load_scale * self.follower_load
+            gyro = cross(Wn[:, None, :], ph.reshape(nnode, 2, 3))  # (W x P, W x H)
+            gyro[:, 1] += cross(Vn, P)
+            node_rhs -= gyro.reshape(nnode, 6)
+        if self._has_follower:
+            node_rhs += load_scale * self.follower_load
         if node_loads is not None:
             node_rhs += node_loads
         need_frames = self.has_dead
         if need_frames:
             if frames is None:
                 frames, _ = self.kinematics(np.asarray(x, dtype=dtype), root_rot, root_pos)
-            gl = load_scale * self.dead_load
-            loc_f = np.einsum("nji,nj->ni", frames, gl[:, :3])
-            loc_m = np.einsum("nji,nj->ni", frames, gl[:, 3:])
-            node_rhs[:, :3] += loc_f
-            node_rhs[:, 3:] += loc_m
+            if np.any(self.dead_load):
+                gl = load_scale * self.dead_load
+                node_rhs[:, :3] += np.einsum("nji,nj->ni", frames, gl[:, :3])
+                node_rhs[:, 3:] += np.einsum("nji,nj->ni", frames, gl[:, 3:])
             if np.any(self.gravity):
                 gloc = np.einsum("nji,j->ni", frames, self.gravity)
-                node_rhs += np.einsum("nij,nj->ni", mass[:, :, :3], gloc)
+                node_rhs += np.einsum("nij,nj->ni", self._mass_force, gloc)
         fn = self.free_nodes
-        out = np.concatenate([node_rhs[fn].ravel(), np.concatenate([cg, ck], axis=1).ravel()])
+        out = np.concatenate([node_rhs[fn].ravel(), compat.ravel()])
         if not jacobian:
             return (out, None, node_rhs[self.root].copy()) if root_row else (out, None)
 
         # ---------------- Jacobian
+        ra, rb = self.rot_a, self.rot_b
+        inv_ds = (1.0 / self.ds)[:, None]
         nv = self.n_v
         slot = self.node_slot
         erow = nv + NS * np.arange(ne)  # element state offsets
