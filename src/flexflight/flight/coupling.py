@@ -86,17 +86,43 @@ class JSBSimModel:
         fdm.set_property_value(AERO_SCALE, 1.0)
         self.dt = dt
         self.n_points = len(aircraft.wing_point_masses())
+        self._pm = fdm.get_property_manager()
+        self._nodes = {}
+        # the property nodes read and written at every step, looked up once
+        self._state_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES]
+        self._v_ned_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES[15:18]]
+        self._mass_nodes = [self._node(f"inertia/pointmass-location-{c}-inches[{i}]").set_double_value
+                            for i in range(self.n_points) for c in "XYZ"]
+        self._correction_nodes = [self._node(f"external_reactions/{n}/magnitude").set_double_value for n in FORCE_NAMES] \
+            + [self._node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
+        self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
+                               for name in ("elevator", "aileron", "rudder")]
+        self._thrust_node = self._node("external_reactions/thrust/magnitude").set_double_value
+
+    def _node(self, prop):
+        """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""
+        node = self._nodes.get(prop)
+        if node is None:
+            node = self._pm.get_node(prop)
+            if node is not None:
+                self._nodes[prop] = node
+        return node
 
     def get(self, prop):
-        return self.fdm.get_property_value(prop)
+        node = self._node(prop)
+        return self.fdm.get_property_value(prop) if node is None else node.get_double_value()
 
     def set(self, prop, value):
-        self.fdm.set_property_value(prop, float(value))
+        node = self._node(prop)
+        if node is None:  # JSBSim creates it
+            self.fdm.set_property_value(prop, float(value))
+        else:
+            node.set_double_value(float(value))
 
     def set_controls(self, controls: dict, throttle: float):
-        for name in ("elevator", "aileron", "rudder"):
-            self.set(f"fcs/{name}-pos-rad", controls.get(name, 0.0))
-        self.set("external_reactions/thrust/magnitude", units.n_to_lbf(throttle * self.aircraft.max_thrust))
+        for name, setter in self._control_nodes:
+            setter(float(controls.get(name, 0.0)))
+        self._thrust_node(float(units.n_to_lbf(throttle * self.aircraft.max_thrust)))
 
     def initialise(self, *, altitude, speed, alpha, theta=None, controls=None, throttle=0.0):
         """Straight flight at ``speed`` (body x-z plane), angle of attack ``alpha``, pitch ``theta``."""
@@ -111,18 +137,14 @@ class JSBSimModel:
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)
-        for i, p in enumerate(pin):
-            self.set(f"inertia/pointmass-location-X-inches[{i}]", p[0])
-            self.set(f"inertia/pointmass-location-Y-inches[{i}]", p[1])
-            self.set(f"inertia/pointmass-location-Z-inches[{i}]", p[2])
+        for setter, v in zip(self._mass_nodes, pin.ravel().tolist(), strict=True):
+            setter(v)
 
     def set_correction(self, force_struct, moment_struct):
         fb = units.n_to_lbf(units.struct_to_body(force_struct))
         mb = units.nm_to_lbfft(units.struct_to_body(moment_struct))
-        for name, v in zip(FORCE_NAMES, fb):
-            self.set(f"external_reactions/{name}/magnitude", v)
-        for name, v in zip(MOMENT_NAMES, mb):
-            self.set(f"external_reactions/{name}/magnitude-lbsft", v)
+        for setter, v in zip(self._correction_nodes, fb.tolist() + mb.tolist()):
+            setter(v)
 
     def apply(self):
         """Make what was just set (corrections, point masses, controls) act in the coming ``run()``.
@@ -136,33 +158,34 @@ class JSBSimModel:
 
     def v_ned(self) -> np.ndarray:
         """The CG's velocity over the ground, NED axes [m/s]."""
-        g = self.get
-        return units.ft_to_m(np.array([g("velocities/v-north-fps"), g("velocities/v-east-fps"),
-                                       g("velocities/v-down-fps")]))
+        return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
     def state(self) -> "FlightState":
-        g = self.get
-        v_body = units.ft_to_m(np.array([g("velocities/u-fps"), g("velocities/v-fps"), g("velocities/w-fps")]))
-        w_body = np.array([g("velocities/p-rad_sec"), g("velocities/q-rad_sec"), g("velocities/r-rad_sec")])
-        att = np.array([g("attitude/phi-rad"), g("attitude/theta-rad"), g("attitude/psi-rad")])
-        wind = units.ft_to_m(np.array([g("atmosphere/total-wind-north-fps"), g("atmosphere/total-wind-east-fps"),
-                                       g("atmosphere/total-wind-down-fps")]))
-        cg = units.INCH * np.array([g("inertia/cg-x-in"), g("inertia/cg-y-in"), g("inertia/cg-z-in")])
-        v_ned = self.v_ned()
-        return FlightState(t=g("simulation/sim-time-sec"), v_cg_body=v_body, omega_body=w_body, euler=att,
-                           wind_ned=wind, cg_struct=cg, v_ned=v_ned,
-                           altitude=units.ft_to_m(g("position/h-sl-ft")),
-                           density=units.slugft3_to_kgm3(g("atmosphere/rho-slugs_ft3")),
-                           alpha=g("aero/alpha-rad"), airspeed=units.ft_to_m(g("velocities/vt-fps")),
-                           load_factor=g("accelerations/Nz"),
-                           omega_dot_body=np.array([g("accelerations/pdot-rad_sec2"), g("accelerations/qdot-rad_sec2"),
-                                                    g("accelerations/rdot-rad_sec2")]),
-                           accel_body=units.ft_to_m(np.array([g("accelerations/udot-ft_sec2"),
-                                                              g("accelerations/vdot-ft_sec2"),
-                                                              g("accelerations/wdot-ft_sec2")])),
-                           gravity=units.ft_to_m(g("accelerations/gravity-ft_sec2")),
-                           latitude=g("position/lat-gc-rad"),
-                           radius=units.ft_to_m(g("position/radius-to-vehicle-ft")))
+        """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
+        r = [g() for g in self._state_nodes]
+        v = np.array(r)
+        return FlightState(t=r[18], v_cg_body=units.ft_to_m(v[0:3]), omega_body=v[3:6], euler=v[6:9],
+                           wind_ned=units.ft_to_m(v[9:12]), cg_struct=units.INCH * v[12:15],
+                           v_ned=units.ft_to_m(v[15:18]), altitude=units.ft_to_m(r[19]),
+                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=units.ft_to_m(r[22]),
+                           load_factor=r[23], omega_dot_body=v[24:27], accel_body=units.ft_to_m(v[27:30]),
+                           gravity=units.ft_to_m(r[30]), latitude=r[31], radius=units.ft_to_m(r[32]))
+
+
+#: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them
+_STATE_PROPERTIES = (
+    "velocities/u-fps", "velocities/v-fps", "velocities/w-fps",
+    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
+    "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
+    "inertia/cg-x-in", "inertia/cg-y-in", "inertia/cg-z-in",
+    "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
+    "simulation/sim-time-sec", "position/h-sl-ft", "atmosphere/rho-slugs_ft3", "aero/alpha-rad", "velocities/vt-fps",
+    "accelerations/Nz",
+    "accelerations/pdot-rad_sec2", "accelerations/qdot-rad_sec2", "accelerations/rdot-rad_sec2",
+    "accelerations/udot-ft_sec2", "accelerations/vdot-ft_sec2", "accelerations/wdot-ft_sec2",
+    "accelerations/gravity-ft_sec2", "position/lat-gc-rad", "position/radius-to-vehicle-ft",
+)
 
 
 @dataclass
@@ -187,7 +210,13 @@ class FlightState:
 
     @property
     def rot_se(self):
-        return units.struct_to_earth(*self.euler)
+        """Structural -> earth rotation (computed once per attitude)."""
+        key = tuple(self.euler.tolist()) if isinstance(self.euler, np.ndarray) else tuple(self.euler)
+        cached = self.__dict__.get("_rot_se")
+        if cached is None or cached[0] != key:
+            cached = (key, units.struct_to_earth(*self.euler))
+            self.__dict__["_rot_se"] = cached
+        return cached[1]
 
     @property
     def gravity_ned(self) -> np.ndarray:
@@ -196,9 +225,14 @@ class FlightState:
         latitude φ and radius r. It is what JSBSim's trim balances: in steady level flight its total
         force over its mass is exactly minus this (tests/test_flight.py); the structure uses it, with
         the Earth-relative accelerations JSBSim reports, so the two weigh the aircraft alike."""
-        w2r = units.EARTH_RATE ** 2 * self.radius
-        c, s = np.cos(self.latitude), np.sin(self.latitude)
-        return np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c])
+        key = (self.radius, self.latitude, self.gravity)
+        cached = self.__dict__.get("_gravity_ned")
+        if cached is None or cached[0] != key:
+            w2r = units.EARTH_RATE ** 2 * self.radius
+            c, s = np.cos(self.latitude), np.sin(self.latitude)
+            cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
+            self.__dict__["_gravity_ned"] = cached
+        return cached[1].copy()
 
     def struct_specific_force(self, point):
         """(specific force at ``point``, angular acceleration), structural axes: the Earth-relative
@@ -206,10 +240,10 @@ class FlightState:
         the point as on a rigid body."""
         omega = units.body_to_struct(self.omega_body)
         alpha = units.body_to_struct(self.omega_dot_body)
-        a_cg = units.body_to_struct(self.accel_body + np.cross(self.omega_body, self.v_cg_body))
+        a_cg = units.body_to_struct(self.accel_body + cross(self.omega_body, self.v_cg_body))
         r = point - self.cg_struct
         gravity = self.rot_se.T @ self.gravity_ned
-        return a_cg - gravity + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)), alpha
+        return a_cg - gravity + cross(alpha, r) + cross(omega, cross(omega, r)), alpha
 
     def struct_kinematics(self, ref, ahead: float = 0.0, turn_about=None):
         """(velocity of ``ref`` [struct axes], angular velocity [struct], air velocity [struct], gravity [struct]).
@@ -221,7 +255,7 @@ class FlightState:
         rot = self.rot_se
         omega = units.body_to_struct(self.omega_body + ahead * self.omega_dot_body)
         v_cg = units.body_to_struct(self.v_cg_body + ahead * self.accel_body)
-        v_ref = v_cg + np.cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
+        v_ref = v_cg + cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
         wind = rot.T @ self.wind_ned
         gravity = rot.T @ self.gravity_ned
         return v_ref, omega, wind, gravity

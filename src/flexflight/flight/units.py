@@ -27,6 +27,7 @@ EARTH_RATE = 7.292115e-5  # rad/s, the Earth's rotation rate as JSBSim takes it 
 
 #: structural <-> body axes (its own inverse)
 STRUCT_TO_BODY = np.diag([-1.0, 1.0, -1.0])
+_HALF_TURN_Y = np.array([-1.0, 1.0, -1.0])  # its diagonal
 
 
 def m_to_ft(x):
@@ -63,8 +64,7 @@ def slugft3_to_kgm3(x):
 
 def struct_to_body(v):
     """Vectors (..., 3) from structural (x aft, y right, z up) to body (x fwd, y right, z down) axes."""
-    v = np.asarray(v)
-    return v * np.array([-1.0, 1.0, -1.0])
+    return np.asarray(v) * _HALF_TURN_Y
 
 
 body_to_struct = struct_to_body  # the same half turn
