@@ -275,10 +275,11 @@ class RigidAero:
         undeformed loads at the tables' velocity without it (JSBSim turns the aircraft about the
         undeformed CG). (0, 0) at once when nothing differs: undeformed, the two motions alike, no
         strip in the gust."""
-        use_gust = gust is not None and (deformation is not None or any(
-            np.any(np.asarray(gust.velocity(t, pos + np.einsum("nij,nj->ni", fr, st.r_le))) != 0)
-            for st, fr, pos in self.parts))
-        if deformation is None and not use_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
+        at_le = None  # the gust at the undeformed leading edges, per part (sampled once, used twice)
+        if gust is not None and deformation is None:
+            at_le = [np.asarray(gust.velocity(t, self._geometry(k)[1]), float) for k in range(len(self.parts))]
+        use_gust = gust is not None and (deformation is not None or any(g.any() for g in at_le))
+        if deformation is None and not use_gust and _close(v_ref, v_ref_tables, 1e-9):
             return np.zeros(3), np.zeros(3)
         # one batched evaluation: column 0 the actual (deformed) motion with the gust, column 1 the tables'
         # (a uniform velocity offset, carried as a rigid "deformation" velocity) without it
@@ -292,7 +293,7 @@ class RigidAero:
             batch.append(d)
         force, moment = np.zeros(3), np.zeros(3)
         for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust if use_gust else None, t=t,
-                                          deformation=batch, gust_on=np.array([1.0, 0.0])):
+                                          deformation=batch, gust_on=_GUST_ON_OFF, _gust_at_le=at_le):
             fm = f.sum(axis=1)
             mm = (cross(pos - self.ref, f) + m).sum(axis=1)
             force += fm[0] - fm[1]
@@ -312,41 +313,77 @@ class RigidAero:
             moment = moment + (cross(pos - self.ref, f) + m).sum(axis=0)
         return force, moment
 
-    def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None):
+    def _geometry(self, k):
+        """Constant geometry of part ``k``: frames transposed, leading edges, offsets from ``ref`` (undeformed)."""
+        cache = self.__dict__.setdefault("_geometry_cache", {})
+        if k not in cache:
+            st, frames, pos = self.parts[k]
+            cache[k] = (np.ascontiguousarray(np.swapaxes(frames, -1, -2)),
+                        pos + np.einsum("nij,nj->ni", frames, st.r_le), pos - self.ref)
+        return cache[k]
+
+    def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None,
+                    _gust_at_le=None):
         """Per part: (forces (..., na, 3), moments about the strip points (..., na, 3), strip points (..., na, 3)),
         structural axes.
 
         ``deformation`` (see :meth:`loads`) may carry a leading batch axis, (B, na, 12) per part: then
-        every output does, and ``gust_on`` (B,) of 0/1 switches the gust per batch column."""
+        every output does, and ``gust_on`` (B,) of 0/1 switches the gust per batch column.
+        ``_gust_at_le``: the gust already sampled at the undeformed leading edges, per part."""
         out = []
+        omega = np.asarray(omega)
         for k, (st, frames, pos) in enumerate(self.parts):
-            w = np.broadcast_to(omega, pos.shape)
-            v_rel = 0.0
+            ct, x_le, r = self._geometry(k)
+            w, v_rel = omega, 0.0
+            moved = False  # strips displaced or turned: frames, leading edges and offsets change
+            batch = ()
             if deformation is not None:
                 d = deformation[k]
-                if np.any(d[..., 3:6]):
+                batch = d.shape[:-2]
+                if d[..., 3:6].any():
                     frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
-                else:
-                    frames = np.broadcast_to(frames, d.shape[:-1] + (3, 3))
-                pos = pos + d[..., 0:3]
-                w = w + d[..., 9:12]
+                    ct = np.swapaxes(frames, -1, -2)
+                    moved = True
+                if d[..., 0:3].any():
+                    pos = pos + d[..., 0:3]
+                    moved = True
+                if d[..., 9:12].any():
+                    w = w + d[..., 9:12]
                 v_rel = d[..., 6:9]
-            r = pos - self.ref
-            v = v_ref + cross(np.broadcast_to(omega, r.shape), r) + v_rel
-            ct = np.swapaxes(frames, -1, -2)
-            vloc = np.concatenate([np.einsum("...ij,...j->...i", ct, v), np.einsum("...ij,...j->...i", ct, w)], axis=-1)
+                if moved:
+                    r = pos - self.ref
+                    x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
+            v = v_ref + cross(omega, r) + v_rel
+            shape = np.broadcast_shapes(batch + pos.shape[-2:], np.shape(v), np.shape(w) if np.ndim(w) > 1 else ())
+            vloc = np.empty(shape[:-1] + (6,), dtype=np.result_type(v, w, ct))
+            vloc[..., :3] = np.einsum("...ij,...j->...i", ct, v)
+            vloc[..., 3:] = np.einsum("...ij,...j->...i", ct, w)
             a_loc = np.einsum("...ij,j->...i", ct, wind)
-            g_loc = np.zeros_like(a_loc)
+            g_loc = np.zeros(shape, dtype=a_loc.dtype)
             if gust is not None:
-                x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
-                g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
+                if _gust_at_le is not None and not moved:
+                    g_glob = _gust_at_le[k]
+                else:
+                    g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
                 if gust_on is not None:
                     g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
                 g_loc = np.einsum("...ij,...j->...i", ct, g_glob)
             ld, _ = st.evaluate(vloc, a_loc, g_loc, np.zeros(vloc.shape[:-1] + (0,)), controls)
-            out.append((np.einsum("...ij,...j->...i", frames, ld[..., :3]),
-                        np.einsum("...ij,...j->...i", frames, ld[..., 3:]), np.broadcast_to(pos, ld[..., :3].shape)))
+            fm = np.einsum("...nij,...nkj->...nki", frames, ld.reshape(ld.shape[:-1] + (2, 3)))
+            out.append((fm[..., 0, :], fm[..., 1, :], np.broadcast_to(pos, ld[..., :3].shape)))
         return out
+
+
+def _close(a, b, atol):
+    """``np.allclose(a, b, rtol=0, atol=atol)``, decided without it when every difference is finite."""
+    d = np.abs(np.subtract(a, b))
+    if (d <= atol).all():
+        return True
+    return False if np.isfinite(d).all() else bool(np.allclose(a, b, rtol=0.0, atol=atol))
+
+
+#: the gust switch of tail_correction's two columns: the actual motion with the gust, the tables' without
+_GUST_ON_OFF = np.array([1.0, 0.0])
 
 
 def _surface_models(surf: RigidSurface) -> list[Model]:

@@ -137,7 +137,7 @@ class JSBSimModel:
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)
-        for setter, v in zip(self._mass_nodes, pin.ravel().tolist(), strict=True):
+        for setter, v in zip(self._mass_nodes, pin.ravel().tolist()):
             setter(v)
 
     def set_correction(self, force_struct, moment_struct):
