@@ -306,8 +306,8 @@ class IBeamSystem(BeamTree):
         mass = self.node_mass[r]
         if include_inertia:
             ph = mass @ vroot
-            out[:3] -= np.cross(vroot[3:], ph[:3])
-            out[3:] -= np.cross(vroot[3:], ph[3:]) + np.cross(vroot[:3], ph[:3])
+            out[:3] -= cross(vroot[3:], ph[:3])
+            out[3:] -= cross(vroot[3:], ph[3:]) + cross(vroot[:3], ph[:3])
         out += load_scale * self.follower_load[r]
         if self.has_dead:
             gl = load_scale * self.dead_load[r]
