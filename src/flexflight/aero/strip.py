@@ -35,11 +35,14 @@ theory needs :math:`u_t > 0` (no reversed flow); stall is a quasi-static blend
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from flexflight.aero.unsteady import KUSSNER, WAGNER, peters_matrices
 from flexflight.errors import InputError
-from flexflight.rotations import cross, skew
+from flexflight.rotations import cross
 
 _AXES = {"+x2": (1, 1.0), "-x2": (1, -1.0), "+x3": (2, 1.0), "-x3": (2, -1.0)}
 #: width of the stall blend [rad]
@@ -171,42 +174,32 @@ class StripAero:
         return out
 
     def _prepare(self):
-        """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars.
-
-        ``_flow_map`` (na, 9, 4) takes (a - V, Omega, g) to (u_t, w_3/4, w_g, omega): the velocity of
-        the air relative to the three-quarter-chord point is a - V - Omega x r_3/4, and
-        (Omega x r) . e = Omega . (r x e). ``_load_basis`` (na, 4, 6) takes the coefficients of n
-        (circulatory), c, n (apparent mass, at mid-chord) and p to the six loads about the node."""
-        na, c, n, p = self.na, self.c, self.n, self.p
-        fmap = np.zeros((na, 9, 4))
-        fmap[:, 0:3, 0], fmap[:, 3:6, 0], fmap[:, 6:9, 0] = c, -cross(self.r_34, c), c
-        fmap[:, 0:3, 1], fmap[:, 3:6, 1] = n, -cross(self.r_34, n)
-        fmap[:, 6:9, 2] = n
-        fmap[:, 3:6, 3] = p
-        self._flow_map = fmap
-        basis = np.zeros((na, 4, 6))
-        basis[:, 0, :3], basis[:, 0, 3:] = n, cross(self.r_ac, n)
-        basis[:, 1, :3], basis[:, 1, 3:] = c, cross(self.r_ac, c)
-        basis[:, 2, :3], basis[:, 2, 3:] = n, cross(self.r_mid, n)
-        basis[:, 3, 3:] = p
-        self._load_basis = basis
-        self._n_skew = skew(n)  # (Omega x a) . n = -Omega . (n~ a)
-        self._half = 0.5 * self.rho * self.chord * self.width
-        self._half_chord = self._half * self.chord
-        self._k1 = np.pi * self.rho * self.b ** 2 * self.width
-        self._k1_mnc = -self._k1 * self.b * 0.5
+        """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars:
+        ``_geometry`` (na, 24) the unit vectors c, n, p and the products r_3/4 x c, r_3/4 x n,
+        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 14) the semichord, polar, stall angle (inf: no
+        stall) and load factors; ``_model`` the unsteady model's code and constants."""
+        c, n, p = self.c, self.n, self.p
+        self._geometry = np.ascontiguousarray(np.concatenate(
+            [c, n, p, cross(self.r_34, c), cross(self.r_34, n), cross(self.r_ac, n), cross(self.r_ac, c),
+             cross(self.r_mid, n)], axis=1), dtype=float)
+        half = 0.5 * self.rho * self.chord * self.width
+        k1 = np.pi * self.rho * self.b ** 2 * self.width
         stall = ~np.isnan(self.alpha_stall)
-        self._has_stall = bool(np.any(stall))
-        self._stall_mask, self._stall_at = stall, np.where(stall, self.alpha_stall, np.inf)
+        self._polar = np.ascontiguousarray(np.stack(
+            [self.b, self.cl0, self.cla, self.cd0, self.cd2, self.cm0, self.cl_delta, self.cm_delta,
+             np.where(stall, self.alpha_stall, np.inf), stall.astype(float), half, half * self.chord, k1,
+             -k1 * self.b * 0.5], axis=1), dtype=float)
+        self._width = np.ascontiguousarray(self.width, dtype=float)
         if self.unsteady == "wagner":  # w_eff = direct w + (u_t/b) sum_j A_j beta_j z_j; z_j' = w - beta_j (u_t/b) z_j
-            self._direct = WAGNER.direct
-            self._beta = np.concatenate([np.array(WAGNER.beta), np.array(KUSSNER.beta)])
-            self._ab = np.concatenate([np.array(WAGNER.A) * np.array(WAGNER.beta),
-                                       np.array(KUSSNER.A) * np.array(KUSSNER.beta)])
-            self._z_source = np.array([1, 1, 2, 2])  # columns of (u_t, w_3/4, w_g, omega) driving each state
+            beta = np.array(WAGNER.beta + KUSSNER.beta)
+            ab = np.array(WAGNER.A + KUSSNER.A) * beta
+            self._model = (1, np.concatenate([[WAGNER.direct], beta, ab]))
         elif self.unsteady == "peters":
-            self._kussner_beta = np.array(KUSSNER.beta)
-            self._kussner_ab = np.array(KUSSNER.A) * self._kussner_beta
+            _, pb, pc = self.peters
+            kb = np.array(KUSSNER.beta)
+            self._model = (2, np.concatenate([pb, pc, kb, np.array(KUSSNER.A) * kb]).astype(float))
+        else:
+            self._model = (0, np.zeros(0))
 
     # ------------------------------------------------------------------ the strip loads
     def local_flow(self, frames, positions, wind, gust, t):
@@ -230,60 +223,32 @@ class StripAero:
         Inputs may carry leading batch axes (complex-step columns): ``vloc`` (..., na, 6)
         the strips' (V, Omega), ``a_loc``/``g_loc`` (..., na, 3) free stream and gust,
         ``z`` (..., na, n_z). ``controls`` maps flap names to deflections [rad].
+        The arithmetic is the compiled kernel :func:`_strip_kernel`.
         """
-        V, W = vloc[..., :3], vloc[..., 3:]
-        shape = np.broadcast_shapes(vloc.shape[:-1], a_loc.shape[:-1], g_loc.shape[:-1])
-        q = np.empty(shape + (9,), dtype=np.result_type(vloc, a_loc, g_loc))
-        q[..., 0:3] = a_loc - V
-        q[..., 3:6] = W
-        q[..., 6:9] = g_loc
-        flow = (q[..., None, :] @ self._flow_map)[..., 0, :]  # (u_t, w_3/4, w_g, omega)
-        ut, w34 = flow[..., 0], flow[..., 1]
-        ut_s = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR)
-        ub = ut_s / self.b
-        if self.unsteady == "quasi_steady":
-            weff = w34 + flow[..., 2]
-            zdot = None
-        elif self.unsteady == "wagner":
-            weff = self._direct * w34 + ub * (z @ self._ab)
-            zdot = flow[..., self._z_source] - (self._beta * ub[..., None]) * z
-        else:
-            nm = self.n_motion
-            zm, zg = z[..., :nm], z[..., nm:]
-            _, pb, pc = self.peters
-            weff = w34 - 0.5 * (zm @ pb) + ub * (zg @ self._kussner_ab)
-            wdot = np.einsum("...ni,nij,...nj->...n", W, self._n_skew, a_loc)  # w_3/4 rate other than the accelerations (those are in E)
-            zdot = np.concatenate([pc * wdot[..., None] - ub[..., None] * zm,
-                                   flow[..., 2:3] - (self._kussner_beta * ub[..., None]) * zg], axis=-1)
-        alpha = np.arctan(weff / ut_s)
+        na, nz = self.na, self.n_z
         delta = None
         if controls and self.flap_names:
             delta = np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
-        cl = self.cl0 + self.cla * alpha
-        cm = self.cm0
-        if delta is not None:
-            cl = cl + self.cl_delta * delta
-            cm = cm + self.cm_delta * delta
-        cd = self.cd0 + self.cd2 * cl * cl
-        if self._has_stall:
-            mag = np.sqrt(alpha * alpha + 1e-12)
-            sig = 1.0 / (1.0 + np.exp(-(mag - self._stall_at) / STALL_BLEND))
-            sig = np.where(self._stall_mask, sig, 0.0)
-            cl = (1 - sig) * cl + sig * np.sin(2 * alpha)
-            cd = (1 - sig) * cd + sig * (self.cd0 + 2 * np.sin(alpha) ** 2)
-        umag = np.sqrt(ut * ut + weff * weff)
-        hu = self._half * umag
-        # lift along (u_t n - w_eff c)/U, drag along (u_t c + w_eff n)/U, at the aerodynamic centre; the
-        # apparent mass's non-acceleration parts: lift -pi rho b^2 (Omega x a) . n at mid-chord, and the moment
-        lnc = self._k1 * np.einsum("...ni,nij,...nj->...n", W, self._n_skew, a_loc)
-        coef = np.stack([hu * (cl * ut + cd * weff), hu * (cd * ut - cl * weff), lnc,
-                         self._half_chord * umag * umag * cm + self._k1_mnc * ut * flow[..., 3]], axis=-1)
-        loads = (coef[..., None, :] @ self._load_basis)[..., 0, :]
-        if zdot is None:
-            zdot = np.zeros(loads.shape[:-1] + (0,), dtype=loads.dtype)
+        ins = [np.asarray(u) for u in (vloc, a_loc, g_loc, z)]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        shapes = [u.shape[:-1] for u in ins]
+        shape = shapes[0] if all(sh == shapes[0] for sh in shapes[1:]) else np.broadcast_shapes(*shapes)
+        batch = shape[:-1]
+        nb = math.prod(batch)
+        args = [_batched(u, shape, k, nb, dtype) for u, k in zip(ins, (6, 3, 3, nz))]
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        loads = np.empty((nb, na, 6), dtype)
+        zdot = np.empty((nb, na, nz), dtype)
+        extra = np.empty((nb, na, 5), dtype)
+        code, consts = self._model
+        _strip_kernel(*args, delta, self._geometry, self._polar, self._width, code, self.n_motion, consts,
+                      self.rho, loads, zdot, extra)
+        loads, zdot = loads.reshape(batch + (na, 6)), zdot.reshape(batch + (na, nz))
         if outputs:
-            lift = self._half / self.width * umag * cl
-            return loads, zdot, {"alpha": alpha, "cl": cl, "lift_per_length": lift, "ut": ut, "weff": weff}
+            extra = extra.reshape(batch + (na, 5))
+            return loads, zdot, {"alpha": extra[..., 0], "cl": extra[..., 1], "lift_per_length": extra[..., 2],
+                                 "ut": extra[..., 3], "weff": extra[..., 4]}
         return loads, zdot
 
     def root_load(self, loads):
@@ -311,3 +276,88 @@ class StripAero:
         out = np.concatenate([loads, zdot], axis=-1).imag / h  # (ncol, na, 6+nz)
         d = np.transpose(out, (1, 2, 0))  # (na, 6+nz, ncol)
         return d[..., :6], d[..., 6:9], d[..., 9:12], d[..., 12:]
+
+
+def _batched(u, shape, k, nb, dtype):
+    """``u`` broadcast to ``shape + (k,)`` as a C-contiguous (nb, na, k) array of ``dtype``."""
+    full = shape + (k,)
+    if u.shape != full:
+        u = np.broadcast_to(u, full)
+    elif u.dtype == dtype and u.flags.c_contiguous:
+        return u.reshape(nb, shape[-1], k)
+    return np.ascontiguousarray(u, dtype=dtype).reshape(nb, shape[-1], k)
+
+
+@njit(cache=True)
+def _strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_motion, consts, rho, loads, zdot, extra):
+    """The strip loads and state equations of :meth:`StripAero.evaluate`, strip by strip, batch column by
+    column. ``geom``/``polar``: :meth:`StripAero._prepare`; ``model`` 0 quasi-steady, 1 Jones/Wagner with
+    ``consts`` = (direct, beta_j, A_j beta_j), 2 Peters with ``consts`` = (b, c, Kussner beta_j, A_j beta_j).
+    Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
+    length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
+    nb, na = vloc.shape[0], vloc.shape[1]
+    nz = z.shape[2]
+    for bi in range(nb):
+        for i in range(na):
+            g = geom[i]
+            v0, v1, v2 = vloc[bi, i, 0], vloc[bi, i, 1], vloc[bi, i, 2]
+            w0, w1, w2 = vloc[bi, i, 3], vloc[bi, i, 4], vloc[bi, i, 5]
+            a0, a1, a2 = a_loc[bi, i, 0], a_loc[bi, i, 1], a_loc[bi, i, 2]
+            q0, q1, q2 = g_loc[bi, i, 0], g_loc[bi, i, 1], g_loc[bi, i, 2]
+            d0, d1, d2 = a0 - v0, a1 - v1, a2 - v2
+            # air velocity at three-quarter chord, a - V - Omega x r_3/4, and (Omega x r) . e = Omega . (r x e)
+            ut = (d0 * g[0] + d1 * g[1] + d2 * g[2]) - (w0 * g[9] + w1 * g[10] + w2 * g[11]) \
+                + (q0 * g[0] + q1 * g[1] + q2 * g[2])
+            w34 = (d0 * g[3] + d1 * g[4] + d2 * g[5]) - (w0 * g[12] + w1 * g[13] + w2 * g[14])
+            wg = q0 * g[3] + q1 * g[4] + q2 * g[5]
+            om = w0 * g[6] + w1 * g[7] + w2 * g[8]
+            # (Omega x a) . n: the rate of w_3/4 other than the accelerations (those are in E)
+            wxa_n = (w1 * a2 - w2 * a1) * g[3] + (w2 * a0 - w0 * a2) * g[4] + (w0 * a1 - w1 * a0) * g[5]
+            ut_s = ut if ut.real > U_FLOOR else ut * 0.0 + U_FLOOR
+            pl = polar[i]
+            ub = ut_s / pl[0]
+            if model == 0:
+                weff = w34 + wg
+            elif model == 1:
+                acc = ut * 0.0
+                for j in range(nz):
+                    acc += consts[5 + j] * z[bi, i, j]
+                    zdot[bi, i, j] = (w34 if j < 2 else wg) - consts[1 + j] * ub * z[bi, i, j]
+                weff = consts[0] * w34 + ub * acc
+            else:
+                nm = n_motion
+                acc = ut * 0.0
+                for j in range(nm):
+                    acc += consts[j] * z[bi, i, j]
+                    zdot[bi, i, j] = consts[nm + j] * (-wxa_n) - ub * z[bi, i, j]
+                acc_g = ut * 0.0
+                for j in range(2):
+                    acc_g += consts[2 * nm + 2 + j] * z[bi, i, nm + j]
+                    zdot[bi, i, nm + j] = wg - consts[2 * nm + j] * ub * z[bi, i, nm + j]
+                weff = w34 - 0.5 * acc + ub * acc_g
+            alpha = np.arctan(weff / ut_s)
+            cl = pl[1] + pl[2] * alpha + pl[6] * delta[i]
+            cm = pl[5] + pl[7] * delta[i]
+            cd = pl[3] + pl[4] * cl * cl
+            if pl[9] != 0.0:  # quasi-static blend to the flat plate past the stall angle
+                mag = np.sqrt(alpha * alpha + 1e-12)
+                sig = 1.0 / (1.0 + np.exp(-(mag - pl[8]) / STALL_BLEND))
+                cl = (1 - sig) * cl + sig * np.sin(2 * alpha)
+                cd = (1 - sig) * cd + sig * (pl[3] + 2 * np.sin(alpha) ** 2)
+            umag = np.sqrt(ut * ut + weff * weff)
+            hu = pl[10] * umag
+            # lift along (u_t n - w_eff c)/U, drag along (u_t c + w_eff n)/U, at the aerodynamic centre
+            cn = hu * (cl * ut + cd * weff)
+            cc = hu * (cd * ut - cl * weff)
+            # apparent mass, non-acceleration parts: lift -pi rho b^2 (Omega x a) . n at mid-chord, and the
+            # moment -pi rho b^3 u_t omega / 2 about it; with the pitching moment along p
+            lnc = pl[12] * (-wxa_n)
+            cp = pl[11] * umag * umag * cm + pl[13] * ut * om
+            for k in range(3):
+                loads[bi, i, k] = cn * g[3 + k] + cc * g[k] + lnc * g[3 + k]
+                loads[bi, i, 3 + k] = cn * g[15 + k] + cc * g[18 + k] + lnc * g[21 + k] + cp * g[6 + k]
+            extra[bi, i, 0] = alpha
+            extra[bi, i, 1] = cl
+            extra[bi, i, 2] = pl[10] / width[i] * umag * cl
+            extra[bi, i, 3] = ut
+            extra[bi, i, 4] = weff
