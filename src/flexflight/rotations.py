@@ -35,6 +35,7 @@ from __future__ import annotations
 from math import factorial
 
 import numpy as np
+from numba import njit
 
 _SERIES_SWITCH = 1.0  # switch from Taylor series to closed form at phi^2 = 1
 _NTERMS = 14
@@ -90,7 +91,6 @@ def _series_matrix() -> np.ndarray:
 
 
 _SERIES = _series_matrix()
-_POWERS = np.arange(_NTERMS)
 
 
 def coefficients(s: np.ndarray) -> np.ndarray:
@@ -98,37 +98,49 @@ def coefficients(s: np.ndarray) -> np.ndarray:
     (c_j, dc_j/ds, d2c_j/ds2) with c_1 = sin(phi)/phi, c_2 = (1 - cos phi)/phi^2,
     c_3 = (phi - sin phi)/phi^3.
 
-    Taylor series below s = 1 (one matrix product over the powers of s), closed forms
-    above. Complex s is accepted (complex-step differentiation); the switch uses Re s.
+    Taylor series below s = 1, closed forms above (:func:`coefficients_at`, compiled). Complex
+    s is accepted (complex-step differentiation); the switch uses Re s.
     """
     s = np.asarray(s)
-    small = s.real < _SERIES_SWITCH
-    if small.all():  # the usual case (rotations below one radian): the series alone, no masking
-        # einsum, not @: a tall-thin product that BLAS would spread over threads for nothing
-        return np.einsum("...k,kj->...j", s[..., None] ** _POWERS, _SERIES, optimize=False)
-    out = np.empty(s.shape + (9,), dtype=np.result_type(s.dtype, float))
-    if np.any(small):
-        ss = s[small]
-        powers = ss[..., None] ** np.arange(_NTERMS)
-        # einsum, not @: a tall-thin product that BLAS would spread over threads for nothing
-        out[small] = np.einsum("ik,kj->ij", powers, _SERIES, optimize=False)
-    if not np.all(small):
-        phi = np.sqrt(s[~small])
-        sn, cs = np.sin(phi), np.cos(phi)
-        p2, p3 = phi * phi, phi * phi * phi
-        p4, p5 = p2 * p2, p2 * p3
-        f = (sn / phi, (1 - cs) / p2, (phi - sn) / p3)
-        f1 = (cs / phi - sn / p2, sn / p2 - 2 * (1 - cs) / p3, (1 - cs) / p3 - 3 * (phi - sn) / p4)
-        f2 = (-sn / phi - 2 * cs / p2 + 2 * sn / p3,
-              cs / p2 - 4 * sn / p3 + 6 * (1 - cs) / p4,
-              sn / p3 - 6 * (1 - cs) / p4 + 12 * (phi - sn) / p5)
-        big = np.empty(phi.shape + (9,), dtype=out.dtype)
-        for jj in range(3):
-            big[..., 3 * jj] = f[jj]
-            big[..., 3 * jj + 1] = f1[jj] / (2 * phi)
-            big[..., 3 * jj + 2] = (f2[jj] - f1[jj] / phi) / (4 * p2)
-        out[~small] = big
-    return out
+    dtype = np.dtype(complex if s.dtype.kind == "c" else float)
+    flat = np.ascontiguousarray(s, dtype=dtype).reshape(-1)
+    out = np.empty((flat.size, 9), dtype=dtype)
+    _coefficients_kernel(flat, _SERIES, out)
+    return out.reshape(s.shape + (9,))
+
+
+@njit(cache=True)
+def coefficients_at(s, series, out):
+    """The nine coefficients of :func:`coefficients` at one s into ``out`` (9,): the Taylor series
+    (``series``, :func:`_series_matrix`) below s = 1, the closed forms above."""
+    if s.real < _SERIES_SWITCH:
+        for col in range(9):
+            out[col] = 0.0
+        power = s * 0.0 + 1.0
+        for k in range(series.shape[0]):
+            for col in range(9):
+                out[col] += power * series[k, col]
+            power = power * s
+        return
+    phi = np.sqrt(s)
+    sn, cs = np.sin(phi), np.cos(phi)
+    p2, p3 = phi * phi, phi * phi * phi
+    p4, p5 = p2 * p2, p2 * p3
+    f = (sn / phi, (1 - cs) / p2, (phi - sn) / p3)
+    f1 = (cs / phi - sn / p2, sn / p2 - 2 * (1 - cs) / p3, (1 - cs) / p3 - 3 * (phi - sn) / p4)
+    f2 = (-sn / phi - 2 * cs / p2 + 2 * sn / p3,
+          cs / p2 - 4 * sn / p3 + 6 * (1 - cs) / p4,
+          sn / p3 - 6 * (1 - cs) / p4 + 12 * (phi - sn) / p5)
+    for jj in range(3):
+        out[3 * jj] = f[jj]
+        out[3 * jj + 1] = f1[jj] / (2 * phi)
+        out[3 * jj + 2] = (f2[jj] - f1[jj] / phi) / (4 * p2)
+
+
+@njit(cache=True)
+def _coefficients_kernel(s, series, out):
+    for i in range(s.shape[0]):
+        coefficients_at(s[i], series, out[i])
 
 
 def coefficient(j: int, s: np.ndarray):

@@ -10,14 +10,16 @@ output equation (node frames and positions from the element strains).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
+from numba import njit
 
 from flexflight.beams.mesh import build_mesh
 from flexflight.errors import InputError
 from flexflight.model import Model
-from flexflight.rotations import FORM_Q, FORM_T, coefficients, form_apply, form_matrix, log_so3, tangent_inverse
+from flexflight.rotations import _SERIES, FORM_Q, FORM_T, coefficients_at, form_matrix, log_so3, tangent_inverse
 
 NS = 6
 
@@ -113,17 +115,6 @@ class BeamTree:
         depth = np.zeros(nnode, dtype=int)
         for n in order[1:]:
             depth[n] = depth[parent_node[n]] + 1
-        #: pointer-jumping passes of the output equation: ceil(log2(tree depth))
-        self._jump_passes = int(np.ceil(np.log2(max(depth.max(), 1)))) if depth.max() > 1 else depth.max()
-        # the ancestor each node composes with in each pass (constant: the tree's shape)
-        anc = parent_node.copy()
-        anc[root] = root
-        self._jump_ancestors = []
-        for _ in range(self._jump_passes):
-            self._jump_ancestors.append(anc)
-            anc = anc[anc]
-        #: each node's parent element, the root's pointing past the last element (the identity transform)
-        self._node_elem = np.where(parent_elem >= 0, parent_elem, ne)
         # master frame of each node: the parent element's frame at that node (root: first element)
         node_frame = np.empty((nnode, 3, 3))
         for n in range(nnode):
@@ -138,14 +129,8 @@ class BeamTree:
         self.elem_child = child
         self.elem_sign = np.where(child == conn[:, 1], 1.0, -1.0)
         up = self.elem_sign[:, None, None] > 0
-        self.rot_par = np.where(up, self.rot_a, self.rot_b)  # element's root-side end -> that node's frame
-        self.rot_chi = np.where(up, self.rot_b, self.rot_a)  # element's far end -> that node's frame
-        self._rot_chi_t = np.ascontiguousarray(np.swapaxes(self.rot_chi, -1, -2))
-        eye = np.eye(3)
-        #: master-slave rotations that are exactly the identity (straight members) are skipped
-        self._par_identity = bool(np.all(self.rot_par == eye))
-        self._chi_identity = bool(np.all(self.rot_chi == eye))
-        self._all_up = bool(np.all(self.elem_sign > 0))
+        self.rot_par = np.ascontiguousarray(np.where(up, self.rot_a, self.rot_b))  # element's root-side end -> that node's frame
+        self.rot_chi = np.ascontiguousarray(np.where(up, self.rot_b, self.rot_a))  # element's far end -> that node's frame
 
         # state layout
         free_nodes = np.array([n for n in range(nnode) if n != root], dtype=int)  # all but the root
@@ -199,34 +184,6 @@ class BeamTree:
         self.gravity = np.asarray(model.gravity, float)
         self.has_dead = bool(np.any(dead) or np.any(self.gravity))
 
-    def _relative_transforms(self, eps):
-        """Per element, as one homogeneous 4x4 transform: rotation parent-master -> child-master node
-        frame and offset (parent frame); one more entry, the identity, after the last element.
-
-        ``eps`` is (..., ne, 6); leading axes are a batch.
-        """
-        ne = self.n_elements
-        psi = (self.k0 + eps[..., 3:]) * self.ds[:, None]
-        coef = coefficients(np.einsum("...i,...i->...", psi, psi))  # once for both forms
-        h0 = form_matrix(FORM_Q, psi, coef)
-        tau = self.t0 + eps[..., :3]
-        d_ab = self.ds[:, None] * form_apply(FORM_T, psi, tau, coef)  # a -> b offset, frame of element at a
-        if self._all_up:  # every element runs away from the root: no reversal
-            rel_rot, off = h0, d_ab
-        else:  # from parent end to child end, in element frame at parent end
-            sgn = self.elem_sign
-            rel_rot = np.where(sgn[:, None, None] > 0, h0, np.swapaxes(h0, -1, -2))
-            off = np.where(sgn[:, None] > 0, d_ab, -np.einsum("...ji,...j->...i", h0, d_ab))
-        trans = np.zeros(eps.shape[:-2] + (ne + 1, 4, 4), dtype=h0.dtype)
-        if not self._par_identity:
-            rel_rot = self.rot_par @ rel_rot
-            off = (self.rot_par @ off[..., None])[..., 0]
-        trans[..., :ne, :3, :3] = rel_rot if self._chi_identity else rel_rot @ self._rot_chi_t
-        trans[..., :ne, :3, 3] = off
-        trans[..., ne, :3, :3] = np.eye(3)
-        trans[..., 3, 3] = 1.0
-        return trans
-
     def element_root_frames(self, frames):
         """Global frame of every element at its root-side end, (..., ne, 3, 3), from node frames."""
         return frames[..., self.parent_node[self.elem_child], :, :] @ self.rot_par
@@ -235,22 +192,23 @@ class BeamTree:
         """Global frames (..., n_nodes, 3, 3) and positions (..., n_nodes, 3) of the nodes from strains.
 
         The output equation (paper Eq. 8 and 12): constant-strain elements integrated exactly
-        with H0/H1 along the tree, composed by pointer jumping (log2 depth vectorised passes,
-        no loop over elements) of homogeneous 4x4 transforms. ``eps`` is (..., ne, 6), leading
-        axes a batch; it may be complex (complex-step differentiation).
+        with H0/H1 along the tree from the root (the compiled :func:`_kinematics_kernel`). ``eps``
+        is (..., ne, 6), leading axes a batch; it may be complex (complex-step differentiation).
         """
         eps = np.asarray(eps)
-        # transforms relative to the root frame: the root's own is the identity, so composing a node
-        # already resolved to the root with it changes nothing (no masks needed)
-        trans = self._relative_transforms(eps)[..., self._node_elem, :, :]
-        for anc in self._jump_ancestors:
-            trans = trans[..., anc, :, :] @ trans
         r0 = self.node_frame0[self.root] if root_rotation is None else np.asarray(root_rotation)
         x0 = self.x0[self.root] if root_position is None else np.asarray(root_position)
-        pose = np.zeros((4, 4), dtype=np.result_type(r0, x0))
-        pose[:3, :3], pose[:3, 3], pose[3, 3] = r0, x0, 1.0
-        trans = pose @ trans
-        return trans[..., :3, :3], trans[..., :3, 3]
+        dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in (eps, r0, x0)) else float)
+        batch = eps.shape[:-2]
+        nb, ne, nn = math.prod(batch), self.n_elements, self.n_nodes
+        e = np.ascontiguousarray(eps, dtype=dtype).reshape(nb, ne, 6)
+        r0 = np.ascontiguousarray(np.broadcast_to(r0, batch + (3, 3)), dtype=dtype).reshape(nb, 3, 3)
+        x0 = np.ascontiguousarray(np.broadcast_to(x0, batch + (3,)), dtype=dtype).reshape(nb, 3)
+        frames = np.empty((nb, nn, 3, 3), dtype)
+        pos = np.empty((nb, nn, 3), dtype)
+        _kinematics_kernel(e, self.k0, self.t0, self.ds, self.elem_sign, self.rot_par, self.rot_chi,
+                           self.bfs_order, self.parent_node, self.parent_elem, r0, x0, _SERIES, frames, pos)
+        return frames.reshape(batch + (nn, 3, 3)), pos.reshape(batch + (nn, 3))
 
     def root_motion(self, t):
         """Root pose and rates at time t (real, or complex for complex-step derivatives).
@@ -293,3 +251,83 @@ class BeamTree:
                     k = self.parent_node[k]
             self._pairs[loaded] = (np.array(pairs_node, dtype=int), np.array(pairs_elem, dtype=int))
         return self._pairs[loaded]
+
+
+@njit(cache=True)
+def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, r0, x0, series,
+                       frames, pos):
+    """Node frames and positions from the element strains, node by node in breadth-first order.
+
+    Element e from its parent node p to node n, psi = (k + kappa) ds and tau = t + gamma: across it the
+    frame turns by H0 = Q(psi) = I + c1 psi~ + c2 psi~^2 and the reference line advances by
+    d = ds T(psi) tau = ds ((1 - c3 s) tau + c2 psi x tau + c3 (psi . tau) psi) (paper Eq. 8-12; a
+    reversed element, sign < 0, is traversed backwards: H0^T and -H0^T d). With the constant master-slave
+    rotations, C_n = C_p R_par H R_chi^T and x_n = x_p + C_p R_par d. ``eps`` (nb, ne, 6), ``r0``/``x0``
+    the root's frame and position per batch column; writes ``frames`` (nb, nn, 3, 3), ``pos`` (nb, nn, 3).
+    """
+    nb = eps.shape[0]
+    cf = np.empty(9, dtype=frames.dtype)
+    h = np.empty((3, 3), dtype=frames.dtype)
+    rel = np.empty((3, 3), dtype=frames.dtype)
+    nrel = np.empty((3, 3), dtype=frames.dtype)
+    psi = np.empty(3, dtype=frames.dtype)
+    tau = np.empty(3, dtype=frames.dtype)
+    d = np.empty(3, dtype=frames.dtype)
+    off = np.empty(3, dtype=frames.dtype)
+    root = order[0]
+    for b in range(nb):
+        for i in range(3):
+            pos[b, root, i] = x0[b, i]
+            for j in range(3):
+                frames[b, root, i, j] = r0[b, i, j]
+        for k in range(1, order.shape[0]):
+            n = order[k]
+            p = parent_node[n]
+            e = parent_elem[n]
+            for i in range(3):
+                psi[i] = (k0[e, i] + eps[b, e, 3 + i]) * ds[e]
+                tau[i] = t0[e, i] + eps[b, e, i]
+            s = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
+            coefficients_at(s, series, cf)
+            c1, c2, c3 = cf[0], cf[3], cf[6]
+            # H0 = I + c1 psi~ + c2 psi~^2, psi~^2 = psi psi^T - s I
+            for i in range(3):
+                for j in range(3):
+                    h[i, j] = c2 * psi[i] * psi[j]
+                h[i, i] += 1.0 - c2 * s
+            h[0, 1] -= c1 * psi[2]
+            h[0, 2] += c1 * psi[1]
+            h[1, 0] += c1 * psi[2]
+            h[1, 2] -= c1 * psi[0]
+            h[2, 0] -= c1 * psi[1]
+            h[2, 1] += c1 * psi[0]
+            pt = psi[0] * tau[0] + psi[1] * tau[1] + psi[2] * tau[2]
+            d[0] = ds[e] * ((1 - c3 * s) * tau[0] + c2 * (psi[1] * tau[2] - psi[2] * tau[1]) + c3 * pt * psi[0])
+            d[1] = ds[e] * ((1 - c3 * s) * tau[1] + c2 * (psi[2] * tau[0] - psi[0] * tau[2]) + c3 * pt * psi[1])
+            d[2] = ds[e] * ((1 - c3 * s) * tau[2] + c2 * (psi[0] * tau[1] - psi[1] * tau[0]) + c3 * pt * psi[2])
+            if sign[e] > 0:
+                for i in range(3):
+                    off[i] = d[i]
+                    for j in range(3):
+                        rel[i, j] = h[i, j]
+            else:
+                for i in range(3):
+                    off[i] = -(h[0, i] * d[0] + h[1, i] * d[1] + h[2, i] * d[2])
+                    for j in range(3):
+                        rel[i, j] = h[j, i]
+            # node_rel = R_par rel R_chi^T, node offset R_par off (parent node frame)
+            for i in range(3):
+                for j in range(3):
+                    acc = rel[0, 0] * 0.0
+                    for m in range(3):
+                        for q in range(3):
+                            acc += rot_par[e, i, m] * rel[m, q] * rot_chi[e, j, q]
+                    nrel[i, j] = acc
+            for i in range(3):
+                d[i] = rot_par[e, i, 0] * off[0] + rot_par[e, i, 1] * off[1] + rot_par[e, i, 2] * off[2]
+            for i in range(3):
+                pos[b, n, i] = pos[b, p, i] + (frames[b, p, i, 0] * d[0] + frames[b, p, i, 1] * d[1]
+                                               + frames[b, p, i, 2] * d[2])
+                for j in range(3):
+                    frames[b, n, i, j] = (frames[b, p, i, 0] * nrel[0, j] + frames[b, p, i, 1] * nrel[1, j]
+                                          + frames[b, p, i, 2] * nrel[2, j])
