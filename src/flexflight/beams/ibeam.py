@@ -57,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
@@ -104,17 +105,8 @@ class IBeamSystem(BeamTree):
         return vn, fm
 
     def _build_constant_matrices(self):
-        eye = np.eye(3)
-        conn = self.connectivity
-        #: the node of every element end, ends a then ends b (the order of the loads in ``rhs``)
-        self._end_nodes = np.concatenate([conn[:, 0], conn[:, 1]])
-        #: element-end frames that are exactly the nodes' master frames (straight members): no rotation
-        self._ends_identity = bool(np.all(self.rot_a == eye) and np.all(self.rot_b == eye))
-        self._rot_ends = np.concatenate([self.rot_a, self.rot_b])
-        self._rot_a_t = np.ascontiguousarray(np.swapaxes(self.rot_a, -1, -2))
-        self._rot_b_t = np.ascontiguousarray(np.swapaxes(self.rot_b, -1, -2))
-        self._mass_force = np.ascontiguousarray(self.node_mass[:, :, :3])  # gravity's loads per unit acceleration
         self._has_follower = bool(np.any(self.follower_load))
+        self.rot_a, self.rot_b = np.ascontiguousarray(self.rot_a), np.ascontiguousarray(self.rot_b)
 
         nf = len(self.free_nodes)
         blocks_m = self.node_mass[self.free_nodes]
@@ -163,67 +155,43 @@ class IBeamSystem(BeamTree):
         with_dead = self.dead_load_jacobian if dead_load_jacobian is None else dead_load_jacobian
         conn, ne, nnode = self.connectivity, self.n_elements, self.n_nodes
         vroot, root_rot, root_pos = self.root_velocity(t)
-        dtype = np.result_type(x, vroot, root_rot, root_pos)
+        x = np.asarray(x)
+        need_frames = self.has_dead
+        if need_frames and frames is None:
+            frames, _ = self.kinematics(np.asarray(x, dtype=np.result_type(x, vroot, root_rot, root_pos)),
+                                        root_rot, root_pos)
+        parts = [x, vroot, np.asarray(load_scale)] + ([np.asarray(node_loads)] if node_loads is not None else []) \
+            + ([np.asarray(frames)] if need_frames else [])
+        dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in parts) else float)
+        use_dead = need_frames and bool(self.dead_load.any())
+        use_gravity = need_frames and bool(np.any(self.gravity))
+        out = np.empty(self.n_state, dtype)
+        node_rhs = np.empty((nnode, NS), dtype)
+        _residual_kernel(np.ascontiguousarray(x, dtype=dtype), np.ascontiguousarray(vroot, dtype=dtype), self.root,
+                         self.node_slot, conn, self.compliance, self.k0, self.t0, self.ds, self.rot_a, self.rot_b,
+                         self.node_mass, self.follower_load, self.dead_load, np.asarray(self.gravity, float),
+                         np.ascontiguousarray(frames, dtype=dtype) if need_frames else np.zeros((0, 3, 3), dtype),
+                         np.zeros((0, NS), dtype) if node_loads is None else np.ascontiguousarray(node_loads, dtype=dtype),
+                         dtype.type(load_scale), include_inertia, self._has_follower, use_dead, use_gravity,
+                         out, node_rhs)
+        if not jacobian:
+            return (out, None, node_rhs[self.root].copy()) if root_row else (out, None)
+
+        # ---------------- Jacobian (the states' intermediate quantities again, in their arrays)
         vn, fm = self._split(np.asarray(x, dtype=dtype))
         vn[self.root] = vroot
-        comp = self.compliance
+        comp, ra, rb = self.compliance, self.rot_a, self.rot_b
         F, M = fm[:, :3], fm[:, 3:]
         eps = np.einsum("eij,ej->ei", comp, fm)
-        K = self.k0 + eps[:, 3:]
-        tau = self.t0 + eps[:, :3]
-        h = 0.5 * self.ds[:, None]
-        # the element ends' velocities in the element's frame: (V, Omega) at a and at b
-        v_a, v_b = vn[conn[:, 0]], vn[conn[:, 1]]
-        if not self._ends_identity:
-            v_a = (self._rot_a_t @ v_a.reshape(ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(ne, 6)
-            v_b = (self._rot_b_t @ v_b.reshape(ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(ne, 6)
-        bar = 0.5 * (v_a + v_b)  # (vbar, wbar)
-        vbar, wbar = bar[:, :3], bar[:, 3:]
-        # K x (F, M, vbar, wbar) and tau x (F, wbar), two cross products for all of them
-        k_cross = cross(K[:, None, :], np.concatenate([fm, bar], axis=1).reshape(ne, 4, 3))
-        t_cross = cross(tau[:, None, :], np.stack([F, wbar], axis=1))
-        # loads on the ends, f = +-F + h K x F, m = +-M + h (K x M + tau x F), element frame
-        h_k = h * np.concatenate([k_cross[:, 0], k_cross[:, 1] + t_cross[:, 0]], axis=1)
-        ends = np.concatenate([fm + h_k, h_k - fm])  # end a of every element, then end b
-        if not self._ends_identity:
-            ends = (self._rot_ends @ ends.reshape(2 * ne, 2, 3).transpose(0, 2, 1)).transpose(0, 2, 1).reshape(2 * ne, 6)
-        node_rhs = np.zeros((nnode, 6), dtype=dtype)
-        np.add.at(node_rhs, self._end_nodes, ends)
-        # compatibility
-        compat = (v_b - v_a) * (1.0 / self.ds)[:, None] + k_cross[:, 2:].reshape(ne, 6)
-        compat[:, :3] += t_cross[:, 1]
-        # gyroscopic terms and external loads at the nodes
+        K, tau, h = self.k0 + eps[:, 3:], self.t0 + eps[:, :3], 0.5 * self.ds[:, None]
+        vbar = 0.5 * (np.einsum("eji,ej->ei", ra, vn[conn[:, 0], :3]) + np.einsum("eji,ej->ei", rb, vn[conn[:, 1], :3]))
+        wbar = 0.5 * (np.einsum("eji,ej->ei", ra, vn[conn[:, 0], 3:]) + np.einsum("eji,ej->ei", rb, vn[conn[:, 1], 3:]))
+        inv_ds = (1.0 / self.ds)[:, None]
         mass = self.node_mass
         ph = np.einsum("nij,nj->ni", mass, vn)
         P, H = ph[:, :3], ph[:, 3:]
         Vn, Wn = vn[:, :3], vn[:, 3:]
-        if include_inertia:
-            gyro = cross(Wn[:, None, :], ph.reshape(nnode, 2, 3))  # (W x P, W x H)
-            gyro[:, 1] += cross(Vn, P)
-            node_rhs -= gyro.reshape(nnode, 6)
-        if self._has_follower:
-            node_rhs += load_scale * self.follower_load
-        if node_loads is not None:
-            node_rhs += node_loads
-        need_frames = self.has_dead
-        if need_frames:
-            if frames is None:
-                frames, _ = self.kinematics(np.asarray(x, dtype=dtype), root_rot, root_pos)
-            if np.any(self.dead_load):
-                gl = load_scale * self.dead_load
-                node_rhs[:, :3] += np.einsum("nji,nj->ni", frames, gl[:, :3])
-                node_rhs[:, 3:] += np.einsum("nji,nj->ni", frames, gl[:, 3:])
-            if np.any(self.gravity):
-                gloc = np.einsum("nji,j->ni", frames, self.gravity)
-                node_rhs += np.einsum("nij,nj->ni", self._mass_force, gloc)
         fn = self.free_nodes
-        out = np.concatenate([node_rhs[fn].ravel(), compat.ravel()])
-        if not jacobian:
-            return (out, None, node_rhs[self.root].copy()) if root_row else (out, None)
-
-        # ---------------- Jacobian
-        ra, rb = self.rot_a, self.rot_b
-        inv_ds = (1.0 / self.ds)[:, None]
         nv = self.n_v
         slot = self.node_slot
         erow = nv + NS * np.arange(ne)  # element state offsets
@@ -554,3 +522,123 @@ class IBeamSystem(BeamTree):
         ke = 0.5 * np.einsum("ni,nij,nj->", vn, self.node_mass, vn)
         se = 0.5 * np.einsum("e,ei,eij,ej->", self.ds, fm, self.compliance, fm)
         return float(ke + se)
+
+
+@njit(cache=True)
+def _cross_add(out, o, scale, a, b):
+    """out[o:o+3] += scale * (a x b) for 3-vectors a, b."""
+    out[o] += scale * (a[1] * b[2] - a[2] * b[1])
+    out[o + 1] += scale * (a[2] * b[0] - a[0] * b[2])
+    out[o + 2] += scale * (a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True)
+def _end_to_node(node_rhs, node, rot, end, o):
+    """node_rhs[node] += (R f, R m), the element-end loads end[o:o+6] turned into the node's frame."""
+    for i in range(3):
+        node_rhs[node, i] += rot[i, 0] * end[o] + rot[i, 1] * end[o + 1] + rot[i, 2] * end[o + 2]
+        node_rhs[node, 3 + i] += rot[i, 0] * end[o + 3] + rot[i, 1] * end[o + 4] + rot[i, 2] * end[o + 5]
+
+
+@njit(cache=True)
+def _residual_kernel(x, vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead, gravity, frames,
+                     node_loads, load_scale, inertia, with_follower, with_dead, with_gravity, out, node_rhs):
+    """r(x) of :meth:`IBeamSystem.rhs` (the module docstring's equations), element by element then node
+    by node: ``out`` (n_state,) the free nodes' momentum balances and the elements' compatibility, and
+    ``node_rhs`` (n_nodes, 6) every node's balance (the root's too). ``frames`` (n_nodes, 3, 3) when dead
+    loads or gravity act; ``node_loads`` (n_nodes, 6) or empty."""
+    ne, nn = conn.shape[0], node_rhs.shape[0]
+    nv = x.shape[0] - 6 * ne
+    dt = out.dtype
+    vn = np.zeros((nn, 6), dtype=dt)
+    for n in range(nn):
+        if n == root:
+            for k in range(6):
+                vn[n, k] = vroot[k]
+        else:
+            for k in range(6):
+                vn[n, k] = x[6 * slot[n] + k]
+    node_rhs[:, :] = 0.0
+    fm = np.empty(6, dtype=dt)
+    eps = np.empty(6, dtype=dt)
+    kk = np.empty(3, dtype=dt)
+    tau = np.empty(3, dtype=dt)
+    end = np.empty(12, dtype=dt)  # f, m at end a then at end b, element frame
+    va = np.empty(6, dtype=dt)
+    vb = np.empty(6, dtype=dt)
+    bar = np.empty(6, dtype=dt)
+    tmp = np.zeros(6, dtype=dt)
+    for e in range(ne):
+        for k in range(6):
+            fm[k] = x[nv + 6 * e + k]
+        for i in range(6):
+            acc = fm[0] * 0.0
+            for j in range(6):
+                acc += comp[e, i, j] * fm[j]
+            eps[i] = acc
+        for i in range(3):
+            kk[i] = k0[e, i] + eps[3 + i]
+            tau[i] = t0[e, i] + eps[i]
+        h = 0.5 * ds[e]
+        # f = +-F + h K x F, m = +-M + h (K x M + tau x F)
+        for k in range(6):
+            tmp[k] = 0.0
+        _cross_add(tmp, 0, 1.0, kk, fm[0:3])
+        _cross_add(tmp, 3, 1.0, kk, fm[3:6])
+        _cross_add(tmp, 3, 1.0, tau, fm[0:3])
+        for k in range(6):
+            end[k] = fm[k] + h * tmp[k]
+            end[6 + k] = h * tmp[k] - fm[k]
+        a, b = conn[e, 0], conn[e, 1]
+        _end_to_node(node_rhs, a, rot_a[e], end, 0)
+        _end_to_node(node_rhs, b, rot_b[e], end, 6)
+        # compatibility: the ends' velocities in the element frame, their difference and mean
+        for i in range(3):
+            va[i] = rot_a[e, 0, i] * vn[a, 0] + rot_a[e, 1, i] * vn[a, 1] + rot_a[e, 2, i] * vn[a, 2]
+            va[3 + i] = rot_a[e, 0, i] * vn[a, 3] + rot_a[e, 1, i] * vn[a, 4] + rot_a[e, 2, i] * vn[a, 5]
+            vb[i] = rot_b[e, 0, i] * vn[b, 0] + rot_b[e, 1, i] * vn[b, 1] + rot_b[e, 2, i] * vn[b, 2]
+            vb[3 + i] = rot_b[e, 0, i] * vn[b, 3] + rot_b[e, 1, i] * vn[b, 4] + rot_b[e, 2, i] * vn[b, 5]
+        inv_ds = 1.0 / ds[e]
+        o = nv + 6 * e
+        for k in range(6):
+            bar[k] = 0.5 * (va[k] + vb[k])
+            out[o + k] = (vb[k] - va[k]) * inv_ds
+        _cross_add(out, o, 1.0, kk, bar[0:3])
+        _cross_add(out, o, 1.0, tau, bar[3:6])
+        _cross_add(out, o + 3, 1.0, kk, bar[3:6])
+    gl = np.empty(6, dtype=dt)
+    gloc = np.empty(3, dtype=dt)
+    for n in range(nn):
+        if inertia:  # - (Omega x P, Omega x H + V x P), (P, H) = M (V, Omega)
+            for i in range(6):
+                acc = vn[n, 0] * 0.0
+                for j in range(6):
+                    acc += mass[n, i, j] * vn[n, j]
+                tmp[i] = acc
+            for k in range(6):
+                bar[k] = 0.0
+            _cross_add(bar, 0, 1.0, vn[n, 3:6], tmp[0:3])
+            _cross_add(bar, 3, 1.0, vn[n, 3:6], tmp[3:6])
+            _cross_add(bar, 3, 1.0, vn[n, 0:3], tmp[0:3])
+            for k in range(6):
+                node_rhs[n, k] -= bar[k]
+        if with_follower:
+            for k in range(6):
+                node_rhs[n, k] += load_scale * follower[n, k]
+        if node_loads.shape[0]:
+            for k in range(6):
+                node_rhs[n, k] += node_loads[n, k]
+        if with_dead:  # dead loads, global: C^T (load_scale f)
+            for k in range(6):
+                gl[k] = load_scale * dead[n, k]
+            for i in range(3):
+                node_rhs[n, i] += frames[n, 0, i] * gl[0] + frames[n, 1, i] * gl[1] + frames[n, 2, i] * gl[2]
+                node_rhs[n, 3 + i] += frames[n, 0, i] * gl[3] + frames[n, 1, i] * gl[4] + frames[n, 2, i] * gl[5]
+        if with_gravity:  # the node's mass in gravity, local: M[:, :3] C^T g
+            for i in range(3):
+                gloc[i] = frames[n, 0, i] * gravity[0] + frames[n, 1, i] * gravity[1] + frames[n, 2, i] * gravity[2]
+            for k in range(6):
+                node_rhs[n, k] += mass[n, k, 0] * gloc[0] + mass[n, k, 1] * gloc[1] + mass[n, k, 2] * gloc[2]
+        if n != root:
+            for k in range(6):
+                out[6 * slot[n] + k] = node_rhs[n, k]
