@@ -226,9 +226,7 @@ class StripAero:
         The arithmetic is the compiled kernel :func:`_strip_kernel`.
         """
         na, nz = self.na, self.n_z
-        delta = None
-        if controls and self.flap_names:
-            delta = np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
+        delta = self._delta(controls)
         ins = [np.asarray(u) for u in (vloc, a_loc, g_loc, z)]
         complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
         dtype = np.dtype(complex if complex_ else float)
@@ -250,6 +248,43 @@ class StripAero:
             return loads, zdot, {"alpha": extra[..., 0], "cl": extra[..., 1], "lift_per_length": extra[..., 2],
                                  "ut": extra[..., 3], "weff": extra[..., 4]}
         return loads, zdot
+
+    def evaluate_global(self, frames, v, w, wind, g_glob, controls=None):
+        """Quasi-steady loads of strips in a known motion, everything in global axes: ``frames``
+        (..., na, 3, 3) of the strips' nodes, their velocities ``v`` and angular velocities ``w``
+        (..., na, 3), the air velocity ``wind`` (3,) and the gust ``g_glob`` (..., na, 3) or None.
+        Returns (forces, moments about the strip points), (..., na, 3) each: C evaluate(C^T ...)
+        (:func:`_strip_global_kernel`), for strips without states (quasi-steady)."""
+        if self.n_z:
+            raise ValueError("evaluate_global is for quasi-steady strips (no aerodynamic states)")
+        na = self.na
+        delta = self._delta(controls)
+        ins = [np.asarray(u) for u in (frames, v, w, wind) + (() if g_glob is None else (g_glob,))]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        frames = ins[0]
+        shapes = [frames.shape[:-2]] + [u.shape[:-1] for u in ins[1:3]] + ([ins[4].shape[:-1]] if g_glob is not None else [])
+        shape = shapes[0] if all(sh == shapes[0] for sh in shapes[1:]) else np.broadcast_shapes(*shapes)
+        batch = shape[:-1]
+        nb = math.prod(batch)
+        fr = np.ascontiguousarray(frames, dtype=dtype)
+        fr = fr.reshape(nb, na, 3, 3) if fr.shape[:-2] == shape else fr.reshape(-1, na, 3, 3)
+        if fr.shape[0] not in (1, nb):
+            fr = np.ascontiguousarray(np.broadcast_to(frames, shape + (3, 3)), dtype=dtype).reshape(nb, na, 3, 3)
+        vb, wb = _batched(ins[1], shape, 3, nb, dtype), _batched(ins[2], shape, 3, nb, dtype)
+        gb = np.zeros((1, na, 3), dtype) if g_glob is None else _batched(ins[4], shape, 3, nb, dtype)
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        out = np.empty((nb, na, 6), dtype)
+        _strip_global_kernel(fr, vb, wb, np.ascontiguousarray(ins[3], dtype=dtype), gb, delta, self._geometry,
+                             self._polar, self._width, self.rho, out)
+        out = out.reshape(batch + (na, 6))
+        return out[..., :3], out[..., 3:]
+
+    def _delta(self, controls):
+        """Flap deflection of every strip (None: no flap deflected), complex if the controls are."""
+        if controls and self.flap_names:
+            return np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
+        return None
 
     def root_load(self, loads):
         """The strip loads (na, 6) acting on the beam's root node (local frame; zero if it has no strip)."""
@@ -361,3 +396,37 @@ def _strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_mot
             extra[bi, i, 2] = pl[10] / width[i] * umag * cl
             extra[bi, i, 3] = ut
             extra[bi, i, 4] = weff
+
+
+@njit(cache=True)
+def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, out):
+    """:func:`_strip_kernel` (quasi-steady) on velocities given in global axes: the strips' (V, Omega)
+    and the air's free stream and gust turned into each strip's frame, C^T u, and the loads turned back,
+    C l. ``frames`` (1 or nb, na, 3, 3); ``v``, ``w``, ``g`` (nb, na, 3) (``g`` may have 1 column);
+    writes ``out`` (nb, na, 6)."""
+    nb, na = v.shape[0], v.shape[1]
+    dt = out.dtype
+    vloc = np.empty((nb, na, 6), dt)
+    a_loc = np.empty((nb, na, 3), dt)
+    g_loc = np.empty((nb, na, 3), dt)
+    for b in range(nb):
+        fb = 0 if frames.shape[0] == 1 else b
+        gb = 0 if g.shape[0] == 1 else b
+        for i in range(na):
+            for k in range(3):
+                c0, c1, c2 = frames[fb, i, 0, k], frames[fb, i, 1, k], frames[fb, i, 2, k]
+                vloc[b, i, k] = c0 * v[b, i, 0] + c1 * v[b, i, 1] + c2 * v[b, i, 2]
+                vloc[b, i, 3 + k] = c0 * w[b, i, 0] + c1 * w[b, i, 1] + c2 * w[b, i, 2]
+                a_loc[b, i, k] = c0 * wind[0] + c1 * wind[1] + c2 * wind[2]
+                g_loc[b, i, k] = c0 * g[gb, i, 0] + c1 * g[gb, i, 1] + c2 * g[gb, i, 2]
+    loads = np.empty((nb, na, 6), dt)
+    _strip_kernel(vloc, a_loc, g_loc, np.empty((nb, na, 0), dt), delta, geom, polar, width, 0, 0, np.zeros(0), rho,
+                  loads, np.empty((nb, na, 0), dt), np.empty((nb, na, 5), dt))
+    for b in range(nb):
+        fb = 0 if frames.shape[0] == 1 else b
+        for i in range(na):
+            for k in range(3):
+                out[b, i, k] = (frames[fb, i, k, 0] * loads[b, i, 0] + frames[fb, i, k, 1] * loads[b, i, 1]
+                                + frames[fb, i, k, 2] * loads[b, i, 2])
+                out[b, i, 3 + k] = (frames[fb, i, k, 0] * loads[b, i, 3] + frames[fb, i, k, 1] * loads[b, i, 4]
+                                    + frames[fb, i, k, 2] * loads[b, i, 5])

@@ -277,7 +277,7 @@ class RigidAero:
         strip in the gust."""
         at_le = None  # the gust at the undeformed leading edges, per part (sampled once, used twice)
         if gust is not None and deformation is None:
-            at_le = [np.asarray(gust.velocity(t, self._geometry(k)[1]), float) for k in range(len(self.parts))]
+            at_le = [np.asarray(gust.velocity(t, self._geometry(k)[0]), float) for k in range(len(self.parts))]
         use_gust = gust is not None and (deformation is not None or any(g.any() for g in at_le))
         if deformation is None and not use_gust and _close(v_ref, v_ref_tables, 1e-9):
             return np.zeros(3), np.zeros(3)
@@ -314,12 +314,11 @@ class RigidAero:
         return force, moment
 
     def _geometry(self, k):
-        """Constant geometry of part ``k``: frames transposed, leading edges, offsets from ``ref`` (undeformed)."""
+        """Constant geometry of part ``k``: leading edges and offsets from ``ref`` (undeformed)."""
         cache = self.__dict__.setdefault("_geometry_cache", {})
         if k not in cache:
             st, frames, pos = self.parts[k]
-            cache[k] = (np.ascontiguousarray(np.swapaxes(frames, -1, -2)),
-                        pos + np.einsum("nij,nj->ni", frames, st.r_le), pos - self.ref)
+            cache[k] = (pos + np.einsum("nij,nj->ni", frames, st.r_le), pos - self.ref)
         return cache[k]
 
     def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None,
@@ -333,16 +332,13 @@ class RigidAero:
         out = []
         omega = np.asarray(omega)
         for k, (st, frames, pos) in enumerate(self.parts):
-            ct, x_le, r = self._geometry(k)
+            x_le, r = self._geometry(k)
             w, v_rel = omega, 0.0
             moved = False  # strips displaced or turned: frames, leading edges and offsets change
-            batch = ()
             if deformation is not None:
                 d = deformation[k]
-                batch = d.shape[:-2]
                 if d[..., 3:6].any():
                     frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
-                    ct = np.swapaxes(frames, -1, -2)
                     moved = True
                 if d[..., 0:3].any():
                     pos = pos + d[..., 0:3]
@@ -354,12 +350,7 @@ class RigidAero:
                     r = pos - self.ref
                     x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
             v = v_ref + cross(omega, r) + v_rel
-            shape = np.broadcast_shapes(batch + pos.shape[-2:], np.shape(v), np.shape(w) if np.ndim(w) > 1 else ())
-            vloc = np.empty(shape[:-1] + (6,), dtype=np.result_type(v, w, ct))
-            vloc[..., :3] = np.einsum("...ij,...j->...i", ct, v)
-            vloc[..., 3:] = np.einsum("...ij,...j->...i", ct, w)
-            a_loc = np.einsum("...ij,j->...i", ct, wind)
-            g_loc = np.zeros(shape, dtype=a_loc.dtype)
+            g_glob = None
             if gust is not None:
                 if _gust_at_le is not None and not moved:
                     g_glob = _gust_at_le[k]
@@ -367,10 +358,9 @@ class RigidAero:
                     g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
                 if gust_on is not None:
                     g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
-                g_loc = np.einsum("...ij,...j->...i", ct, g_glob)
-            ld, _ = st.evaluate(vloc, a_loc, g_loc, np.zeros(vloc.shape[:-1] + (0,)), controls)
-            fm = np.einsum("...nij,...nkj->...nki", frames, ld.reshape(ld.shape[:-1] + (2, 3)))
-            out.append((fm[..., 0, :], fm[..., 1, :], np.broadcast_to(pos, ld[..., :3].shape)))
+            f, m = st.evaluate_global(frames, v, np.broadcast_to(w, np.shape(v)) if np.ndim(w) < np.ndim(v) else w,
+                                      wind, g_glob, controls)
+            out.append((f, m, np.broadcast_to(pos, f.shape)))
         return out
 
 
