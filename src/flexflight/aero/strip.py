@@ -288,7 +288,9 @@ class StripAero:
 
     def root_load(self, loads):
         """The strip loads (na, 6) acting on the beam's root node (local frame; zero if it has no strip)."""
-        k = np.nonzero(self.nodes == self.beam.root)[0]
+        k = self.__dict__.get("_root_strip")
+        if k is None:
+            k = self._root_strip = np.nonzero(self.nodes == self.beam.root)[0]
         return loads[k[0]] if len(k) else np.zeros(6)
 
     def local_jacobians(self, vloc, a_loc, g_loc, z, controls=None):

@@ -61,7 +61,7 @@ from numba import njit
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import FORM_T, cross, form_matrix, skew
+from flexflight.rotations import FORM_T, form_matrix, skew
 
 
 @dataclass(frozen=True)
@@ -127,18 +127,6 @@ class IBeamSystem(BeamTree):
         return self.kinematics_from_strains(self.strains(x), root_rotation, root_position)
 
     # ------------------------------------------------------------------ residual and Jacobian
-    def _element_ends(self, fm, elems=slice(None)):
-        """Strains, K, tau, h and the loads each element puts on its first (a) and last (b) node,
-        f = +-F + h K x F, m = +-M + h (K x M + tau x F), in the element's frame (complex-safe)."""
-        eps = np.einsum("eij,ej->ei", self.compliance[elems], fm)
-        F, M = fm[:, :3], fm[:, 3:]
-        K = self.k0[elems] + eps[:, 3:]
-        tau = self.t0[elems] + eps[:, :3]
-        h = 0.5 * self.ds[elems][:, None]
-        kf = h * cross(K, F)
-        tr = h * (cross(K, M) + cross(tau, F))
-        return eps, K, tau, h, F + kf, -F + kf, M + tr, -M + tr
-
     def rhs(self, x, t: float = 0.0, *, jacobian: bool = True, include_inertia: bool = True, load_scale=1.0,
             frames=None, dead_load_jacobian: bool | None = None, root_row: bool = False, node_loads=None):
         """Right-hand side r(x, t) of E dx/dt = r and its Jacobian dr/dx (sparse csc).
@@ -256,34 +244,13 @@ class IBeamSystem(BeamTree):
 
     def root_balance(self, x, t: float = 0.0, *, load_scale=1.0, include_inertia: bool = True):
         """The root node's momentum balance (local frame): its elements' end loads, its own loads
-        and gyroscopic terms -- the load the beam puts on whatever holds its root. Cheap (the
-        root's elements only) and complex-safe."""
-        vroot, root_rot, _ = self.root_velocity(t)
-        if not hasattr(self, "_root_elems"):
-            conn = self.connectivity
-            self._root_elems = (np.nonzero(conn[:, 0] == self.root)[0], np.nonzero(conn[:, 1] == self.root)[0])
-        ea, eb = self._root_elems
-        out = np.zeros(6, dtype=np.result_type(x, vroot, root_rot))
-        fm_all = np.asarray(x)[self.n_v:].reshape(self.n_elements, NS)
-        for elems, end, rot in ((ea, 0, self.rot_a), (eb, 1, self.rot_b)):
-            if len(elems):
-                _, _, _, _, fa, fb, ma, mb = self._element_ends(fm_all[elems], elems)
-                out[:3] += np.einsum("eij,ej->i", rot[elems], (fa, fb)[end])
-                out[3:] += np.einsum("eij,ej->i", rot[elems], (ma, mb)[end])
-        r = self.root
-        mass = self.node_mass[r]
-        if include_inertia:
-            ph = mass @ vroot
-            out[:3] -= cross(vroot[3:], ph[:3])
-            out[3:] -= cross(vroot[3:], ph[3:]) + cross(vroot[:3], ph[:3])
-        out += load_scale * self.follower_load[r]
-        if self.has_dead:
-            gl = load_scale * self.dead_load[r]
-            out[:3] += root_rot.T @ gl[:3]
-            out[3:] += root_rot.T @ gl[3:]
-            if np.any(self.gravity):
-                out += mass[:, :3] @ (root_rot.T @ self.gravity)
-        return out
+        and gyroscopic terms -- the load the beam puts on whatever holds its root. The root's row
+        of :meth:`rhs` (which needs no node frame but the root's own); complex-safe."""
+        frames = None
+        if self.has_dead:  # only the root's row is kept, and it sees only the root's frame
+            frames = np.broadcast_to(self.root_velocity(t)[1], (self.n_nodes, 3, 3))
+        return self.rhs(x, t, jacobian=False, include_inertia=include_inertia, load_scale=load_scale, frames=frames,
+                        root_row=True)[2]
 
     def _assemble(self, parts, key):
         """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.
