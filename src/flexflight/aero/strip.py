@@ -208,14 +208,26 @@ class StripAero:
         The gust field is sampled in the frame of the air mass that carries the free stream:
         a point at x is at x - wind t there (a clamped wing in a stream is flown through the
         gust at the stream's speed; with no free stream, e.g. in flight, the frames agree)."""
-        ct = np.swapaxes(frames, -1, -2)
-        a_loc = np.einsum("nij,j->ni", ct, wind)
+        frames, positions = np.asarray(frames), np.asarray(positions)
+        wind = np.asarray(wind)
+        dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in (frames, positions, wind)) else float)
+        frames = np.ascontiguousarray(frames, dtype=dtype)
+        a_loc = np.empty((self.na, 3), dtype)
+        _to_local(frames, np.ascontiguousarray(np.broadcast_to(wind, (1, 3)), dtype=dtype), a_loc)
         if gust is None:
             return a_loc, np.zeros_like(a_loc), None
-        x_le = positions + np.einsum("nij,nj->ni", frames, self.r_le.astype(frames.dtype))
+        x_le = np.empty((self.na, 3), dtype)
+        _leading_edges(frames, np.ascontiguousarray(positions, dtype=dtype), self.r_le, x_le)
+        g_glob = self.gust_at(gust, x_le, wind, t)
+        g_loc = np.empty((self.na, 3), dtype)
+        _to_local(frames, np.ascontiguousarray(g_glob, dtype=dtype), g_loc)
+        return a_loc, g_loc, g_glob
+
+    def gust_at(self, gust, x_le, wind, t):
+        """The gust's global velocity at the leading edges ``x_le`` (na, 3), in the air mass's frame
+        (see :meth:`local_flow`)."""
         shift = np.real(wind) * t if self.gust_in_air_mass else 0.0
-        g_glob = np.asarray(gust.velocity(t, np.real(x_le) - shift), float)
-        return a_loc, np.einsum("nij,nj->ni", ct, g_glob), g_glob
+        return np.asarray(gust.velocity(t, np.real(x_le) - shift), float)
 
     def evaluate(self, vloc, a_loc, g_loc, z, controls=None, *, outputs: bool = False):
         """Loads (na, 6) on the strips' nodes (local frames) and the state equations' right sides (na, n_z).
@@ -411,16 +423,15 @@ def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, 
     vloc = np.empty((nb, na, 6), dt)
     a_loc = np.empty((nb, na, 3), dt)
     g_loc = np.empty((nb, na, 3), dt)
+    tmp = np.empty((na, 3), dt)
     for b in range(nb):
-        fb = 0 if frames.shape[0] == 1 else b
-        gb = 0 if g.shape[0] == 1 else b
-        for i in range(na):
-            for k in range(3):
-                c0, c1, c2 = frames[fb, i, 0, k], frames[fb, i, 1, k], frames[fb, i, 2, k]
-                vloc[b, i, k] = c0 * v[b, i, 0] + c1 * v[b, i, 1] + c2 * v[b, i, 2]
-                vloc[b, i, 3 + k] = c0 * w[b, i, 0] + c1 * w[b, i, 1] + c2 * w[b, i, 2]
-                a_loc[b, i, k] = c0 * wind[0] + c1 * wind[1] + c2 * wind[2]
-                g_loc[b, i, k] = c0 * g[gb, i, 0] + c1 * g[gb, i, 1] + c2 * g[gb, i, 2]
+        fr = frames[0 if frames.shape[0] == 1 else b]
+        _to_local(fr, v[b], tmp)
+        vloc[b, :, 0:3] = tmp
+        _to_local(fr, w[b], tmp)
+        vloc[b, :, 3:6] = tmp
+        _to_local(fr, wind.reshape(1, 3), a_loc[b])
+        _to_local(fr, g[0 if g.shape[0] == 1 else b], g_loc[b])
     loads = np.empty((nb, na, 6), dt)
     _strip_kernel(vloc, a_loc, g_loc, np.empty((nb, na, 0), dt), delta, geom, polar, width, 0, 0, np.zeros(0), rho,
                   loads, np.empty((nb, na, 0), dt), np.empty((nb, na, 5), dt))
@@ -432,3 +443,22 @@ def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, 
                                 + frames[fb, i, k, 2] * loads[b, i, 2])
                 out[b, i, 3 + k] = (frames[fb, i, k, 0] * loads[b, i, 3] + frames[fb, i, k, 1] * loads[b, i, 4]
                                     + frames[fb, i, k, 2] * loads[b, i, 5])
+
+
+@njit(cache=True)
+def _leading_edges(frames, positions, r_le, out):
+    """out = x + C r_le per strip: the leading edges from the strips' node frames (na, 3, 3) and positions."""
+    for i in range(out.shape[0]):
+        for k in range(3):
+            out[i, k] = positions[i, k] + (frames[i, k, 0] * r_le[i, 0] + frames[i, k, 1] * r_le[i, 1]
+                                           + frames[i, k, 2] * r_le[i, 2])
+
+
+@njit(cache=True)
+def _to_local(frames, u, out):
+    """out = C^T u per strip: global vectors ``u`` (na or 1, 3) in the strips' frames (na, 3, 3)."""
+    one = u.shape[0] == 1
+    for i in range(out.shape[0]):
+        j = 0 if one else i
+        for k in range(3):
+            out[i, k] = frames[i, 0, k] * u[j, 0] + frames[i, 1, k] * u[j, 1] + frames[i, 2, k] * u[j, 2]

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
-from flexflight.aero.strip import StripAero
-from flexflight.beams.ibeam import IBeamSystem
-from flexflight.beams.tree import NS
+from flexflight.aero.strip import StripAero, _leading_edges, _strip_kernel, _to_local
+from flexflight.beams.ibeam import IBeamSystem, _residual_kernel
+from flexflight.beams.tree import NS, _kinematics_kernel
 from flexflight.errors import InputError
-from flexflight.rotations import skew
+from flexflight.rotations import _SERIES, skew
 
 
 class AeroelasticSystem:
@@ -160,6 +161,8 @@ class AeroelasticSystem:
     def rhs(self, y, t: float = 0.0, *, jacobian: bool = True, load_scale=1.0, dead_load_jacobian=None,
             frame_jacobian: bool = True, **_):
         """r(y, t) of E dy/dt = r and its exact Jacobian (sparse csc); complex ``y`` without Jacobian."""
+        if not jacobian:
+            return self._residual(y, t, load_scale), None
         beam, st = self.beam, self.strip
         y = np.asarray(y)
         x, z = self.split(y)
@@ -211,6 +214,41 @@ class AeroelasticSystem:
         jac = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
         return r, jac
 
+    def _residual(self, y, t, load_scale=1.0):
+        """r(y, t) alone: the output equation, the gust at the leading edges, then the strips, the beam
+        and the state equations in one compiled pass (:func:`_wing_residual`); complex-safe."""
+        beam, st = self.beam, self.strip
+        vroot, rroot, proot = beam.root_velocity(t)
+        y, wind = np.asarray(y), np.asarray(self.wind)
+        ls = np.asarray(load_scale)
+        dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in (y, vroot, rroot, proot, wind, ls)) else float)
+        y = np.ascontiguousarray(y, dtype=dtype)
+        nn, na = beam.n_nodes, st.na
+        frames = np.empty((1, nn, 3, 3), dtype)
+        pos = np.empty((1, nn, 3), dtype)
+        x_le = np.empty((na, 3), dtype)
+        _wing_frames(y, beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
+                     beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem,
+                     np.ascontiguousarray(rroot, dtype=dtype).reshape(1, 3, 3),
+                     np.ascontiguousarray(proot, dtype=dtype).reshape(1, 3), _SERIES, st.nodes, st.r_le, frames, pos,
+                     x_le)
+        g = np.zeros((1, 3)) if self.gust is None else st.gust_at(self.gust, x_le, wind, t)
+        delta = st._delta(self.controls)
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        if delta.dtype != dtype:  # complex controls on a real state
+            return self._residual(y.astype(complex), t, load_scale)
+        need_frames = beam.has_dead
+        code, consts = st._model
+        out = np.empty(self.n_state, dtype)
+        _wing_residual(y, np.ascontiguousarray(vroot, dtype=dtype), frames[0], np.ascontiguousarray(g, dtype=dtype),
+                       np.ascontiguousarray(wind, dtype=dtype).reshape(1, 3), delta, dtype.type(load_scale),
+                       beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds,
+                       beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load,
+                       np.asarray(beam.gravity, float), beam._has_follower, need_frames and bool(beam.dead_load.any()),
+                       need_frames and bool(np.any(beam.gravity)), st.nodes, st._geometry, st._polar, st._width, code,
+                       st.n_motion, consts, st.rho, self.n_s, out)
+        return out
+
     # ------------------------------------------------------------------ outputs
     def node_positions(self, y, t: float = 0.0) -> np.ndarray:
         return self.beam.node_positions(np.asarray(y)[: self.n_s], t)
@@ -230,3 +268,61 @@ class AeroelasticSystem:
         root = self.root_balance(x, t, loads)
         c0 = frames[self.beam.root]
         return np.concatenate([c0 @ root[:3], c0 @ root[3:]])
+
+
+@njit(cache=True)
+def _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, r0, x0, series,
+                 strip_nodes, r_le, frames, pos, x_le):
+    """The strains C (F, M) of the beam state in ``y``, the node frames and positions from them
+    (:func:`_kinematics_kernel`) and the strips' leading edges (:func:`_leading_edges`)."""
+    ne = comp.shape[0]
+    eps = np.empty((1, ne, 6), dtype=frames.dtype)
+    for e in range(ne):
+        for i in range(6):
+            acc = y[nv] * 0.0
+            for j in range(6):
+                acc += comp[e, i, j] * y[nv + 6 * e + j]
+            eps[0, e, i] = acc
+    _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, r0, x0, series,
+                       frames, pos)
+    _leading_edges(frames[0][strip_nodes], pos[0][strip_nodes], r_le, x_le)
+
+
+@njit(cache=True)
+def _wing_residual(y, vroot, frames, g, wind, delta, load_scale, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b,
+                   mass, follower, dead, gravity, with_follower, with_dead, with_gravity, strip_nodes, geom, polar,
+                   width, model, n_motion, consts, rho, n_s, out):
+    """r of :meth:`AeroelasticSystem.rhs`: the strips' (V, Omega) and air velocities in their frames, their
+    loads and state equations (:func:`_strip_kernel`), and the beam's residual with those loads on its
+    nodes (:func:`_residual_kernel`); the state equations after the beam's rows."""
+    na, nn = strip_nodes.shape[0], frames.shape[0]
+    dt = out.dtype
+    nz = (y.shape[0] - n_s) // na
+    vloc = np.empty((1, na, 6), dt)
+    for i in range(na):
+        n = strip_nodes[i]
+        for k in range(6):
+            vloc[0, i, k] = vroot[k] if n == root else y[6 * slot[n] + k]
+    fr = frames[strip_nodes]
+    a_loc = np.empty((1, na, 3), dt)
+    g_loc = np.empty((1, na, 3), dt)
+    _to_local(fr, wind, a_loc[0])
+    _to_local(fr, g, g_loc[0])
+    z = np.empty((1, na, nz), dt)
+    for i in range(na):
+        for j in range(nz):
+            z[0, i, j] = y[n_s + nz * i + j]
+    loads = np.empty((1, na, 6), dt)
+    zdot = np.empty((1, na, nz), dt)
+    _strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_motion, consts, rho, loads, zdot,
+                  np.empty((1, na, 5), dt))
+    node_loads = np.zeros((nn, 6), dt)
+    for i in range(na):
+        for k in range(6):
+            node_loads[strip_nodes[i], k] = loads[0, i, k]
+    _residual_kernel(y[:n_s], vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead, gravity,
+                     frames, node_loads, load_scale, True, with_follower, with_dead, with_gravity, out[:n_s],
+                     np.empty((nn, 6), dt))
+    for i in range(na):
+        for j in range(nz):
+            out[n_s + nz * i + j] = zdot[0, i, j]
