@@ -1,0 +1,110 @@
+"""Real-time factor of the main job at a base commit and in this working tree, side by side.
+
+Run: python benchmarks/bench_flight_speedup.py [--base REF] [--repeat N] [--json]
+
+The base commit (default: the merge base of HEAD and ``main``) is checked out as a detached
+``git worktree`` in a temporary directory. Every measurement is a fresh subprocess with its own
+``PYTHONPATH`` (that worktree's ``src``, or this tree's), the two trees interleaved run by run, so
+that a busy machine slows both alike. Each subprocess builds the simulation of
+``scenarios/hale_gust.toml`` and trims it (not timed), then times ``FlightSimulation.run`` over the
+scenario's 8 s and reports the real-time factor (simulated seconds per wall second) and the
+process CPU time of the run. One untimed warm-up run per tree first (numba compiles its kernels
+on first use and caches them). Prints the medians of ``--repeat`` runs each and their ratio;
+the CPU-time ratio is the steadier one on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: what one subprocess runs: trim (untimed), then the timed run; one JSON line on stdout
+CHILD = """
+import json, time
+from flexflight.bench import flight_simulation
+from flexflight.flight.scenario import load_scenario
+from flexflight.paths import scenarios_dir
+sc = load_scenario(scenarios_dir() / "hale_gust.toml")
+sim = flight_simulation(sc, True)
+t0, c0 = time.perf_counter(), time.process_time()
+res = sim.run(sc.duration)
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+print(json.dumps({"real_time_factor": res["sim_time_s"] / wall, "wall_s": wall, "cpu_s": cpu,
+                  "sim_time_s": res["sim_time_s"]}))
+"""
+
+
+def _git(*args, cwd=ROOT) -> str:
+    return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True).stdout.strip()
+
+
+def run_once(tree: Path) -> dict:
+    """One timed flight in a fresh interpreter importing flexflight from ``tree``/src."""
+    env = dict(os.environ, PYTHONPATH=str(tree / "src"), JSBSIM_DEBUG="0")
+    out = subprocess.run([sys.executable, "-c", CHILD], cwd=tree, env=env, check=True, capture_output=True,
+                         text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def compare(base: str, repeat: int, log=None) -> dict:
+    """Median real-time factors (and CPU times) of ``base`` and of this tree, interleaved."""
+    sha = _git("rev-parse", base)
+    with tempfile.TemporaryDirectory(prefix="flexflight-base-") as tmp:
+        wt = Path(tmp) / "base"
+        _git("worktree", "add", "--detach", str(wt), sha)
+        try:
+            trees = {"base": wt, "new": ROOT}
+            for tree in trees.values():  # warm-up: imports, numba's cache
+                run_once(tree)
+            runs = {k: [] for k in trees}
+            for i in range(repeat):
+                for name, tree in trees.items():
+                    r = run_once(tree)
+                    runs[name].append(r)
+                    if log is not None:
+                        print(f"run {i + 1}/{repeat} {name}: {r['real_time_factor']:.2f}x real time, "
+                              f"CPU {r['cpu_s']:.3f} s", file=log, flush=True)
+        finally:
+            _git("worktree", "remove", "--force", str(wt))
+    out = {"base": sha, "head": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "src")),
+           "repeat": repeat, "load_average": list(os.getloadavg())}
+    for name, rs in runs.items():
+        out[name] = {"real_time_factor": statistics.median(r["real_time_factor"] for r in rs),
+                     "cpu_s": statistics.median(r["cpu_s"] for r in rs),
+                     "runs": [r["real_time_factor"] for r in rs]}
+    out["speedup_real_time_factor"] = out["new"]["real_time_factor"] / out["base"]["real_time_factor"]
+    out["speedup_cpu"] = out["base"]["cpu_s"] / out["new"]["cpu_s"]
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--base", default=None, help="the commit to compare with (default: merge base of HEAD and main)")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    base = args.base or _git("merge-base", "HEAD", "main")
+    res = compare(base, args.repeat, log=sys.stderr)
+    if args.json:
+        print(json.dumps(res))
+        return
+    print(f"scenarios/hale_gust.toml, 8 s, median of {args.repeat} interleaved runs each "
+          f"(load average {res['load_average'][0]:.2f})")
+    for name in ("base", "new"):
+        r = res[name]
+        label = f"base {res['base'][:7]}" if name == "base" else f"this tree ({res['head'][:7]}{'+' if res['dirty'] else ''})"
+        print(f"  {label:24s} {r['real_time_factor']:7.2f}x real time   CPU {r['cpu_s']:.3f} s   "
+              f"runs {', '.join(f'{v:.2f}' for v in r['runs'])}")
+    print(f"  speedup: {res['speedup_real_time_factor']:.2f}x (real-time factor), {res['speedup_cpu']:.2f}x (CPU time)")
+
+
+if __name__ == "__main__":
+    main()
