@@ -352,7 +352,10 @@ class OneMinusCosine:
         rel = _relative(p, t, self.front, self.air_velocity)
         s = -(rel @ self.normal)
         inside = (s >= 0.0) & (s <= 2.0 * self.gradient)
-        u = np.where(inside, 0.5 * self.amplitude * (1.0 - np.cos(np.pi * s / self.gradient)), 0.0)
+        if inside.any():
+            u = np.where(inside, 0.5 * self.amplitude * (1.0 - np.cos(np.pi * s / self.gradient)), 0.0)
+        else:  # the gust is elsewhere (most of a run): no cosines
+            u = np.zeros(s.shape)
         if self.lateral_axis is not None:
             u = u * np.cos(2.0 * np.pi * (rel @ self.lateral_axis) / self.lateral_wavelength)
         out = u[:, None] * self.direction

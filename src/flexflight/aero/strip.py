@@ -242,8 +242,7 @@ class StripAero:
         ins = [np.asarray(u) for u in (vloc, a_loc, g_loc, z)]
         complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
         dtype = np.dtype(complex if complex_ else float)
-        shapes = [u.shape[:-1] for u in ins]
-        shape = shapes[0] if all(sh == shapes[0] for sh in shapes[1:]) else np.broadcast_shapes(*shapes)
+        shape = _common_shape([u.shape[:-1] for u in ins])
         batch = shape[:-1]
         nb = math.prod(batch)
         args = [_batched(u, shape, k, nb, dtype) for u, k in zip(ins, (6, 3, 3, nz))]
@@ -275,8 +274,8 @@ class StripAero:
         complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
         dtype = np.dtype(complex if complex_ else float)
         frames = ins[0]
-        shapes = [frames.shape[:-2]] + [u.shape[:-1] for u in ins[1:3]] + ([ins[4].shape[:-1]] if g_glob is not None else [])
-        shape = shapes[0] if all(sh == shapes[0] for sh in shapes[1:]) else np.broadcast_shapes(*shapes)
+        shape = _common_shape([frames.shape[:-2]] + [u.shape[:-1] for u in ins[1:3]]
+                              + ([ins[4].shape[:-1]] if g_glob is not None else []))
         batch = shape[:-1]
         nb = math.prod(batch)
         fr = np.ascontiguousarray(frames, dtype=dtype)
@@ -330,11 +329,24 @@ class StripAero:
 def _batched(u, shape, k, nb, dtype):
     """``u`` broadcast to ``shape + (k,)`` as a C-contiguous (nb, na, k) array of ``dtype``."""
     full = shape + (k,)
-    if u.shape != full:
-        u = np.broadcast_to(u, full)
-    elif u.dtype == dtype and u.flags.c_contiguous:
-        return u.reshape(nb, shape[-1], k)
-    return np.ascontiguousarray(u, dtype=dtype).reshape(nb, shape[-1], k)
+    if u.shape == full:
+        if u.dtype == dtype and u.flags.c_contiguous:
+            return u.reshape(nb, shape[-1], k)
+        return np.ascontiguousarray(u, dtype=dtype).reshape(nb, shape[-1], k)
+    out = np.empty(full, dtype)
+    out[...] = u
+    return out.reshape(nb, shape[-1], k)
+
+
+def _common_shape(shapes):
+    """The broadcast of ``shapes`` (usually all equal, or each a trailing part of the longest)."""
+    first = shapes[0]
+    if all(sh == first for sh in shapes[1:]):
+        return first
+    longest = max(shapes, key=len)
+    if all(longest[len(longest) - len(sh):] == sh for sh in shapes):
+        return longest
+    return np.broadcast_shapes(*shapes)
 
 
 @njit(cache=True)

@@ -358,8 +358,7 @@ class RigidAero:
                     g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
                 if gust_on is not None:
                     g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
-            f, m = st.evaluate_global(frames, v, np.broadcast_to(w, np.shape(v)) if np.ndim(w) < np.ndim(v) else w,
-                                      wind, g_glob, controls)
+            f, m = st.evaluate_global(frames, v, w, wind, g_glob, controls)
             out.append((f, m, np.broadcast_to(pos, f.shape)))
         return out
 

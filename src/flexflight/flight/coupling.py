@@ -252,13 +252,22 @@ class FlightState:
         (u-dot, ..., r-dot), to drive a structural step at its mid-point instead of its start.
         ``turn_about``: the point the rotation is taken about (default the current CG; JSBSim's
         tables turn the aircraft about its undeformed CG)."""
-        rot = self.rot_se
         omega = units.body_to_struct(self.omega_body + ahead * self.omega_dot_body)
         v_cg = units.body_to_struct(self.v_cg_body + ahead * self.accel_body)
         v_ref = v_cg + cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
-        wind = rot.T @ self.wind_ned
-        gravity = rot.T @ self.gravity_ned
-        return v_ref, omega, wind, gravity
+        wind, gravity = self._struct_air_gravity()
+        return v_ref, omega, wind.copy(), gravity.copy()
+
+    def _struct_air_gravity(self):
+        """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
+        key = (tuple(np.asarray(self.euler).tolist()), tuple(np.asarray(self.wind_ned).tolist()), self.radius,
+               self.latitude, self.gravity)
+        cached = self.__dict__.get("_air_gravity")
+        if cached is None or cached[0] != key:
+            rot = self.rot_se
+            cached = (key, (rot.T @ self.wind_ned, rot.T @ self.gravity_ned))
+            self.__dict__["_air_gravity"] = cached
+        return cached[1]
 
 
 # ---------------------------------------------------------------------- one flexible wing
