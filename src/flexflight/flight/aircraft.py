@@ -284,6 +284,8 @@ class RigidAero:
         # one batched evaluation: column 0 the actual (deformed) motion with the gust, column 1 the tables'
         # (a uniform velocity offset, carried as a rigid "deformation" velocity) without it
         dv = np.asarray(v_ref_tables, float) - np.asarray(v_ref, float)
+        if deformation is None:  # the rigid strips as they are: the two columns' velocities directly
+            return self._rigid_difference(v_ref, dv, omega, wind, controls, at_le if use_gust else None)
         batch = []
         for k, (_, _, pos) in enumerate(self.parts):
             d = np.zeros((2, len(pos), 12))
@@ -296,6 +298,23 @@ class RigidAero:
                                           deformation=batch, gust_on=_GUST_ON_OFF, _gust_at_le=at_le):
             fm = f.sum(axis=1)
             mm = (cross(pos - self.ref, f) + m).sum(axis=1)
+            force += fm[0] - fm[1]
+            moment += mm[0] - mm[1]
+        return force, moment
+
+    def _rigid_difference(self, v_ref, dv, omega, wind, controls, at_le):
+        """:meth:`tail_correction` of the undeformed strips: the loads with the strips' velocities
+        v_ref + omega x r (and the gust sampled at the leading edges, ``at_le``) minus those with
+        v_ref + omega x r + ``dv`` (and no gust), about ``ref``."""
+        force, moment = np.zeros(3), np.zeros(3)
+        omega = np.asarray(omega)
+        for k, (st, frames, _) in enumerate(self.parts):
+            _, r = self._geometry(k)
+            v = v_ref + cross(omega, r)
+            g = None if at_le is None else at_le[k] * _GUST_ON_OFF[:, None, None]
+            f, m = st.evaluate_global(frames, np.stack([v, v + dv]), omega, wind, g, controls)
+            fm = f.sum(axis=1)
+            mm = (cross(r, f) + m).sum(axis=1)
             force += fm[0] - fm[1]
             moment += mm[0] - mm[1]
         return force, moment
