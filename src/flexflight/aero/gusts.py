@@ -38,6 +38,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import scipy.fft
+from numba import njit
 
 from flexflight.aero.atmosphere import FOOT, KNOT, SEA_LEVEL_DENSITY, isa
 
@@ -349,16 +350,11 @@ class OneMinusCosine:
 
     def velocity(self, t: float, points) -> np.ndarray:
         p, single = _points(points)
-        rel = _relative(p, t, self.front, self.air_velocity)
-        s = -(rel @ self.normal)
-        inside = (s >= 0.0) & (s <= 2.0 * self.gradient)
-        if inside.any():
-            u = np.where(inside, 0.5 * self.amplitude * (1.0 - np.cos(np.pi * s / self.gradient)), 0.0)
-        else:  # the gust is elsewhere (most of a run): no cosines
-            u = np.zeros(s.shape)
-        if self.lateral_axis is not None:
-            u = u * np.cos(2.0 * np.pi * (rel @ self.lateral_axis) / self.lateral_wavelength)
-        out = u[:, None] * self.direction
+        out = np.empty(p.shape)
+        lateral = self.lateral_axis is not None
+        _one_minus_cosine(np.ascontiguousarray(p), self.front + self.air_velocity * float(t), self.normal,
+                          self.gradient, self.amplitude, self.direction,
+                          self.lateral_axis if lateral else _NO_AXIS, self.lateral_wavelength if lateral else 0.0, out)
         return out[0] if single else out
 
     def describe(self) -> dict:
@@ -777,3 +773,24 @@ class VonKarmanTurbulence(ContinuousTurbulence):
     """:class:`ContinuousTurbulence` with the von Karman spectrum (same keywords, no ``spectrum``)."""
 
     spectrum: Any = field(default=VON_KARMAN, init=False)
+
+
+_NO_AXIS = np.zeros(3)
+
+
+@njit(cache=True)
+def _one_minus_cosine(points, origin, normal, gradient, amplitude, direction, lateral_axis, wavelength, out):
+    """:meth:`OneMinusCosine.velocity` at each point: penetration s = -n . (x - x_front - V t) (``origin`` is
+    x_front + V t), u = U/2 (1 - cos(pi s / H)) for 0 <= s <= 2H and 0 elsewhere, times
+    cos(2 pi (x - x_front - V t) . a / lambda) if ``wavelength`` > 0; out = u * direction."""
+    for i in range(points.shape[0]):
+        r0, r1, r2 = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
+        s = -(r0 * normal[0] + r1 * normal[1] + r2 * normal[2])
+        u = 0.0
+        if s >= 0.0 and s <= 2.0 * gradient:
+            u = 0.5 * amplitude * (1.0 - np.cos(np.pi * s / gradient))
+        if wavelength > 0.0:
+            u = u * np.cos(2.0 * np.pi * (r0 * lateral_axis[0] + r1 * lateral_axis[1] + r2 * lateral_axis[2])
+                           / wavelength)
+        for k in range(3):
+            out[i, k] = u * direction[k]

@@ -60,7 +60,10 @@ class EarthGust:
         self.rot, self.origin = rot_se, origin_earth
 
     def velocity(self, t, points_struct):
-        pts = self.origin + np.asarray(points_struct) @ self.rot.T
+        cached = self.__dict__.get("_rot_t")
+        if cached is None or cached[0] is not self.rot:  # the transpose, once per pose
+            cached = self._rot_t = (self.rot, np.ascontiguousarray(self.rot.T))
+        pts = self.origin + np.asarray(points_struct) @ cached[1]
         return np.asarray(self.field.velocity(t, pts)) @ self.rot  # earth -> structural components
 
 
