@@ -291,6 +291,27 @@ class StripAero:
         out = out.reshape(batch + (na, 6))
         return out[..., :3], out[..., 3:]
 
+    def rigid_motion_totals(self, frames, r, v_ref, dv, omega, wind, g_glob, controls=None):
+        """Total quasi-steady force and moment about a reference point of strips moving as one rigid body,
+        global axes: the strip points at ``r`` (na, 3) from the reference point move at
+        (v_ref + omega x r) + dv_b, column b of ``dv`` (nb, 3), and turn at ``omega``; ``frames``
+        (na, 3, 3), the air velocity ``wind`` (3,), the gust ``g_glob`` (1 or nb, na, 3) or None.
+        Returns (nb, 6): force, then the moment sum of r x f + m (:func:`_rigid_totals_kernel`)."""
+        if self.n_z:
+            raise ValueError("rigid_motion_totals is for quasi-steady strips (no aerodynamic states)")
+        delta = self._delta(controls)
+        ins = [np.asarray(u) for u in (frames, r, v_ref, dv, omega, wind) + (() if g_glob is None else (g_glob,))]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        c = [np.ascontiguousarray(u, dtype=dtype) for u in ins]
+        na, nb = self.na, c[3].shape[0]
+        g = np.zeros((1, na, 3), dtype) if g_glob is None else c[6].reshape(-1, na, 3)
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        out = np.empty((nb, 6), dtype)
+        _rigid_totals_kernel(c[0], c[1], c[2], c[3], c[4], c[5], g, delta, self._geometry, self._polar, self._width,
+                             self.rho, out)
+        return out
+
     def _delta(self, controls):
         """Flap deflection of every strip (None: no flap deflected), complex if the controls are."""
         if controls and self.flap_names:
@@ -474,3 +495,37 @@ def _to_local(frames, u, out):
         j = 0 if one else i
         for k in range(3):
             out[i, k] = frames[i, 0, k] * u[j, 0] + frames[i, 1, k] * u[j, 1] + frames[i, 2, k] * u[j, 2]
+
+
+@njit(cache=True)
+def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, out):
+    """:meth:`StripAero.rigid_motion_totals`: the strips' velocities (v_ref + omega x r) + dv_b, the loads
+    (:func:`_strip_global_kernel`) and, per column b, their sums: the force, and the moment about the
+    reference point, r x f + m."""
+    nb, na = dv.shape[0], r.shape[0]
+    dt = out.dtype
+    v = np.empty((nb, na, 3), dt)
+    w = np.empty((nb, na, 3), dt)
+    for i in range(na):
+        c0 = omega[1] * r[i, 2] - omega[2] * r[i, 1]
+        c1 = omega[2] * r[i, 0] - omega[0] * r[i, 2]
+        c2 = omega[0] * r[i, 1] - omega[1] * r[i, 0]
+        for b in range(nb):
+            v[b, i, 0] = (v_ref[0] + c0) + dv[b, 0]
+            v[b, i, 1] = (v_ref[1] + c1) + dv[b, 1]
+            v[b, i, 2] = (v_ref[2] + c2) + dv[b, 2]
+            for k in range(3):
+                w[b, i, k] = omega[k]
+    loads = np.empty((nb, na, 6), dt)
+    _strip_global_kernel(frames.reshape(1, na, 3, 3), v, w, wind, g, delta, geom, polar, width, rho, loads)
+    for b in range(nb):
+        for k in range(6):
+            out[b, k] = 0.0
+        for i in range(na):
+            f0, f1, f2 = loads[b, i, 0], loads[b, i, 1], loads[b, i, 2]
+            out[b, 0] += f0
+            out[b, 1] += f1
+            out[b, 2] += f2
+            out[b, 3] += (r[i, 1] * f2 - r[i, 2] * f1) + loads[b, i, 3]
+            out[b, 4] += (r[i, 2] * f0 - r[i, 0] * f2) + loads[b, i, 4]
+            out[b, 5] += (r[i, 0] * f1 - r[i, 1] * f0) + loads[b, i, 5]

@@ -202,8 +202,12 @@ class BeamTree:
         batch = eps.shape[:-2]
         nb, ne, nn = math.prod(batch), self.n_elements, self.n_nodes
         e = np.ascontiguousarray(eps, dtype=dtype).reshape(nb, ne, 6)
-        r0 = np.ascontiguousarray(np.broadcast_to(r0, batch + (3, 3)), dtype=dtype).reshape(nb, 3, 3)
-        x0 = np.ascontiguousarray(np.broadcast_to(x0, batch + (3,)), dtype=dtype).reshape(nb, 3)
+        if r0.shape != batch + (3, 3):
+            r0 = np.broadcast_to(r0, batch + (3, 3))
+        if x0.shape != batch + (3,):
+            x0 = np.broadcast_to(x0, batch + (3,))
+        r0 = np.ascontiguousarray(r0, dtype=dtype).reshape(nb, 3, 3)
+        x0 = np.ascontiguousarray(x0, dtype=dtype).reshape(nb, 3)
         frames = np.empty((nb, nn, 3, 3), dtype)
         pos = np.empty((nb, nn, 3), dtype)
         _kinematics_kernel(e, self.k0, self.t0, self.ds, self.elem_sign, self.rot_par, self.rot_chi,

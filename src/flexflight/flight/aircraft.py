@@ -306,18 +306,13 @@ class RigidAero:
         """:meth:`tail_correction` of the undeformed strips: the loads with the strips' velocities
         v_ref + omega x r (and the gust sampled at the leading edges, ``at_le``) minus those with
         v_ref + omega x r + ``dv`` (and no gust), about ``ref``."""
-        force, moment = np.zeros(3), np.zeros(3)
-        omega = np.asarray(omega)
+        total = np.zeros(6)
+        cols = np.stack([np.zeros(3), dv])
         for k, (st, frames, _) in enumerate(self.parts):
-            _, r = self._geometry(k)
-            v = v_ref + cross(omega, r)
             g = None if at_le is None else at_le[k] * _GUST_ON_OFF[:, None, None]
-            f, m = st.evaluate_global(frames, np.stack([v, v + dv]), omega, wind, g, controls)
-            fm = f.sum(axis=1)
-            mm = (cross(r, f) + m).sum(axis=1)
-            force += fm[0] - fm[1]
-            moment += mm[0] - mm[1]
-        return force, moment
+            tot = st.rigid_motion_totals(frames, self._geometry(k)[1], v_ref, cols, omega, wind, g, controls)
+            total = total + (tot[0] - tot[1])
+        return total[:3], total[3:]
 
     def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):
         """``gust``: a field of structural positions returning structural velocities (EarthGust).
@@ -325,6 +320,12 @@ class RigidAero:
         ``deformation``: per part, the strips' small displacement, rotation, velocity and angular
         velocity relative to the body, (na, 12) arrays in structural axes (a flexible fuselage
         carrying the surfaces, :class:`flexflight.flight.fuselage.ModalFuselage`)."""
+        if deformation is None and gust is None:  # the undeformed strips in a rigid motion, summed in one pass
+            total = 0.0
+            for k, (st, frames, _) in enumerate(self.parts):
+                total = total + st.rigid_motion_totals(frames, self._geometry(k)[1], v_ref, _NO_OFFSET, omega, wind,
+                                                       None, controls)[0]
+            return total[:3], total[3:]
         force = 0.0
         moment = 0.0
         for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust, t=t, deformation=deformation):
@@ -389,6 +390,9 @@ def _close(a, b, atol):
         return True
     return False if np.isfinite(d).all() else bool(np.allclose(a, b, rtol=0.0, atol=atol))
 
+
+#: a single column without velocity offset (RigidAero.loads)
+_NO_OFFSET = np.zeros((1, 3))
 
 #: the gust switch of tail_correction's two columns: the actual motion with the gust, the tables' without
 _GUST_ON_OFF = np.array([1.0, 0.0])
