@@ -244,8 +244,8 @@ class AeroelasticSystem:
                        np.ascontiguousarray(wind, dtype=dtype).reshape(1, 3), delta, dtype.type(load_scale),
                        beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds,
                        beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load,
-                       np.asarray(beam.gravity, float), beam._has_follower, need_frames and bool(beam.dead_load.any()),
-                       need_frames and bool(np.any(beam.gravity)), st.nodes, st._geometry, st._polar, st._width, code,
+                       np.asarray(beam.gravity, float), beam._has_follower, need_frames and beam._has_dead_load,
+                       need_frames and bool(np.asarray(beam.gravity).any()), st.nodes, st._geometry, st._polar, st._width, code,
                        st.n_motion, consts, st.rho, self.n_s, out)
         return out
 

@@ -106,6 +106,7 @@ class IBeamSystem(BeamTree):
 
     def _build_constant_matrices(self):
         self._has_follower = bool(np.any(self.follower_load))
+        self._has_dead_load = bool(np.any(self.dead_load))
         self.rot_a, self.rot_b = np.ascontiguousarray(self.rot_a), np.ascontiguousarray(self.rot_b)
 
         nf = len(self.free_nodes)
@@ -151,8 +152,8 @@ class IBeamSystem(BeamTree):
         parts = [x, vroot, np.asarray(load_scale)] + ([np.asarray(node_loads)] if node_loads is not None else []) \
             + ([np.asarray(frames)] if need_frames else [])
         dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in parts) else float)
-        use_dead = need_frames and bool(self.dead_load.any())
-        use_gravity = need_frames and bool(np.any(self.gravity))
+        use_dead = need_frames and self._has_dead_load
+        use_gravity = need_frames and bool(np.asarray(self.gravity).any())
         out = np.empty(self.n_state, dtype)
         node_rhs = np.empty((nnode, NS), dtype)
         _residual_kernel(np.ascontiguousarray(x, dtype=dtype), np.ascontiguousarray(vroot, dtype=dtype), self.root,

@@ -166,29 +166,34 @@ class JSBSimModel:
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
         r = [g() for g in self._state_nodes]
-        v = np.array(r)
-        return FlightState(t=r[18], v_cg_body=units.ft_to_m(v[0:3]), omega_body=v[3:6], euler=v[6:9],
-                           wind_ned=units.ft_to_m(v[9:12]), cg_struct=units.INCH * v[12:15],
-                           v_ned=units.ft_to_m(v[15:18]), altitude=units.ft_to_m(r[19]),
-                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=units.ft_to_m(r[22]),
-                           load_factor=r[23], omega_dot_body=v[24:27], accel_body=units.ft_to_m(v[27:30]),
-                           gravity=units.ft_to_m(r[30]), latitude=r[31], radius=units.ft_to_m(r[32]))
+        si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
+        return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
+                           cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
+                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=si[22], load_factor=r[23],
+                           omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30], latitude=r[31],
+                           radius=si[32])
 
 
-#: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them
-_STATE_PROPERTIES = (
-    "velocities/u-fps", "velocities/v-fps", "velocities/w-fps",
-    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
-    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
-    "atmosphere/total-wind-north-fps", "atmosphere/total-wind-east-fps", "atmosphere/total-wind-down-fps",
-    "inertia/cg-x-in", "inertia/cg-y-in", "inertia/cg-z-in",
-    "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
-    "simulation/sim-time-sec", "position/h-sl-ft", "atmosphere/rho-slugs_ft3", "aero/alpha-rad", "velocities/vt-fps",
-    "accelerations/Nz",
-    "accelerations/pdot-rad_sec2", "accelerations/qdot-rad_sec2", "accelerations/rdot-rad_sec2",
-    "accelerations/udot-ft_sec2", "accelerations/vdot-ft_sec2", "accelerations/wdot-ft_sec2",
-    "accelerations/gravity-ft_sec2", "position/lat-gc-rad", "position/radius-to-vehicle-ft",
+#: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
+#: taking each to SI (units.FT, units.INCH; 1: already SI or converted on its own)
+_STATE_READS = (
+    ("velocities/u-fps", units.FT), ("velocities/v-fps", units.FT), ("velocities/w-fps", units.FT),
+    ("velocities/p-rad_sec", 1.0), ("velocities/q-rad_sec", 1.0), ("velocities/r-rad_sec", 1.0),
+    ("attitude/phi-rad", 1.0), ("attitude/theta-rad", 1.0), ("attitude/psi-rad", 1.0),
+    ("atmosphere/total-wind-north-fps", units.FT), ("atmosphere/total-wind-east-fps", units.FT),
+    ("atmosphere/total-wind-down-fps", units.FT),
+    ("inertia/cg-x-in", units.INCH), ("inertia/cg-y-in", units.INCH), ("inertia/cg-z-in", units.INCH),
+    ("velocities/v-north-fps", units.FT), ("velocities/v-east-fps", units.FT), ("velocities/v-down-fps", units.FT),
+    ("simulation/sim-time-sec", 1.0), ("position/h-sl-ft", units.FT), ("atmosphere/rho-slugs_ft3", 1.0),
+    ("aero/alpha-rad", 1.0), ("velocities/vt-fps", units.FT), ("accelerations/Nz", 1.0),
+    ("accelerations/pdot-rad_sec2", 1.0), ("accelerations/qdot-rad_sec2", 1.0), ("accelerations/rdot-rad_sec2", 1.0),
+    ("accelerations/udot-ft_sec2", units.FT), ("accelerations/vdot-ft_sec2", units.FT),
+    ("accelerations/wdot-ft_sec2", units.FT),
+    ("accelerations/gravity-ft_sec2", units.FT), ("position/lat-gc-rad", 1.0),
+    ("position/radius-to-vehicle-ft", units.FT),
 )
+_STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
+_STATE_TO_SI = np.array([f for _, f in _STATE_READS])
 
 
 @dataclass
@@ -255,11 +260,16 @@ class FlightState:
         (u-dot, ..., r-dot), to drive a structural step at its mid-point instead of its start.
         ``turn_about``: the point the rotation is taken about (default the current CG; JSBSim's
         tables turn the aircraft about its undeformed CG)."""
-        omega = units.body_to_struct(self.omega_body + ahead * self.omega_dot_body)
-        v_cg = units.body_to_struct(self.v_cg_body + ahead * self.accel_body)
-        v_ref = v_cg + cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
+        # three-vectors in scalar arithmetic (the same operations as on arrays, without their overhead);
+        # body -> structural axes is the half turn (x, y, z) -> (-x, y, -z)
+        (w0, w1, w2), (dw0, dw1, dw2) = np.asarray(self.omega_body).tolist(), np.asarray(self.omega_dot_body).tolist()
+        (u0, u1, u2), (du0, du1, du2) = np.asarray(self.v_cg_body).tolist(), np.asarray(self.accel_body).tolist()
+        o0, o1, o2 = -(w0 + ahead * dw0), w1 + ahead * dw1, -(w2 + ahead * dw2)
+        d0, d1, d2 = (np.asarray(ref) - (self.cg_struct if turn_about is None else turn_about)).tolist()
+        v_ref = np.array([-(u0 + ahead * du0) + (o1 * d2 - o2 * d1), (u1 + ahead * du1) + (o2 * d0 - o0 * d2),
+                          -(u2 + ahead * du2) + (o0 * d1 - o1 * d0)])
         wind, gravity = self._struct_air_gravity()
-        return v_ref, omega, wind.copy(), gravity.copy()
+        return v_ref, np.array([o0, o1, o2]), wind.copy(), gravity.copy()
 
     def _struct_air_gravity(self):
         """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
