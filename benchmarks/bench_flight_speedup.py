@@ -74,7 +74,7 @@ def compare(base: str, repeat: int, log=None) -> dict:
                               f"CPU {r['cpu_s']:.3f} s", file=log, flush=True)
         finally:
             _git("worktree", "remove", "--force", str(wt))
-    out = {"base": sha, "head": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "src")),
+    out = {"base_commit": sha, "head_commit": _git("rev-parse", "HEAD"), "dirty": bool(_git("status", "--porcelain", "src")),
            "repeat": repeat, "load_average": list(os.getloadavg())}
     for name, rs in runs.items():
         out[name] = {"real_time_factor": statistics.median(r["real_time_factor"] for r in rs),
@@ -100,7 +100,8 @@ def main():
           f"(load average {res['load_average'][0]:.2f})")
     for name in ("base", "new"):
         r = res[name]
-        label = f"base {res['base'][:7]}" if name == "base" else f"this tree ({res['head'][:7]}{'+' if res['dirty'] else ''})"
+        label = (f"base {res['base_commit'][:7]}" if name == "base"
+                 else f"this tree ({res['head_commit'][:7]}{'+' if res['dirty'] else ''})")
         print(f"  {label:24s} {r['real_time_factor']:7.2f}x real time   CPU {r['cpu_s']:.3f} s   "
               f"runs {', '.join(f'{v:.2f}' for v in r['runs'])}")
     print(f"  speedup: {res['speedup_real_time_factor']:.2f}x (real-time factor), {res['speedup_cpu']:.2f}x (CPU time)")
