@@ -35,23 +35,32 @@ from __future__ import annotations
 from math import factorial
 
 import numpy as np
+from numba import njit
 
 _SERIES_SWITCH = 1.0  # switch from Taylor series to closed form at phi^2 = 1
 _NTERMS = 14
 
 
+#: the skew matrices of the unit vectors: skew(v) = sum_k v_k _SKEW_BASIS[k]
+_SKEW_BASIS = np.zeros((3, 3, 3))
+_SKEW_BASIS[0, 2, 1], _SKEW_BASIS[0, 1, 2] = 1.0, -1.0
+_SKEW_BASIS[1, 0, 2], _SKEW_BASIS[1, 2, 0] = 1.0, -1.0
+_SKEW_BASIS[2, 1, 0], _SKEW_BASIS[2, 0, 1] = 1.0, -1.0
+
+
 def skew(v: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrix :math:`\\tilde v` with :math:`\\tilde v u = v \\times u`."""
-    v = np.asarray(v)
-    out = np.zeros(v.shape + (3,), dtype=np.result_type(v.dtype, float))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+    """Skew-symmetric matrix :math:`\\tilde v` with :math:`\\tilde v u = v \\times u`.
+
+    One contraction with the constant basis (each entry is one signed component, exactly)."""
+    return np.einsum("...k,kij->...ij", np.asarray(v), _SKEW_BASIS)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (broadcasting); numpy's cross without its axis juggling overhead."""
+    if a.shape == (3,) and b.shape == (3,):  # two vectors: scalar arithmetic, the same operations
+        a0, a1, a2 = a
+        b0, b1, b2 = b
+        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     c0 = a1 * b2 - a2 * b1
@@ -93,34 +102,49 @@ def coefficients(s: np.ndarray) -> np.ndarray:
     (c_j, dc_j/ds, d2c_j/ds2) with c_1 = sin(phi)/phi, c_2 = (1 - cos phi)/phi^2,
     c_3 = (phi - sin phi)/phi^3.
 
-    Taylor series below s = 1 (one matrix product over the powers of s), closed forms
-    above. Complex s is accepted (complex-step differentiation); the switch uses Re s.
+    Taylor series below s = 1, closed forms above (:func:`coefficients_at`, compiled). Complex
+    s is accepted (complex-step differentiation); the switch uses Re s.
     """
     s = np.asarray(s)
-    out = np.empty(s.shape + (9,), dtype=np.result_type(s.dtype, float))
-    small = s.real < _SERIES_SWITCH
-    if np.any(small):
-        ss = s[small]
-        powers = ss[..., None] ** np.arange(_NTERMS)
-        # einsum, not @: a tall-thin product that BLAS would spread over threads for nothing
-        out[small] = np.einsum("ik,kj->ij", powers, _SERIES, optimize=False)
-    if not np.all(small):
-        phi = np.sqrt(s[~small])
-        sn, cs = np.sin(phi), np.cos(phi)
-        p2, p3 = phi * phi, phi * phi * phi
-        p4, p5 = p2 * p2, p2 * p3
-        f = (sn / phi, (1 - cs) / p2, (phi - sn) / p3)
-        f1 = (cs / phi - sn / p2, sn / p2 - 2 * (1 - cs) / p3, (1 - cs) / p3 - 3 * (phi - sn) / p4)
-        f2 = (-sn / phi - 2 * cs / p2 + 2 * sn / p3,
-              cs / p2 - 4 * sn / p3 + 6 * (1 - cs) / p4,
-              sn / p3 - 6 * (1 - cs) / p4 + 12 * (phi - sn) / p5)
-        big = np.empty(phi.shape + (9,), dtype=out.dtype)
-        for jj in range(3):
-            big[..., 3 * jj] = f[jj]
-            big[..., 3 * jj + 1] = f1[jj] / (2 * phi)
-            big[..., 3 * jj + 2] = (f2[jj] - f1[jj] / phi) / (4 * p2)
-        out[~small] = big
-    return out
+    dtype = np.dtype(complex if s.dtype.kind == "c" else float)
+    flat = np.ascontiguousarray(s, dtype=dtype).reshape(-1)
+    out = np.empty((flat.size, 9), dtype=dtype)
+    _coefficients_kernel(flat, _SERIES, out)
+    return out.reshape(s.shape + (9,))
+
+
+@njit(cache=True)
+def coefficients_at(s, series, out):
+    """The nine coefficients of :func:`coefficients` at one s into ``out`` (9,): the Taylor series
+    (``series``, :func:`_series_matrix`) below s = 1, the closed forms above."""
+    if s.real < _SERIES_SWITCH:
+        for col in range(9):
+            out[col] = 0.0
+        power = s * 0.0 + 1.0
+        for k in range(series.shape[0]):
+            for col in range(9):
+                out[col] += power * series[k, col]
+            power = power * s
+        return
+    phi = np.sqrt(s)
+    sn, cs = np.sin(phi), np.cos(phi)
+    p2, p3 = phi * phi, phi * phi * phi
+    p4, p5 = p2 * p2, p2 * p3
+    f = (sn / phi, (1 - cs) / p2, (phi - sn) / p3)
+    f1 = (cs / phi - sn / p2, sn / p2 - 2 * (1 - cs) / p3, (1 - cs) / p3 - 3 * (phi - sn) / p4)
+    f2 = (-sn / phi - 2 * cs / p2 + 2 * sn / p3,
+          cs / p2 - 4 * sn / p3 + 6 * (1 - cs) / p4,
+          sn / p3 - 6 * (1 - cs) / p4 + 12 * (phi - sn) / p5)
+    for jj in range(3):
+        out[3 * jj] = f[jj]
+        out[3 * jj + 1] = f1[jj] / (2 * phi)
+        out[3 * jj + 2] = (f2[jj] - f1[jj] / phi) / (4 * p2)
+
+
+@njit(cache=True)
+def _coefficients_kernel(s, series, out):
+    for i in range(s.shape[0]):
+        coefficients_at(s[i], series, out[i])
 
 
 def coefficient(j: int, s: np.ndarray):
@@ -143,6 +167,13 @@ def _coeffs(form, s, coef=None):
     return (sign * c[..., i1], sign * c[..., i1 + 1], sign * c[..., i1 + 2]), (c[..., i2], c[..., i2 + 1], c[..., i2 + 2])
 
 
+def _leading(form, coef):
+    """(c1, c2) of a form F = I + c1 psi~ + c2 psi~^2 from ``coefficients``' output (values only)."""
+    sign, j1, j2 = form
+    c1 = coef[..., 3 * (j1 - 1)]
+    return (c1 if sign == 1.0 else sign * c1), coef[..., 3 * (j2 - 1)]
+
+
 def _dot(a, b):
     return np.einsum("...i,...i->...", a, b)
 
@@ -157,7 +188,7 @@ def form_matrix(form, psi: np.ndarray, coef=None) -> np.ndarray:
     ``coef`` may pass ``coefficients(psi . psi)`` computed once for several forms.
     """
     psi = np.asarray(psi)
-    (c1, _, _), (c2, _, _) = _coeffs(form, _dot(psi, psi), coef)
+    c1, c2 = _leading(form, coefficients(_dot(psi, psi)) if coef is None else coef)
     ps = skew(psi)
     return np.eye(3) + c1[..., None, None] * ps + c2[..., None, None] * (ps @ ps)
 
@@ -165,7 +196,7 @@ def form_matrix(form, psi: np.ndarray, coef=None) -> np.ndarray:
 def form_apply(form, psi: np.ndarray, v: np.ndarray, coef=None) -> np.ndarray:
     """F(psi) v = (1 - c2 s) v + c1 psi x v + c2 psi (psi . v)."""
     s = _dot(psi, psi)
-    (c1, _, _), (c2, _, _) = _coeffs(form, s, coef)
+    c1, c2 = _leading(form, coefficients(s) if coef is None else coef)
     return (1 - c2 * s)[..., None] * v + c1[..., None] * cross(psi, v) + (c2 * _dot(psi, v))[..., None] * psi
 
 

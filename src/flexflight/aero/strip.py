@@ -35,7 +35,10 @@ theory needs :math:`u_t > 0` (no reversed flow); stall is a quasi-static blend
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from flexflight.aero.unsteady import KUSSNER, WAGNER, peters_matrices
 from flexflight.errors import InputError
@@ -144,6 +147,7 @@ class StripAero:
                            + (k1 * self.b ** 2 / 8)[:, None, None] * pp[:, :, None] * pp[:, None, :])
         # Peters: A lambda_dot + c g34^T v_dot = ... (the acceleration part of w_3/4 dot)
         self.g34 = np.concatenate([self.n, cross(self.r_34, self.n)], axis=1)
+        self._prepare()
 
     _PER_STRIP = ("nodes", "strip_surface", "width", "chord", "b", "c", "n", "p", "r_ac", "r_34", "r_mid", "r_le",
                   "cl0", "cla", "cd0", "cd2", "cm0", "alpha_stall", "cl_delta", "cm_delta", "added_mass", "g34")
@@ -166,7 +170,36 @@ class StripAero:
         out.flap = np.concatenate([np.array([-1 if k < 0 else out.flap_names.index(p.flap_names[k]) for k in p.flap],
                                             dtype=int) for p in parts])
         out.na = len(out.width)
+        out._prepare()
         return out
+
+    def _prepare(self):
+        """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars:
+        ``_geometry`` (na, 24) the unit vectors c, n, p and the products r_3/4 x c, r_3/4 x n,
+        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 14) the semichord, polar, stall angle (inf: no
+        stall) and load factors; ``_model`` the unsteady model's code and constants."""
+        c, n, p = self.c, self.n, self.p
+        self._geometry = np.ascontiguousarray(np.concatenate(
+            [c, n, p, cross(self.r_34, c), cross(self.r_34, n), cross(self.r_ac, n), cross(self.r_ac, c),
+             cross(self.r_mid, n)], axis=1), dtype=float)
+        half = 0.5 * self.rho * self.chord * self.width
+        k1 = np.pi * self.rho * self.b ** 2 * self.width
+        stall = ~np.isnan(self.alpha_stall)
+        self._polar = np.ascontiguousarray(np.stack(
+            [self.b, self.cl0, self.cla, self.cd0, self.cd2, self.cm0, self.cl_delta, self.cm_delta,
+             np.where(stall, self.alpha_stall, np.inf), stall.astype(float), half, half * self.chord, k1,
+             -k1 * self.b * 0.5], axis=1), dtype=float)
+        self._width = np.ascontiguousarray(self.width, dtype=float)
+        if self.unsteady == "wagner":  # w_eff = direct w + (u_t/b) sum_j A_j beta_j z_j; z_j' = w - beta_j (u_t/b) z_j
+            beta = np.array(WAGNER.beta + KUSSNER.beta)
+            ab = np.array(WAGNER.A + KUSSNER.A) * beta
+            self._model = (1, np.concatenate([[WAGNER.direct], beta, ab]))
+        elif self.unsteady == "peters":
+            _, pb, pc = self.peters
+            kb = np.array(KUSSNER.beta)
+            self._model = (2, np.concatenate([pb, pc, kb, np.array(KUSSNER.A) * kb]).astype(float))
+        else:
+            self._model = (0, np.zeros(0))
 
     # ------------------------------------------------------------------ the strip loads
     def local_flow(self, frames, positions, wind, gust, t):
@@ -175,14 +208,26 @@ class StripAero:
         The gust field is sampled in the frame of the air mass that carries the free stream:
         a point at x is at x - wind t there (a clamped wing in a stream is flown through the
         gust at the stream's speed; with no free stream, e.g. in flight, the frames agree)."""
-        ct = np.swapaxes(frames, -1, -2)
-        a_loc = np.einsum("nij,j->ni", ct, wind)
+        frames, positions = np.asarray(frames), np.asarray(positions)
+        wind = np.asarray(wind)
+        dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in (frames, positions, wind)) else float)
+        frames = np.ascontiguousarray(frames, dtype=dtype)
+        a_loc = np.empty((self.na, 3), dtype)
+        _to_local(frames, np.ascontiguousarray(np.broadcast_to(wind, (1, 3)), dtype=dtype), a_loc)
         if gust is None:
             return a_loc, np.zeros_like(a_loc), None
-        x_le = positions + np.einsum("nij,nj->ni", frames, self.r_le.astype(frames.dtype))
+        x_le = np.empty((self.na, 3), dtype)
+        _leading_edges(frames, np.ascontiguousarray(positions, dtype=dtype), self.r_le, x_le)
+        g_glob = self.gust_at(gust, x_le, wind, t)
+        g_loc = np.empty((self.na, 3), dtype)
+        _to_local(frames, np.ascontiguousarray(g_glob, dtype=dtype), g_loc)
+        return a_loc, g_loc, g_glob
+
+    def gust_at(self, gust, x_le, wind, t):
+        """The gust's global velocity at the leading edges ``x_le`` (na, 3), in the air mass's frame
+        (see :meth:`local_flow`)."""
         shift = np.real(wind) * t if self.gust_in_air_mass else 0.0
-        g_glob = np.asarray(gust.velocity(t, np.real(x_le) - shift), float)
-        return a_loc, np.einsum("nij,nj->ni", ct, g_glob), g_glob
+        return np.asarray(gust.velocity(t, np.real(x_le) - shift), float)
 
     def evaluate(self, vloc, a_loc, g_loc, z, controls=None, *, outputs: bool = False):
         """Loads (na, 6) on the strips' nodes (local frames) and the state equations' right sides (na, n_z).
@@ -190,71 +235,94 @@ class StripAero:
         Inputs may carry leading batch axes (complex-step columns): ``vloc`` (..., na, 6)
         the strips' (V, Omega), ``a_loc``/``g_loc`` (..., na, 3) free stream and gust,
         ``z`` (..., na, n_z). ``controls`` maps flap names to deflections [rad].
+        The arithmetic is the compiled kernel :func:`_strip_kernel`.
         """
-        V, W = vloc[..., :3], vloc[..., 3:]
-        dot = lambda u, v: np.sum(u * v, axis=-1)  # noqa: E731
-        rel34 = a_loc - V - cross(W, self.r_34)
-        ut = dot(rel34 + g_loc, self.c)
-        w34 = dot(rel34, self.n)
-        wg = dot(g_loc, self.n)
-        ub = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR) / self.b
-        zr = []
-        if self.unsteady == "quasi_steady":
-            weff = w34 + wg
-        else:
-            nm = self.n_motion
-            zm, zg = z[..., :nm], z[..., nm:]
-            if self.unsteady == "wagner":
-                beta = np.array(WAGNER.beta)
-                weff = WAGNER.direct * w34 + np.sum(np.array(WAGNER.A) * beta * ub[..., None] * zm, axis=-1)
-                zr.append(w34[..., None] - beta * ub[..., None] * zm)
-            else:
-                _, pb, pc = self.peters
-                weff = w34 - 0.5 * np.einsum("k,...k->...", pb, zm)
-                wdot = -dot(cross(W, a_loc), self.n)  # w_3/4 rate other than the accelerations (those are in E)
-                zr.append(pc * wdot[..., None] - ub[..., None] * zm)
-            kb = np.array(KUSSNER.beta)
-            weff = weff + np.sum(np.array(KUSSNER.A) * kb * ub[..., None] * zg, axis=-1)
-            zr.append(wg[..., None] - kb * ub[..., None] * zg)
-        ut_s = np.where(np.real(ut) > U_FLOOR, ut, U_FLOOR)
-        alpha = np.arctan(weff / ut_s)
-        delta = np.zeros(self.na)
-        if controls:
-            for k, name in enumerate(self.flap_names):
-                delta = np.where(self.flap == k, controls.get(name, 0.0), delta)
-        cl = self.cl0 + self.cla * alpha + self.cl_delta * delta
-        cd = self.cd0 + self.cd2 * cl * cl
-        stall = ~np.isnan(self.alpha_stall)
-        if np.any(stall):
-            mag = np.sqrt(alpha * alpha + 1e-12)
-            sig = 1.0 / (1.0 + np.exp(-(mag - np.where(stall, self.alpha_stall, np.inf)) / STALL_BLEND))
-            sig = np.where(stall, sig, 0.0)
-            cl = (1 - sig) * cl + sig * np.sin(2 * alpha)
-            cd = (1 - sig) * cd + sig * (self.cd0 + 2 * np.sin(alpha) ** 2)
-        cm = self.cm0 + self.cm_delta * delta
-        umag = np.sqrt(ut * ut + weff * weff)
-        half = 0.5 * self.rho * self.chord * self.width
-        force = (half * umag)[..., None] * (cl[..., None] * (ut[..., None] * self.n - weff[..., None] * self.c)
-                                            + cd[..., None] * (ut[..., None] * self.c + weff[..., None] * self.n))
-        moment = cross(self.r_ac, force) + (half * self.chord * umag * umag * cm)[..., None] * self.p
-        # apparent mass, non-acceleration parts
-        k1 = np.pi * self.rho * self.b ** 2 * self.width
-        lnc = k1 * (-dot(cross(W, a_loc), self.n))
-        f_nc = lnc[..., None] * self.n
-        omega = dot(W, self.p)
-        m_nc = (-k1 * self.b * 0.5 * ut * omega)[..., None] * self.p
-        force = force + f_nc
-        moment = moment + cross(self.r_mid, f_nc) + m_nc
-        loads = np.concatenate([force, moment], axis=-1)
-        zdot = np.concatenate(zr, axis=-1) if zr else np.zeros(loads.shape[:-1] + (0,), dtype=loads.dtype)
+        na, nz = self.na, self.n_z
+        delta = self._delta(controls)
+        ins = [np.asarray(u) for u in (vloc, a_loc, g_loc, z)]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        shape = _common_shape([u.shape[:-1] for u in ins])
+        batch = shape[:-1]
+        nb = math.prod(batch)
+        args = [_batched(u, shape, k, nb, dtype) for u, k in zip(ins, (6, 3, 3, nz))]
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        loads = np.empty((nb, na, 6), dtype)
+        zdot = np.empty((nb, na, nz), dtype)
+        extra = np.empty((nb, na, 5), dtype)
+        code, consts = self._model
+        _strip_kernel(*args, delta, self._geometry, self._polar, self._width, code, self.n_motion, consts,
+                      self.rho, loads, zdot, extra)
+        loads, zdot = loads.reshape(batch + (na, 6)), zdot.reshape(batch + (na, nz))
         if outputs:
-            lift = half / self.width * umag * cl
-            return loads, zdot, {"alpha": alpha, "cl": cl, "lift_per_length": lift, "ut": ut, "weff": weff}
+            extra = extra.reshape(batch + (na, 5))
+            return loads, zdot, {"alpha": extra[..., 0], "cl": extra[..., 1], "lift_per_length": extra[..., 2],
+                                 "ut": extra[..., 3], "weff": extra[..., 4]}
         return loads, zdot
+
+    def evaluate_global(self, frames, v, w, wind, g_glob, controls=None):
+        """Quasi-steady loads of strips in a known motion, everything in global axes: ``frames``
+        (..., na, 3, 3) of the strips' nodes, their velocities ``v`` and angular velocities ``w``
+        (..., na, 3), the air velocity ``wind`` (3,) and the gust ``g_glob`` (..., na, 3) or None.
+        Returns (forces, moments about the strip points), (..., na, 3) each: C evaluate(C^T ...)
+        (:func:`_strip_global_kernel`), for strips without states (quasi-steady)."""
+        if self.n_z:
+            raise ValueError("evaluate_global is for quasi-steady strips (no aerodynamic states)")
+        na = self.na
+        delta = self._delta(controls)
+        ins = [np.asarray(u) for u in (frames, v, w, wind) + (() if g_glob is None else (g_glob,))]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        frames = ins[0]
+        shape = _common_shape([frames.shape[:-2]] + [u.shape[:-1] for u in ins[1:3]]
+                              + ([ins[4].shape[:-1]] if g_glob is not None else []))
+        batch = shape[:-1]
+        nb = math.prod(batch)
+        fr = np.ascontiguousarray(frames, dtype=dtype)
+        fr = fr.reshape(nb, na, 3, 3) if fr.shape[:-2] == shape else fr.reshape(-1, na, 3, 3)
+        if fr.shape[0] not in (1, nb):
+            fr = np.ascontiguousarray(np.broadcast_to(frames, shape + (3, 3)), dtype=dtype).reshape(nb, na, 3, 3)
+        vb, wb = _batched(ins[1], shape, 3, nb, dtype), _batched(ins[2], shape, 3, nb, dtype)
+        gb = np.zeros((1, na, 3), dtype) if g_glob is None else _batched(ins[4], shape, 3, nb, dtype)
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        out = np.empty((nb, na, 6), dtype)
+        _strip_global_kernel(fr, vb, wb, np.ascontiguousarray(ins[3], dtype=dtype), gb, delta, self._geometry,
+                             self._polar, self._width, self.rho, out)
+        out = out.reshape(batch + (na, 6))
+        return out[..., :3], out[..., 3:]
+
+    def rigid_motion_totals(self, frames, r, v_ref, dv, omega, wind, g_glob, controls=None):
+        """Total quasi-steady force and moment about a reference point of strips moving as one rigid body,
+        global axes: the strip points at ``r`` (na, 3) from the reference point move at
+        (v_ref + omega x r) + dv_b, column b of ``dv`` (nb, 3), and turn at ``omega``; ``frames``
+        (na, 3, 3), the air velocity ``wind`` (3,), the gust ``g_glob`` (1 or nb, na, 3) or None.
+        Returns (nb, 6): force, then the moment sum of r x f + m (:func:`_rigid_totals_kernel`)."""
+        if self.n_z:
+            raise ValueError("rigid_motion_totals is for quasi-steady strips (no aerodynamic states)")
+        delta = self._delta(controls)
+        ins = [np.asarray(u) for u in (frames, r, v_ref, dv, omega, wind) + (() if g_glob is None else (g_glob,))]
+        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
+        dtype = np.dtype(complex if complex_ else float)
+        c = [np.ascontiguousarray(u, dtype=dtype) for u in ins]
+        na, nb = self.na, c[3].shape[0]
+        g = np.zeros((1, na, 3), dtype) if g_glob is None else c[6].reshape(-1, na, 3)
+        delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
+        out = np.empty((nb, 6), dtype)
+        _rigid_totals_kernel(c[0], c[1], c[2], c[3], c[4], c[5], g, delta, self._geometry, self._polar, self._width,
+                             self.rho, out)
+        return out
+
+    def _delta(self, controls):
+        """Flap deflection of every strip (None: no flap deflected), complex if the controls are."""
+        if controls and self.flap_names:
+            return np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
+        return None
 
     def root_load(self, loads):
         """The strip loads (na, 6) acting on the beam's root node (local frame; zero if it has no strip)."""
-        k = np.nonzero(self.nodes == self.beam.root)[0]
+        k = self.__dict__.get("_root_strip")
+        if k is None:
+            k = self._root_strip = np.nonzero(self.nodes == self.beam.root)[0]
         return loads[k[0]] if len(k) else np.zeros(6)
 
     def local_jacobians(self, vloc, a_loc, g_loc, z, controls=None):
@@ -277,3 +345,187 @@ class StripAero:
         out = np.concatenate([loads, zdot], axis=-1).imag / h  # (ncol, na, 6+nz)
         d = np.transpose(out, (1, 2, 0))  # (na, 6+nz, ncol)
         return d[..., :6], d[..., 6:9], d[..., 9:12], d[..., 12:]
+
+
+def _batched(u, shape, k, nb, dtype):
+    """``u`` broadcast to ``shape + (k,)`` as a C-contiguous (nb, na, k) array of ``dtype``."""
+    full = shape + (k,)
+    if u.shape == full:
+        if u.dtype == dtype and u.flags.c_contiguous:
+            return u.reshape(nb, shape[-1], k)
+        return np.ascontiguousarray(u, dtype=dtype).reshape(nb, shape[-1], k)
+    out = np.empty(full, dtype)
+    out[...] = u
+    return out.reshape(nb, shape[-1], k)
+
+
+def _common_shape(shapes):
+    """The broadcast of ``shapes`` (usually all equal, or each a trailing part of the longest)."""
+    first = shapes[0]
+    if all(sh == first for sh in shapes[1:]):
+        return first
+    longest = max(shapes, key=len)
+    if all(longest[len(longest) - len(sh):] == sh for sh in shapes):
+        return longest
+    return np.broadcast_shapes(*shapes)
+
+
+@njit(cache=True)
+def _strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_motion, consts, rho, loads, zdot, extra):
+    """The strip loads and state equations of :meth:`StripAero.evaluate`, strip by strip, batch column by
+    column. ``geom``/``polar``: :meth:`StripAero._prepare`; ``model`` 0 quasi-steady, 1 Jones/Wagner with
+    ``consts`` = (direct, beta_j, A_j beta_j), 2 Peters with ``consts`` = (b, c, Kussner beta_j, A_j beta_j).
+    Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
+    length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
+    nb, na = vloc.shape[0], vloc.shape[1]
+    nz = z.shape[2]
+    for bi in range(nb):
+        for i in range(na):
+            g = geom[i]
+            v0, v1, v2 = vloc[bi, i, 0], vloc[bi, i, 1], vloc[bi, i, 2]
+            w0, w1, w2 = vloc[bi, i, 3], vloc[bi, i, 4], vloc[bi, i, 5]
+            a0, a1, a2 = a_loc[bi, i, 0], a_loc[bi, i, 1], a_loc[bi, i, 2]
+            q0, q1, q2 = g_loc[bi, i, 0], g_loc[bi, i, 1], g_loc[bi, i, 2]
+            d0, d1, d2 = a0 - v0, a1 - v1, a2 - v2
+            # air velocity at three-quarter chord, a - V - Omega x r_3/4, and (Omega x r) . e = Omega . (r x e)
+            ut = (d0 * g[0] + d1 * g[1] + d2 * g[2]) - (w0 * g[9] + w1 * g[10] + w2 * g[11]) \
+                + (q0 * g[0] + q1 * g[1] + q2 * g[2])
+            w34 = (d0 * g[3] + d1 * g[4] + d2 * g[5]) - (w0 * g[12] + w1 * g[13] + w2 * g[14])
+            wg = q0 * g[3] + q1 * g[4] + q2 * g[5]
+            om = w0 * g[6] + w1 * g[7] + w2 * g[8]
+            # (Omega x a) . n: the rate of w_3/4 other than the accelerations (those are in E)
+            wxa_n = (w1 * a2 - w2 * a1) * g[3] + (w2 * a0 - w0 * a2) * g[4] + (w0 * a1 - w1 * a0) * g[5]
+            ut_s = ut if ut.real > U_FLOOR else ut * 0.0 + U_FLOOR
+            pl = polar[i]
+            ub = ut_s / pl[0]
+            if model == 0:
+                weff = w34 + wg
+            elif model == 1:
+                acc = ut * 0.0
+                for j in range(nz):
+                    acc += consts[5 + j] * z[bi, i, j]
+                    zdot[bi, i, j] = (w34 if j < 2 else wg) - consts[1 + j] * ub * z[bi, i, j]
+                weff = consts[0] * w34 + ub * acc
+            else:
+                nm = n_motion
+                acc = ut * 0.0
+                for j in range(nm):
+                    acc += consts[j] * z[bi, i, j]
+                    zdot[bi, i, j] = consts[nm + j] * (-wxa_n) - ub * z[bi, i, j]
+                acc_g = ut * 0.0
+                for j in range(2):
+                    acc_g += consts[2 * nm + 2 + j] * z[bi, i, nm + j]
+                    zdot[bi, i, nm + j] = wg - consts[2 * nm + j] * ub * z[bi, i, nm + j]
+                weff = w34 - 0.5 * acc + ub * acc_g
+            alpha = np.arctan(weff / ut_s)
+            cl = pl[1] + pl[2] * alpha + pl[6] * delta[i]
+            cm = pl[5] + pl[7] * delta[i]
+            cd = pl[3] + pl[4] * cl * cl
+            if pl[9] != 0.0:  # quasi-static blend to the flat plate past the stall angle
+                mag = np.sqrt(alpha * alpha + 1e-12)
+                sig = 1.0 / (1.0 + np.exp(-(mag - pl[8]) / STALL_BLEND))
+                cl = (1 - sig) * cl + sig * np.sin(2 * alpha)
+                cd = (1 - sig) * cd + sig * (pl[3] + 2 * np.sin(alpha) ** 2)
+            umag = np.sqrt(ut * ut + weff * weff)
+            hu = pl[10] * umag
+            # lift along (u_t n - w_eff c)/U, drag along (u_t c + w_eff n)/U, at the aerodynamic centre
+            cn = hu * (cl * ut + cd * weff)
+            cc = hu * (cd * ut - cl * weff)
+            # apparent mass, non-acceleration parts: lift -pi rho b^2 (Omega x a) . n at mid-chord, and the
+            # moment -pi rho b^3 u_t omega / 2 about it; with the pitching moment along p
+            lnc = pl[12] * (-wxa_n)
+            cp = pl[11] * umag * umag * cm + pl[13] * ut * om
+            for k in range(3):
+                loads[bi, i, k] = cn * g[3 + k] + cc * g[k] + lnc * g[3 + k]
+                loads[bi, i, 3 + k] = cn * g[15 + k] + cc * g[18 + k] + lnc * g[21 + k] + cp * g[6 + k]
+            extra[bi, i, 0] = alpha
+            extra[bi, i, 1] = cl
+            extra[bi, i, 2] = pl[10] / width[i] * umag * cl
+            extra[bi, i, 3] = ut
+            extra[bi, i, 4] = weff
+
+
+@njit(cache=True)
+def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, out):
+    """:func:`_strip_kernel` (quasi-steady) on velocities given in global axes: the strips' (V, Omega)
+    and the air's free stream and gust turned into each strip's frame, C^T u, and the loads turned back,
+    C l. ``frames`` (1 or nb, na, 3, 3); ``v``, ``w``, ``g`` (nb, na, 3) (``g`` may have 1 column);
+    writes ``out`` (nb, na, 6)."""
+    nb, na = v.shape[0], v.shape[1]
+    dt = out.dtype
+    vloc = np.empty((nb, na, 6), dt)
+    a_loc = np.empty((nb, na, 3), dt)
+    g_loc = np.empty((nb, na, 3), dt)
+    tmp = np.empty((na, 3), dt)
+    for b in range(nb):
+        fr = frames[0 if frames.shape[0] == 1 else b]
+        _to_local(fr, v[b], tmp)
+        vloc[b, :, 0:3] = tmp
+        _to_local(fr, w[b], tmp)
+        vloc[b, :, 3:6] = tmp
+        _to_local(fr, wind.reshape(1, 3), a_loc[b])
+        _to_local(fr, g[0 if g.shape[0] == 1 else b], g_loc[b])
+    loads = np.empty((nb, na, 6), dt)
+    _strip_kernel(vloc, a_loc, g_loc, np.empty((nb, na, 0), dt), delta, geom, polar, width, 0, 0, np.zeros(0), rho,
+                  loads, np.empty((nb, na, 0), dt), np.empty((nb, na, 5), dt))
+    for b in range(nb):
+        fb = 0 if frames.shape[0] == 1 else b
+        for i in range(na):
+            for k in range(3):
+                out[b, i, k] = (frames[fb, i, k, 0] * loads[b, i, 0] + frames[fb, i, k, 1] * loads[b, i, 1]
+                                + frames[fb, i, k, 2] * loads[b, i, 2])
+                out[b, i, 3 + k] = (frames[fb, i, k, 0] * loads[b, i, 3] + frames[fb, i, k, 1] * loads[b, i, 4]
+                                    + frames[fb, i, k, 2] * loads[b, i, 5])
+
+
+@njit(cache=True)
+def _leading_edges(frames, positions, r_le, out):
+    """out = x + C r_le per strip: the leading edges from the strips' node frames (na, 3, 3) and positions."""
+    for i in range(out.shape[0]):
+        for k in range(3):
+            out[i, k] = positions[i, k] + (frames[i, k, 0] * r_le[i, 0] + frames[i, k, 1] * r_le[i, 1]
+                                           + frames[i, k, 2] * r_le[i, 2])
+
+
+@njit(cache=True)
+def _to_local(frames, u, out):
+    """out = C^T u per strip: global vectors ``u`` (na or 1, 3) in the strips' frames (na, 3, 3)."""
+    one = u.shape[0] == 1
+    for i in range(out.shape[0]):
+        j = 0 if one else i
+        for k in range(3):
+            out[i, k] = frames[i, 0, k] * u[j, 0] + frames[i, 1, k] * u[j, 1] + frames[i, 2, k] * u[j, 2]
+
+
+@njit(cache=True)
+def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, out):
+    """:meth:`StripAero.rigid_motion_totals`: the strips' velocities (v_ref + omega x r) + dv_b, the loads
+    (:func:`_strip_global_kernel`) and, per column b, their sums: the force, and the moment about the
+    reference point, r x f + m."""
+    nb, na = dv.shape[0], r.shape[0]
+    dt = out.dtype
+    v = np.empty((nb, na, 3), dt)
+    w = np.empty((nb, na, 3), dt)
+    for i in range(na):
+        c0 = omega[1] * r[i, 2] - omega[2] * r[i, 1]
+        c1 = omega[2] * r[i, 0] - omega[0] * r[i, 2]
+        c2 = omega[0] * r[i, 1] - omega[1] * r[i, 0]
+        for b in range(nb):
+            v[b, i, 0] = (v_ref[0] + c0) + dv[b, 0]
+            v[b, i, 1] = (v_ref[1] + c1) + dv[b, 1]
+            v[b, i, 2] = (v_ref[2] + c2) + dv[b, 2]
+            for k in range(3):
+                w[b, i, k] = omega[k]
+    loads = np.empty((nb, na, 6), dt)
+    _strip_global_kernel(frames.reshape(1, na, 3, 3), v, w, wind, g, delta, geom, polar, width, rho, loads)
+    for b in range(nb):
+        for k in range(6):
+            out[b, k] = 0.0
+        for i in range(na):
+            f0, f1, f2 = loads[b, i, 0], loads[b, i, 1], loads[b, i, 2]
+            out[b, 0] += f0
+            out[b, 1] += f1
+            out[b, 2] += f2
+            out[b, 3] += (r[i, 1] * f2 - r[i, 2] * f1) + loads[b, i, 3]
+            out[b, 4] += (r[i, 2] * f0 - r[i, 0] * f2) + loads[b, i, 4]
+            out[b, 5] += (r[i, 0] * f1 - r[i, 1] * f0) + loads[b, i, 5]

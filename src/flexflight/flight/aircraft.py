@@ -282,14 +282,17 @@ class RigidAero:
         undeformed loads at the tables' velocity without it (JSBSim turns the aircraft about the
         undeformed CG). (0, 0) at once when nothing differs: undeformed, the two motions alike, no
         strip in the gust."""
-        use_gust = gust is not None and (deformation is not None or any(
-            np.any(np.asarray(gust.velocity(t, pos + np.einsum("nij,nj->ni", fr, st.r_le))) != 0)
-            for st, fr, pos in self.parts))
-        if deformation is None and not use_gust and np.allclose(v_ref, v_ref_tables, rtol=0.0, atol=1e-9):
+        at_le = None  # the gust at the undeformed leading edges, per part (sampled once, used twice)
+        if gust is not None and deformation is None:
+            at_le = [np.asarray(gust.velocity(t, self._geometry(k)[0]), float) for k in range(len(self.parts))]
+        use_gust = gust is not None and (deformation is not None or any(g.any() for g in at_le))
+        if deformation is None and not use_gust and _close(v_ref, v_ref_tables, 1e-9):
             return np.zeros(3), np.zeros(3)
         # one batched evaluation: column 0 the actual (deformed) motion with the gust, column 1 the tables'
         # (a uniform velocity offset, carried as a rigid "deformation" velocity) without it
         dv = np.asarray(v_ref_tables, float) - np.asarray(v_ref, float)
+        if deformation is None:  # the rigid strips as they are: the two columns' velocities directly
+            return self._rigid_difference(v_ref, dv, omega, wind, controls, at_le if use_gust else None)
         batch = []
         for k, (_, _, pos) in enumerate(self.parts):
             d = np.zeros((2, len(pos), 12))
@@ -299,12 +302,24 @@ class RigidAero:
             batch.append(d)
         force, moment = np.zeros(3), np.zeros(3)
         for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust if use_gust else None, t=t,
-                                          deformation=batch, gust_on=np.array([1.0, 0.0])):
+                                          deformation=batch, gust_on=_GUST_ON_OFF, _gust_at_le=at_le):
             fm = f.sum(axis=1)
             mm = (cross(pos - self.ref, f) + m).sum(axis=1)
             force += fm[0] - fm[1]
             moment += mm[0] - mm[1]
         return force, moment
+
+    def _rigid_difference(self, v_ref, dv, omega, wind, controls, at_le):
+        """:meth:`tail_correction` of the undeformed strips: the loads with the strips' velocities
+        v_ref + omega x r (and the gust sampled at the leading edges, ``at_le``) minus those with
+        v_ref + omega x r + ``dv`` (and no gust), about ``ref``."""
+        total = np.zeros(6)
+        cols = np.stack([np.zeros(3), dv])
+        for k, (st, frames, _) in enumerate(self.parts):
+            g = None if at_le is None else at_le[k] * _GUST_ON_OFF[:, None, None]
+            tot = st.rigid_motion_totals(frames, self._geometry(k)[1], v_ref, cols, omega, wind, g, controls)
+            total = total + (tot[0] - tot[1])
+        return total[:3], total[3:]
 
     def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):
         """``gust``: a field of structural positions returning structural velocities (EarthGust).
@@ -312,6 +327,12 @@ class RigidAero:
         ``deformation``: per part, the strips' small displacement, rotation, velocity and angular
         velocity relative to the body, (na, 12) arrays in structural axes (a flexible fuselage
         carrying the surfaces, :class:`flexflight.flight.fuselage.ModalFuselage`)."""
+        if deformation is None and gust is None:  # the undeformed strips in a rigid motion, summed in one pass
+            total = 0.0
+            for k, (st, frames, _) in enumerate(self.parts):
+                total = total + st.rigid_motion_totals(frames, self._geometry(k)[1], v_ref, _NO_OFFSET, omega, wind,
+                                                       None, controls)[0]
+            return total[:3], total[3:]
         force = 0.0
         moment = 0.0
         for f, m, pos in self.strip_loads(v_ref, omega, wind, controls, gust=gust, t=t, deformation=deformation):
@@ -319,41 +340,69 @@ class RigidAero:
             moment = moment + (cross(pos - self.ref, f) + m).sum(axis=0)
         return force, moment
 
-    def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None):
+    def _geometry(self, k):
+        """Constant geometry of part ``k``: leading edges and offsets from ``ref`` (undeformed)."""
+        cache = self.__dict__.setdefault("_geometry_cache", {})
+        if k not in cache:
+            st, frames, pos = self.parts[k]
+            cache[k] = (pos + np.einsum("nij,nj->ni", frames, st.r_le), pos - self.ref)
+        return cache[k]
+
+    def strip_loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None, gust_on=None,
+                    _gust_at_le=None):
         """Per part: (forces (..., na, 3), moments about the strip points (..., na, 3), strip points (..., na, 3)),
         structural axes.
 
         ``deformation`` (see :meth:`loads`) may carry a leading batch axis, (B, na, 12) per part: then
-        every output does, and ``gust_on`` (B,) of 0/1 switches the gust per batch column."""
+        every output does, and ``gust_on`` (B,) of 0/1 switches the gust per batch column.
+        ``_gust_at_le``: the gust already sampled at the undeformed leading edges, per part."""
         out = []
+        omega = np.asarray(omega)
         for k, (st, frames, pos) in enumerate(self.parts):
-            w = np.broadcast_to(omega, pos.shape)
-            v_rel = 0.0
+            x_le, r = self._geometry(k)
+            w, v_rel = omega, 0.0
+            moved = False  # strips displaced or turned: frames, leading edges and offsets change
             if deformation is not None:
                 d = deformation[k]
-                if np.any(d[..., 3:6]):
+                if d[..., 3:6].any():
                     frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
-                else:
-                    frames = np.broadcast_to(frames, d.shape[:-1] + (3, 3))
-                pos = pos + d[..., 0:3]
-                w = w + d[..., 9:12]
+                    moved = True
+                if d[..., 0:3].any():
+                    pos = pos + d[..., 0:3]
+                    moved = True
+                if d[..., 9:12].any():
+                    w = w + d[..., 9:12]
                 v_rel = d[..., 6:9]
-            r = pos - self.ref
-            v = v_ref + cross(np.broadcast_to(omega, r.shape), r) + v_rel
-            ct = np.swapaxes(frames, -1, -2)
-            vloc = np.concatenate([np.einsum("...ij,...j->...i", ct, v), np.einsum("...ij,...j->...i", ct, w)], axis=-1)
-            a_loc = np.einsum("...ij,j->...i", ct, wind)
-            g_loc = np.zeros_like(a_loc)
+                if moved:
+                    r = pos - self.ref
+                    x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
+            v = v_ref + cross(omega, r) + v_rel
+            g_glob = None
             if gust is not None:
-                x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
-                g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
+                if _gust_at_le is not None and not moved:
+                    g_glob = _gust_at_le[k]
+                else:
+                    g_glob = np.asarray(gust.velocity(t, x_le.reshape(-1, 3)), float).reshape(x_le.shape)
                 if gust_on is not None:
                     g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
-                g_loc = np.einsum("...ij,...j->...i", ct, g_glob)
-            ld, _ = st.evaluate(vloc, a_loc, g_loc, np.zeros(vloc.shape[:-1] + (0,)), controls)
-            out.append((np.einsum("...ij,...j->...i", frames, ld[..., :3]),
-                        np.einsum("...ij,...j->...i", frames, ld[..., 3:]), np.broadcast_to(pos, ld[..., :3].shape)))
+            f, m = st.evaluate_global(frames, v, w, wind, g_glob, controls)
+            out.append((f, m, np.broadcast_to(pos, f.shape)))
         return out
+
+
+def _close(a, b, atol):
+    """``np.allclose(a, b, rtol=0, atol=atol)``, decided without it when every difference is finite."""
+    d = np.abs(np.subtract(a, b))
+    if (d <= atol).all():
+        return True
+    return False if np.isfinite(d).all() else bool(np.allclose(a, b, rtol=0.0, atol=atol))
+
+
+#: a single column without velocity offset (RigidAero.loads)
+_NO_OFFSET = np.zeros((1, 3))
+
+#: the gust switch of tail_correction's two columns: the actual motion with the gust, the tables' without
+_GUST_ON_OFF = np.array([1.0, 0.0])
 
 
 def _surface_models(surf: RigidSurface) -> list[Model]:

@@ -61,7 +61,10 @@ class EarthGust:
         self.rot, self.origin = rot_se, origin_earth
 
     def velocity(self, t, points_struct):
-        pts = self.origin + np.asarray(points_struct) @ self.rot.T
+        cached = self.__dict__.get("_rot_t")
+        if cached is None or cached[0] is not self.rot:  # the transpose, once per pose
+            cached = self._rot_t = (self.rot, np.ascontiguousarray(self.rot.T))
+        pts = self.origin + np.asarray(points_struct) @ cached[1]
         return np.asarray(self.field.velocity(t, pts)) @ self.rot  # earth -> structural components
 
 
@@ -88,6 +91,8 @@ class JSBSimModel:
         fdm.set_property_value(WING_AERO_SCALE, 1.0)
         self.dt = dt
         self.n_points = len(aircraft.wing_point_masses())
+        self._pm = fdm.get_property_manager()
+        self._nodes = {}
         self.n_engines = len(aircraft.engines)
         if self.n_engines:
             if fdm.get_propulsion().get_num_engines() != self.n_engines:
@@ -97,23 +102,49 @@ class JSBSimModel:
             # flag at 0 in JSBSim 1.3.3, and settles the propellers at full throttle.)
             for i in range(self.n_engines):
                 self.set(f"propulsion/engine[{i}]/set-running", 1)
+        # the property nodes read and written at every step, looked up once
+        self._state_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES]
+        self._v_ned_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES[15:18]]
+        self._mass_nodes = [self._node(f"inertia/pointmass-location-{c}-inches[{i}]").set_double_value
+                            for i in range(self.n_points) for c in "XYZ"]
+        self._correction_nodes = [self._node(f"external_reactions/{n}/magnitude").set_double_value for n in FORCE_NAMES] \
+            + [self._node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
+        self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
+                               for name in ("elevator", "aileron", "rudder")]
+        # the thrust force of an aircraft without engines; an engine's throttle command otherwise
+        self._thrust_node = (None if self.n_engines else
+                             self._node("external_reactions/thrust/magnitude").set_double_value)
+
+    def _node(self, prop):
+        """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""
+        node = self._nodes.get(prop)
+        if node is None:
+            node = self._pm.get_node(prop)
+            if node is not None:
+                self._nodes[prop] = node
+        return node
 
     def get(self, prop):
-        return self.fdm.get_property_value(prop)
+        node = self._node(prop)
+        return self.fdm.get_property_value(prop) if node is None else node.get_double_value()
 
     def set(self, prop, value):
-        self.fdm.set_property_value(prop, float(value))
+        node = self._node(prop)
+        if node is None:  # JSBSim creates it
+            self.fdm.set_property_value(prop, float(value))
+        else:
+            node.set_double_value(float(value))
 
     def set_controls(self, controls: dict, throttle: float):
         """The control surfaces [rad] and the throttle (0..1): every engine's ``fcs/throttle-cmd-norm[i]``,
         or, without engines, the thrust force throttle x max_thrust."""
-        for name in ("elevator", "aileron", "rudder"):
-            self.set(f"fcs/{name}-pos-rad", controls.get(name, 0.0))
+        for name, setter in self._control_nodes:
+            setter(float(controls.get(name, 0.0)))
         if self.n_engines:
             for i in range(self.n_engines):
                 self.set(f"fcs/throttle-cmd-norm[{i}]", throttle)
         else:
-            self.set("external_reactions/thrust/magnitude", units.n_to_lbf(throttle * self.aircraft.max_thrust))
+            self._thrust_node(float(units.n_to_lbf(throttle * self.aircraft.max_thrust)))
 
     def initialise(self, *, altitude, speed, alpha, theta=None, controls=None, throttle=0.0):
         """Straight flight at ``speed`` (body x-z plane), angle of attack ``alpha``, pitch ``theta``; the
@@ -239,18 +270,14 @@ class JSBSimModel:
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)
-        for i, p in enumerate(pin):
-            self.set(f"inertia/pointmass-location-X-inches[{i}]", p[0])
-            self.set(f"inertia/pointmass-location-Y-inches[{i}]", p[1])
-            self.set(f"inertia/pointmass-location-Z-inches[{i}]", p[2])
+        for setter, v in zip(self._mass_nodes, pin.ravel().tolist()):
+            setter(v)
 
     def set_correction(self, force_struct, moment_struct):
         fb = units.n_to_lbf(units.struct_to_body(force_struct))
         mb = units.nm_to_lbfft(units.struct_to_body(moment_struct))
-        for name, v in zip(FORCE_NAMES, fb):
-            self.set(f"external_reactions/{name}/magnitude", v)
-        for name, v in zip(MOMENT_NAMES, mb):
-            self.set(f"external_reactions/{name}/magnitude-lbsft", v)
+        for setter, v in zip(self._correction_nodes, fb.tolist() + mb.tolist()):
+            setter(v)
 
     def apply(self):
         """Make what was just set (corrections, point masses, controls) act in the coming ``run()``.
@@ -264,33 +291,39 @@ class JSBSimModel:
 
     def v_ned(self) -> np.ndarray:
         """The CG's velocity over the ground, NED axes [m/s]."""
-        g = self.get
-        return units.ft_to_m(np.array([g("velocities/v-north-fps"), g("velocities/v-east-fps"),
-                                       g("velocities/v-down-fps")]))
+        return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
     def state(self) -> "FlightState":
-        g = self.get
-        v_body = units.ft_to_m(np.array([g("velocities/u-fps"), g("velocities/v-fps"), g("velocities/w-fps")]))
-        w_body = np.array([g("velocities/p-rad_sec"), g("velocities/q-rad_sec"), g("velocities/r-rad_sec")])
-        att = np.array([g("attitude/phi-rad"), g("attitude/theta-rad"), g("attitude/psi-rad")])
-        wind = units.ft_to_m(np.array([g("atmosphere/total-wind-north-fps"), g("atmosphere/total-wind-east-fps"),
-                                       g("atmosphere/total-wind-down-fps")]))
-        cg = units.INCH * np.array([g("inertia/cg-x-in"), g("inertia/cg-y-in"), g("inertia/cg-z-in")])
-        v_ned = self.v_ned()
-        return FlightState(t=g("simulation/sim-time-sec"), v_cg_body=v_body, omega_body=w_body, euler=att,
-                           wind_ned=wind, cg_struct=cg, v_ned=v_ned,
-                           altitude=units.ft_to_m(g("position/h-sl-ft")),
-                           density=units.slugft3_to_kgm3(g("atmosphere/rho-slugs_ft3")),
-                           alpha=g("aero/alpha-rad"), airspeed=units.ft_to_m(g("velocities/vt-fps")),
-                           load_factor=g("accelerations/Nz"),
-                           omega_dot_body=np.array([g("accelerations/pdot-rad_sec2"), g("accelerations/qdot-rad_sec2"),
-                                                    g("accelerations/rdot-rad_sec2")]),
-                           accel_body=units.ft_to_m(np.array([g("accelerations/udot-ft_sec2"),
-                                                              g("accelerations/vdot-ft_sec2"),
-                                                              g("accelerations/wdot-ft_sec2")])),
-                           gravity=units.ft_to_m(g("accelerations/gravity-ft_sec2")),
-                           latitude=g("position/lat-gc-rad"),
-                           radius=units.ft_to_m(g("position/radius-to-vehicle-ft")))
+        """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
+        r = [g() for g in self._state_nodes]
+        si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
+        return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
+                           cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
+                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=si[22], load_factor=r[23],
+                           omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30], latitude=r[31],
+                           radius=si[32])
+
+
+#: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
+#: taking each to SI (units.FT, units.INCH; 1: already SI or converted on its own)
+_STATE_READS = (
+    ("velocities/u-fps", units.FT), ("velocities/v-fps", units.FT), ("velocities/w-fps", units.FT),
+    ("velocities/p-rad_sec", 1.0), ("velocities/q-rad_sec", 1.0), ("velocities/r-rad_sec", 1.0),
+    ("attitude/phi-rad", 1.0), ("attitude/theta-rad", 1.0), ("attitude/psi-rad", 1.0),
+    ("atmosphere/total-wind-north-fps", units.FT), ("atmosphere/total-wind-east-fps", units.FT),
+    ("atmosphere/total-wind-down-fps", units.FT),
+    ("inertia/cg-x-in", units.INCH), ("inertia/cg-y-in", units.INCH), ("inertia/cg-z-in", units.INCH),
+    ("velocities/v-north-fps", units.FT), ("velocities/v-east-fps", units.FT), ("velocities/v-down-fps", units.FT),
+    ("simulation/sim-time-sec", 1.0), ("position/h-sl-ft", units.FT), ("atmosphere/rho-slugs_ft3", 1.0),
+    ("aero/alpha-rad", 1.0), ("velocities/vt-fps", units.FT), ("accelerations/Nz", 1.0),
+    ("accelerations/pdot-rad_sec2", 1.0), ("accelerations/qdot-rad_sec2", 1.0), ("accelerations/rdot-rad_sec2", 1.0),
+    ("accelerations/udot-ft_sec2", units.FT), ("accelerations/vdot-ft_sec2", units.FT),
+    ("accelerations/wdot-ft_sec2", units.FT),
+    ("accelerations/gravity-ft_sec2", units.FT), ("position/lat-gc-rad", 1.0),
+    ("position/radius-to-vehicle-ft", units.FT),
+)
+_STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
+_STATE_TO_SI = np.array([f for _, f in _STATE_READS])
 
 
 @dataclass
@@ -315,7 +348,13 @@ class FlightState:
 
     @property
     def rot_se(self):
-        return units.struct_to_earth(*self.euler)
+        """Structural -> earth rotation (computed once per attitude)."""
+        key = tuple(self.euler.tolist()) if isinstance(self.euler, np.ndarray) else tuple(self.euler)
+        cached = self.__dict__.get("_rot_se")
+        if cached is None or cached[0] != key:
+            cached = (key, units.struct_to_earth(*self.euler))
+            self.__dict__["_rot_se"] = cached
+        return cached[1]
 
     @property
     def gravity_ned(self) -> np.ndarray:
@@ -324,9 +363,14 @@ class FlightState:
         latitude φ and radius r. It is what JSBSim's trim balances: in steady level flight its total
         force over its mass is exactly minus this (tests/test_flight.py); the structure uses it, with
         the Earth-relative accelerations JSBSim reports, so the two weigh the aircraft alike."""
-        w2r = units.EARTH_RATE ** 2 * self.radius
-        c, s = np.cos(self.latitude), np.sin(self.latitude)
-        return np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c])
+        key = (self.radius, self.latitude, self.gravity)
+        cached = self.__dict__.get("_gravity_ned")
+        if cached is None or cached[0] != key:
+            w2r = units.EARTH_RATE ** 2 * self.radius
+            c, s = np.cos(self.latitude), np.sin(self.latitude)
+            cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
+            self.__dict__["_gravity_ned"] = cached
+        return cached[1].copy()
 
     def struct_specific_force(self, point):
         """(specific force at ``point``, angular acceleration), structural axes: the Earth-relative
@@ -334,10 +378,10 @@ class FlightState:
         the point as on a rigid body."""
         omega = units.body_to_struct(self.omega_body)
         alpha = units.body_to_struct(self.omega_dot_body)
-        a_cg = units.body_to_struct(self.accel_body + np.cross(self.omega_body, self.v_cg_body))
+        a_cg = units.body_to_struct(self.accel_body + cross(self.omega_body, self.v_cg_body))
         r = point - self.cg_struct
         gravity = self.rot_se.T @ self.gravity_ned
-        return a_cg - gravity + np.cross(alpha, r) + np.cross(omega, np.cross(omega, r)), alpha
+        return a_cg - gravity + cross(alpha, r) + cross(omega, cross(omega, r)), alpha
 
     def struct_kinematics(self, ref, ahead: float = 0.0, turn_about=None):
         """(velocity of ``ref`` [struct axes], angular velocity [struct], air velocity [struct], gravity [struct]).
@@ -346,13 +390,27 @@ class FlightState:
         (u-dot, ..., r-dot), to drive a structural step at its mid-point instead of its start.
         ``turn_about``: the point the rotation is taken about (default the current CG; JSBSim's
         tables turn the aircraft about its undeformed CG)."""
-        rot = self.rot_se
-        omega = units.body_to_struct(self.omega_body + ahead * self.omega_dot_body)
-        v_cg = units.body_to_struct(self.v_cg_body + ahead * self.accel_body)
-        v_ref = v_cg + np.cross(omega, ref - (self.cg_struct if turn_about is None else turn_about))
-        wind = rot.T @ self.wind_ned
-        gravity = rot.T @ self.gravity_ned
-        return v_ref, omega, wind, gravity
+        # three-vectors in scalar arithmetic (the same operations as on arrays, without their overhead);
+        # body -> structural axes is the half turn (x, y, z) -> (-x, y, -z)
+        (w0, w1, w2), (dw0, dw1, dw2) = np.asarray(self.omega_body).tolist(), np.asarray(self.omega_dot_body).tolist()
+        (u0, u1, u2), (du0, du1, du2) = np.asarray(self.v_cg_body).tolist(), np.asarray(self.accel_body).tolist()
+        o0, o1, o2 = -(w0 + ahead * dw0), w1 + ahead * dw1, -(w2 + ahead * dw2)
+        d0, d1, d2 = (np.asarray(ref) - (self.cg_struct if turn_about is None else turn_about)).tolist()
+        v_ref = np.array([-(u0 + ahead * du0) + (o1 * d2 - o2 * d1), (u1 + ahead * du1) + (o2 * d0 - o0 * d2),
+                          -(u2 + ahead * du2) + (o0 * d1 - o1 * d0)])
+        wind, gravity = self._struct_air_gravity()
+        return v_ref, np.array([o0, o1, o2]), wind.copy(), gravity.copy()
+
+    def _struct_air_gravity(self):
+        """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
+        key = (tuple(np.asarray(self.euler).tolist()), tuple(np.asarray(self.wind_ned).tolist()), self.radius,
+               self.latitude, self.gravity)
+        cached = self.__dict__.get("_air_gravity")
+        if cached is None or cached[0] != key:
+            rot = self.rot_se
+            cached = (key, (rot.T @ self.wind_ned, rot.T @ self.gravity_ned))
+            self.__dict__["_air_gravity"] = cached
+        return cached[1]
 
 
 # ---------------------------------------------------------------------- one flexible wing
