@@ -34,7 +34,7 @@ def profile(sc):
     wall = time.perf_counter() - t0
     prof.disable()
     st = pstats.Stats(prof)
-    groups = {"wing step (Newton)": ("step", "coupling.py"), "wing outputs": ("outputs", "coupling.py"),
+    groups = {"wing-body step (Newton)": ("step", "wingbody.py"), "wing outputs": ("outputs", "coupling.py"),
               "rigid tail correction": ("tail_correction", "aircraft.py")}
     out = {}
     for name, (func, file) in groups.items():
@@ -55,8 +55,9 @@ def main():
         print(json.dumps({"cases": rows, "profile_s": prof}))
         return
     for r in rows:
-        kind = ("flexible" + ("" if r["symmetric"] else " (both wings)")) if r["flexible"] else "rigid"
-        print(f"{kind:>22s}: {r['real_time_factor']:.2f}x real time "
+        kind = (("flexible" + ("" if r["symmetric"] else " (both wings)") + ("" if r["coupled"] else " (mean axes)"))
+                if r["flexible"] else "rigid")
+        print(f"{kind:>34s}: {r['real_time_factor']:.2f}x real time "
               f"(median of {len(r['runs'])})")
     print("profile of one flexible run (cumulative seconds, cProfile overhead included):")
     for k, v in prof.items():

@@ -40,7 +40,7 @@ def test_bench_quick_json(quick):
     assert [c["case"] for c in groups["wing_body_tail"]] == ["all-d", "d+i", "modal+i", "modal+s"]
     assert len(groups["dynamic_step"]) >= 2 and math.isfinite(res["exponents"]["dynamic_step_time_vs_elements"])
     assert [c["case"] for c in groups["flight"]] == ["hale_gust flexible", "hale_gust flexible both wings",
-                                                     "hale_gust rigid"]
+                                                     "hale_gust rigid", "hale_gust flexible mean axes"]
     assert [c["workers"] for c in groups["sweep"]] == [1, 2]
     for c in res["cases"]:
         for k in ("median_s", "median_step_s", "real_time_factor", "cases_per_minute"):
@@ -59,6 +59,8 @@ def test_bench_quick_json(quick):
     assert fl[2]["real_time_factor"] > fl[0]["real_time_factor"]  # rigid is JSBSim alone: always faster
     assert res["ratios"]["flight/one_over_two_wings_real_time_factor"] == pytest.approx(
         fl[0]["real_time_factor"] / fl[1]["real_time_factor"])
+    assert res["ratios"]["flight/mean_axes_over_coupled_real_time_factor"] == pytest.approx(
+        fl[3]["real_time_factor"] / fl[0]["real_time_factor"])
     table = format_table(res)
     for g in groups:
         assert g in table

@@ -162,7 +162,7 @@ def test_run_cli_writes_history_as_it_goes(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert code == 0
     rows = list(csv.DictReader(out.open()))
-    assert len(rows) == 20  # 0.5 s of 25 ms structural steps
+    assert len(rows) == 10  # 0.5 s of 50 ms structural steps
     assert {"t", "alpha", "altitude", "load_factor", "tip", "root_moment", "lift_0"} <= set(rows[0])
     assert summary["sim_time_s"] == pytest.approx(0.5)
     assert summary["max_tip_deflection_m"] == pytest.approx(max(abs(float(r["tip"])) for r in rows))
@@ -178,7 +178,7 @@ def test_run_cli_writes_history_as_it_goes(tmp_path, capsys):
     (("duration = 8.0", "duration = 0"), "run.duration"),
     (('trim = "flexible"', 'trim = "wobbly"'), "flight.trim"),
     (("gradient = 10.0", "gradient = -10.0"), "gust"),
-    (("structure_dt = 0.025", "structure_dt = 0.02"), "run.structure_dt"),
+    (("structure_dt = 0.05", "structure_dt = 0.02"), "run.structure_dt"),
 ])
 def test_bad_scenario_names_the_key(tmp_path, edit, key):
     text = (scenarios_dir() / "hale_gust.toml").read_text().replace(*edit)
@@ -190,7 +190,7 @@ def test_bad_scenario_names_the_key(tmp_path, edit, key):
 
 
 def test_structural_failure_stops_the_run_and_keeps_the_history(tmp_path, capsys):
-    """A bending-moment limit between the trimmed root moment (2558 N m) and its gust peak (2691 N m) stops the run with exit
+    """A bending-moment limit between the trimmed root moment (2561 N m) and its gust peak (2709 N m) stops the run with exit
     status 4 and a message naming the wing and the limit; the rows written so far stay on disk."""
     text = AIRCRAFT.read_text().replace('cd0 = 0.01\n\n[surfaces.htail]',
                                         'cd0 = 0.01\nbending_moment_limit = 2620.0\n\n[surfaces.htail]')
@@ -207,7 +207,7 @@ def test_structural_failure_stops_the_run_and_keeps_the_history(tmp_path, capsys
     assert code == 4
     assert "structural failure" in err and "bending_moment_limit" in err and "wing_" in err
     rows = list(csv.DictReader(out.open()))
-    assert 40 < len(rows) < 120  # the gust reaches the wing after 1.6 s; the run stopped inside it
+    assert 1.6 < float(rows[-1]["t"]) < 3.0  # the gust reaches the wing after 1.6 s; the run stopped inside it
 
 
 def test_second_aircraft_uses_the_same_definitions(tmp_path, capsys):

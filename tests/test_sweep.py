@@ -139,7 +139,7 @@ def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
     assert float(ok["flight.speed"]) == 25.0 and ok["gust_amplitude_m_s"] == "1.5"
     with open(out / ok["history"]) as fh:
         hist = list(csv.DictReader(fh))
-    assert len(hist) == 40 and float(hist[-1]["t"]) == pytest.approx(1.0)  # 1 s of 25 ms steps
+    assert len(hist) == 20 and float(hist[-1]["t"]) == pytest.approx(1.0)  # 1 s of 50 ms steps
     assert max(float(h["load_factor"]) for h in hist) == pytest.approx(serial["max_load_factor"], rel=1e-8)  # %.9g
 
     # a crash mid-write leaves a cut row; another case's row is edited so that a re-run would show

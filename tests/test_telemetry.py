@@ -38,6 +38,9 @@ def _scenario(tmp_path, duration=DURATION):
     text = (scenarios_dir() / "hale_gust.toml").read_text()
     text, n = re.subn(r"(?m)^duration = .*$", f"duration = {duration}", text)
     assert n == 1
+    # 25 ms structural steps (the expected frame times below count them)
+    text, n = re.subn(r"(?m)^structure_dt = .*$", "structure_dt = 0.025", text)
+    assert n == 1
     text = re.sub(r'(?m)^output = .*$', "", text)
     path = tmp_path / "hale_gust_short.toml"
     path.write_text(text)

@@ -77,13 +77,16 @@ def gust():
     sc = load_scenario(scenarios_dir() / "hale_gust.toml")
     a = load_aircraft(sc.aircraft_path)
     runs = {}
-    # flexible; stiff (x 1e4) through the same unsteady strips (flexibility alone); rigid (JSBSim + the
+    # flexible (the wings' relative-motion inertia coupled, as flexflight run flies it); the same without it
+    # (mean axes); stiff (x 1e4) through the same unsteady strips (flexibility alone); rigid (JSBSim + the
     # quasi-steady gust increment: also no lift lag)
-    for key, flex, scale in (("flexible", True, 1.0), ("stiff wings (x1e4), same aerodynamics", True, 1e4),
-                             ("rigid (JSBSim, quasi-steady gust)", False, 1.0)):
+    for key, flex, scale, coupled in (("flexible", True, 1.0, True), ("flexible, mean axes", True, 1.0, False),
+                                      ("stiff wings (x1e4), same aerodynamics", True, 1e4, True),
+                                      ("rigid (JSBSim, quasi-steady gust)", False, 1.0, None)):
         # as flexflight run flies it: the symmetric gust computes one wing and mirrors it
         sim = FlightSimulation(a, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
-                               jsbsim_dt=sc.jsbsim_dt, stiffness_scale=scale, symmetric=is_symmetric(sc, a))
+                               jsbsim_dt=sc.jsbsim_dt, stiffness_scale=scale, symmetric=is_symmetric(sc, a),
+                               inertial_coupling=coupled)
         sim.trim(sc.speed)
         rec = []
         sim.run(sc.duration, on_output=rec.append)
@@ -92,6 +95,8 @@ def gust():
     for lab, rec in runs.items():
         t = np.array([r["t"] for r in rec])
         flex = lab == "flexible"
+        if lab == "flexible, mean axes":
+            ax[1, 1].plot(t, [r["tip"] for r in rec], "C0--", label="tip, mean axes")
         ax[0, 0].plot(t, np.degrees([r["alpha"] for r in rec]), label=lab)
         ax[0, 1].plot(t, [r["load_factor"] for r in rec], label=lab)
         ax[1, 0].plot(t, [r["altitude"] - sc.altitude for r in rec], label=lab)

@@ -232,9 +232,10 @@ def ibeam_moving_base_steps(repeat: int = 3, steps: int = 100, meshes=(10, 20, 4
 # --------------------------------------------------------------------------- 4. the main job
 
 
-def flight_simulation(sc, flexible: bool, symmetric: bool | None = None):
+def flight_simulation(sc, flexible: bool, symmetric: bool | None = None, inertial_coupling: bool | None = None):
     """The scenario's aircraft in JSBSim, trimmed at the scenario's speed (benchmarks time ``run`` only).
-    ``symmetric``: compute one wing and mirror it; default as ``flexflight run`` decides."""
+    ``symmetric``: compute one wing and mirror it; default as ``flexflight run`` decides;
+    ``inertial_coupling``: as FlightSimulation (default: the wings stepped with the body)."""
     from flexflight.flight.aircraft import load_aircraft
     from flexflight.flight.run import is_symmetric
     from flexflight.flight.simulation import FlightSimulation
@@ -242,7 +243,7 @@ def flight_simulation(sc, flexible: bool, symmetric: bool | None = None):
     a = load_aircraft(sc.aircraft_path)
     sym = is_symmetric(sc, a) if symmetric is None else symmetric
     sim = FlightSimulation(a, altitude=sc.altitude, gust=sc.gust, flexible=flexible, substeps=sc.substeps,
-                           jsbsim_dt=sc.jsbsim_dt, symmetric=sym)
+                           jsbsim_dt=sc.jsbsim_dt, symmetric=sym, inertial_coupling=inertial_coupling)
     sim.trim(sc.speed)
     return sim
 
@@ -256,16 +257,18 @@ def flight_real_time(repeat: int = 3, duration: float | None = None):
 
     sc = load_scenario(scenarios_dir() / "hale_gust.toml")
     rows = []
-    # as flexflight run flies it (symmetric: one wing computed), both wings computed, rigid
-    for flexible, symmetric in ((True, None), (True, False), (False, None)):
+    # as flexflight run flies it (symmetric: one wing computed), both wings computed, rigid, and the mean-axes
+    # approximation (no relative-motion inertia) as flexflight run would fly it otherwise
+    for flexible, symmetric, coupled in ((True, None, None), (True, False, None), (False, None, None),
+                                         (True, None, False)):
         rtf = []
         for _ in range(repeat):
-            sim = flight_simulation(sc, flexible, symmetric)
+            sim = flight_simulation(sc, flexible, symmetric, coupled)
             t0 = time.perf_counter()
             res = sim.run(sc.duration if duration is None else duration)
             rtf.append(res["sim_time_s"] / (time.perf_counter() - t0))
-        rows.append({"flexible": flexible, "symmetric": sim.symmetric, "real_time_factor": statistics.median(rtf),
-                     "runs": rtf})
+        rows.append({"flexible": flexible, "symmetric": sim.symmetric, "coupled": sim.inertial_coupling,
+                     "real_time_factor": statistics.median(rtf), "runs": rtf})
     return sc, rows
 
 
@@ -379,12 +382,14 @@ def run_suite(*, quick: bool = False, repeat: int | None = None, log=None) -> di
     say("real-time factor of scenarios/hale_gust.toml")
     sc, rows = flight_real_time(rep_long, duration=1.0 if quick else None)
     for r in rows:
-        kind = ("flexible" + ("" if r["symmetric"] else " both wings")) if r["flexible"] else "rigid"
+        kind = (("flexible" + ("" if r["symmetric"] else " both wings") + ("" if r["coupled"] else " mean axes"))
+                if r["flexible"] else "rigid")
         cases.append({"group": "flight", "case": f"hale_gust {kind}",
                       "sim_time_s": 1.0 if quick else sc.duration, "real_time_factor": r["real_time_factor"],
                       "runs": r["runs"]})
     ratios["flight/rigid_over_flexible_real_time_factor"] = rows[2]["real_time_factor"] / rows[0]["real_time_factor"]
     ratios["flight/one_over_two_wings_real_time_factor"] = rows[0]["real_time_factor"] / rows[1]["real_time_factor"]
+    ratios["flight/mean_axes_over_coupled_real_time_factor"] = rows[3]["real_time_factor"] / rows[0]["real_time_factor"]
 
     say("sweep throughput, 1 and 2 workers")
     rows = sweep_throughput(repeat=rep_long, cases=2 if quick else 4, duration=1.0 if quick else 2.0,
