@@ -8,7 +8,7 @@ import pytest
 from flexflight.flight import units
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody import MassModel, _absolute, _rigid_part, spatial_inertia
+from flexflight.flight.wingbody import MassModel, _absolute, _moving_with, _rigid_part, spatial_inertia
 from flexflight.paths import aircraft_file
 
 
@@ -60,9 +60,12 @@ def test_a_wing_moving_with_the_body_has_no_relative_momentum(aircraft):
     v6 = np.concatenate([np.einsum("nji,nj->ni", frames[fn], v_nodes),
                          np.einsum("nji,j->ni", frames[fn], s[3:])], axis=1)
     y[: beam.n_v] = v6.ravel()
-    p, hh, pos1, _ = w.node_momenta(y)
+    pos1, frames1 = w.shape(y)
     np.testing.assert_allclose(pos1, pos, atol=1e-12)
-    np.testing.assert_allclose(_absolute(w, p, hh, pos, ref), _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(_absolute(w, y, frames1, pos1, ref), _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
+    # the same momentum through the rigid-field helper the step's start uses
+    np.testing.assert_allclose(_moving_with(w, frames1, pos1, ref, s), _rigid_part(w, pos, ref) @ s, rtol=0,
+                               atol=1e-11)
 
 
 def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):

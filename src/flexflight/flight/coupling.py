@@ -490,16 +490,11 @@ class FlexibleWing:
         v6[:, :3] += np.einsum("nij,nj->ni", ct, dv)
         v6[:, 3:] += np.einsum("nij,j->ni", ct, domega)
 
-    def node_momenta(self, y):
-        """(p, h, positions, frames): the free nodes' absolute linear and angular momentum (nf, 3) from the
-        state (their lumped masses times {V; Ω}, turned to structural axes), and every node's position and
-        frame (structural axes) from the strains."""
+    def shape(self, y):
+        """(positions, frames) of every node in state ``y``, structural axes (from the strains)."""
         beam = self.beam
-        x = y[: beam.n_state]
-        frames, pos = beam.kinematics(x, beam.node_frame0[beam.root], self.root)
-        mom = np.einsum("nij,nj->ni", self.free_mass, x[: beam.n_v].reshape(-1, NS))
-        c = frames[beam.free_nodes]
-        return np.einsum("nij,nj->ni", c, mom[:, :3]), np.einsum("nij,nj->ni", c, mom[:, 3:]), pos, frames
+        frames, pos = beam.kinematics(y[: beam.n_state], beam.node_frame0[beam.root], self.root)
+        return pos, frames
 
     def trim_state(self, v_ref, wind, gravity, y0=None):
         """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""

@@ -51,6 +51,8 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from numba import njit
+
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
 from flexflight.rotations import cross, skew
@@ -145,15 +147,14 @@ class WingBodyStep:
         return np.concatenate(pos)
 
     def _momenta(self, ys):
-        """Per computed wing (p, h, positions, frames) of :meth:`FlexibleWing.node_momenta`; every wing
-        node's position; and the free nodes' absolute momentum Π about the reference point, the mirror
-        image included."""
-        parts = [w.node_momenta(y) for w, y in zip(self.wings, ys)]
+        """Per computed wing (None, None, positions, frames) of its state; every wing node's position; and
+        the free nodes' absolute momentum Π about the reference point, the mirror image included."""
+        parts = [(None, None, *w.shape(y)) for w, y in zip(self.wings, ys)]
         pi = np.zeros(6)
-        for w, (p, hh, pos, _) in zip(self.wings, parts):
-            pi += _absolute(w, p, hh, pos, self.ref)
+        for w, y, (_, _, pos, frames) in zip(self.wings, ys, parts):
+            pi += _absolute(w, y, frames, pos, self.ref)
         if self.mirrored:
-            pi += MIRROR6 @ _absolute(self.wings[0], *parts[0][:3], self.ref)
+            pi = pi + MIRROR6 @ _absolute(self.wings[0], ys[0], parts[0][3], parts[0][2], self.ref)
         return parts, self.positions([p[2] for p in parts]), pi
 
     def _rigid_momentum(self, parts, s):
@@ -372,39 +373,67 @@ class WingBodyStep:
         self._sens = (u_mats, np.linalg.inv(jac))
 
 
-def _absolute(wing, p, hh, pos, point):
-    """Π (6,): the absolute momentum of one wing's free nodes (linear; angular about ``point``) from their
-    node momenta ``p``, ``hh`` (nf, 3) and the node positions ``pos``, structural axes."""
-    rho = pos[wing.beam.free_nodes] - point
-    return np.concatenate([p.sum(axis=0), (cross(rho, p) + hh).sum(axis=0)])
+@njit(cache=True)
+def _momentum_kernel(v6, mass, frames, pos, free_nodes, point, out):
+    """out (6,) = Σ over the free nodes of (C M v, ρ x C M v[:3] + C M v[3:]): the lumped 6x6 masses ``mass``
+    (nf, 6, 6) times the local velocities ``v6`` (nf, 6), turned by the node frames ``frames`` (nn, 3, 3) to
+    structural axes, with their moment about ``point`` (ρ = pos - point)."""
+    for k in range(6):
+        out[k] = 0.0
+    lm = np.empty(6)
+    for j in range(free_nodes.shape[0]):
+        n = free_nodes[j]
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += mass[j, r, c] * v6[j, c]
+            lm[r] = acc
+        px = frames[n, 0, 0] * lm[0] + frames[n, 0, 1] * lm[1] + frames[n, 0, 2] * lm[2]
+        py = frames[n, 1, 0] * lm[0] + frames[n, 1, 1] * lm[1] + frames[n, 1, 2] * lm[2]
+        pz = frames[n, 2, 0] * lm[0] + frames[n, 2, 1] * lm[1] + frames[n, 2, 2] * lm[2]
+        hx = frames[n, 0, 0] * lm[3] + frames[n, 0, 1] * lm[4] + frames[n, 0, 2] * lm[5]
+        hy = frames[n, 1, 0] * lm[3] + frames[n, 1, 1] * lm[4] + frames[n, 1, 2] * lm[5]
+        hz = frames[n, 2, 0] * lm[3] + frames[n, 2, 1] * lm[4] + frames[n, 2, 2] * lm[5]
+        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
+        out[0] += px
+        out[1] += py
+        out[2] += pz
+        out[3] += ry * pz - rz * py + hx
+        out[4] += rz * px - rx * pz + hy
+        out[5] += rx * py - ry * px + hz
+
+
+def _momentum(wing, v, mass, frames, pos, point):
+    """(6,) of :func:`_momentum_kernel` for one wing: ``v`` its state (the free nodes' velocities first)
+    or their local velocities (nf, 6)."""
+    out = np.empty(6)
+    v6 = v if v.ndim == 2 else v[: wing.beam.n_v].reshape(-1, 6)
+    _momentum_kernel(np.ascontiguousarray(v6, dtype=float), mass, frames, pos, wing.beam.free_nodes,
+                     np.asarray(point, float), out)
+    return out
+
+
+def _absolute(wing, y, frames, pos, point):
+    """Π (6,): the absolute momentum of one wing's free nodes in state ``y`` (linear; angular about
+    ``point``), structural axes, their frames and positions ``frames``, ``pos``."""
+    return _momentum(wing, y, wing.free_mass, frames, pos, point)
 
 
 def _apparent_momentum(wing, dy, frames, pos, point):
     """The strips' apparent mass times the free nodes' velocity change ``dy`` (their local components),
     turned to structural axes (frames ``frames``): force and moment about ``point`` (6,)."""
-    beam = wing.beam
-    fn = beam.free_nodes
-    loc = np.einsum("nij,nj->ni", wing.free_added, dy[: beam.n_v].reshape(-1, 6))
-    c = frames[fn]
-    f = np.einsum("nij,nj->ni", c, loc[:, :3])
-    m = np.einsum("nij,nj->ni", c, loc[:, 3:])
-    return np.concatenate([f.sum(axis=0), (cross(pos[fn] - point, f) + m).sum(axis=0)])
+    return _momentum(wing, dy, wing.free_added, frames, pos, point)
 
 
 def _moving_with(wing, frames, pos, point, s):
     """Π of one wing's free nodes moving with the rigid-body velocity ``s`` = (v at ``point``, ω) in
     their current shape: their lumped masses times the rigid field in their frames."""
-    beam = wing.beam
-    fn = beam.free_nodes
-    rho = pos[fn] - point
-    c = frames[fn]
-    ct = np.swapaxes(c, 1, 2)
-    v6 = np.concatenate([np.einsum("nij,nj->ni", ct, s[:3] + cross(np.broadcast_to(s[3:], rho.shape), rho)),
+    fn = wing.beam.free_nodes
+    ct = np.swapaxes(frames[fn], 1, 2)
+    v6 = np.concatenate([np.einsum("nij,nj->ni", ct, s[:3] + cross(np.broadcast_to(s[3:], (len(fn), 3)),
+                                                                   pos[fn] - point)),
                          np.einsum("nij,j->ni", ct, s[3:])], axis=1)
-    mom = np.einsum("nij,nj->ni", wing.free_mass, v6)
-    p = np.einsum("nij,nj->ni", c, mom[:, :3])
-    hh = np.einsum("nij,nj->ni", c, mom[:, 3:])
-    return np.concatenate([p.sum(axis=0), (cross(rho, p) + hh).sum(axis=0)])
+    return _momentum(wing, v6, wing.free_mass, frames, pos, point)
 
 
 def _rigid_part(wing, pos, point):
