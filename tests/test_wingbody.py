@@ -38,10 +38,11 @@ def test_rest_inertia_does_not_depend_on_the_shape(aircraft):
     cpl, ref = sim.coupler, aircraft.reference_point
     rng = np.random.default_rng(2)
     pos = np.array([x for _, _, x in aircraft.wing_point_masses()])
+    off = np.cumsum([0] + [w.beam.n_nodes for w in cpl.wings])
     for k, w in enumerate(cpl.wings):  # the free nodes move, the roots stay on the body
-        pos[17 * k + w.beam.free_nodes] += rng.normal(scale=0.3, size=(len(w.beam.free_nodes), 3))
+        pos[off[k] + w.beam.free_nodes] += rng.normal(scale=0.3, size=(len(w.beam.free_nodes), 3))
     m_all = spatial_inertia(*cpl.mass.properties(pos), ref)
-    rest = m_all - sum(_rigid_part(w, pos[17 * k:17 * (k + 1)], ref) for k, w in enumerate(cpl.wings))
+    rest = m_all - sum(_rigid_part(w, pos[off[k]:off[k + 1]], ref) for k, w in enumerate(cpl.wings))
     np.testing.assert_allclose(rest, cpl.m0, rtol=0, atol=1e-10 * np.abs(cpl.m0).max())
 
 
@@ -80,6 +81,7 @@ def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):
     sim.jsb.fdm.run_ic()
     mass = aircraft.total_mass_properties()[0]
     rows = []
+    follow = [0.0]  # JSBSim's pitch rate after each step against the step's end (rad/s)
 
     def sample(_rec=None):
         p, h = sim.momentum()
@@ -87,6 +89,8 @@ def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):
         s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
         rel = np.linalg.norm(sim.coupler.momentum(s, st.cg_struct)[0] - mass * s[:3])
         rows.append((st.t, p, h, st.gravity_ned, st.latitude, rel))
+        if _rec is not None and sim.coupler.coupled:
+            follow[0] = max(follow[0], abs(s[4] - sim.coupler._s_end[4]))  # pitch (the plane of symmetry)
 
     sample()
     sim.run(duration, on_output=sample)
@@ -96,7 +100,7 @@ def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):
     om = units.EARTH_RATE * np.stack([np.cos(lat), 0 * lat, -np.sin(lat)], axis=1)  # NED components
     force = mass * g - 2.0 * np.cross(om, p)  # Earth-relative momentum: the weight and the Coriolis force
     impulse = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (force[1:] + force[:-1]) * np.diff(t)[:, None], axis=0)])
-    return p - p[0] - impulse, h - h[0], max(r[5] for r in rows)
+    return p - p[0] - impulse, h - h[0], max(r[5] for r in rows), follow[0]
 
 
 def test_free_fall_conserves_momentum(aircraft):
@@ -106,17 +110,21 @@ def test_free_fall_conserves_momentum(aircraft):
 
     Measured over 2 s, against the wings' 74 N s relative momentum:
     - momentum error 0.007 N s fore-aft, 0.025 N s vertical (3e-4), whatever JSBSim's step;
-    - pitch angular momentum drift 0.22 N m s at the shipped 25 ms structural step, 0.066 at 8.3 ms:
-      the step's own truncation error, which the bound below requires to fall.
+    - pitch angular momentum drift 0.126 N m s at a 25 ms structural step, 0.019 at 8.3 ms: the step's
+      own truncation error, second order (x 1/6.6 here, x 1/4.1 from 50 ms), which the bound requires;
+    - JSBSim's body follows each step's end: its pitch rate agrees to round-off (1e-10 rad/s; the
+      wrench is taken about the CG JSBSim has over the step, the new shape's: about the old one it was
+      2e-5 rad/s off every step).
     The mean-axes approximation, without the relative-motion inertia, misses 64 N s: the check fails
     without the coupling. Plane of symmetry only (north, down, pitch): the mirrored run keeps the wings
     in it while JSBSim's Coriolis force drifts the body east."""
-    err, dh, rel = _free_fall(aircraft, 0.025)
+    err, dh, rel, follow = _free_fall(aircraft, 0.025)
     assert rel > 60.0  # the wings swing hard
     assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel
+    assert follow < 1e-8
     h25 = np.abs(dh[:, 1]).max()
-    assert h25 < 0.5
-    _, dh8, _ = _free_fall(aircraft, 1 / 120)
-    assert np.abs(dh8[:, 1]).max() < 0.5 * h25
-    err_mean_axes, _, _ = _free_fall(aircraft, 0.025, coupled=False)
+    assert h25 < 0.3
+    _, dh8, _, _ = _free_fall(aircraft, 1 / 120)
+    assert np.abs(dh8[:, 1]).max() < 0.25 * h25  # second order: 1/9 for a third of the step
+    err_mean_axes, _, _, _ = _free_fall(aircraft, 0.025, coupled=False)
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel

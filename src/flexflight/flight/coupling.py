@@ -9,24 +9,25 @@ Every structural step (``substeps`` JSBSim steps):
    - the air density;
    - the wind, including JSBSim's own turbulence;
    - the position.
-2. **Advance each wing.** Each wing -- an :class:`~flexflight.aero.system.AeroelasticSystem`
-   whose root moves with the aircraft -- advances one implicit mid-point step, structure
-   and aerodynamics together. Its strips see the air velocity minus their own velocity,
-   plus our gust field evaluated at each strip's leading edge in earth axes (penetration
-   and spanwise shape included).
+2. **Advance the wings with the body.** Each wing -- an
+   :class:`~flexflight.aero.system.AeroelasticSystem` whose root moves with the aircraft --
+   advances one implicit mid-point step, structure and aerodynamics together, solved with the
+   body's velocity change (:mod:`flexflight.flight.wingbody`). Its strips see the air velocity
+   minus their own velocity, plus our gust field evaluated at each strip's leading edge in earth
+   axes (penetration and spanwise shape included).
 3. **Write back to JSBSim.**
    - *Point masses:* every wing node's point mass moves to its deformed position. JSBSim
      recomputes CG and inertia from them.
    - *External force and moment:* these carry three contributions.
-     - The flexible wing's aerodynamic loads, minus the quasi-steady loads of the same
-       wing undeformed in the same rigid motion. The latter is what JSBSim's rigid tables,
-       generated from that strip model, apply.
+     - The wings' air loads over the step, whole (JSBSim's tables leave the wings' share out).
+     - The wrench that makes JSBSim's rigid body follow the step: the inertial terms its
+       equations leave out, -Σ mᵢ(a_rel,i + 2ω × v_rel,i), their moment, J̇ω and the relative
+       angular momentum.
      - The gust increment on the rigid tail surfaces: JSBSim knows nothing of our gust.
-     - The inertial terms JSBSim's rigid-body equations leave out,
-       -Σ mᵢ(a_rel,i + 2ω × v_rel,i) and -Σ rᵢ × mᵢ(a_rel,i + 2ω × v_rel,i). These contain
-       the J̇ω and relative-angular-momentum terms.
 
-The coupling is explicit: JSBSim's next steps see the loads of the last structural step.
+With ``inertial_coupling=False`` (the mean-axes approximation) the wings step alone, driven by
+JSBSim's extrapolated motion, and the correction is the flexible wing's aerodynamic loads minus the
+undeformed wing's, which JSBSim's tables apply, one structural step late.
 """
 
 from __future__ import annotations

@@ -203,7 +203,8 @@ class FlightSimulation:
         """Level flight at ``speed``: angle of attack, elevator and throttle with udot = wdot = qdot = 0.
 
         Flexible trim puts the wings in their static aeroelastic equilibrium at each trial (their
-        flexible-minus-rigid loads and deformed masses go to JSBSim); rigid trim does not. Engines'
+        air loads, whole when the wings are coupled, flexible minus rigid otherwise, and their deformed
+        masses go to JSBSim); rigid trim does not. Engines'
         propellers are at their steady state for each trial's throttle and airspeed
         (:meth:`JSBSimModel.settle_propellers`), so the trimmed thrust is the steady one and the
         propellers hold their speed when the run starts.
@@ -239,6 +240,7 @@ class FlightSimulation:
             # rigid trim of a flexible aircraft: its wings (and fuselage) start at rest in that state
             self.jsb.set(WING_AERO_SCALE, 0.0 if self.inertial_coupling else 1.0)
             self._apply_static_wings(speed, alpha, {"elevator": elev}, ys)
+            self.jsb.fdm.run_ic()  # JSBSim's accelerations with the wings' loads (the first step starts from them)
         self.controls = {"elevator": float(elev)}
         self.throttle = float(thr)
         tip = 0.0
@@ -333,14 +335,14 @@ class FlightSimulation:
                     w.system.controls = surface_controls(ctrl)
                 s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
-                v_end, w_end, cg_n, its = self.coupler.step(t, self.dt, s_n, sdot, wind, gravity)
+                v_end, w_end, cg_w, its = self.coupler.step(t, self.dt, s_n, sdot, wind, gravity)
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
-                    # the wings' relative-motion inertia, about cg_n: a force at the reference point plus a
+                    # the wings' relative-motion inertia, about the CG: a force at the reference point plus a
                     # couple; and their aerodynamic correction, solved with it
-                    wrench = self.coupler.wrench
+                    wrench = self.coupler.wrench  # about the CG JSBSim has over the step (the new shape's)
                     force += wrench[:3] + self.coupler.aero[:3]
-                    moment += (wrench[3:] + np.cross(cg_n - self.aircraft.reference_point, wrench[:3])
+                    moment += (wrench[3:] + np.cross(cg_w - self.aircraft.reference_point, wrench[:3])
                                + self.coupler.aero[3:])
             for k_w, w in enumerate(self.wings):
                 if k_w == 1 and self.symmetric:

@@ -35,13 +35,13 @@ the aircraft together, and JSBSim is then handed the wrench W that makes its own
   the wings following as y - U dΔs, comes from six finite differences of the balance. Per iteration:
   a wing update at fixed Δs, then Δs from the balance there (block Gauss-Seidel-Newton).
 
-**To JSBSim.** The wrench about the CG that makes JSBSim's equations (Newton at its CG with the
-wings' new point masses, Euler with their inertia) take the body to sⁿ + Δs. The wings' air loads
-go with it, as computed, while JSBSim's tables' rigid wings are taken out at every JSBSim step at its
-own state (:meth:`~flexflight.flight.simulation.FlightSimulation.run`). Total linear and angular
-momentum then change by the external impulse alone (tests/test_flight.py: free fall). JSBSim has to
-integrate the body's velocity with rectangular Euler for this: a multistep method would carry the
-previous step's wrench into the next.
+**To JSBSim.** The wrench about the new shape's CG that makes JSBSim's equations (Newton at its CG
+with the wings' new point masses, Euler with their inertia: JSBSim integrates the step with them)
+take the body to sⁿ + Δs. The wings' air loads go with it whole: JSBSim's tables leave the wings'
+share out (``flexflight/wing-aero-scale`` = 0). Total linear and angular momentum then change by the
+external impulse alone (tests/test_wingbody.py: free fall). JSBSim has to integrate the body's
+velocity with rectangular Euler for this: a multistep method would carry the previous step's
+wrench into the next.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ _S = np.diag([1.0, -1.0, 1.0])
 #: the reflection y -> -y of a (force or linear momentum; moment or angular momentum) pair
 MIRROR6 = np.block([[_S, np.zeros((3, 3))], [np.zeros((3, 3)), -_S]])
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
+_IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
 
 
 class MassModel:
@@ -222,12 +223,14 @@ class WingBodyStep:
         self.last_iterations = it
         for w, y in zip(wings, x_new):
             w.y = y
+        cg = c.cg
         if self.coupled:
             self.wrench = self._wrench(c, body, ds)
             self.aero = body.aero
             self._s_end = c.s_a + ds
+            cg = body.cg_end  # JSBSim's CG over the step: the wrench is about it
         s_mid = c.s_a + 0.5 * ds
-        return s_mid[:3], s_mid[3:], c.cg, it
+        return s_mid[:3], s_mid[3:], cg, it
 
     def _start(self, t, h, s_n, sdot_jsb, wind, gravity):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench and the
@@ -236,6 +239,8 @@ class WingBodyStep:
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
             s_n, sdot = _SYM @ s_n, _SYM @ sdot
+            c.gravity = c.gravity * _IN_PLANE
+            c.wind = c.wind * _IN_PLANE
         c.s_n = s_n
         parts, pos_n, c.pi_n = self._momenta([w.y for w in self.wings])
         c.mass, c.cg, c.j_n = self.mass.properties(pos_n)
@@ -318,25 +323,35 @@ class WingBodyStep:
             aero += np.concatenate(a) - _apparent_momentum(w, y1 - y0, part[3], part[2], self.ref) / h
         if self.mirrored:
             aero += MIRROR6 @ aero
-        dg = c.mass * (g_mid - c.gravity)  # the weight turned to the mid-point attitude, at the CG
-        weight = np.concatenate([dg, cross(c.cg - self.ref, dg)])
+        # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's
+        # (f_fixed holds m g_n at cg_n)
+        mass, cg_end, j_end = self.mass.properties(pos_end)
+        cg_mid = 0.5 * (c.cg + cg_end)
+        w_g = c.mass * g_mid
+        dg = w_g - c.mass * c.gravity
+        weight = np.concatenate([dg, cross(c.cg - self.ref, dg) + cross(cg_mid - c.cg, w_g)])
         b = t_end - c.t_n + h * turn - h * (c.f_fixed + aero + weight)
-        return SimpleNamespace(b=b, aero=aero, pos_end=pos_end, weight=weight)
+        return SimpleNamespace(b=b, aero=aero, pos_end=pos_end, weight=weight, cg_end=cg_end, j_end=j_end,
+                               w_g=w_g, cg_mid=cg_mid)
 
     def _wrench(self, c, body, ds):
-        """The wrench about the CG (force; moment) that takes JSBSim's body to the step's end: its CG
-        velocity is the rigid field at the new shape's CG, its inertia the new shape's."""
+        """The wrench about the new shape's CG (force; moment) that takes JSBSim's body to the step's end:
+        JSBSim integrates the step with the wings' new point masses, so about their CG, with their inertia;
+        its CG velocity is the rigid field there."""
         h = c.h
-        mass, cg_end, j_end = self.mass.properties(body.pos_end)
+        mass, cg_end, j_end = c.mass, body.cg_end, body.j_end
         s_end = c.s_a + ds
         v_end = s_end[:3] + cross(s_end[3:], cg_end - self.ref)
         w_n, w_end = c.s_n[3:], s_end[3:]
         v_mid, w_mid = 0.5 * (c.s_n[:3] + v_end), 0.5 * (w_n + w_end)
         need = np.concatenate([mass * ((v_end - c.s_n[:3]) / h + cross(w_mid, v_mid)),
                                j_end @ (w_end - w_n) / h + cross(w_mid, j_end @ w_mid)])
-        given = c.f_fixed + body.aero + body.weight  # about the reference point
-        given = np.concatenate([given[:3], given[3:] + cross(self.ref - c.cg, given[:3])])  # about the CG
-        return need - given
+        # the other loads over the step about the reference point; about the new CG, less the weight (which
+        # JSBSim applies at its CG: no moment there)
+        given = c.f_fixed + body.aero + body.weight
+        other_f = given[:3] - body.w_g
+        other_m = given[3:] - cross(body.cg_mid - self.ref, body.w_g)
+        return need - np.concatenate([given[:3], other_m + cross(self.ref - cg_end, other_f)])
 
     def _refresh(self, c, jacs, rs, yms, x_new, ds, body):
         """New iteration matrices; with the coupling, the wings' sensitivity to the body's velocity
