@@ -130,6 +130,7 @@ def run_scenario(sc: Scenario, *, out: str | None = None, flexible: bool | None 
         "aircraft": aircraft.name,
         "flexible": flex,
         "symmetric": sim.symmetric,
+        "inertial_coupling": sim.inertial_coupling,
         "trim": {"speed_m_s": trim.speed, "altitude_m": trim.altitude, "alpha_deg": float(np.degrees(trim.alpha)),
                  "elevator_deg": float(np.degrees(trim.elevator)), "throttle": trim.throttle,
                  "flexible": trim.flexible, "tip_displacement_m": trim.tip_displacement,
