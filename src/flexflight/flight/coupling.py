@@ -480,16 +480,18 @@ class FlexibleWing:
         """Drive the root with velocity ``v_root`` and the body rates (structural axes), held over a step."""
         self._drive(v_root + cross(omega, self.ref - self.root), omega, wind, gravity)
 
-    def shift_velocity(self, dv_ref, domega, frames, pos):
-        """Add the rigid-body velocity field (dv_ref at the reference point, domega) to every free node's
-        velocities (local components; ``frames`` and ``pos`` of the current shape)."""
+    def shifted_velocity(self, y, dv_ref, domega, frames, pos):
+        """State ``y`` with the rigid-body velocity field (dv_ref at the reference point, domega) added to
+        every free node's velocities (local components; ``frames`` and ``pos`` of its shape): a copy."""
         beam = self.beam
         fn = beam.free_nodes
         dv = dv_ref + cross(np.broadcast_to(domega, (len(fn), 3)), pos[fn] - self.ref)
-        v6 = self.y[: beam.n_v].reshape(-1, NS)
+        y = np.array(y, float)
+        v6 = y[: beam.n_v].reshape(-1, NS)
         ct = np.swapaxes(frames[fn], 1, 2)
         v6[:, :3] += np.einsum("nij,nj->ni", ct, dv)
         v6[:, 3:] += np.einsum("nij,j->ni", ct, domega)
+        return y
 
     def shape(self, y):
         """(positions, frames) of every node in state ``y``, structural axes (from the strains)."""

@@ -242,7 +242,8 @@ class WingBodyStep:
             c.gravity = c.gravity * _IN_PLANE
             c.wind = c.wind * _IN_PLANE
         c.s_n = s_n
-        parts, pos_n, c.pi_n = self._momenta([w.y for w in self.wings])
+        c.y_n = [w.y.copy() for w in self.wings]
+        parts, pos_n, c.pi_n = self._momenta(c.y_n)
         c.mass, c.cg, c.j_n = self.mass.properties(pos_n)
         c.s_a = self._to_ref(s_n, c.cg)
         if self.coupled and self._s_end is not None:
@@ -250,11 +251,11 @@ class WingBodyStep:
             # tail, a flexible fuselage's reaction) acted on its rigid body, wings included. The wings take
             # that change rigidly, so they stay on the body and the momentum it took stays theirs too
             ds_j = c.s_a - self._s_end
-            for w, part in zip(self.wings, parts):
-                w.shift_velocity(ds_j[:3], ds_j[3:], part[3], part[2])
+            # (on copies: the wings' states change only when the step converges)
+            c.y_n = [w.shifted_velocity(y, ds_j[:3], ds_j[3:], part[3], part[2])
+                     for w, y, part in zip(self.wings, c.y_n, parts)]
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
             c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
-        c.y_n = [w.y.copy() for w in self.wings]
         # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
         sdot_a = np.concatenate([sdot[:3] + cross(sdot[3:], self.ref - c.cg), sdot[3:]])
         c.ds0 = h * sdot_a
