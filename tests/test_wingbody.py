@@ -128,3 +128,23 @@ def test_free_fall_conserves_momentum(aircraft):
     assert np.abs(dh8[:, 1]).max() < 0.25 * h25  # second order: 1/9 for a third of the step
     err_mean_axes, _, _, _ = _free_fall(aircraft, 0.025, coupled=False)
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
+
+
+def test_two_wings_roll_with_the_body(aircraft):
+    """Both wings computed, an aileron step: the light roll channel of the body less its wings (4.7 kg m²
+    against 2000 kg m² with them) stays stable and the aircraft rolls. (Before the wings' share of
+    JSBSim's tables was switched off, their roll damping taken out one JSBSim step late made this run
+    diverge within 0.2 s, the roll rate x(-16) every step.) Newton converges in at most 5 iterations."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
+    assert sim.inertial_coupling and not sim.symmetric
+    sim.trim(25.0)
+    recs = []
+    sim.run(2.0, on_output=recs.append, control_input=lambda t: {"aileron": np.radians(5.0) if t >= 0.5 else 0.0})
+    t = np.array([r["t"] for r in recs])
+    phi = np.array([r["phi"] for r in recs])
+    assert np.all(np.isfinite(phi)) and np.abs(phi).max() > 0.05  # it banks (0.099 rad, then the yaw takes over)
+    assert max(r["iterations"] for r in recs) <= 5
+    # smooth: the roll rate changes sign at most a few times after the input, not every step (the
+    # instability's signature)
+    rate = np.diff(phi[t > 0.6])
+    assert np.count_nonzero(np.diff(np.sign(rate))) <= 3
