@@ -173,18 +173,24 @@ class Aircraft:
     def total_mass_properties(self, wing_positions=None):
         """Mass, CG and inertia about the CG of the whole aircraft (structural axes), its wing nodes
         undeformed or at ``wing_positions`` (n, 3) (the order of :meth:`wing_point_masses`)."""
-        m0, c0, j0 = self.rigid_mass_properties()
         pts = self.wing_point_masses()
-        if wing_positions is not None:
-            pts = [(n, m, np.asarray(x, float)) for (n, m, _), x in zip(pts, wing_positions, strict=True)]
-        mass = m0 + sum(m for _, m, _ in pts)
-        cg = (m0 * c0 + sum(m * x for _, m, x in pts)) / mass
-        r0 = c0 - cg
-        inertia = j0 + m0 * (r0 @ r0 * np.eye(3) - np.outer(r0, r0))
-        for _, m, x in pts:
-            r = x - cg
-            inertia += m * (r @ r * np.eye(3) - np.outer(r, r))
-        return mass, cg, inertia
+        masses = np.array([m for _, m, _ in pts])
+        positions = np.array([x for _, _, x in pts]) if wing_positions is None else np.asarray(wing_positions, float)
+        if positions.shape != (len(pts), 3):
+            raise ValueError(f"wing_positions: {len(pts)} positions expected, got shape {positions.shape}")
+        return with_point_masses(*self.rigid_mass_properties(), masses, positions)
+
+
+def with_point_masses(m0, c0, j0, masses, positions):
+    """(mass, CG, inertia about the CG) of a body (mass ``m0``, CG ``c0``, inertia ``j0`` about it) with
+    point masses ``masses`` (n,) at ``positions`` (n, 3)."""
+    mass = m0 + masses.sum()
+    cg = (m0 * c0 + masses @ positions) / mass
+    r0 = c0 - cg
+    r = positions - cg
+    inertia = (j0 + m0 * (r0 @ r0 * np.eye(3) - np.outer(r0, r0))
+               + (masses @ np.einsum("ni,ni->n", r, r)) * np.eye(3) - np.einsum("n,ni,nj->ij", masses, r, r))
+    return mass, cg, inertia
 
 
 #: the flap of a mirrored half is the control of the same name with this suffix (see surface_controls)

@@ -469,16 +469,13 @@ class FlexibleWing:
         self.y = None
         self.controls = {}
 
-    def _drive(self, v_ref, omega, wind, gravity):
-        beam = self.beam
-        v_root = v_ref + np.cross(omega, self.root - self.ref)
-        beam.root_override = (self.root.copy(), beam.node_frame0[beam.root].copy(), v_root, omega.copy())
-        beam.gravity = gravity
-        self.system.wind = wind
-
     def drive_root(self, v_root, omega, wind, gravity):
         """Drive the root with velocity ``v_root`` and the body rates (structural axes), held over a step."""
-        self._drive(v_root + cross(omega, self.ref - self.root), omega, wind, gravity)
+        beam = self.beam
+        beam.root_override = (self.root.copy(), beam.node_frame0[beam.root].copy(), np.array(v_root, float),
+                              np.array(omega, float))
+        beam.gravity = gravity
+        self.system.wind = wind
 
     def shifted_velocity(self, y, dv_ref, domega, frames, pos):
         """State ``y`` with the rigid-body velocity field (dv_ref at the reference point, domega) added to
@@ -501,7 +498,7 @@ class FlexibleWing:
 
     def trim_state(self, v_ref, wind, gravity, y0=None):
         """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""
-        self._drive(np.zeros(3), np.zeros(3), wind - v_ref, gravity)
+        self.drive_root(np.zeros(3), np.zeros(3), wind - v_ref, gravity)
         gust, self.system.gust = self.system.gust, None  # trim in undisturbed air
         try:
             eq = equilibrium(self.system, y0=y0)
@@ -512,7 +509,7 @@ class FlexibleWing:
         vn = np.einsum("nji,j->ni", frames, v_ref)  # uniform translation at v_ref, local components
         fn = self.beam.free_nodes
         y[: self.beam.n_v] = np.concatenate([vn[fn], np.zeros((len(fn), 3))], axis=1).ravel()
-        self._drive(v_ref, np.zeros(3), wind, gravity)
+        self.drive_root(v_ref, np.zeros(3), wind, gravity)  # no rates: the root moves with the reference point
         self.y = y
         return eq.y
 

@@ -55,6 +55,7 @@ from numba import njit
 
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
+from flexflight.flight.aircraft import with_point_masses
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -66,7 +67,7 @@ _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetr
 
 class MassModel:
     """Mass, CG and inertia about the CG (structural axes) of the aircraft with its wing nodes at given
-    positions, vectorised: :meth:`Aircraft.total_mass_properties`, the rigid parts computed once."""
+    positions: :meth:`Aircraft.total_mass_properties` with the rigid parts computed once."""
 
     def __init__(self, aircraft):
         self.m0, self.c0, self.j0 = aircraft.rigid_mass_properties()
@@ -75,14 +76,7 @@ class MassModel:
     def properties(self, positions):
         """(mass, CG, inertia about the CG) with the wing nodes at ``positions`` (n, 3), in the order of
         :meth:`Aircraft.wing_point_masses`."""
-        mw = self.masses
-        mass = self.m0 + mw.sum()
-        cg = (self.m0 * self.c0 + mw @ positions) / mass
-        r0 = self.c0 - cg
-        r = positions - cg
-        inertia = (self.j0 + self.m0 * (r0 @ r0 * np.eye(3) - np.outer(r0, r0))
-                   + (mw @ np.einsum("ni,ni->n", r, r)) * np.eye(3) - np.einsum("n,ni,nj->ij", mw, r, r))
-        return mass, cg, inertia
+        return with_point_masses(self.m0, self.c0, self.j0, self.masses, positions)
 
 
 def spatial_inertia(mass, cg, inertia, point):
@@ -148,24 +142,24 @@ class WingBodyStep:
         return np.concatenate(pos)
 
     def _momenta(self, ys):
-        """Per computed wing (None, None, positions, frames) of its state; every wing node's position; and
-        the free nodes' absolute momentum Π about the reference point, the mirror image included."""
-        parts = [(None, None, *w.shape(y)) for w, y in zip(self.wings, ys)]
+        """Per computed wing (positions, frames) of its state; every wing node's position; and the free
+        nodes' absolute momentum Π about the reference point, the mirror image included."""
+        parts = [w.shape(y) for w, y in zip(self.wings, ys)]
         pi = np.zeros(6)
-        for w, y, (_, _, pos, frames) in zip(self.wings, ys, parts):
+        for w, y, (pos, frames) in zip(self.wings, ys, parts):
             pi += _absolute(w, y, frames, pos, self.ref)
-        if self.mirrored:
-            pi = pi + MIRROR6 @ _absolute(self.wings[0], ys[0], parts[0][3], parts[0][2], self.ref)
-        return parts, self.positions([p[2] for p in parts]), pi
+        if self.mirrored:  # one computed wing: the mirror image's is Π's reflection
+            pi = pi + MIRROR6 @ pi
+        return parts, self.positions([p[0] for p in parts]), pi
 
     def _rigid_momentum(self, parts, s):
         """The free nodes' momentum about the reference point if they moved with the rigid body at ``s``
         (point masses and rotary inertia in the current shape), the mirror image included."""
         out = np.zeros(6)
-        for k, (w, part) in enumerate(zip(self.wings, parts)):
-            part_s = _moving_with(w, part[3], part[2], self.ref, s)
-            out += part_s + (MIRROR6 @ _moving_with(w, part[3], part[2], self.ref, MIRROR6 @ s)
-                             if self.mirrored and k == 0 else 0.0)
+        for k, (w, (pos, frames)) in enumerate(zip(self.wings, parts)):
+            out += _moving_with(w, frames, pos, self.ref, s)
+            if self.mirrored and k == 0:  # the mirror image moving with s: the reflection of this one with S s
+                out += MIRROR6 @ _moving_with(w, frames, pos, self.ref, MIRROR6 @ s)
         return out
 
     def _to_ref(self, s_cg, cg):
@@ -252,8 +246,8 @@ class WingBodyStep:
             # that change rigidly, so they stay on the body and the momentum it took stays theirs too
             ds_j = c.s_a - self._s_end
             # (on copies: the wings' states change only when the step converges)
-            c.y_n = [w.shifted_velocity(y, ds_j[:3], ds_j[3:], part[3], part[2])
-                     for w, y, part in zip(self.wings, c.y_n, parts)]
+            c.y_n = [w.shifted_velocity(y, ds_j[:3], ds_j[3:], frames, pos)
+                     for w, y, (pos, frames) in zip(self.wings, c.y_n, parts)]
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
             c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
         # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
@@ -320,13 +314,13 @@ class WingBodyStep:
         if air is None:
             air = [w.air_loads(0.5 * (y0 + y1), c.tm, c.wind) for w, y0, y1 in zip(self.wings, c.y_n, x_new)]
         aero = np.zeros(6)
-        for w, a, y0, y1, part in zip(self.wings, air, c.y_n, x_new, parts):
-            aero += np.concatenate(a) - _apparent_momentum(w, y1 - y0, part[3], part[2], self.ref) / h
+        for w, a, y0, y1, (pos, frames) in zip(self.wings, air, c.y_n, x_new, parts):
+            aero += np.concatenate(a) - _apparent_momentum(w, y1 - y0, frames, pos, self.ref) / h
         if self.mirrored:
             aero += MIRROR6 @ aero
         # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's
         # (f_fixed holds m g_n at cg_n)
-        mass, cg_end, j_end = self.mass.properties(pos_end)
+        _, cg_end, j_end = self.mass.properties(pos_end)
         cg_mid = 0.5 * (c.cg + cg_end)
         w_g = c.mass * g_mid
         dg = w_g - c.mass * c.gravity
