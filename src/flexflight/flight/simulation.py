@@ -310,11 +310,8 @@ class FlightSimulation:
             if coupled and k:
                 self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
             st = self.jsb.state()
-            # the wing steps over [t, t + dt] driven by the body motion at the step's mid-point: JSBSim's
-            # velocities extrapolated half a step with its current rates
-            ahead = 0.5 * self.dt
-            v_ref, omega, wind, gravity = st.struct_kinematics(self.aircraft.reference_point, ahead=ahead)
-            v_end, w_end = v_ref, omega
+            ahead = 0.5 * self.dt  # the step's mid-point
+            _, _, wind, gravity = st.struct_kinematics(self.aircraft.reference_point)
             ctrl = dict(self.controls)
             if control_input is not None:
                 for name, dv in control_input(t).items():
@@ -327,12 +324,13 @@ class FlightSimulation:
             positions, wing_out = [], []
             if self.symmetric and (ctrl.get("aileron", 0.0) != 0.0 or ctrl.get("rudder", 0.0) != 0.0):
                 raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
+            controls = surface_controls(ctrl)
             if self.wings:
-                # the computed wings over [t, t + dt], with the body's recoil when the inertia is coupled;
-                # driven at the step's mid-point, s_n + ds/2
-                self._pose_gust(st, 0.5 * self.dt)  # the step is evaluated at its mid-point
+                # the computed wings over [t, t + dt], with the body when the inertia is coupled (else driven by
+                # JSBSim's motion extrapolated to the step's mid-point)
+                self._pose_gust(st, ahead)  # the step is evaluated at its mid-point
                 for w in self.wings:
-                    w.system.controls = surface_controls(ctrl)
+                    w.system.controls = controls
                 s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(t, self.dt, s_n, sdot, wind, gravity)
@@ -360,7 +358,6 @@ class FlightSimulation:
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
-            controls = surface_controls(ctrl)
             # the tail's corrections at every JSBSim step, at its mid-point: the flexible fuselage steps with
             # JSBSim (its modes coupled with the body are fast), the rigid tail's correction follows it; a
             # rigid aircraft's gust increment once per step (JSBSim runs alone between)
