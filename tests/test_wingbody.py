@@ -8,7 +8,7 @@ import pytest
 from flexflight.flight import units
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody import MassModel, _absolute, _moving_with, _rigid_part, spatial_inertia
+from flexflight.flight.wingbody import MassModel, _moving_with, _rigid_part, spatial_inertia
 from flexflight.paths import aircraft_file
 
 
@@ -63,7 +63,9 @@ def test_a_wing_moving_with_the_body_has_no_relative_momentum(aircraft):
     y[: beam.n_v] = v6.ravel()
     pos1, frames1 = w.shape(y)
     np.testing.assert_allclose(pos1, pos, atol=1e-12)
-    np.testing.assert_allclose(_absolute(w, y, frames1, pos1, ref), _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
+    # the step's Π (the other wing at rest)
+    _, terms = sim.coupler._terms([y, np.zeros_like(y)])
+    np.testing.assert_allclose(terms[:6], _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
     # the same momentum through the rigid-field helper the step's start uses
     np.testing.assert_allclose(_moving_with(w, frames1, pos1, ref, s), _rigid_part(w, pos, ref) @ s, rtol=0,
                                atol=1e-11)

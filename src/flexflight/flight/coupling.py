@@ -40,14 +40,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from flexflight.aero.strip import StripAero, resultant
-from flexflight.aero.system import AeroelasticSystem
+from flexflight.aero.system import AeroelasticSystem, _wing_frames
 from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.beams.tree import NS
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
-from flexflight.rotations import cross
+from flexflight.rotations import _SERIES, cross
 
 
 class EarthGust:
@@ -424,7 +424,7 @@ def mirror_outputs(out: dict) -> dict:
     S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3)."""
     axial = -_S
     return {**out, "positions": out["positions"] @ _S, "frames": _S @ out["frames"] @ np.diag([1.0, 1.0, -1.0]),
-            "aero": (_S @ out["aero"][0], axial @ out["aero"][1]),
+            "aero": None if out["aero"] is None else (_S @ out["aero"][0], axial @ out["aero"][1]),
             "air": (_S @ out["air"][0], axial @ out["air"][1]), "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
             "root_bending": axial @ out["root_bending"], "lift": out["lift"] @ _S, "mirrored": True}
 
@@ -466,6 +466,8 @@ class FlexibleWing:
         slot = self.beam.node_slot[st.nodes]
         for k in np.nonzero(slot >= 0)[0]:
             self.free_added[slot[k]] = st.added_mass[k]
+        self._root_frame = np.ascontiguousarray(self.beam.node_frame0[self.beam.root], dtype=float).reshape(1, 3, 3)
+        self._root_pos = np.asarray(self.root, float).reshape(1, 3).copy()
         self.y = None
         self.controls = {}
 
@@ -491,10 +493,16 @@ class FlexibleWing:
         return y
 
     def shape(self, y):
-        """(positions, frames) of every node in state ``y``, structural axes (from the strains)."""
-        beam = self.beam
-        frames, pos = beam.kinematics(y[: beam.n_state], beam.node_frame0[beam.root], self.root)
-        return pos, frames
+        """(positions, frames) of every node in state ``y``, structural axes (from the strains; one compiled
+        pass, :func:`~flexflight.aero.system._wing_frames`)."""
+        beam, st = self.beam, self.system.strip
+        y = np.ascontiguousarray(y, dtype=float)
+        frames = np.empty((1, beam.n_nodes, 3, 3))
+        pos = np.empty((1, beam.n_nodes, 3))
+        _wing_frames(y, beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
+                     beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem, self._root_frame,
+                     self._root_pos, _SERIES, st.nodes, st.r_le, frames, pos, np.empty((st.na, 3)))
+        return pos[0], frames[0]
 
     def trim_state(self, v_ref, wind, gravity, y0=None):
         """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""
@@ -513,53 +521,40 @@ class FlexibleWing:
         self.y = y
         return eq.y
 
-    def _air_loads(self, y, t, wind):
-        """(frames, positions, strip loads, strip forces, force, moment about the reference point) of the
-        flexible wing's air loads in state ``y`` at time ``t``, structural axes (the gust field as posed)."""
-        beam, st, sysm = self.beam, self.system.strip, self.system
-        x, z = sysm.split(y)
-        frames, pos = beam.kinematics(x, beam.node_frame0[beam.root], self.root)
-        vn, _ = beam._split(x)
-        vn[beam.root] = beam.root_velocity(t)[0]
-        a_loc, g_loc, _ = st.local_flow(frames[st.nodes], pos[st.nodes], wind, sysm.gust, t)
-        loads, _ = st.evaluate(vn[st.nodes], a_loc, g_loc, z, sysm.controls)
-        return (frames, pos, loads, *resultant(frames[st.nodes], pos[st.nodes], loads, self.ref))
-
-    def air_loads(self, y, t, wind):
-        """Force and moment about the reference point of the flexible wing's air loads in state ``y``."""
-        return self._air_loads(y, t, wind)[4:]
-
-    def last_air_loads(self):
-        """Force and moment about the reference point of the air loads of the last right-hand side the
-        wing's system evaluated (its state, time and drive)."""
-        return resultant(*self.system.last_strip_loads, self.ref)[1:]
-
     def rigid_loads(self, v_ref_tables, omega, wind):
         """Force and moment about the reference point of the undeformed wing's quasi-steady air loads in the
         rigid motion (v_ref_tables, omega): what JSBSim's tables apply for it."""
         return self._rigid.loads(v_ref_tables, omega, wind, self.system.controls)
 
-    def outputs(self, t, v_ref, omega, wind, v_ref_tables=None):
+    def outputs(self, t, v_ref, omega, wind, v_ref_tables=None, *, correction: bool = True):
         """Deformed node positions, and the aerodynamic correction force and moment about the reference
         point (structural axes): flexible minus rigid aerodynamics.
 
         ``v_ref_tables``: the reference point's velocity as JSBSim's tables take it (CG velocity
-        plus omega x (ref - undeformed CG)); the rigid loads subtracted are evaluated with it."""
+        plus omega x (ref - undeformed CG)); the rigid loads subtracted are evaluated with it.
+        ``correction=False``: no correction (``"aero"`` None; the inertially coupled exchange gives
+        JSBSim the air loads whole)."""
         beam, sysm = self.beam, self.system
-        x = sysm.split(self.y)[0]
-        frames, pos, loads, f, force, moment = self._air_loads(self.y, t, wind)
-        fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
-        aero_corr = (force - fr, moment - mr)
+        sysm.wind = wind
+        sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
+        sf, sp_, loads = sysm.last_strip_loads
+        f, force, moment = resultant(sf, sp_, loads, self.ref)
+        pos, frames = self.shape(self.y)
+        aero_corr = None
+        if correction:
+            fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
+            aero_corr = (force - fr, moment - mr)
         tip = pos[self._tip]
         tip_disp = tip - self._tip0
         # the moment the wing puts on its root (its root node's balance, rotated to structural axes);
         # its bending part is the component normal to the root's span axis
+        x = self.y[: sysm.n_s]
         c0 = frames[beam.root]
         m_root = c0 @ sysm.root_balance(x, t, loads)[3:]
         span = c0[:, 0]
         root_m = m_root - (m_root @ span) * span
         bending = np.concatenate([[np.linalg.norm(root_m)],
                                   np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
-        return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip, "tip_displacement": tip_disp,
-                "root_bending": root_m, "lift": f, "max_bending_moment": float(bending.max()),
-                "max_bending_element": int(bending.argmax()) - 1}  # -1: the root
+        return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
+                "tip_displacement": tip_disp, "root_bending": root_m, "lift": f,
+                "max_bending_moment": float(bending.max()), "max_bending_element": int(bending.argmax()) - 1}  # -1: the root

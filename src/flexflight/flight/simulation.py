@@ -325,6 +325,11 @@ class FlightSimulation:
             if self.symmetric and (ctrl.get("aileron", 0.0) != 0.0 or ctrl.get("rudder", 0.0) != 0.0):
                 raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
             controls = surface_controls(ctrl)
+            fus = self.fuselage
+            if fus is None:
+                # the rigid tail's gust increment, once per structural step at its mid-point (as the wings' air
+                # loads): held over the step, and part of the body's balance in the wings' step
+                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
             if self.wings:
                 # the computed wings over [t, t + dt], with the body when the inertia is coupled (else driven by
                 # JSBSim's motion extrapolated to the step's mid-point)
@@ -333,7 +338,9 @@ class FlightSimulation:
                     w.system.controls = controls
                 s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
-                v_end, w_end, cg_w, its = self.coupler.step(t, self.dt, s_n, sdot, wind, gravity)
+                v_end, w_end, cg_w, its = self.coupler.step(
+                    t, self.dt, s_n, sdot, wind, gravity,
+                    other=None if fus is not None else np.concatenate([fus_f, fus_m]))
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
                     # the wings' relative-motion inertia, about the CG: a force at the reference point plus a
@@ -346,24 +353,23 @@ class FlightSimulation:
                 if k_w == 1 and self.symmetric:
                     out = mirror_outputs(wing_out[0])
                 else:
-                    out = w.outputs(t + self.dt, v_end, w_end, wind, v_ref_tables=v_tab)
+                    out = w.outputs(t + self.dt, v_end, w_end, wind, v_ref_tables=v_tab,
+                                    correction=not self.coupler.coupled)
                     out["iterations"] = its
                 wing_out.append(out)
                 positions.append(out["positions"])
                 if not self.coupler.coupled:  # the end state's, one step late
                     force += out["aero"][0]
                     moment += out["aero"][1]
-            fus = self.fuselage
             self.last_wing_outputs = wing_out
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
-            # the tail's corrections at every JSBSim step, at its mid-point: the flexible fuselage steps with
-            # JSBSim (its modes coupled with the body are fast), the rigid tail's correction follows it; a
-            # rigid aircraft's gust increment once per step (JSBSim runs alone between)
-            every_step = fus is not None or bool(self.wings)
+            # the tail's corrections: a flexible fuselage steps with JSBSim, at every JSBSim step (its modes
+            # coupled with the body are fast); the rigid tail's gust increment once per structural step, at its
+            # mid-point, as the wings' air loads (docs/performance.md, "the rigid tail's correction")
+            every_step = fus is not None
             if not every_step:
-                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
                 self.jsb.set_correction(force + fus_f, moment + fus_m)
                 self.jsb.apply()
             for j in range(self.substeps):

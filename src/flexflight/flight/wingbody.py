@@ -63,6 +63,7 @@ _S = np.diag([1.0, -1.0, 1.0])
 MIRROR6 = np.block([[_S, np.zeros((3, 3))], [np.zeros((3, 3)), -_S]])
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
 _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
+_NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 
 
 class MassModel:
@@ -113,7 +114,13 @@ class WingBodyStep:
         self.last_iterations = 0
         self.wrench = np.zeros(6)  # the last step's W about the CG (force; moment), structural axes
         self.aero = np.zeros(6)  # coupled: the wings' air loads applied (force; moment about the reference)
+        self.other = np.zeros(6)  # coupled: the other loads JSBSim was handed over the last step (a rigid tail's)
         self._s_end = None  # coupled: the body velocity (v_ref, ω) the last step ended with
+        # each computed wing's point masses (all its nodes, the order of Aircraft.wing_point_masses)
+        off = self._offsets()
+        self._point_masses = [np.ascontiguousarray(self.mass.masses[off[k]:off[k + 1]]) for k in range(len(self.wings))]
+        if self.mirrored and not np.array_equal(self.mass.masses[off[1]:], self._point_masses[0]):
+            raise ValueError("a mirrored wing needs the point masses of the computed one")
         # M0: the whole aircraft's spatial inertia about the reference point less the free wing nodes' (point
         # masses and undeformed rotary inertia), from the undeformed shape (it does not depend on the shape)
         pos0 = self.positions([w.root + w.beam.x0 - w.beam.x0[w.beam.root] for w in self.wings])
@@ -127,6 +134,7 @@ class WingBodyStep:
         (force; moment about the reference point) is the wings' air loads it applies."""
         self.wrench = np.zeros(6)
         self.aero = np.asarray(aero, float)
+        self.other = np.zeros(6)
         self._s_end = None
 
     # ------------------------------------------------------------------ the wings' state
@@ -141,16 +149,30 @@ class WingBodyStep:
             pos.append(pos[0] @ _S)
         return np.concatenate(pos)
 
+    def _terms(self, ys, ys_n=None, air=None):
+        """Per computed wing (positions, frames) of its state in ``ys``, and the wings' summed terms of the
+        body's balance (:func:`_wing_terms_kernel`; the mirror image included): the apparent mass with the
+        velocity change from ``ys_n`` (none if not given), the strips' ``air`` loads (frames, positions,
+        local loads) per wing if given."""
+        parts, total, out = [], np.zeros(31), np.empty(31)
+        for k, (w, y) in enumerate(zip(self.wings, ys)):
+            y = np.ascontiguousarray(y, dtype=float)
+            pos, frames = w.shape(y)
+            parts.append((pos, frames))
+            sf, sp_, loads = _NO_AIR if air is None else air[k]
+            _wing_terms_kernel(y, y if ys_n is None else np.ascontiguousarray(ys_n[k], dtype=float),
+                               w.beam.n_v, w.beam.free_nodes, w.free_mass, w.free_added, frames, pos,
+                               self._point_masses[k], sf, sp_, loads, self.ref, out)
+            total += out
+        if self.mirrored:  # one computed wing: the mirror image's terms are their reflection
+            total += _MIRROR_TERMS * total
+        return parts, total
+
     def _momenta(self, ys):
         """Per computed wing (positions, frames) of its state; every wing node's position; and the free
         nodes' absolute momentum Π about the reference point, the mirror image included."""
-        parts = [w.shape(y) for w, y in zip(self.wings, ys)]
-        pi = np.zeros(6)
-        for w, y, (pos, frames) in zip(self.wings, ys, parts):
-            pi += _absolute(w, y, frames, pos, self.ref)
-        if self.mirrored:  # one computed wing: the mirror image's is Π's reflection
-            pi = pi + MIRROR6 @ pi
-        return parts, self.positions([p[0] for p in parts]), pi
+        parts, terms = self._terms(ys)
+        return parts, self.positions([p[0] for p in parts]), terms[:6].copy()
 
     def _rigid_momentum(self, parts, s):
         """The free nodes' momentum about the reference point if they moved with the rigid body at ``s``
@@ -173,13 +195,16 @@ class WingBodyStep:
         return t[:3], t[3:] + cross(self.ref - cg, t[:3])
 
     # ------------------------------------------------------------------ the step
-    def step(self, t, h, s_n, sdot_jsb, wind, gravity):
+    def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None):
         """Step the wings over [t, t + h] from JSBSim's body velocity ``s_n`` = (v_cg, ω) and rates
         ``sdot_jsb``, structural axes. Returns (velocity of the reference point and ω at the step's
         mid-point, CG, iterations). Coupled, the wrench for JSBSim is left in :attr:`wrench` (about that
-        CG) and the wings' air loads over the step in :attr:`aero` (moment about the reference point)."""
+        CG) and the wings' air loads over the step in :attr:`aero` (moment about the reference point).
+        ``other``: loads (force; moment about the reference point) JSBSim is handed over the step besides
+        those two, held (a rigid tail's correction); in the body's balance in place of the last step's."""
         wings = self.wings
-        c = self._start(t, h, s_n, sdot_jsb, wind, gravity)
+        other = np.zeros(6) if other is None else np.asarray(other, float)
+        c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
         ds = c.ds0
         refresh = any(lu is None for lu in self._lu) or self._h != h or self.last_iterations > 3
         x_new = [y.copy() for y in c.y_n]
@@ -188,7 +213,7 @@ class WingBodyStep:
         for it in range(self.max_iterations + 1):
             gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
             if self.coupled:
-                body = self._body(c, x_new, ds, [w.last_air_loads() for w in wings])
+                body = self._body(c, x_new, ds, fresh=True)
                 rel = max(rel, np.linalg.norm(body.b) / c.scale_b)
             if rel <= self.tol:
                 break
@@ -221,20 +246,22 @@ class WingBodyStep:
         if self.coupled:
             self.wrench = self._wrench(c, body, ds)
             self.aero = body.aero
+            self.other = c.other
             self._s_end = c.s_a + ds
             cg = body.cg_end  # JSBSim's CG over the step: the wrench is about it
         s_mid = c.s_a + 0.5 * ds
         return s_mid[:3], s_mid[3:], cg, it
 
-    def _start(self, t, h, s_n, sdot_jsb, wind, gravity):
-        """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench and the
-        wings' air loads it was given."""
+    def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other):
+        """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench, the wings'
+        air loads and the other loads it was given, plus the step's ``other`` loads."""
         c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=None)
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
             s_n, sdot = _SYM @ s_n, _SYM @ sdot
             c.gravity = c.gravity * _IN_PLANE
             c.wind = c.wind * _IN_PLANE
+            other = _SYM @ other
         c.s_n = s_n
         c.y_n = [w.y.copy() for w in self.wings]
         parts, pos_n, c.pi_n = self._momenta(c.y_n)
@@ -262,7 +289,8 @@ class WingBodyStep:
         mm[3:, 3:] = c.j_n
         loads = mm @ sdot + _axes_rate(mm, s_n) - self.wrench  # about the CG
         loads[3:] += cross(c.cg - self.ref, loads[:3])  # about the reference point
-        c.f_fixed = loads - self.aero
+        c.other = other
+        c.f_fixed = loads - self.aero - self.other + other
         c.t_n = self.m0 @ c.s_a + c.pi_n
         c.scale_b = max(np.linalg.norm(h * loads), np.linalg.norm(c.t_n) * 1e-3, c.mass * np.linalg.norm(gravity) * h,
                         1e-300)
@@ -297,37 +325,21 @@ class WingBodyStep:
             yms.append(ym)
         return gs, rs, jacs, yms, max(np.linalg.norm(g) / sc for g, sc in zip(gs, c.scales))
 
-    def _body(self, c, x_new, ds, air=None):
-        """The total momentum balance b(x_new, Δs) about the reference point (module docstring). ``air``:
-        the computed wings' air loads (force, moment about the reference point) at the mid-point state, if
-        they are known (the right-hand side's)."""
-        h = c.h
-        s_mid = c.s_a + 0.5 * ds
-        g_mid = self._drive_all(c, ds) if air is None else c.gravity - 0.5 * h * cross(s_mid[3:], c.gravity)
-        parts, pos_end, pi_end = self._momenta(x_new)
-        t_end = self.m0 @ (c.s_a + ds) + pi_end
-        t_mid = 0.5 * (c.t_n + t_end)
-        w_mid, v_mid = s_mid[3:], s_mid[:3]
-        turn = np.concatenate([cross(w_mid, t_mid[:3]), cross(w_mid, t_mid[3:]) + cross(v_mid, t_mid[:3])])
-        # the wings' air loads at the mid-point state, with the strips' apparent-mass force -M_a dV/dt (local
-        # components, as in the wings' equations)
-        if air is None:
-            air = [w.air_loads(0.5 * (y0 + y1), c.tm, c.wind) for w, y0, y1 in zip(self.wings, c.y_n, x_new)]
-        aero = np.zeros(6)
-        for w, a, y0, y1, (pos, frames) in zip(self.wings, air, c.y_n, x_new, parts):
-            aero += np.concatenate(a) - _apparent_momentum(w, y1 - y0, frames, pos, self.ref) / h
-        if self.mirrored:
-            aero += MIRROR6 @ aero
-        # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's
-        # (f_fixed holds m g_n at cg_n)
-        _, cg_end, j_end = self.mass.properties(pos_end)
-        cg_mid = 0.5 * (c.cg + cg_end)
-        w_g = c.mass * g_mid
-        dg = w_g - c.mass * c.gravity
-        weight = np.concatenate([dg, cross(c.cg - self.ref, dg) + cross(cg_mid - c.cg, w_g)])
-        b = t_end - c.t_n + h * turn - h * (c.f_fixed + aero + weight)
-        return SimpleNamespace(b=b, aero=aero, pos_end=pos_end, weight=weight, cg_end=cg_end, j_end=j_end,
-                               w_g=w_g, cg_mid=cg_mid)
+    def _body(self, c, x_new, ds, fresh=False):
+        """The total momentum balance b(x_new, Δs) about the reference point (module docstring), with the
+        wings' air loads at the mid-point state: ``fresh``, their last right-hand side was evaluated there
+        (its strip loads are kept); otherwise it is evaluated (the compiled residual)."""
+        if not fresh:
+            self._drive_all(c, ds)
+            for w, y0, y1 in zip(self.wings, c.y_n, x_new):
+                w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
+        parts, terms = self._terms(x_new, c.y_n, [w.system.last_strip_loads for w in self.wings])
+        o = SimpleNamespace(b=np.empty(6), aero=np.empty(6), weight=np.empty(6), cg_end=np.empty(3),
+                            j_end=np.empty((3, 3)), w_g=np.empty(3), cg_mid=np.empty(3))
+        mm = self.mass
+        _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, c.f_fixed, c.cg, c.mass,
+                        c.gravity, self.m0, self.ref, c.h, o.b, o.aero, o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid)
+        return o
 
     def _wrench(self, c, body, ds):
         """The wrench about the new shape's CG (force; moment) that takes JSBSim's body to the step's end:
@@ -413,6 +425,108 @@ def _momentum_kernel(v6, mass, frames, pos, free_nodes, point, out):
         out[5] += rx * py - ry * px + hz
 
 
+@njit(cache=True)
+def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames, pos, masses, strip_frames,
+                       strip_pos, loads, point, out):
+    """One wing's part of the body's balance (:meth:`WingBodyStep._body`), out (31,): [0:6] Π, the free
+    nodes' absolute momentum in state ``y_end`` (frames ``frames``, positions ``pos`` of its shape);
+    [6:12] the strips' apparent mass times the free nodes' velocity change y_end - y_n, turned likewise;
+    [12:18] the air loads ``loads`` (na, 6, local) of the strips at ``strip_frames``, ``strip_pos``;
+    [18] Σ m, [19:22] Σ m x, [22:31] Σ m x xᵀ of the point masses ``masses`` at the nodes. Moments
+    about ``point``."""
+    nf = free_nodes.shape[0]
+    v6 = np.empty((nf, 6))
+    dv6 = np.empty((nf, 6))
+    for j in range(nf):
+        for k in range(6):
+            v6[j, k] = y_end[6 * j + k]
+            dv6[j, k] = y_end[6 * j + k] - y_n[6 * j + k]
+    _momentum_kernel(v6, free_mass, frames, pos, free_nodes, point, out[0:6])
+    _momentum_kernel(dv6, free_added, frames, pos, free_nodes, point, out[6:12])
+    for k in range(12, 31):
+        out[k] = 0.0
+    for i in range(loads.shape[0]):
+        f = np.empty(3)
+        m = np.empty(3)
+        for r in range(3):
+            f[r] = strip_frames[i, r, 0] * loads[i, 0] + strip_frames[i, r, 1] * loads[i, 1] \
+                + strip_frames[i, r, 2] * loads[i, 2]
+            m[r] = strip_frames[i, r, 0] * loads[i, 3] + strip_frames[i, r, 1] * loads[i, 4] \
+                + strip_frames[i, r, 2] * loads[i, 5]
+        rx, ry, rz = strip_pos[i, 0] - point[0], strip_pos[i, 1] - point[1], strip_pos[i, 2] - point[2]
+        out[12] += f[0]
+        out[13] += f[1]
+        out[14] += f[2]
+        out[15] += ry * f[2] - rz * f[1] + m[0]
+        out[16] += rz * f[0] - rx * f[2] + m[1]
+        out[17] += rx * f[1] - ry * f[0] + m[2]
+    for n in range(masses.shape[0]):
+        mn = masses[n]
+        out[18] += mn
+        for r in range(3):
+            out[19 + r] += mn * pos[n, r]
+            for q in range(3):
+                out[22 + 3 * r + q] += mn * pos[n, r] * pos[n, q]
+
+
+#: the reflection y -> -y of the 31 terms of :func:`_wing_terms_kernel`
+_MIRROR_TERMS = np.concatenate([np.diag(MIRROR6)] * 3 + [[1.0], np.diag(_S),
+                                np.outer(np.diag(_S), np.diag(_S)).ravel()])
+
+
+@njit(cache=True)
+def _cross3(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, f_fixed, cg_n, mass, gravity, m0, ref, h, b, aero,
+                    weight, cg_end, j_end, w_g, cg_mid):
+    """The body's balance b (6,) of :meth:`WingBodyStep._body` from the wings' summed ``terms``
+    (:func:`_wing_terms_kernel`), with the wings' air loads less the apparent-mass force (``aero``), the
+    weight's change to the mid-point (``weight``), the new shape's CG and inertia about it (the rigid
+    parts ``m_r``, ``c_r``, ``j_r`` with the point masses), the mid-point weight ``w_g`` and CG ``cg_mid``."""
+    s_mid = s_a + 0.5 * ds
+    v_mid, w_mid = s_mid[:3], s_mid[3:]
+    g_mid = gravity - 0.5 * h * _cross3(w_mid, gravity)
+    t_end = m0 @ (s_a + ds) + terms[0:6]
+    t_mid = 0.5 * (t_n + t_end)
+    turn_p = _cross3(w_mid, t_mid[:3])
+    turn_h = _cross3(w_mid, t_mid[3:]) + _cross3(v_mid, t_mid[:3])
+    for k in range(6):
+        aero[k] = terms[12 + k] - terms[6 + k] / h
+    # the new shape's CG and inertia about it: the rigid parts plus the point masses
+    total = m_r + terms[18]
+    for r in range(3):
+        cg_end[r] = (m_r * c_r[r] + terms[19 + r]) / total
+    r0 = c_r - cg_end
+    s1 = terms[19:22]
+    tr = 0.0
+    p = np.empty((3, 3))
+    for r in range(3):
+        for q in range(3):
+            p[r, q] = terms[22 + 3 * r + q] - s1[r] * cg_end[q] - cg_end[r] * s1[q] + terms[18] * cg_end[r] * cg_end[q]
+        tr += p[r, r]
+    r0r0 = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
+    for r in range(3):
+        for q in range(3):
+            j_end[r, q] = j_r[r, q] - m_r * r0[r] * r0[q] - p[r, q]
+        j_end[r, r] += m_r * r0r0 + tr
+    # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's (f_fixed
+    # holds m g_n at cg_n)
+    for r in range(3):
+        cg_mid[r] = 0.5 * (cg_n[r] + cg_end[r])
+        w_g[r] = mass * g_mid[r]
+    dg = w_g - mass * gravity
+    wm = _cross3(cg_n - ref, dg) + _cross3(cg_mid - cg_n, w_g)
+    for r in range(3):
+        weight[r] = dg[r]
+        weight[3 + r] = wm[r]
+    for r in range(3):
+        b[r] = t_end[r] - t_n[r] + h * turn_p[r] - h * (f_fixed[r] + aero[r] + weight[r])
+        b[3 + r] = t_end[3 + r] - t_n[3 + r] + h * turn_h[r] - h * (f_fixed[3 + r] + aero[3 + r] + weight[3 + r])
+
+
 def _momentum(wing, v, mass, frames, pos, point):
     """(6,) of :func:`_momentum_kernel` for one wing: ``v`` its state (the free nodes' velocities first)
     or their local velocities (nf, 6)."""
@@ -421,18 +535,6 @@ def _momentum(wing, v, mass, frames, pos, point):
     _momentum_kernel(np.ascontiguousarray(v6, dtype=float), mass, frames, pos, wing.beam.free_nodes,
                      np.asarray(point, float), out)
     return out
-
-
-def _absolute(wing, y, frames, pos, point):
-    """Π (6,): the absolute momentum of one wing's free nodes in state ``y`` (linear; angular about
-    ``point``), structural axes, their frames and positions ``frames``, ``pos``."""
-    return _momentum(wing, y, wing.free_mass, frames, pos, point)
-
-
-def _apparent_momentum(wing, dy, frames, pos, point):
-    """The strips' apparent mass times the free nodes' velocity change ``dy`` (their local components),
-    turned to structural axes (frames ``frames``): force and moment about ``point`` (6,)."""
-    return _momentum(wing, dy, wing.free_added, frames, pos, point)
 
 
 def _moving_with(wing, frames, pos, point, s):
