@@ -257,3 +257,19 @@ def test_turbulence_through_the_wing_is_reproducible():
     assert a[0] == 0.0 and np.abs(a).max() > 1e-3
     assert np.array_equal(a, b)
     assert np.abs(a - c).max() > 1e-4
+
+
+def test_strip_resultant():
+    """Strip loads (local frames) to global forces, total force and moment about a point: the compiled
+    resultant against the definition, Σ C f and Σ (x - ref) × C f + C m."""
+    from flexflight.aero.strip import resultant
+
+    rng = np.random.default_rng(8)
+    q, _ = np.linalg.qr(rng.normal(size=(9, 3, 3)))
+    pos, loads, ref = rng.normal(size=(9, 3)), rng.normal(size=(9, 6)), rng.normal(size=3)
+    f, force, moment = resultant(q, pos, loads, ref)
+    f_ref = np.einsum("nij,nj->ni", q, loads[:, :3])
+    np.testing.assert_allclose(f, f_ref, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(force, f_ref.sum(axis=0), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(moment, (np.cross(pos - ref, f_ref) + np.einsum("nij,nj->ni", q, loads[:, 3:])).sum(axis=0),
+                               rtol=0, atol=1e-13)

@@ -30,6 +30,29 @@ def test_mass_model_equals_the_aircraft_definition(aircraft):
         np.testing.assert_allclose(j1, j0, rtol=0, atol=1e-11 * np.abs(j0).max())
 
 
+def test_step_mass_properties_from_a_deformed_state(aircraft):
+    """The step's mass properties from the point masses' sums (compiled) equal the mass model at the same
+    wing shape: both wings computed, then one with its mirror image."""
+    rng = np.random.default_rng(3)
+    for symmetric in (False, True):
+        sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=symmetric)
+        cpl = sim.coupler
+        ys = []
+        for w in cpl.wings:  # element forces that bend and twist the wing well out of its plane
+            y = np.zeros(w.system.n_state)
+            y[w.beam.n_v:w.system.n_s] = rng.normal(scale=[20.0, 2.0, 2.0, 30.0, 300.0, 60.0],
+                                                    size=(w.beam.n_elements, 6)).ravel()
+            ys.append(y)
+        parts, terms = cpl._terms(ys)
+        pos = cpl.positions([p[0] for p in parts])
+        assert np.abs(pos - cpl.positions([w.root + w.beam.x0 - w.beam.x0[w.beam.root] for w in cpl.wings])).max() > 0.5
+        m0, c0, j0 = cpl.mass.properties(pos)
+        m1, c1, j1 = cpl._mass_properties(terms)
+        assert m1 == pytest.approx(m0, rel=1e-14)
+        np.testing.assert_allclose(c1, c0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(j1, j0, rtol=0, atol=1e-11 * np.abs(j0).max())
+
+
 def test_rest_inertia_does_not_depend_on_the_shape(aircraft):
     """M0 = the aircraft's spatial inertia less what JSBSim's point masses give the free wing nodes:
     the same (to round-off) whatever the wings' shape, so the body's momentum balance has a constant

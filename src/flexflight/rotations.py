@@ -57,9 +57,9 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (broadcasting); numpy's cross without its axis juggling overhead."""
-    if a.shape == (3,) and b.shape == (3,):  # two vectors: scalar arithmetic, the same operations
-        a0, a1, a2 = a
-        b0, b1, b2 = b
+    if a.shape == (3,) and b.shape == (3,):  # two vectors: Python scalar arithmetic, the same operations
+        a0, a1, a2 = a.tolist()
+        b0, b1, b2 = b.tolist()
         return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]

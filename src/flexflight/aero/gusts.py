@@ -357,6 +357,19 @@ class OneMinusCosine:
                           self.lateral_axis if lateral else _NO_AXIS, self.lateral_wavelength if lateral else 0.0, out)
         return out[0] if single else out
 
+    def in_frame(self, rot, origin) -> "OneMinusCosine":
+        """The same gust seen in a frame whose axes are the columns of ``rot`` (frame -> global) and
+        whose origin is at global ``origin``: positions and velocities in that frame's components."""
+        rt = np.asarray(rot, float).T
+        out = object.__new__(OneMinusCosine)  # a rotation of a checked gust: no checks again (once per pose)
+        for name, value in (("amplitude", self.amplitude), ("gradient", self.gradient),
+                            ("direction", rt @ self.direction), ("front", rt @ (self.front - np.asarray(origin, float))),
+                            ("normal", rt @ self.normal), ("air_velocity", rt @ self.air_velocity),
+                            ("lateral_axis", None if self.lateral_axis is None else rt @ self.lateral_axis),
+                            ("lateral_wavelength", self.lateral_wavelength)):
+            object.__setattr__(out, name, value)
+        return out
+
     def describe(self) -> dict:
         return {
             "type": "one_minus_cosine",

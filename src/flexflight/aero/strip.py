@@ -64,9 +64,30 @@ def resultant(frames, positions, loads, ref):
     ``frames`` (na, 3, 3) and ``positions`` (na, 3) of the strips' nodes, ``loads`` (na, 6);
     returns (forces (na, 3), force (3,), moment (3,)).
     """
-    f = np.einsum("nij,nj->ni", frames, loads[:, :3])
-    m = np.einsum("nij,nj->ni", frames, loads[:, 3:])
-    return f, f.sum(axis=0), (cross(positions - ref, f) + m).sum(axis=0)
+    f = np.empty((len(loads), 3))
+    total = np.empty(6)
+    _resultant_kernel(np.ascontiguousarray(frames, dtype=float), np.ascontiguousarray(positions, dtype=float),
+                      np.ascontiguousarray(loads, dtype=float), np.asarray(ref, float), f, total)
+    return f, total[:3], total[3:]
+
+
+@njit(cache=True)
+def _resultant_kernel(frames, positions, loads, ref, f, total):
+    """:func:`resultant`: the global forces ``f`` (na, 3) and the total (force; moment about ``ref``)."""
+    for k in range(6):
+        total[k] = 0.0
+    for i in range(loads.shape[0]):
+        m = np.empty(3)
+        for r in range(3):
+            f[i, r] = frames[i, r, 0] * loads[i, 0] + frames[i, r, 1] * loads[i, 1] + frames[i, r, 2] * loads[i, 2]
+            m[r] = frames[i, r, 0] * loads[i, 3] + frames[i, r, 1] * loads[i, 4] + frames[i, r, 2] * loads[i, 5]
+        rx, ry, rz = positions[i, 0] - ref[0], positions[i, 1] - ref[1], positions[i, 2] - ref[2]
+        total[0] += f[i, 0]
+        total[1] += f[i, 1]
+        total[2] += f[i, 2]
+        total[3] += ry * f[i, 2] - rz * f[i, 1] + m[0]
+        total[4] += rz * f[i, 0] - rx * f[i, 2] + m[1]
+        total[5] += rx * f[i, 1] - ry * f[i, 0] + m[2]
 
 
 class StripAero:
@@ -226,6 +247,8 @@ class StripAero:
     def gust_at(self, gust, x_le, wind, t):
         """The gust's global velocity at the leading edges ``x_le`` (na, 3), in the air mass's frame
         (see :meth:`local_flow`)."""
+        if not self.gust_in_air_mass and x_le.dtype == np.float64:
+            return np.asarray(gust.velocity(t, x_le), float)
         shift = np.real(wind) * t if self.gust_in_air_mass else 0.0
         return np.asarray(gust.velocity(t, np.real(x_le) - shift), float)
 

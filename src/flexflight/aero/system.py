@@ -26,6 +26,8 @@ from flexflight.beams.tree import NS, _kinematics_kernel
 from flexflight.errors import InputError
 from flexflight.rotations import _SERIES, skew
 
+_NO_GUST = np.zeros((1, 3))
+
 
 class AeroelasticSystem:
     """A clamped (or root-driven) intrinsic-beam wing with strip aerodynamics.
@@ -119,6 +121,14 @@ class AeroelasticSystem:
         n = self.n_state
         self.E = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
 
+    @property
+    def last_strip_loads(self):
+        """(frames, positions, loads) of the strips in the last real right-hand side evaluated;
+        :attr:`last_kinematics` holds every node's frame and position with the strips' loads."""
+        frames, pos, loads = self.last_kinematics
+        nodes = self.strip.nodes
+        return frames[nodes], pos[nodes], loads
+
     # ------------------------------------------------------------------ layout
     def split(self, y):
         return y[: self.n_s], y[self.n_s:].reshape(self.strip.na, self.n_z)
@@ -170,7 +180,7 @@ class AeroelasticSystem:
         nodes = st.nodes
         loads, zdot = st.evaluate(vn[nodes], a_loc, g_loc, z, self.controls)
         if not np.iscomplexobj(loads):  # the strips' frames, positions and loads, for a caller that needs them too
-            self.last_strip_loads = (frames[nodes], pos[nodes], loads)
+            self.last_kinematics = (frames, pos, loads)
         node_loads = np.zeros((beam.n_nodes, NS), dtype=loads.dtype)
         node_loads[nodes] = loads
         r_s, j_s = beam.rhs(x, t, jacobian=jacobian, load_scale=load_scale, frames=frames,
@@ -221,6 +231,9 @@ class AeroelasticSystem:
         and the state equations in one compiled pass (:func:`_wing_residual`); complex-safe."""
         beam, st = self.beam, self.strip
         vroot, rroot, proot = beam.root_velocity(t)
+        if (type(y) is np.ndarray and y.dtype == np.float64 and y.flags.c_contiguous and load_scale == 1.0
+                and vroot.dtype == np.float64 and rroot.dtype == np.float64 and proot.dtype == np.float64):
+            return self._real_residual(y, t, vroot, rroot, proot)
         y, wind = np.asarray(y), np.asarray(self.wind)
         ls = np.asarray(load_scale)
         dtype = np.dtype(complex if any(a.dtype.kind == "c" for a in (y, vroot, rroot, proot, wind, ls)) else float)
@@ -251,7 +264,42 @@ class AeroelasticSystem:
                        need_frames and bool(np.asarray(beam.gravity).any()), st.nodes, st._geometry, st._polar, st._width, code,
                        st.n_motion, consts, st.rho, self.n_s, out, loads)
         if dtype.kind != "c":  # the strips' frames, positions and loads, for a caller that needs them too
-            self.last_strip_loads = (frames[0][st.nodes], pos[0][st.nodes], loads)
+            self.last_kinematics = (frames[0], pos[0], loads)
+        return out
+
+    def _real_residual(self, y, t, vroot, rroot, proot):
+        """:meth:`_residual` of a real state at load scale 1 (the time-stepping path): the same kernels
+        with their constant arguments gathered once."""
+        beam, st = self.beam, self.strip
+        args = self.__dict__.get("_kernel_args")
+        key = (np.asarray(beam.gravity, float).tobytes(), tuple(self.controls.items()), beam.has_dead)
+        if args is None or args[0] != key:
+            need_frames = beam.has_dead
+            delta = st._delta(self.controls)
+            gravity = np.ascontiguousarray(beam.gravity, dtype=float)
+            code, consts = st._model
+            frame_args = (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
+                          beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem)
+            res_args = (beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds,
+                        beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load, gravity,
+                        beam._has_follower, need_frames and beam._has_dead_load,
+                        need_frames and bool(gravity.any()), st.nodes, st._geometry, st._polar, st._width, code,
+                        st.n_motion, consts, st.rho, self.n_s)
+            delta = np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, dtype=float)
+            args = self._kernel_args = (key, None, frame_args, res_args, delta)
+        nn, na = beam.n_nodes, st.na
+        frames = np.empty((1, nn, 3, 3))
+        pos = np.empty((1, nn, 3))
+        x_le = np.empty((na, 3))
+        _wing_frames(y, *args[2], np.ascontiguousarray(rroot).reshape(1, 3, 3), np.ascontiguousarray(proot).reshape(1, 3),
+                     _SERIES, st.nodes, st.r_le, frames, pos, x_le)
+        wind = np.asarray(self.wind, dtype=float)
+        g = _NO_GUST if self.gust is None else np.ascontiguousarray(st.gust_at(self.gust, x_le, wind, t), dtype=float)
+        out = np.empty(self.n_state)
+        loads = np.empty((na, 6))
+        _wing_residual(y, np.ascontiguousarray(vroot), frames[0], g, np.ascontiguousarray(wind).reshape(1, 3), args[4],
+                       1.0, *args[3], out, loads)
+        self.last_kinematics = (frames[0], pos[0], loads)
         return out
 
     # ------------------------------------------------------------------ outputs

@@ -47,6 +47,7 @@ from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
+from flexflight.flight.wingbody import rigid_field
 from flexflight.rotations import _SERIES, cross
 
 
@@ -62,6 +63,13 @@ class EarthGust:
         self.rot, self.origin = rot_se, origin_earth
 
     def velocity(self, t, points_struct):
+        posed = self.__dict__.get("_posed")
+        if posed is None or posed[0] is not self.rot or posed[1] is not self.origin:
+            # a field that can be posed in the structural frame is, once per pose (no transformations per call)
+            in_frame = getattr(self.field, "in_frame", None)
+            posed = self._posed = (self.rot, self.origin, None if in_frame is None else in_frame(self.rot, self.origin))
+        if posed[2] is not None:
+            return posed[2].velocity(t, points_struct)
         cached = self.__dict__.get("_rot_t")
         if cached is None or cached[0] is not self.rot:  # the transpose, once per pose
             cached = self._rot_t = (self.rot, np.ascontiguousarray(self.rot.T))
@@ -482,14 +490,8 @@ class FlexibleWing:
     def shifted_velocity(self, y, dv_ref, domega, frames, pos):
         """State ``y`` with the rigid-body velocity field (dv_ref at the reference point, domega) added to
         every free node's velocities (local components; ``frames`` and ``pos`` of its shape): a copy."""
-        beam = self.beam
-        fn = beam.free_nodes
-        dv = dv_ref + cross(np.broadcast_to(domega, (len(fn), 3)), pos[fn] - self.ref)
         y = np.array(y, float)
-        v6 = y[: beam.n_v].reshape(-1, NS)
-        ct = np.swapaxes(frames[fn], 1, 2)
-        v6[:, :3] += np.einsum("nij,nj->ni", ct, dv)
-        v6[:, 3:] += np.einsum("nij,j->ni", ct, domega)
+        y[: self.beam.n_v] += rigid_field(self, frames, pos, self.ref, np.concatenate([dv_ref, domega])).ravel()
         return y
 
     def shape(self, y):
@@ -537,9 +539,9 @@ class FlexibleWing:
         beam, sysm = self.beam, self.system
         sysm.wind = wind
         sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
-        sf, sp_, loads = sysm.last_strip_loads
-        f, force, moment = resultant(sf, sp_, loads, self.ref)
-        pos, frames = self.shape(self.y)
+        frames, pos, loads = sysm.last_kinematics
+        nodes = sysm.strip.nodes
+        f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
         aero_corr = None
         if correction:
             fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)

@@ -64,6 +64,7 @@ MIRROR6 = np.block([[_S, np.zeros((3, 3))], [np.zeros((3, 3)), -_S]])
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
 _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
+_NO_STRIPS = np.zeros(0, dtype=np.int64)
 
 
 class MassModel:
@@ -116,6 +117,7 @@ class WingBodyStep:
         self.aero = np.zeros(6)  # coupled: the wings' air loads applied (force; moment about the reference)
         self.other = np.zeros(6)  # coupled: the other loads JSBSim was handed over the last step (a rigid tail's)
         self._s_end = None  # coupled: the body velocity (v_ref, ω) the last step ended with
+        self._dy = None  # the wings' change over the last step (the next step's predictor)
         # each computed wing's point masses (all its nodes, the order of Aircraft.wing_point_masses)
         off = self._offsets()
         self._point_masses = [np.ascontiguousarray(self.mass.masses[off[k]:off[k + 1]]) for k in range(len(self.wings))]
@@ -136,6 +138,7 @@ class WingBodyStep:
         self.aero = np.asarray(aero, float)
         self.other = np.zeros(6)
         self._s_end = None
+        self._dy = None
 
     # ------------------------------------------------------------------ the wings' state
     def _offsets(self):
@@ -162,11 +165,20 @@ class WingBodyStep:
             sf, sp_, loads = _NO_AIR if air is None else air[k]
             _wing_terms_kernel(y, y if ys_n is None else np.ascontiguousarray(ys_n[k], dtype=float),
                                w.beam.n_v, w.beam.free_nodes, w.free_mass, w.free_added, frames, pos,
-                               self._point_masses[k], sf, sp_, loads, self.ref, out)
+                               self._point_masses[k], sf, sp_, _NO_STRIPS if air is None else w.system.strip.nodes,
+                               loads, self.ref, out)
             total += out
         if self.mirrored:  # one computed wing: the mirror image's terms are their reflection
             total += _MIRROR_TERMS * total
         return parts, total
+
+    def _mass_properties(self, terms):
+        """(mass, CG, inertia about the CG) of the aircraft with the wing nodes as in ``terms``
+        (:meth:`_terms`): :meth:`MassModel.properties` from the point masses' sums."""
+        mm = self.mass
+        cg, inertia = np.empty(3), np.empty((3, 3))
+        _mass_kernel(terms, mm.m0, mm.c0, mm.j0, cg, inertia)
+        return mm.m0 + terms[18], cg, inertia
 
     def _momenta(self, ys):
         """Per computed wing (positions, frames) of its state; every wing node's position; and the free
@@ -207,7 +219,9 @@ class WingBodyStep:
         c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
         ds = c.ds0
         refresh = any(lu is None for lu in self._lu) or self._h != h or self.last_iterations > 3
-        x_new = [y.copy() for y in c.y_n]
+        # the predictor: the last step's change again (the wings' states are smooth in time)
+        x_new = [y + d for y, d in zip(c.y_n, self._dy)] if self._dy is not None and self._h == h else \
+            [y.copy() for y in c.y_n]
         prev = None
         body = None
         for it in range(self.max_iterations + 1):
@@ -240,6 +254,7 @@ class WingBodyStep:
                 ds = ds + dds
             prev = rel
         self.last_iterations = it
+        self._dy = [y - y0 for y, y0 in zip(x_new, c.y_n)]
         for w, y in zip(wings, x_new):
             w.y = y
         cg = c.cg
@@ -264,8 +279,9 @@ class WingBodyStep:
             other = _SYM @ other
         c.s_n = s_n
         c.y_n = [w.y.copy() for w in self.wings]
-        parts, pos_n, c.pi_n = self._momenta(c.y_n)
-        c.mass, c.cg, c.j_n = self.mass.properties(pos_n)
+        parts, terms = self._terms(c.y_n)
+        c.pi_n = terms[:6].copy()
+        c.mass, c.cg, c.j_n = self._mass_properties(terms)
         c.s_a = self._to_ref(s_n, c.cg)
         if self.coupled and self._s_end is not None:
             # JSBSim moved the body a little off the last step's end: the loads that changed within it (the
@@ -333,7 +349,7 @@ class WingBodyStep:
             self._drive_all(c, ds)
             for w, y0, y1 in zip(self.wings, c.y_n, x_new):
                 w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
-        parts, terms = self._terms(x_new, c.y_n, [w.system.last_strip_loads for w in self.wings])
+        parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
         o = SimpleNamespace(b=np.empty(6), aero=np.empty(6), weight=np.empty(6), cg_end=np.empty(3),
                             j_end=np.empty((3, 3)), w_g=np.empty(3), cg_mid=np.empty(3))
         mm = self.mass
@@ -427,11 +443,12 @@ def _momentum_kernel(v6, mass, frames, pos, free_nodes, point, out):
 
 @njit(cache=True)
 def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames, pos, masses, strip_frames,
-                       strip_pos, loads, point, out):
+                       strip_pos, strip_nodes, loads, point, out):
     """One wing's part of the body's balance (:meth:`WingBodyStep._body`), out (31,): [0:6] Π, the free
     nodes' absolute momentum in state ``y_end`` (frames ``frames``, positions ``pos`` of its shape);
     [6:12] the strips' apparent mass times the free nodes' velocity change y_end - y_n, turned likewise;
-    [12:18] the air loads ``loads`` (na, 6, local) of the strips at ``strip_frames``, ``strip_pos``;
+    [12:18] the air loads ``loads`` (na, 6, local) of the strips on nodes ``strip_nodes`` of the
+    frames ``strip_frames`` and positions ``strip_pos`` (of the mid-point state);
     [18] Σ m, [19:22] Σ m x, [22:31] Σ m x xᵀ of the point masses ``masses`` at the nodes. Moments
     about ``point``."""
     nf = free_nodes.shape[0]
@@ -445,15 +462,16 @@ def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames
     _momentum_kernel(dv6, free_added, frames, pos, free_nodes, point, out[6:12])
     for k in range(12, 31):
         out[k] = 0.0
+    f = np.empty(3)
+    m = np.empty(3)
     for i in range(loads.shape[0]):
-        f = np.empty(3)
-        m = np.empty(3)
+        n = strip_nodes[i]
         for r in range(3):
-            f[r] = strip_frames[i, r, 0] * loads[i, 0] + strip_frames[i, r, 1] * loads[i, 1] \
-                + strip_frames[i, r, 2] * loads[i, 2]
-            m[r] = strip_frames[i, r, 0] * loads[i, 3] + strip_frames[i, r, 1] * loads[i, 4] \
-                + strip_frames[i, r, 2] * loads[i, 5]
-        rx, ry, rz = strip_pos[i, 0] - point[0], strip_pos[i, 1] - point[1], strip_pos[i, 2] - point[2]
+            f[r] = strip_frames[n, r, 0] * loads[i, 0] + strip_frames[n, r, 1] * loads[i, 1] \
+                + strip_frames[n, r, 2] * loads[i, 2]
+            m[r] = strip_frames[n, r, 0] * loads[i, 3] + strip_frames[n, r, 1] * loads[i, 4] \
+                + strip_frames[n, r, 2] * loads[i, 5]
+        rx, ry, rz = strip_pos[n, 0] - point[0], strip_pos[n, 1] - point[1], strip_pos[n, 2] - point[2]
         out[12] += f[0]
         out[13] += f[1]
         out[14] += f[2]
@@ -480,6 +498,44 @@ def _cross3(a, b):
 
 
 @njit(cache=True)
+def _mass_kernel(terms, m_r, c_r, j_r, cg, inertia):
+    """The CG ``cg`` and the inertia about it ``inertia`` of the rigid parts (mass ``m_r``, CG ``c_r``,
+    inertia ``j_r`` about it) with the wings' point masses, from their sums in ``terms``
+    (:func:`_wing_terms_kernel`): :func:`~flexflight.flight.aircraft.with_point_masses` expanded."""
+    total = m_r + terms[18]
+    for r in range(3):
+        cg[r] = (m_r * c_r[r] + terms[19 + r]) / total
+    r0 = c_r - cg
+    tr = 0.0
+    p = np.empty((3, 3))  # Σ m (x - cg)(x - cg)ᵀ
+    for r in range(3):
+        for q in range(3):
+            p[r, q] = terms[22 + 3 * r + q] - terms[19 + r] * cg[q] - cg[r] * terms[19 + q] + terms[18] * cg[r] * cg[q]
+        tr += p[r, r]
+    r0r0 = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
+    for r in range(3):
+        for q in range(3):
+            inertia[r, q] = j_r[r, q] - m_r * r0[r] * r0[q] - p[r, q]
+        inertia[r, r] += m_r * r0r0 + tr
+
+
+@njit(cache=True)
+def _rigid_field_kernel(frames, pos, free_nodes, point, s, v6):
+    """v6 (nf, 6): the free nodes' local (V, Ω) in the rigid-body motion ``s`` = (v at ``point``, ω),
+    their frames ``frames`` and positions ``pos`` (structural axes)."""
+    w0, w1, w2 = s[3], s[4], s[5]
+    for j in range(free_nodes.shape[0]):
+        n = free_nodes[j]
+        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
+        vx = s[0] + w1 * rz - w2 * ry
+        vy = s[1] + w2 * rx - w0 * rz
+        vz = s[2] + w0 * ry - w1 * rx
+        for k in range(3):  # C^T v, C^T ω
+            v6[j, k] = frames[n, 0, k] * vx + frames[n, 1, k] * vy + frames[n, 2, k] * vz
+            v6[j, 3 + k] = frames[n, 0, k] * w0 + frames[n, 1, k] * w1 + frames[n, 2, k] * w2
+
+
+@njit(cache=True)
 def _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, f_fixed, cg_n, mass, gravity, m0, ref, h, b, aero,
                     weight, cg_end, j_end, w_g, cg_mid):
     """The body's balance b (6,) of :meth:`WingBodyStep._body` from the wings' summed ``terms``
@@ -495,23 +551,7 @@ def _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, f_fixed, cg_n, mass, gra
     turn_h = _cross3(w_mid, t_mid[3:]) + _cross3(v_mid, t_mid[:3])
     for k in range(6):
         aero[k] = terms[12 + k] - terms[6 + k] / h
-    # the new shape's CG and inertia about it: the rigid parts plus the point masses
-    total = m_r + terms[18]
-    for r in range(3):
-        cg_end[r] = (m_r * c_r[r] + terms[19 + r]) / total
-    r0 = c_r - cg_end
-    s1 = terms[19:22]
-    tr = 0.0
-    p = np.empty((3, 3))
-    for r in range(3):
-        for q in range(3):
-            p[r, q] = terms[22 + 3 * r + q] - s1[r] * cg_end[q] - cg_end[r] * s1[q] + terms[18] * cg_end[r] * cg_end[q]
-        tr += p[r, r]
-    r0r0 = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
-    for r in range(3):
-        for q in range(3):
-            j_end[r, q] = j_r[r, q] - m_r * r0[r] * r0[q] - p[r, q]
-        j_end[r, r] += m_r * r0r0 + tr
+    _mass_kernel(terms, m_r, c_r, j_r, cg_end, j_end)  # the new shape's CG and inertia about it
     # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's (f_fixed
     # holds m g_n at cg_n)
     for r in range(3):
@@ -537,15 +577,18 @@ def _momentum(wing, v, mass, frames, pos, point):
     return out
 
 
+def rigid_field(wing, frames, pos, point, s):
+    """(nf, 6): one wing's free nodes' local (V, Ω) in the rigid-body motion ``s`` = (v at ``point``, ω)
+    in their current shape (frames ``frames``, positions ``pos``)."""
+    v6 = np.empty((len(wing.beam.free_nodes), 6))
+    _rigid_field_kernel(frames, pos, wing.beam.free_nodes, np.asarray(point, float), np.asarray(s, float), v6)
+    return v6
+
+
 def _moving_with(wing, frames, pos, point, s):
     """Π of one wing's free nodes moving with the rigid-body velocity ``s`` = (v at ``point``, ω) in
     their current shape: their lumped masses times the rigid field in their frames."""
-    fn = wing.beam.free_nodes
-    ct = np.swapaxes(frames[fn], 1, 2)
-    v6 = np.concatenate([np.einsum("nij,nj->ni", ct, s[:3] + cross(np.broadcast_to(s[3:], (len(fn), 3)),
-                                                                   pos[fn] - point)),
-                         np.einsum("nij,j->ni", ct, s[3:])], axis=1)
-    return _momentum(wing, v6, wing.free_mass, frames, pos, point)
+    return _momentum(wing, rigid_field(wing, frames, pos, point, s), wing.free_mass, frames, pos, point)
 
 
 def _rigid_part(wing, pos, point):
