@@ -326,9 +326,13 @@ class FlightSimulation:
                 raise ValueError(f"a symmetric run got an aileron or rudder input at t = {t:.3f} s")
             controls = surface_controls(ctrl)
             fus = self.fuselage
-            if fus is None:
-                # the rigid tail's gust increment, once per structural step at its mid-point (as the wings' air
-                # loads): held over the step, and part of the body's balance in the wings' step
+            # the tail's corrections: a flexible fuselage steps with JSBSim, at every JSBSim step (its modes
+            # coupled with the body are fast), and so does the rigid tail's correction with mean-axes wings
+            # (the flexible fuselage's stiff limit); with the wings stepped with the body, the rigid tail's
+            # correction is taken once per structural step at its mid-point, as the wings' air loads, held
+            # over the step and part of the body's balance (docs/flight.md); a rigid aircraft's once per step
+            every_step = fus is not None or (bool(self.wings) and not coupled)
+            if not every_step:
                 fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
             if self.wings:
                 # the computed wings over [t, t + dt], with the body when the inertia is coupled (else driven by
@@ -340,7 +344,7 @@ class FlightSimulation:
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
-                    other=None if fus is not None else np.concatenate([fus_f, fus_m]))
+                    other=None if every_step else np.concatenate([fus_f, fus_m]))
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
                     # the wings' relative-motion inertia, about the CG: a force at the reference point plus a
@@ -365,10 +369,6 @@ class FlightSimulation:
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
-            # the tail's corrections: a flexible fuselage steps with JSBSim, at every JSBSim step (its modes
-            # coupled with the body are fast); the rigid tail's gust increment once per structural step, at its
-            # mid-point, as the wings' air loads (docs/performance.md, "the rigid tail's correction")
-            every_step = fus is not None
             if not every_step:
                 self.jsb.set_correction(force + fus_f, moment + fus_m)
                 self.jsb.apply()

@@ -46,6 +46,7 @@ wrench into the next.
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -228,7 +229,7 @@ class WingBodyStep:
             gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
             if self.coupled:
                 body = self._body(c, x_new, ds, fresh=True)
-                rel = max(rel, np.linalg.norm(body.b) / c.scale_b)
+                rel = max(rel, _norm(body.b) / c.scale_b)
             if rel <= self.tol:
                 break
             if it == self.max_iterations or not np.isfinite(rel):
@@ -270,7 +271,7 @@ class WingBodyStep:
     def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench, the wings'
         air loads and the other loads it was given, plus the step's ``other`` loads."""
-        c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=None)
+        c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=b"")
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
             s_n, sdot = _SYM @ s_n, _SYM @ sdot
@@ -297,6 +298,8 @@ class WingBodyStep:
         sdot_a = np.concatenate([sdot[:3] + cross(sdot[3:], self.ref - c.cg), sdot[3:]])
         c.ds0 = h * sdot_a
         c.scales = [None] * len(self.wings)
+        c.ey_n = [None] * len(self.wings)  # E y_n per wing
+        c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
         if not self.coupled:
             return c
         # JSBSim's loads (Newton at its CG, Euler about it), less the wrench and the wings' air loads
@@ -318,10 +321,11 @@ class WingBodyStep:
         s_mid = c.s_a + 0.5 * ds
         # gravity (an earth vector) at the step's mid-point attitude: body axes turn with omega
         g_mid = c.gravity - 0.5 * c.h * cross(s_mid[3:], c.gravity)
-        if c.driven is None or not np.array_equal(c.driven, ds):
+        key = ds.tobytes()
+        if c.driven != key:
             for w in self.wings:
                 w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - self.ref), s_mid[3:], c.wind, g_mid)
-            c.driven = ds.copy()
+            c.driven = key
         return g_mid
 
     def _wings(self, c, x_new, ds, jacobian):
@@ -334,12 +338,13 @@ class WingBodyStep:
             r, jac = w.system.rhs(ym, c.tm, jacobian=jacobian, dead_load_jacobian=False)
             e_mat = w.system.E
             if c.scales[k] is None:
-                c.scales[k] = max(np.linalg.norm(r), np.linalg.norm(e_mat @ c.y_n[k]) / c.h, 1e-300)
-            gs.append(e_mat @ (x_new[k] - c.y_n[k]) / c.h - r)
+                c.ey_n[k] = e_mat @ c.y_n[k]
+                c.scales[k] = max(_norm(r), _norm(c.ey_n[k]) / c.h, 1e-300)
+            gs.append((e_mat @ x_new[k] - c.ey_n[k]) / c.h - r)
             rs.append(r)
             jacs.append(jac)
             yms.append(ym)
-        return gs, rs, jacs, yms, max(np.linalg.norm(g) / sc for g, sc in zip(gs, c.scales))
+        return gs, rs, jacs, yms, max(_norm(g) / sc for g, sc in zip(gs, c.scales))
 
     def _body(self, c, x_new, ds, fresh=False):
         """The total momentum balance b(x_new, Δs) about the reference point (module docstring), with the
@@ -350,8 +355,7 @@ class WingBodyStep:
             for w, y0, y1 in zip(self.wings, c.y_n, x_new):
                 w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
         parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
-        o = SimpleNamespace(b=np.empty(6), aero=np.empty(6), weight=np.empty(6), cg_end=np.empty(3),
-                            j_end=np.empty((3, 3)), w_g=np.empty(3), cg_mid=np.empty(3))
+        o = c.bodies[bool(fresh)]
         mm = self.mass
         _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, c.f_fixed, c.cg, c.mass,
                         c.gravity, self.m0, self.ref, c.h, o.b, o.aero, o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid)
@@ -394,7 +398,7 @@ class WingBodyStep:
                 e = np.zeros(6)
                 e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
                 self._drive_all(c, ds + e)
-                c.driven = None
+                c.driven = b""
                 r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
                 dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
             u_mats.append(self._lu[k].solve(dg))
@@ -604,6 +608,16 @@ def _rigid_part(wing, pos, point):
     out[3:, 3:] = (m @ np.einsum("ni,ni->n", rho, rho)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, rho, rho) \
         + wing.free_rotary0
     return out
+
+
+def _body_outputs():
+    """The arrays :func:`_balance_kernel` fills (:meth:`WingBodyStep._body`)."""
+    return SimpleNamespace(b=np.empty(6), aero=np.empty(6), weight=np.empty(6), cg_end=np.empty(3),
+                           j_end=np.empty((3, 3)), w_g=np.empty(3), cg_mid=np.empty(3))
+
+
+def _norm(v):
+    return math.sqrt(float(v @ v))
 
 
 def _axes_rate(mm, s):
