@@ -127,6 +127,11 @@ class AeroelasticSystem:
         return np.zeros(self.n_state)
 
     @property
+    def velocity_dofs(self):
+        """The free nodes' velocities (zero in a static equilibrium)."""
+        return np.arange(self.beam.n_v)
+
+    @property
     def free_dofs(self):
         """Static unknowns: element forces and aerodynamic states (velocities are zero)."""
         return np.arange(self.beam.n_v, self.n_state)

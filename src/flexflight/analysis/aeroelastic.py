@@ -48,12 +48,16 @@ class Equilibrium:
 
 def equilibrium(system: AeroelasticSystem, *, y0=None, load_scale: float = 1.0, tol: float = 1e-10,
                 max_iterations: int = 30, max_halvings: int = 8) -> Equilibrium:
-    """Static aeroelastic equilibrium of ``system`` (raises NotConvergedError if none is found)."""
+    """Static aeroelastic equilibrium of ``system`` (raises NotConvergedError if none is found).
+
+    ``system``: an intrinsic-beam :class:`AeroelasticSystem` or a strain-based
+    :class:`~flexflight.aero.sbeam_system.SBeamAeroelasticSystem` (both state their static rows and
+    unknowns, ``static_rows`` and ``free_dofs``, and their ``velocity_dofs``, zero at rest)."""
     rows, unk = system.static_rows, system.free_dofs
     target_wind = np.array(system.wind, float)
     target_speed = float(np.linalg.norm(target_wind))
     y = system.initial_state() if y0 is None else np.array(y0, float)
-    y[: system.beam.n_v] = 0.0
+    y[system.velocity_dofs] = 0.0
     total_it, steps, halvings = 0, 0, 0
     done, dlam = 0.0, 1.0  # fraction of the speed and loads reached, and the next increment
     try:

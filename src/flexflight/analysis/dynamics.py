@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -156,7 +157,9 @@ def _implicit_midpoint(model, system, *, t_end, dt, x0, tol, max_iterations, loa
     h = dt
     x = system.initial_state() if x0 is None else np.array(x0, float)
     lf = (lambda t: 1.0) if load_factor is None else load_factor
-    stepper = MidpointStepper(system, tol=tol, max_iterations=max_iterations)
+    make = getattr(system, "make_stepper", None)  # systems with a state-dependent E state their own step
+    stepper = (MidpointStepper(system, tol=tol, max_iterations=max_iterations) if make is None else
+               make(tol=tol, max_iterations=max_iterations))
     nsteps = int(round(t_end / dt))
     ts, xs, iters = [0.0], [x.copy()], [0]
     x_prev = x
@@ -219,6 +222,60 @@ class MidpointStepper:
             prev = gnorm
         self.last_iterations = it
         return x_new, it
+
+
+class ResidualMidpointStepper:
+    """Implicit mid-point steps of a system that states its own step residual, by simplified Newton.
+
+    For first-order forms E(y) dy/dt = r(y, t) whose E depends on the state (the strain-based
+    aeroelastic wing, :class:`flexflight.aero.sbeam_system.SBeamAeroelasticSystem`): the system's
+    ``step_residual(y_n, y_new, t, h, *, jacobian, load_scale) -> (g, dg/dy_new, scale)`` gives
+    g = E(y_m)(y_new - y_n)/h - r(y_m, t + h/2). The conventions are :class:`MidpointStepper`'s:
+    the iteration matrix (dense or sparse) is kept from step to step, refactorised at the start of
+    a step when the previous one needed more than 3 iterations or the step size changed, and within
+    a step whenever the residual falls by less than ``contraction``; ``tol`` is relative to the
+    step's force level (``scale`` at the first iterate); NotConvergedError on failure.
+    """
+
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1):
+        self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
+        self._lu, self._h, self.last_iterations = None, None, 0
+
+    def _factor(self, jac):
+        if sp.issparse(jac):
+            lu = spla.splu(jac.tocsc())
+            return lu.solve
+        lu = sla.lu_factor(jac)
+        return lambda b: sla.lu_solve(lu, b)
+
+    def step(self, y, t, h, *, guess=None, load_scale=1.0, what="time step"):
+        """y at t + h from y at t; returns (y_new, Newton iterations)."""
+        system = self.system
+        y = np.asarray(y, float)
+        y_new = y.copy() if guess is None else np.array(guess, float)
+        refresh = self._lu is None or self._h != h or self.last_iterations > 3
+        scale = prev = None
+        for it in range(self.max_iterations + 1):
+            g, jac, level = system.step_residual(y, y_new, t, h, jacobian=refresh, load_scale=load_scale)
+            gnorm = np.linalg.norm(g)
+            if scale is None:
+                scale = level
+            rel = gnorm / scale
+            if rel <= self.tol:
+                break
+            if it == self.max_iterations or not np.isfinite(rel):
+                raise NotConvergedError(f"{what} (t = {t + h:.6g} s) did not converge: residual {rel:.3e}",
+                                        iterations=it, residual=rel)
+            if prev is not None and gnorm > self.contraction * prev and not refresh:
+                g, jac, _ = system.step_residual(y, y_new, t, h, jacobian=True, load_scale=load_scale)
+                refresh = True
+            if refresh:
+                self._lu, self._h = self._factor(jac), h
+                refresh = False
+            y_new = y_new - self._lu(g)
+            prev = gnorm
+        self.last_iterations = it
+        return y_new, it
 
 
 def _coupled(system, *, t_end, dt, y0, tol, max_iterations, load_factor, output_every, t_start):
