@@ -278,29 +278,61 @@ class SBeamAeroelasticSystem:
         return {"Q": q_app, "Qin": q_app - q_all, "zdot": zdot, "pacc": pacc, "frames": frames, "pos": pos,
                 "loc": loc, "wdot": wdot, "loads": loads, "f": f, "m": m, "eps": eps}
 
-    def _load_derivatives(self, q, v, z, t, load_scale=1.0):
-        """d(Q, zdot)/d(q, v, z): the applied generalised loads and strip state rates by one batched complex
-        step over every free strain, strain rate and aerodynamic state. Returns (dQ (n_q, nc), dZ (na n_z,
-        nc)) with columns [q, v, z]."""
-        beam = self.beam
-        nq, nzt = self.n_q, self.strip.na * self.n_z
-        nc = 2 * nq + nzt
-        y = np.concatenate([q, v, z.ravel()])
-        yb = np.repeat(y[None, :].astype(complex), nc, axis=0)
-        yb[np.arange(nc), np.arange(nc)] += 1j * _CSTEP
-        qb, vb, zb = self.split(yb)
-        eps, ed = self._expand(qb), self._expand(vb)
+    def _load_derivatives(self, q, v, z, t, load_scale=1.0, jac=None):
+        """d(Q, zdot)/d(q, v, z) of the applied generalised loads and the strips' state rates.
+
+        The strain columns by one batched complex step over every free strain (frames, positions,
+        the air in each strip's frame, follower and dead loads, gravity and the projection all
+        change); the strain-rate and aerodynamic-state columns from each strip's own derivatives
+        (:meth:`StripAero.local_jacobians`) through the nodes' local kinematic Jacobians J_k, since
+        a strip's velocity is J_k v plus the root's rigid field and a local load l_k at node k does
+        the generalised work J_k^T l_k. Returns (dQ (n_q, nc), dZ (na n_z, nc)), columns [q, v, z];
+        ``jac`` the local Jacobian (nn, 6, n_q) if known."""
+        beam, st = self.beam, self.strip
+        nq, nz, na = self.n_q, self.n_z, st.na
+        nc = 2 * nq + na * nz
+        dq_out = np.zeros((nq, nc))
+        dz_out = np.zeros((na * nz, nc))
+        # strains: batched complex step
+        qb = np.repeat(np.asarray(q, complex)[None, :], nq, axis=0)
+        qb[np.arange(nq), np.arange(nq)] += 1j * _CSTEP
+        eps = self._expand(qb)
+        ed = np.broadcast_to(self._expand(v), eps.shape)
         loc, frames, pos = beam.node_velocities(eps, ed, t)
         g_glob = self._gust_global(frames[0].real, pos[0].real, t)
-        f, m, _, zdot = self._applied(eps, frames, pos, loc, zb, load_scale, g_glob)
+        f, m, _, zdot = self._applied(eps, frames, pos, loc, z, load_scale, g_glob)
         qg = beam._coarse(beam._project(eps, frames, pos, f, m))[:, self.free]
-        return qg.imag.T / _CSTEP, zdot.reshape(nc, nzt).imag.T / _CSTEP
+        dq_out[:, :nq] = qg.imag.T / _CSTEP
+        dz_out[:, :nq] = zdot.reshape(nq, na * nz).imag.T / _CSTEP
+        # strain rates and aerodynamic states: the strips' local derivatives
+        if jac is None:
+            jac = beam.local_jacobian(self.strains(q), t)
+        loc0, frames0, pos0 = beam.node_velocities(self._expand(q), self._expand(v), t)
+        fr = frames0[st.nodes]
+        a_loc = np.einsum("nji,j->ni", fr, self.wind)
+        g0 = self._gust_global(frames0, pos0, t)
+        g_loc = np.zeros_like(a_loc) if g0 is None else np.einsum("nji,nj->ni", fr, g0)
+        dv, _, _, dzz = st.local_jacobians(loc0[st.nodes], a_loc, g_loc, z, self.controls)
+        jk = jac[st.nodes]  # (na, 6, nq)
+        dvj = dv @ jk  # (na, 6 + nz, nq)
+        dq_out[:, nq: 2 * nq] = np.einsum("kai,kaj->ij", jk, dvj[:, :6])
+        if nz:
+            dz_out[:, nq: 2 * nq] = dvj[:, 6:].reshape(na * nz, nq)
+            cols = 2 * nq + nz * np.arange(na)
+            for j in range(nz):  # column j of every strip's states
+                dq_out[:, cols + j] = np.einsum("kai,ka->ik", jk, dzz[:, :6, j])
+            blocks = dzz[:, 6:, :]  # (na, nz, nz)
+            rows = (nz * np.arange(na))[:, None, None] + np.arange(nz)[None, :, None]
+            cc = 2 * nq + (nz * np.arange(na))[:, None, None] + np.arange(nz)[None, None, :]
+            dz_out[np.broadcast_to(rows, blocks.shape), np.broadcast_to(cc, blocks.shape)] = blocks
+        return dq_out, dz_out
 
-    def mass_matrix(self, q, t: float = 0.0):
+    def mass_matrix(self, q, t: float = 0.0, jac=None):
         """sum_i J_i^T (M_i + M^a_i) J_i on the free strains (n_q, n_q), and J (nn, 6, n_q)."""
-        jac = self.beam.local_jacobian(self.strains(q), t)
+        if jac is None:
+            jac = self.beam.local_jacobian(self.strains(q), t)
         mj = np.einsum("nab,nbj->naj", self._mass_total, jac)
-        mmat = jac.reshape(-1, jac.shape[-1]).T @ mj.reshape(-1, jac.shape[-1])
+        mmat = np.einsum("nai,naj->ij", jac, mj)  # (not BLAS: small products, no thread start-up)
         return 0.5 * (mmat + mmat.T), jac
 
     def _peters_coupling(self, jac):
@@ -373,8 +405,8 @@ class SBeamAeroelasticSystem:
                     np.linalg.norm(ev["Qin"]), np.linalg.norm(ev["zdot"]), np.linalg.norm(zrate), 1e-300)
         if not jacobian:
             return g, None, scale
-        dq, dz = self._load_derivatives(q, v, z, tm, load_scale)
         mmat, jl = self.mass_matrix(q, tm)
+        dq, dz = self._load_derivatives(q, v, z, tm, load_scale, jl)
         n = self.n_state
         jac = np.zeros((n, n))
         iq, iv, iz = slice(0, nq), slice(nq, 2 * nq), slice(2 * nq, n)

@@ -233,7 +233,8 @@ class ResidualMidpointStepper:
     g = E(y_m)(y_new - y_n)/h - r(y_m, t + h/2). The conventions are :class:`MidpointStepper`'s:
     the iteration matrix (dense or sparse) is kept from step to step, refactorised at the start of
     a step when the previous one needed more than 3 iterations or the step size changed, and within
-    a step whenever the residual falls by less than ``contraction``; ``tol`` is relative to the
+    a step whenever the residual falls by less than ``contraction`` (a Jacobian is requested only
+    then: a step that converges on its predictor builds none); ``tol`` is relative to the
     step's force level (``scale`` at the first iterate); NotConvergedError on failure.
     """
 
@@ -256,7 +257,7 @@ class ResidualMidpointStepper:
         refresh = self._lu is None or self._h != h or self.last_iterations > 3
         scale = prev = None
         for it in range(self.max_iterations + 1):
-            g, jac, level = system.step_residual(y, y_new, t, h, jacobian=refresh, load_scale=load_scale)
+            g, _, level = system.step_residual(y, y_new, t, h, jacobian=False, load_scale=load_scale)
             gnorm = np.linalg.norm(g)
             if scale is None:
                 scale = level
@@ -266,10 +267,9 @@ class ResidualMidpointStepper:
             if it == self.max_iterations or not np.isfinite(rel):
                 raise NotConvergedError(f"{what} (t = {t + h:.6g} s) did not converge: residual {rel:.3e}",
                                         iterations=it, residual=rel)
-            if prev is not None and gnorm > self.contraction * prev and not refresh:
-                g, jac, _ = system.step_residual(y, y_new, t, h, jacobian=True, load_scale=load_scale)
-                refresh = True
-            if refresh:
+            if refresh or (prev is not None and gnorm > self.contraction * prev):
+                # the Jacobian only when the kept matrix is to be replaced (it costs far more than g)
+                _, jac, _ = system.step_residual(y, y_new, t, h, jacobian=True, load_scale=load_scale)
                 self._lu, self._h = self._factor(jac), h
                 refresh = False
             y_new = y_new - self._lu(g)

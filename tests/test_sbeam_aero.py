@@ -1,0 +1,247 @@
+"""The strain-based aeroelastic wing (s-beam + strips): Jacobian, agreement with the intrinsic wing,
+free vibration against the s-beam modes, rigid root motion, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexflight.aero.sbeam_system import SBeamAeroelasticSystem, aeroelastic_system
+from flexflight.aero.system import AeroelasticSystem
+from flexflight.analysis.aeroelastic import equilibrium, gust_response
+from flexflight.analysis.dynamics import ResidualMidpointStepper
+from flexflight.analysis.modes import modes
+from flexflight.errors import InputError
+from flexflight.flight.aircraft import load_aircraft
+from flexflight.model_io import load_model, model_from_dict
+from flexflight.paths import aircraft_file
+
+WING = aircraft_file("patil_hale", "wing.toml")
+#: the Patil HALE flight wing's trim condition (docs/flight.md: 25 m/s at 20 km, about 8.9 deg at the root)
+TRIM_SPEED, TRIM_ROOT_ANGLE = 25.0, np.radians(8.9)
+
+
+def meshed(model, elements):
+    return dataclasses.replace(model, members=tuple(dataclasses.replace(m, elements=elements) for m in model.members))
+
+
+def flight_wing(elements):
+    """The Patil HALE flight wing (aircraft.toml's wing model: cd0 = 0.01, Wagner) with its weight."""
+    wm = load_aircraft(aircraft_file("patil_hale", "aircraft.toml")).wing_model
+    return dataclasses.replace(meshed(wm, elements), gravity=np.array([0.0, 0.0, -9.81]))
+
+
+def pair(model, **kw):
+    """The intrinsic and the strain-based aeroelastic wing of one model."""
+    return AeroelasticSystem(model.with_formulation("i"), **kw), SBeamAeroelasticSystem(model.with_formulation("s"),
+                                                                                        **kw)
+
+
+def rates(diffs):
+    """Observed orders of convergence log2(d_k / d_k+1) of differences on meshes halved in turn."""
+    d = np.abs(np.asarray(diffs))
+    return np.log2(d[:-1] / d[1:])
+
+
+@pytest.mark.parametrize("unsteady", ["wagner", "peters", "quasi_steady"])
+def test_step_jacobian_is_exact_at_rest(unsteady):
+    """dg/dy_new of the mid-point residual against central differences at a deformed state at rest
+    (strain rates and accelerations zero: the inertial derivatives the simplified Newton leaves out
+    vanish there), with gravity, root incidence, a flap and stall. Tolerance 1e-6 of each row's
+    largest entry: central differences of step 1e-7 |y| carry about 1e-8 of it (stiff extension
+    next to soft bending in one row)."""
+    m = meshed(load_model(WING), 5)
+    surf = dataclasses.replace(m.aero.surfaces[0], alpha_stall=np.radians(8.0), cd0=0.01, cd2=0.02, cm0=-0.02)
+    m = dataclasses.replace(m, gravity=np.array([0.0, 0.0, -9.81]), aero=dataclasses.replace(m.aero, surfaces=(surf,)))
+    s = SBeamAeroelasticSystem(m.with_formulation("s"), speed=20.0, root_angle=np.radians(4.0),
+                               controls={"aileron": 0.05}, unsteady=unsteady, gust=None)
+    eq = equilibrium(s)
+    rng = np.random.default_rng(1)
+    y = eq.y + 0.02 * rng.standard_normal(s.n_state) * np.maximum(np.abs(eq.y), 1e-3)
+    y[s.velocity_dofs] = 0.0
+    h = 0.01
+    _, jac, _ = s.step_residual(y, y, 0.0, h)
+    fd = np.zeros_like(jac)
+    for j in range(s.n_state):
+        d = 1e-7 * max(abs(y[j]), 1e-3)
+        yp, ym = y.copy(), y.copy()
+        yp[j] += d
+        ym[j] -= d
+        fd[:, j] = (s.step_residual(y, yp, 0.0, h, jacobian=False)[0]
+                    - s.step_residual(y, ym, 0.0, h, jacobian=False)[0]) / (2 * d)
+    row = np.abs(fd).max(axis=1, keepdims=True)
+    assert (np.abs(jac - fd) / row).max() < 1e-6
+
+
+def test_static_trim_agrees_with_the_intrinsic_wing():
+    """Static aeroelastic equilibrium of the Patil HALE flight wing at its trim condition (25 m/s,
+    rho = 0.0889 kg/m^3, 8.9 deg root angle, its weight): tip deflection and root bending moment of
+    the s- and i-beam wings on 8, 16 and 32 elements.
+
+    The two formulations share kinematics, lumped masses and strips and differ in how the element
+    equilibrium is discretised (virtual work on constant strains against element-midpoint forces),
+    an O(h^2) difference: it must fall at an observed order 2 +- 0.2 between successive meshes, so
+    the agreement is the discretisation's. Reference magnitudes: tip about 7.5 m up (Patil, Hodges &
+    Cesnik 2001 report about 7.8 m at their trim), measured here 7.49 m on 16 elements."""
+    tips, moments = [], []
+    for ne in (8, 16, 32):
+        si, ss = pair(flight_wing(ne), speed=TRIM_SPEED, root_angle=TRIM_ROOT_ANGLE, gust=None)
+        ei, es = equilibrium(si), equilibrium(ss)
+        assert es.iterations <= 8  # Newton on the exact Jacobian
+        ti, ts = si.point_positions(ei.y)["tip"], ss.point_positions(es.y)["tip"]
+        ri, rs = si.root_load(ei.y), ss.root_load(es.y)
+        tips.append(ts[2] - ti[2])
+        moments.append(rs[3] - ri[3])
+        assert 7.0 < ti[2] < 8.0
+        # the force on the root is the same to the same order (lift minus weight, drag)
+        assert np.abs(rs[:3] - ri[:3]).max() < 2e-2 * np.abs(ri[:3]).max()
+    assert np.all(np.abs(rates(tips) - 2.0) < 0.2), tips
+    assert np.all(np.abs(rates(moments) - 2.0) < 0.2), moments
+    assert abs(tips[-1]) < 3e-3 and abs(moments[-1]) < 1e-3 * 2344.0  # 32 elements: 2 mm of 7.5 m, 0.5 N m
+
+
+def _gust_pair(elements, dt, t_end):
+    model = meshed(load_model(WING), elements)
+    out = []
+    for system in pair(model, root_angle=np.radians(2.0)):
+        out.append(gust_response(system, t_end=t_end, dt=dt))
+    return out
+
+
+def test_gust_response_agrees_with_the_intrinsic_wing():
+    """The 1-cos gust of wing.toml (2 m/s, H = 10 m, at 25 m/s) through the clamped wing at 2 deg:
+    tip deflection histories of the i- and s-beam wings, 4 elements at dt = 0.04 s and 8 at 0.02 s.
+
+    The difference is of second order in the mesh (the formulations' statics) and in the time step
+    (two mid-point rules on different states): halving both must cut it about 4 times, here checked
+    as at least 3 times (an observed order above 1.6); the 3-level fit is the slow test below."""
+    diffs = []
+    for ne, dt in ((4, 0.04), (8, 0.02)):
+        gi, gs = _gust_pair(ne, dt, 1.2)
+        assert np.array_equal(gi.t, gs.t)
+        rise = gi.tip_displacement[:, 2].max() - gi.tip_displacement[0, 2]
+        assert rise > 0.5  # the gust does bend the wing (about 1.1 m up)
+        diffs.append(np.abs(gs.tip_displacement[:, 2] - gi.tip_displacement[:, 2]).max())
+    assert rates(diffs)[0] > 1.6, diffs
+
+
+@pytest.mark.slow
+def test_gust_response_converges_to_the_intrinsic_wing():
+    """As above on 4, 8 and 16 elements (dt 0.04, 0.02, 0.01 s): observed order 2 +- 0.3 on both
+    halvings of the tip history and of the root bending moment (measured 15.3, 3.8, 0.95 mm and
+    5.0, 1.3, 0.34 N m), and under 3 mm of the i-beam's 5 m tip history on the finest."""
+    diffs, roots = [], []
+    for ne, dt in ((4, 0.04), (8, 0.02), (16, 0.01)):
+        gi, gs = _gust_pair(ne, dt, 1.2)
+        diffs.append(np.abs(gs.tip_displacement[:, 2] - gi.tip_displacement[:, 2]).max())
+        roots.append(np.abs(gs.root_load[:, 3] - gi.root_load[:, 3]).max())
+    assert np.all(np.abs(rates(diffs) - 2.0) < 0.3), diffs
+    assert np.all(np.abs(rates(roots) - 2.0) < 0.3), roots
+    assert diffs[-1] < 3e-3
+
+
+def test_free_vibration_matches_the_sbeam_modes():
+    """Small-amplitude free vibration in vacuum (no air) in each of the three lowest s-beam modes of
+    the wing (``flexflight modes``, :func:`flexflight.analysis.modes.modes`: 2.23, 14.0, 31.0 rad/s,
+    flap, second flap and torsion), the modal coordinate eta = phi^T M q recovered from the stepped
+    strains. The implicit mid-point rule turns a linear oscillator of frequency w by exactly
+    theta = 2 atan(w h / 2) per step, so eta_{n+1} + eta_{n-1} = 2 cos(theta) eta_n: the measured
+    theta must match the modal frequency's to 1e-6. The amplitude, 2 mm or 2 mrad at the tip, shifts
+    the frequencies by its square (measured 1e-7 for the second mode, 1e-5 at ten times it) and
+    leaves the other modes unexcited to 1e-8."""
+    model = meshed(load_model(WING), 8).with_formulation("s")
+    res = modes(model, count=3)
+    omega = 2 * np.pi * res.frequencies_hz
+    s = SBeamAeroelasticSystem(model, speed=0.0, density=0.0, gust=None)
+    shapes = res.shapes[s.beam.free_dofs]  # mass-normalised strain modes
+    mmat, jac = s.mass_matrix(np.zeros(s.n_q))
+    tip = s.mesh.point_nodes["tip"]
+    h, n = 0.01, 100
+    for j in range(3):
+        y = s.initial_state()
+        y[: s.n_q] = shapes[:, j] * 2e-3 / np.abs(jac[tip] @ shapes[:, j]).max()
+        stepper = ResidualMidpointStepper(s, tol=1e-12)
+        qs = [y[: s.n_q].copy()]
+        for k in range(n):
+            y, _ = stepper.step(y, k * h, h)
+            qs.append(y[: s.n_q].copy())
+        eta = np.array(qs) @ (mmat @ shapes)  # (n + 1, 3)
+        e = eta[:, j]
+        cos_theta = (e[1:-1] @ (e[2:] + e[:-2])) / (2 * e[1:-1] @ e[1:-1])
+        assert np.arccos(cos_theta) == pytest.approx(2 * np.arctan(omega[j] * h / 2), rel=1e-6)
+        others = np.delete(np.abs(eta).max(axis=0), j)
+        assert others.max() < 1e-6 * np.abs(e).max()
+
+
+def test_rigid_root_translation_carries_the_wing_unstrained():
+    """The root driven at a constant velocity through air moving with it, no gravity: the wing
+    translates rigidly -- strains, strain rates and aerodynamic states stay zero (to round-off) and
+    the root carries no load; every node moves at the root's velocity. Then the same translation
+    through still air plus the stream: the same equilibrium and gust response as the clamped wing
+    in that stream (Galilean invariance), to 1e-9 relative."""
+    model = meshed(load_model(WING), 6).with_formulation("s")
+    s = SBeamAeroelasticSystem(model, speed=25.0, root_angle=np.radians(3.0), gust=None)
+    v0 = np.array([3.0, -2.0, 1.0])
+    stream = s.wind.copy()
+    s.drive_root(v0, np.zeros(3), wind=v0, gravity=np.zeros(3))
+    y = s.initial_state()
+    stepper = ResidualMidpointStepper(s)
+    for k in range(10):
+        y, _ = stepper.step(y, k * 0.02, 0.02)
+    assert np.abs(y).max() < 1e-12
+    assert np.abs(s.root_load(y)).max() < 1e-9
+    vel = s.free_node_velocities(y)
+    frames, _ = s.kinematics(y)
+    fn = s.beam.free_nodes
+    assert np.allclose(vel[:, :3], np.einsum("nji,j->ni", frames[fn], v0), atol=1e-12)
+    assert np.abs(vel[:, 3:]).max() < 1e-12
+
+    clamped = SBeamAeroelasticSystem(model, speed=25.0, root_angle=np.radians(3.0), gust=None)
+    eq_c = equilibrium(clamped)
+    s.drive_root(v0, np.zeros(3), wind=v0 + stream)
+    eq_m = equilibrium(s)
+    assert np.abs(eq_m.y - eq_c.y).max() <= 1e-9 * np.abs(eq_c.y).max()
+    assert np.abs(s.root_load(eq_m.y) - clamped.root_load(eq_c.y)).max() <= 1e-9 * np.abs(
+        clamped.root_load(eq_c.y)).max()
+    # a few steps through a flap step: the same response
+    for system in (s, clamped):
+        system.controls = {"aileron": 0.05}
+    ya, yb = eq_m.y, eq_c.y
+    sa, sb = ResidualMidpointStepper(s), ResidualMidpointStepper(clamped)
+    for k in range(5):
+        ya, _ = sa.step(ya, k * 0.02, 0.02)
+        yb, _ = sb.step(yb, k * 0.02, 0.02)
+    assert np.abs(ya - yb).max() <= 1e-8 * np.abs(yb).max()
+
+
+def _two_member_doc(first, second):
+    return {
+        "points": {"a": [0, 0, 0], "m": [0, 0.5, 0], "b": [0, 1, 0]},
+        "sections": {"s": {"EA": 1e6, "GA2": 1e6, "GA3": 1e6, "GJ": 1e3, "EI2": 1e3, "EI3": 1e3,
+                           "mass_per_length": 1.0}},
+        "members": {"inner": {"start": "a", "end": "m", "section": "s", "elements": 2, "orientation": [1, 0, 0],
+                              "formulation": first},
+                    "outer": {"start": "m", "end": "b", "section": "s", "elements": 2, "orientation": [1, 0, 0],
+                              "formulation": second}},
+        "supports": {"a": {"point": "a", "type": "clamped"}},
+        "aero": {"surfaces": {"wing": {"members": ["inner", "outer"], "chord": 1.0}}},
+    }
+
+
+@pytest.mark.parametrize("first, second, bad", [("i", "s", "outer"), ("s", "i", "outer"), ("d", "d", "inner")])
+def test_mixed_formulation_wing_names_file_and_key(first, second, bad):
+    model = model_from_dict(_two_member_doc(first, second), "w.toml")
+    with pytest.raises(InputError) as err:
+        aeroelastic_system(model)
+    msg = str(err.value)
+    assert "w.toml" in msg and f"members.{bad}.formulation" in msg and "'i' or 's'" in msg
+
+
+def test_aeroelastic_system_picks_the_formulation():
+    model = model_from_dict(_two_member_doc("s", "s"), "w.toml")
+    assert isinstance(aeroelastic_system(model), SBeamAeroelasticSystem)
+    assert isinstance(aeroelastic_system(model.with_formulation("i")), AeroelasticSystem)
+    with pytest.raises(InputError, match="members.inner.formulation"):
+        SBeamAeroelasticSystem(model.with_formulation("i"))
