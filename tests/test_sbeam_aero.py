@@ -48,8 +48,7 @@ def rates(diffs):
 @pytest.mark.parametrize("unsteady", ["wagner", "peters", "quasi_steady"])
 def test_step_jacobian_is_exact_at_rest(unsteady):
     """dg/dy_new of the mid-point residual against central differences at a deformed state at rest
-    (strain rates and accelerations zero: the inertial derivatives the simplified Newton leaves out
-    vanish there), with gravity, root incidence, a flap and stall. Tolerance 1e-6 of each row's
+    (strain rates and accelerations zero), with gravity, root incidence, a flap and stall. Tolerance 1e-6 of each row's
     largest entry: central differences of step 1e-7 |y| carry about 1e-8 of it (stiff extension
     next to soft bending in one row)."""
     m = meshed(load_model(WING), 5)
@@ -63,16 +62,39 @@ def test_step_jacobian_is_exact_at_rest(unsteady):
     y[s.velocity_dofs] = 0.0
     h = 0.01
     _, jac, _ = s.step_residual(y, y, 0.0, h)
-    fd = np.zeros_like(jac)
-    for j in range(s.n_state):
-        d = 1e-7 * max(abs(y[j]), 1e-3)
-        yp, ym = y.copy(), y.copy()
-        yp[j] += d
-        ym[j] -= d
-        fd[:, j] = (s.step_residual(y, yp, 0.0, h, jacobian=False)[0]
-                    - s.step_residual(y, ym, 0.0, h, jacobian=False)[0]) / (2 * d)
+    fd = _fd_step_jacobian(s, y, y, 0.0, h)
     row = np.abs(fd).max(axis=1, keepdims=True)
     assert (np.abs(jac - fd) / row).max() < 1e-6
+
+
+def _fd_step_jacobian(s, y_n, y_new, t, h):
+    fd = np.zeros((s.n_state, s.n_state))
+    for j in range(s.n_state):
+        d = 1e-7 * max(abs(y_new[j]), 1e-3)
+        yp, ym = y_new.copy(), y_new.copy()
+        yp[j] += d
+        ym[j] -= d
+        fd[:, j] = (s.step_residual(y_n, yp, t, h, jacobian=False)[0]
+                    - s.step_residual(y_n, ym, t, h, jacobian=False)[0]) / (2 * d)
+    return fd
+
+
+def test_step_jacobian_is_exact_in_driven_motion():
+    """The same in motion: the flight wing trimmed at 25 m/s, its root then driven at 0.5 m/s with
+    body rates (0.05, 0.1, 0) rad/s (as ``FlexibleWing.drive_root`` does), two steps on: the
+    inertial derivatives (gyroscopic, centrifugal, dM/d eps) are in. Same tolerance, the inner dW/dt
+    differences adding ~(omega tau)^2 ~ 1e-10."""
+    s = SBeamAeroelasticSystem(flight_wing(4).with_formulation("s"), speed=0.0, gust=None)
+    s.drive_root(np.zeros(3), np.zeros(3), wind=TRIM_SPEED * np.array([np.cos(TRIM_ROOT_ANGLE), 0.0,
+                                                                       np.sin(TRIM_ROOT_ANGLE)]))
+    y = equilibrium(s).y
+    s.drive_root([0.0, 0.0, 0.5], [0.05, 0.1, 0.0])
+    stepper = ResidualMidpointStepper(s)
+    y1, _ = stepper.step(y, 0.0, 0.02)
+    y2, _ = stepper.step(y1, 0.02, 0.02)
+    _, jac, _ = s.step_residual(y1, y2, 0.02, 0.02)
+    fd = _fd_step_jacobian(s, y1, y2, 0.02, 0.02)
+    assert (np.abs(jac - fd) / np.abs(fd).max(axis=1, keepdims=True)).max() < 1e-6
 
 
 def test_static_trim_agrees_with_the_intrinsic_wing():
@@ -245,3 +267,49 @@ def test_aeroelastic_system_picks_the_formulation():
     assert isinstance(aeroelastic_system(model.with_formulation("i")), AeroelasticSystem)
     with pytest.raises(InputError, match="members.inner.formulation"):
         SBeamAeroelasticSystem(model.with_formulation("i"))
+
+
+def _driven_tip_history(system, steps, dt, v0, w0):
+    """Trim at rest in the stream (gravity on), then the root driven at (v0, w0) (global axes, held),
+    as the flight code drives its wings; the tip's history."""
+    beam = system.beam
+    wind = TRIM_SPEED * np.array([np.cos(TRIM_ROOT_ANGLE), 0.0, np.sin(TRIM_ROOT_ANGLE)])
+    x0, c0 = beam.x0[beam.root].copy(), beam.node_frame0[beam.root].copy()
+    beam.root_override = (x0, c0, np.zeros(3), np.zeros(3))
+    system.wind = wind
+    if isinstance(system, AeroelasticSystem):
+        beam.has_dead = True
+    y = equilibrium(system).y.copy()
+    beam.root_override = (x0, c0, np.asarray(v0, float), np.asarray(w0, float))
+    if isinstance(system, AeroelasticSystem):  # the free nodes start in the root's rigid motion
+        from flexflight.analysis.dynamics import MidpointStepper
+
+        frames, pos = beam.kinematics(y[: beam.n_state], c0, x0)
+        fn = beam.free_nodes
+        vel = v0 + np.cross(w0, pos[fn] - x0)
+        y[: beam.n_v] = np.concatenate([np.einsum("nji,nj->ni", frames[fn], vel),
+                                        np.einsum("nji,j->ni", frames[fn], w0)], axis=1).ravel()
+        stepper = MidpointStepper(system)
+    else:
+        stepper = system.make_stepper()
+    tips = []
+    for k in range(steps):
+        y, _ = stepper.step(y, k * dt, dt)
+        tips.append(system.point_positions(y)["tip"])
+    return np.array(tips)
+
+
+def test_driven_root_agrees_with_the_intrinsic_wing():
+    """The flight wing trimmed at 25 m/s with its weight, then its root driven at 0.5 m/s up with body
+    rates (0.05, 0.1, 0) rad/s for 0.5 s (the tip moves about 0.46 m): the s- and i-beam tip histories
+    on 8 and 16 elements differ by 31 and 7.9 mm (measured), an observed order 2 +- 0.2 -- the
+    formulations' discretisation difference, as in statics; the rigid field of the root enters the
+    s-beam through its velocity map."""
+    v0, w0 = np.array([0.0, 0.0, 0.5]), np.array([0.05, 0.1, 0.0])
+    diffs = []
+    for ne in (8, 16):
+        si, ss = pair(flight_wing(ne), speed=0.0, gust=None)
+        ti, ts = (_driven_tip_history(s, 25, 0.02, v0, w0) for s in (si, ss))
+        assert np.abs(ti[-1] - ti[0]).max() > 0.3
+        diffs.append(np.abs(ti - ts).max())
+    assert np.abs(rates(diffs)[0] - 2.0) < 0.2, diffs

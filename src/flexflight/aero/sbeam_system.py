@@ -41,11 +41,14 @@ linear in the strain acceleration -- so the mid-point residual is exactly the li
 
 Its Jacobian :math:`\partial g/\partial y_{n+1}` is exact in the kinematic rows, the stiffness, the
 mass (:math:`\mathcal M/h`), the Peters coupling and every load and aerodynamic state equation
-(strips, dead and follower loads, gravity: a batched complex step over all free strains, strain
-rates and aerodynamic states at once); it leaves out the derivatives of :math:`N` (gyroscopic,
-centrifugal and :math:`\dot J\dot\varepsilon` terms) and of :math:`\partial\mathcal M/\partial\varepsilon\,\dot v`
--- a simplified Newton, as the s-beam's own generalised-alpha iteration matrix -- and, as the
-intrinsic system, the gust fields' spatial gradients. At rest it is the exact Jacobian (tested).
+(strips, dead and follower loads, gravity: a batched complex step over the free strains, and the
+strips' own derivatives through the kinematic Jacobians for the strain rates and aerodynamic
+states). The inertial forces' derivatives with respect to the strains and strain rates at fixed
+strain acceleration (gyroscopic, centrifugal, :math:`\dot J\dot\varepsilon` and
+:math:`\partial\mathcal M/\partial\varepsilon\,\dot v`) come from a batched complex step with
+:math:`\dot W` taken by central differences inside it (``inertia_jacobian``; off: a simplified
+Newton, as the s-beam's own generalised-alpha matrix). Left out, as by the intrinsic system: the
+gust fields' spatial gradients. Checked against finite differences at rest and in driven motion.
 
 The root is driven as the intrinsic beam's: ``beam.root_override = (x0, C0, v0, w0)`` (position,
 frame, velocity and angular velocity, global axes), or :meth:`SBeamAeroelasticSystem.drive_root`.
@@ -143,6 +146,8 @@ class SBeamAeroelasticSystem:
         if st.unsteady == "peters":
             self._ez[: st.n_motion, : st.n_motion] = st.peters[0]
         self._ks = beam._ks_free.toarray()
+        #: include the inertial forces' strain and strain-rate derivatives in the step Jacobian
+        self.inertia_jacobian = True
         self.last_strip_loads = None
 
     # ------------------------------------------------------------------ set-up and layout
@@ -238,11 +243,11 @@ class SBeamAeroelasticSystem:
         """Local inertial forces and moments of every node (nn, 6): (M + M_a) dW/dt plus the structural
         mass's gyroscopic terms (Omega x P, Omega x H + V x P)."""
         mass = self.beam.node_mass
-        ph = np.einsum("nij,nj->ni", mass, loc)
-        fin = np.einsum("nij,nj->ni", self._mass_total, wdot)
-        vv, ww = loc[:, :3], loc[:, 3:]
-        fin[:, :3] += cross(ww, ph[:, :3])
-        fin[:, 3:] += cross(ww, ph[:, 3:]) + cross(vv, ph[:, :3])
+        ph = np.einsum("nij,...nj->...ni", mass, loc)
+        fin = np.einsum("nij,...nj->...ni", self._mass_total, wdot)
+        vv, ww = loc[..., :3], loc[..., 3:]
+        fin[..., :3] += cross(ww, ph[..., :3])
+        fin[..., 3:] += cross(ww, ph[..., 3:]) + cross(vv, ph[..., :3])
         return fin
 
     def _evaluate(self, q, v, a, z, t, load_scale=1.0, include_inertia=True):
@@ -327,6 +332,35 @@ class SBeamAeroelasticSystem:
             dz_out[np.broadcast_to(rows, blocks.shape), np.broadcast_to(cc, blocks.shape)] = blocks
         return dq_out, dz_out
 
+    def _inertia_derivatives(self, q, v, a, t, tau: float = 1e-6):
+        """d(generalised inertial forces, Peters acceleration terms)/d(q, v) at fixed strain accelerations
+        ``a``: the gyroscopic, centrifugal and dJ/dt terms and dM/d eps a. A batched complex step over
+        every free strain and strain rate, with dW/dt inside it by central differences of the velocity
+        map along (v, a, 1) over ``tau`` [s] (relative error ~(omega tau)^2). Returns (dQin (n_q, 2 n_q),
+        dP (na n_z, 2 n_q))."""
+        beam, st = self.beam, self.strip
+        nq = self.n_q
+        nc = 2 * nq
+        yb = np.repeat(np.concatenate([q, v]).astype(complex)[None, :], nc, axis=0)
+        yb[np.arange(nc), np.arange(nc)] += 1j * _CSTEP
+        eps, ed = self._expand(yb[:, :nq]), self._expand(yb[:, nq:])
+        edd = np.broadcast_to(self._expand(np.asarray(a, float)), eps.shape)
+        loc, frames, pos = beam.node_velocities(eps, ed, t)
+        loc_p, _, _ = beam.node_velocities(eps + tau * ed, ed + tau * edd, t + tau)
+        loc_m, _, _ = beam.node_velocities(eps - tau * ed, ed - tau * edd, t - tau)
+        wdot = (loc_p - loc_m) / (2 * tau)
+        fin = self._inertia(loc, wdot)
+        f = np.einsum("...nij,...nj->...ni", frames, fin[..., :3])
+        m = np.einsum("...nij,...nj->...ni", frames, fin[..., 3:])
+        qin = beam._coarse(beam._project(eps, frames, pos, f, m))[:, self.free]
+        dpeters = np.zeros((st.na * self.n_z, nc))
+        if st.unsteady == "peters":
+            acc = np.einsum("ni,bni->bn", st.g34, wdot[:, st.nodes]) * self._strip_free
+            pacc = np.zeros((nc, st.na, self.n_z), dtype=complex)
+            pacc[:, :, : st.n_motion] = acc[:, :, None] * st.peters[2][None, None, :]
+            dpeters = pacc.reshape(nc, -1).imag.T / _CSTEP
+        return qin.imag.T / _CSTEP, dpeters
+
     def mass_matrix(self, q, t: float = 0.0, jac=None):
         """sum_i J_i^T (M_i + M^a_i) J_i on the free strains (n_q, n_q), and J (nn, 6, n_q)."""
         if jac is None:
@@ -346,8 +380,9 @@ class SBeamAeroelasticSystem:
 
     # ------------------------------------------------------------------ first-order form
     def rhs(self, y, t: float = 0.0, *, jacobian: bool = True, load_scale=1.0, include_inertia: bool = True, **_):
-        """r(y, t) of E(y) dy/dt = r (module docstring) and its Jacobian (sparse csc, exact but for the
-        inertial terms N: exact at rest); ``include_inertia=False`` drops N (statics)."""
+        """r(y, t) of E(y) dy/dt = r (module docstring) and its Jacobian (sparse csc; without the
+        derivatives of the inertial terms N, so exact at rest); ``include_inertia=False`` drops N
+        (statics: :func:`flexflight.analysis.aeroelastic.equilibrium`)."""
         y = np.asarray(y, float)
         q, v, z = self.split(y)
         ev = self._evaluate(q, v, None, z, t, load_scale, include_inertia)
@@ -417,6 +452,10 @@ class SBeamAeroelasticSystem:
         jac[iv, iv] += mmat / h
         jac[iz] = -0.5 * dz
         jac[iz, iv] += self._peters_coupling(jl) / h
+        if self.inertia_jacobian:
+            din, dp = self._inertia_derivatives(q, v, a, tm)
+            jac[iv, : 2 * nq] += 0.5 * din
+            jac[iz, : 2 * nq] += 0.5 * dp
         if self.n_z:
             jac[iz, iz] += sla.block_diag(*([self._ez] * st.na)) / h
         return g, jac, scale
