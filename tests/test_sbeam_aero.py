@@ -105,8 +105,9 @@ def test_static_trim_agrees_with_the_intrinsic_wing():
     The two formulations share kinematics, lumped masses and strips and differ in how the element
     equilibrium is discretised (virtual work on constant strains against element-midpoint forces),
     an O(h^2) difference: it must fall at an observed order 2 +- 0.2 between successive meshes, so
-    the agreement is the discretisation's. Reference magnitudes: tip about 7.5 m up (Patil, Hodges &
-    Cesnik 2001 report about 7.8 m at their trim), measured here 7.49 m on 16 elements."""
+    the agreement is the discretisation's. Reference magnitudes: tip 7-8 m up (Patil, Hodges &
+    Cesnik 2001 report about 7.8 m at their trim), measured here 7.61 m on 16 elements; differences
+    measured 30.9, 7.9, 2.0 mm and 6.7, 1.7, 0.43 N m."""
     tips, moments = [], []
     for ne in (8, 16, 32):
         si, ss = pair(flight_wing(ne), speed=TRIM_SPEED, root_angle=TRIM_ROOT_ANGLE, gust=None)
@@ -121,7 +122,7 @@ def test_static_trim_agrees_with_the_intrinsic_wing():
         assert np.abs(rs[:3] - ri[:3]).max() < 2e-2 * np.abs(ri[:3]).max()
     assert np.all(np.abs(rates(tips) - 2.0) < 0.2), tips
     assert np.all(np.abs(rates(moments) - 2.0) < 0.2), moments
-    assert abs(tips[-1]) < 3e-3 and abs(moments[-1]) < 1e-3 * 2344.0  # 32 elements: 2 mm of 7.5 m, 0.5 N m
+    assert abs(tips[-1]) < 3e-3 and abs(moments[-1]) < 1e-3 * 2380.0  # 32 elements: 2 mm of 7.6 m, 0.4 N m
 
 
 def _gust_pair(elements, dt, t_end):
