@@ -92,29 +92,36 @@ def test_jsbsim_rigid_aero_equals_strip_model(aircraft, alpha_deg, q, controls):
 
 def test_stiff_wings_reproduce_plain_jsbsim(aircraft):
     """Coupling check: with the wing stiffness x 1e4 and quasi-steady strips, the coupled aircraft flies
-    plain JSBSim's trajectory through an elevator doublet (rigid trim for both). The remaining
-    difference is the stiff wing's residual deflection and the strip loads' nonlinearity in the
-    rates, which the tables linearise: 2e-4 rad in alpha and 2 cm in altitude over 3 s."""
+    plain JSBSim's trajectory through an elevator doublet (rigid trim for both). Plain JSBSim integrates
+    its loads with rectangular Euler; the coupled step takes them at its mid-point (linearised in the
+    body's velocity change), so the two differ at first order in the step, d = a + b h: measured at
+    1/60 and 1/120 s, the difference must fall, and its limit a = 2 d(h/2) - d(h) is the stiff wing's
+    residual deflection and the strip loads' nonlinearity in the rates, which the tables linearise:
+    within 2e-4 rad in alpha. The altitude within 2 cm at both steps."""
     qs = dataclasses.replace(aircraft, unsteady="quasi_steady",
                              wing_model=dataclasses.replace(aircraft.wing_model, aero=dataclasses.replace(
                                  aircraft.wing_model.aero, unsteady="quasi_steady")))
     doublet = lambda t: {"elevator": np.radians(2.0) if 0.5 <= t < 1.0 else (-np.radians(2.0) if 1.0 <= t < 1.5
                                                                             else 0.0)}  # noqa: E731
-    out = {}
-    for flex in (False, True):
-        sim = FlightSimulation(qs, altitude=20000.0, flexible=flex, stiffness_scale=1e4, jsbsim_dt=1 / 60,
-                               substeps=1)
-        sim.trim(25.0, flexible=False, x0=[0.127, -0.017, 0.089])
-        rec = []
-        sim.run(3.0, on_output=rec.append, control_input=doublet)
-        out[flex] = rec
-    a0 = np.array([r["alpha"] for r in out[False]])
-    a1 = np.array([r["alpha"] for r in out[True]])
-    h0 = np.array([r["altitude"] for r in out[False]])
-    h1 = np.array([r["altitude"] for r in out[True]])
-    assert np.ptp(a0) > 0.01  # the doublet moves the aircraft
-    assert np.abs(a1 - a0).max() < 2e-4
-    assert np.abs(h1 - h0).max() < 0.02
+    d_alpha = {}
+    for hz in (60, 120):
+        out = {}
+        for flex in (False, True):
+            sim = FlightSimulation(qs, altitude=20000.0, flexible=flex, stiffness_scale=1e4, jsbsim_dt=1 / hz,
+                                   substeps=1)
+            sim.trim(25.0, flexible=False, x0=[0.127, -0.017, 0.089])
+            rec = []
+            sim.run(3.0, on_output=rec.append, control_input=doublet)
+            out[flex] = rec
+        a0 = np.array([r["alpha"] for r in out[False]])
+        a1 = np.array([r["alpha"] for r in out[True]])
+        h0 = np.array([r["altitude"] for r in out[False]])
+        h1 = np.array([r["altitude"] for r in out[True]])
+        assert np.ptp(a0) > 0.01  # the doublet moves the aircraft
+        assert np.abs(h1 - h0).max() < 0.02
+        d_alpha[hz] = np.abs(a1 - a0).max()
+    assert d_alpha[120] < 0.8 * d_alpha[60]  # the integrators' difference falls with the step
+    assert 2.0 * d_alpha[120] - d_alpha[60] < 2e-4
 
 
 def test_flexible_trim_stays_trimmed(aircraft):

@@ -344,7 +344,8 @@ class FlightSimulation:
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
-                    other=None if every_step else np.concatenate([fus_f, fus_m]))
+                    other=None if every_step else np.concatenate([fus_f, fus_m]),
+                    substeps=self.substeps, rest=None if self.rigid_gust is None else (self.rigid_gust, controls))
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
                     # the wings' relative-motion inertia, about the CG: a force at the reference point plus a

@@ -208,16 +208,26 @@ class WingBodyStep:
         return t[:3], t[3:] + cross(self.ref - cg, t[:3])
 
     # ------------------------------------------------------------------ the step
-    def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None):
+    def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None, *, substeps: int = 1, rest=None):
         """Step the wings over [t, t + h] from JSBSim's body velocity ``s_n`` = (v_cg, ω) and rates
         ``sdot_jsb``, structural axes. Returns (velocity of the reference point and ω at the step's
         mid-point, CG, iterations). Coupled, the wrench for JSBSim is left in :attr:`wrench` (about that
         CG) and the wings' air loads over the step in :attr:`aero` (moment about the reference point).
         ``other``: loads (force; moment about the reference point) JSBSim is handed over the step besides
-        those two, held (a rigid tail's correction); in the body's balance in place of the last step's."""
+        those two, held (a rigid tail's correction); in the body's balance in place of the last step's.
+        ``rest``: (the rigid parts' quasi-steady aerodynamics, a :class:`RigidAero`; the controls): JSBSim's
+        own loads are then taken at the step's mid-point, linearised in Δs with this model's derivatives,
+        instead of at its start; JSBSim integrates them over ``substeps`` steps (rectangular Euler)."""
         wings = self.wings
         other = np.zeros(6) if other is None else np.asarray(other, float)
         c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
+        c.k_mid, c.k_jsb = None, None
+        if self.coupled and rest is not None:
+            k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind)
+            if self.mirrored:
+                k = _SYM @ k @ _SYM
+            # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
+            c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
         ds = c.ds0
         refresh = any(lu is None for lu in self._lu) or self._h != h or self.last_iterations > 3
         # the predictor: the last step's change again (the wings' states are smooth in time)
@@ -356,8 +366,12 @@ class WingBodyStep:
                 w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
         parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
         o = c.bodies[bool(fresh)]
+        f_fixed = c.f_fixed
+        if c.k_mid is not None:  # JSBSim's own loads at the mid-point, linearised in Δs
+            f_fixed = f_fixed + c.k_mid @ ds
+        o.f_fixed = f_fixed
         mm = self.mass
-        _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, c.f_fixed, c.cg, c.mass,
+        _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, f_fixed, c.cg, c.mass,
                         c.gravity, self.m0, self.ref, c.h, o.b, o.aero, o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid)
         return o
 
@@ -375,7 +389,9 @@ class WingBodyStep:
                                j_end @ (w_end - w_n) / h + cross(w_mid, j_end @ w_mid)])
         # the other loads over the step about the reference point; about the new CG, less the weight (which
         # JSBSim applies at its CG: no moment there)
-        given = c.f_fixed + body.aero + body.weight
+        given = body.f_fixed + body.aero + body.weight
+        if c.k_mid is not None:  # what JSBSim's Euler steps apply of its own loads' change, not the mid-point's
+            given = given - (c.k_mid - c.k_jsb) @ ds
         other_f = given[:3] - body.w_g
         other_m = given[3:] - cross(body.cg_mid - self.ref, body.w_g)
         return need - np.concatenate([given[:3], other_m + cross(self.ref - cg_end, other_f)])
@@ -607,6 +623,20 @@ def _rigid_part(wing, pos, point):
     out[3:, :3] = skew(mr)
     out[3:, 3:] = (m @ np.einsum("ni,ni->n", rho, rho)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, rho, rho) \
         + wing.free_rotary0
+    return out
+
+
+def _load_derivatives(aero, controls, s, wind):
+    """d(force; moment about the reference point)/d(v_A, ω) (6x6) of the quasi-steady strip loads of
+    ``aero`` (a :class:`~flexflight.flight.aircraft.RigidAero`) in the rigid motion ``s`` = (v_A, ω) in
+    ``wind``: six complex steps."""
+    step = 1e-30
+    out = np.empty((6, 6))
+    for j in range(6):
+        sj = np.asarray(s, float).astype(complex)
+        sj[j] += 1j * step
+        f, m = aero.loads(sj[:3], sj[3:], wind, controls)
+        out[:3, j], out[3:, j] = np.imag(f) / step, np.imag(m) / step
     return out
 
 
