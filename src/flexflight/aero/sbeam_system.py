@@ -156,15 +156,25 @@ class SBeamAeroelasticSystem:
         a = self.root_angle
         return speed * (np.cos(a) * self.chord_dir + np.sin(a) * self.lift_dir)
 
-    def drive_root(self, v_root, omega, *, wind=None, gravity=None, position=None, frame=None):
+    def drive_root(self, v_root, omega, *, wind=None, gravity=None, position=None, frame=None, acceleration=None,
+                   angular_acceleration=None, t_ref=0.0):
         """Drive the root node with velocity ``v_root`` and angular velocity ``omega`` (global axes, held
         until the next call), optionally setting the air velocity ``wind`` and ``gravity`` (global) and
-        the root's ``position`` and ``frame`` (default: the undeformed ones)."""
+        the root's ``position`` and ``frame`` (default: the undeformed ones). With ``acceleration`` or
+        ``angular_acceleration`` the root's velocities are those at time ``t_ref`` and grow linearly
+        from there (:meth:`SBeamSystem.root_motion`): the wing feels its base's acceleration."""
         beam = self.beam
         x0 = beam.x0[beam.root] if position is None else position
         c0 = beam.node_frame0[beam.root] if frame is None else frame
         beam.root_override = (np.array(x0, float), np.array(c0, float), np.array(v_root, float),
                               np.array(omega, float))
+        if acceleration is None and angular_acceleration is None:
+            beam.root_acceleration = None
+        else:
+            z3 = np.zeros(3)
+            beam.root_acceleration = (np.array(z3 if acceleration is None else acceleration, float),
+                                      np.array(z3 if angular_acceleration is None else angular_acceleration, float),
+                                      float(t_ref))
         if gravity is not None:
             beam.gravity = np.array(gravity, float)
         if wind is not None:
@@ -522,6 +532,17 @@ class SBeamAeroelasticSystem:
         f, m, pos = ev["f"], ev["m"], ev["pos"]
         r = pos - pos[self.beam.root]
         return np.concatenate([f.sum(axis=0), (m + cross(r, f)).sum(axis=0)])
+
+    def balance(self, y, t: float = 0.0, load_scale=1.0):
+        """Everything of state ``y`` a flight step reports, from one evaluation with the strain accelerations
+        of the equations of motion: (frames (nn, 3, 3), positions (nn, 3) of every node, the strips' local
+        loads (na, 6), :meth:`root_load` (6,))."""
+        q, v, z = self.split(np.asarray(y, float))
+        a = self.strain_accelerations(y, t, load_scale)
+        ev = self._evaluate(q, v, a, z, t, load_scale)
+        f, m, pos = ev["f"], ev["m"], ev["pos"]
+        r = pos - pos[self.beam.root]
+        return ev["frames"], pos, ev["loads"], np.concatenate([f.sum(axis=0), (m + cross(r, f)).sum(axis=0)])
 
     def root_balance(self, y, t: float = 0.0):
         """:meth:`root_load` in the root node's local frame (as the intrinsic system's root balance)."""

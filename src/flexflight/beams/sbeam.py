@@ -135,6 +135,24 @@ class SBeamSystem(BeamTree):
         self._dyn_cache = None
         # a fixed-point iteration converges linearly: allow it more iterations than Newton
         self.default_max_iterations = 400 if jacobian == "constant" else 40
+        #: (a0, alpha0, t_ref): with ``root_override``, the root's velocity and angular velocity grow
+        #: linearly in time from their values at t_ref (a driven root's acceleration; :meth:`root_motion`)
+        self.root_acceleration = None
+
+    def root_motion(self, t):
+        """:meth:`BeamTree.root_motion`, plus a driven root's acceleration: with ``root_override``
+        (x0, C0, v0, w0) and ``root_acceleration`` (a0, alpha0, t_ref), the root's velocity is
+        v0 + (t - t_ref) a0 and its angular velocity w0 + (t - t_ref) alpha0, its position and frame
+        held (the drive's convention: the structure is described in the moving frame of its root, whose
+        turning is in the gyroscopic terms). A complex t carries the acceleration into dW/dt, so the
+        base's acceleration loads the wing through its inertia."""
+        x0, c0, v0, w0 = super().root_motion(t)
+        acc = self.root_acceleration
+        if acc is None or self.root_override is None:
+            return x0, c0, v0, w0
+        a0, alpha0, t_ref = acc
+        dt = t - t_ref
+        return x0, c0, v0 + dt * a0, w0 + dt * alpha0
 
     def _fine(self, eps_flat):
         """Strains of the unknowns (..., n_dof) -> strains of the tree's elements (..., ne, 6)."""

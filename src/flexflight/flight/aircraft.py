@@ -1,6 +1,6 @@
 r"""One definition per aircraft: flexible wings, rigid tail surfaces, masses, propulsion, controls.
 
-``aircraft/<name>/aircraft.toml`` names the semi-wing model (a clamped i-beam wing with an
+``aircraft/<name>/aircraft.toml`` names the semi-wing model (a clamped i-beam or s-beam wing with an
 ``[aero]`` surface, e.g. ``aircraft/patil_hale/wing.toml``), where its root sits, and the
 rigid parts. Everything is in the structural frame (x aft, y right, z up, metres; see
 :mod:`flexflight.flight.units`). From it :func:`jsbsim_xml` writes the JSBSim aircraft:
@@ -32,11 +32,13 @@ from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Mo
 from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
 
-_TOP = ("title", "description", "reference", "wing", "surfaces", "masses", "bodies", "propulsion", "controls",
-        "fuselage")
+_TOP = ("title", "description", "extends", "reference", "wing", "surfaces", "masses", "bodies", "propulsion",
+        "controls", "fuselage")
 _FUS = ("model", "modes", "damping_ratio")
 _REF = ("point", "area", "span", "chord")
-_WING = ("model", "root", "elements", "unsteady", "cd0", "cd2", "mirror", "bending_moment_limit")
+_WING = ("model", "root", "elements", "formulation", "unsteady", "cd0", "cd2", "mirror", "bending_moment_limit")
+#: the wing formulations that fly (docs/flight.md): intrinsic beams, and strain-based beams with mean-axes wings
+WING_FORMULATIONS = ("i", "s")
 _SURF = ("root", "tip", "chord", "strips", "chord_direction", "lift_direction", "mirror", "cl_alpha", "cd0",
          "flap", "flap_hinge", "elastic_axis", "mass_per_length")
 _MASS = ("mass", "location")
@@ -102,6 +104,11 @@ class Aircraft:
     engines: tuple[Engine, ...] = ()  # JSBSim engines; () : thrust from max_thrust (an external force)
 
     # ------------------------------------------------------------------ the parts
+    @property
+    def wing_formulation(self) -> str:
+        """The wing's beam formulation: ``"i"`` (intrinsic) or ``"s"`` (strain-based; mean-axes wings only)."""
+        return self.wing_model.members[0].formulation
+
     def wing_models(self) -> list[tuple[str, Model]]:
         """(name, model) of the right wing and, if mirrored, the left one (y -> -y)."""
         out = [("wing_right", self.wing_model)]
@@ -445,7 +452,7 @@ def load_aircraft(path) -> Aircraft:
     """Read ``aircraft.toml`` (strict: unknown keys and bad values are one InputError naming the key)."""
     path = Path(path)
     src = str(path)
-    data = read_toml(path)
+    data = _read_extended(path)
     r = TableReader(src)
     data = r.table(data, "<toml>")
     r.keys(data, "", _TOP)
@@ -454,8 +461,16 @@ def load_aircraft(path) -> Aircraft:
     wing = r.section(data, "wing")
     r.keys(wing, "wing", _WING)
     wfile, wm = _part_model(r, wing, "wing", path)
-    if wm.aero is None or any(m.formulation != "i" for m in wm.members):
-        raise InputError(str(wfile), "aero", "an i-beam wing model with an [aero] surface")
+    if wm.aero is None:
+        raise InputError(str(wfile), "aero", "a wing model with an [aero] surface")
+    if "formulation" in wing:
+        wm = wm.with_formulation(r.text(wing, "wing", "formulation", choices=WING_FORMULATIONS))
+    codes = [m.formulation for m in wm.members]
+    for m in wm.members:
+        if m.formulation not in WING_FORMULATIONS or m.formulation != codes[0]:
+            raise InputError(str(wfile), f"members.{m.name}.formulation", "'i' or 's' for every member of a flight "
+                             f"wing (one formulation for the whole wing; the first member is '{codes[0]}'), or "
+                             "[wing] formulation in the aircraft file", m.formulation)
     if "elements" in wing:
         ne = r.int_at_least(wing, "wing", "elements", 1)
         wm = dataclasses.replace(wm, members=tuple(dataclasses.replace(m, elements=ne) for m in wm.members))
@@ -528,6 +543,41 @@ def load_aircraft(path) -> Aircraft:
         thrust_location=r.vec(prop, "propulsion", "location", default=[0.0, 0.0, 0.0]), control_limits=limits,
         bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage,
         engines=engines)
+
+
+def _read_extended(path: Path, _seen: tuple = ()) -> dict:
+    """The aircraft file's tables, on top of those of the aircraft its ``extends`` names (a folder with an
+    ``aircraft.toml``, or the file, relative to this one): tables merge key by key, this file's values
+    win. The base's ``model`` files stay relative to the base's folder. One aircraft is then defined
+    once and a variant (another wing formulation, mesh or polar) states only what differs."""
+    data = read_toml(path)
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    r = TableReader(str(path))
+    name = r.text(data, "", "extends")
+    base = path.parent / name
+    if base.is_dir():
+        base = base / "aircraft.toml"
+    if not base.is_file():
+        r.fail("extends", "an aircraft folder holding aircraft.toml, or an aircraft file, relative to this file",
+               name, has_got=True)
+    here = path.resolve()
+    if base.resolve() in _seen + (here,):
+        r.fail("extends", "an aircraft that does not extend this one (a cycle)", name, has_got=True)
+    merged = _read_extended(base, _seen + (here,))
+    for part in ("wing", "fuselage"):
+        table = merged.get(part)
+        if isinstance(table, dict) and isinstance(table.get("model"), str):
+            merged[part] = {**table, "model": str(base.resolve().parent / table["model"])}
+    return _merge_tables(merged, {k: v for k, v in data.items() if k != "extends"})
+
+
+def _merge_tables(base: dict, over: dict) -> dict:
+    """``base`` with ``over`` on top: tables merged recursively, anything else replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge_tables(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def _part_model(r: TableReader, table: dict, key: str, aircraft_path: Path):

@@ -17,6 +17,7 @@ from flexflight.flight.aircraft import AERO_SCALE, WING_AERO_SCALE, Aircraft, Ri
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
+from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, check_coupling, is_sbeam
 from flexflight.flight.wingbody import WingBodyStep
 
 
@@ -53,7 +54,8 @@ class FlightSimulation:
     relative-motion inertia back to JSBSim (-sum m (a_rel + 2 omega x v_rel), its moment, J-dot omega and
     the relative angular momentum), solved with the body inside the wing step
     (:mod:`flexflight.flight.wingbody`); ``False`` is the mean-axes approximation; ``None`` (default)
-    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
+    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits) or s-beam wings
+    (:mod:`flexflight.flight.sbeam_flight`: mean axes only; ``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
     mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
     the left wing is then the mirror image of the right one and is not computed (the default
     gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
@@ -64,8 +66,11 @@ class FlightSimulation:
                  inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True):
         self.aircraft = aircraft
         has_fuselage = flexible and aircraft.fuselage is not None
+        sbeam = flexible and is_sbeam(aircraft)  # s-beam wings fly mean-axes wings only (docs/flight.md)
+        if sbeam:
+            check_coupling(aircraft, inertial_coupling)
         if inertial_coupling is None:
-            inertial_coupling = not has_fuselage
+            inertial_coupling = not has_fuselage and not sbeam
         elif inertial_coupling and has_fuselage:
             warnings.warn(f"{aircraft.source}: the wings' inertial coupling with a flexible fuselage destabilises the "
                           "body-fuselage mode (docs/flight.md, Limits); for study only", stacklevel=2)
@@ -92,15 +97,16 @@ class FlightSimulation:
         self.substeps = int(substeps)
         self.dt = self.substeps * jsbsim_dt
         self.gust = None if gust is None else EarthGust(gust)
-        self.wings = [FlexibleWing(n, m, aircraft, density=self.density, gust=self.gust,
-                                   stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
+        wing_class, step_class = (SBeamFlexibleWing, SBeamMeanAxesStep) if sbeam else (FlexibleWing, WingBodyStep)
+        self.wings = [wing_class(n, m, aircraft, density=self.density, gust=self.gust,
+                                 stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
         # symmetric flight: the left wing is the right one's mirror image, not computed
         self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
         if self.symmetric and not (symmetric_about_xz(gust) and aircraft.symmetric_about_xz()):
             raise ValueError("a symmetric run needs an aircraft and a gust field symmetric about the x-z plane")
         # the computed wings stepped with the body's recoil (the mirrored one follows)
-        self.coupler = (WingBodyStep(self.wings[:1] if self.symmetric else self.wings, aircraft,
-                                     mirrored=self.symmetric, coupled=self.inertial_coupling) if self.wings else None)
+        self.coupler = (step_class(self.wings[:1] if self.symmetric else self.wings, aircraft,
+                                   mirrored=self.symmetric, coupled=self.inertial_coupling) if self.wings else None)
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
