@@ -1,0 +1,249 @@
+"""s-beam wings in flight (mean axes): the base acceleration, trim and the gust against the i-beam HALE,
+symmetric flight, the coupling choice, the aircraft file's ``extends`` and ``[wing] formulation``.
+
+References: the i-beam HALE (aircraft/patil_hale, scenarios/hale_gust.toml) flown the same way, mean
+axes, on the same mesh and steps. The two wings share kinematics, lumped masses and strips and differ
+in how element equilibrium is discretised, an O(h^2) difference measured statically in
+docs/sbeam-aeroelastic.md (tip 30.9, 7.9, 2.0 mm on 8, 16, 32 elements). In time they also differ in
+how the mean-axes exchange gives the wings the body's acceleration (the i-beam's free-node velocities
+are states, and its drive jumps between steps; the s-beam's root is driven with JSBSim's acceleration
+over the step), a difference first order in the structural step, as the explicit exchange itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexflight.aero.sbeam_system import SBeamAeroelasticSystem
+from flexflight.analysis.dynamics import ResidualMidpointStepper
+from flexflight.errors import InputError
+from flexflight.flight.aircraft import load_aircraft
+from flexflight.flight.run import is_symmetric, run_scenario
+from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep
+from flexflight.flight.scenario import load_scenario
+from flexflight.flight.simulation import FlightSimulation
+from flexflight.model_io import load_model
+from flexflight.paths import aircraft_file, scenarios_dir
+
+AIRCRAFT_I = aircraft_file("patil_hale", "aircraft.toml")
+AIRCRAFT_S = aircraft_file("patil_hale_sbeam", "aircraft.toml")
+SCENARIO_I = scenarios_dir() / "hale_gust.toml"
+SCENARIO_S = scenarios_dir() / "hale_gust_sbeam.toml"
+#: the rigid trim of the HALE at 25 m/s, 20 km, near the flexible one (alpha, elevator, throttle): a start
+TRIM_GUESS = [0.155, -0.109, 0.09]
+
+
+def meshed(aircraft, elements):
+    wm = aircraft.wing_model
+    return dataclasses.replace(aircraft, wing_model=dataclasses.replace(
+        wm, members=tuple(dataclasses.replace(m, elements=elements) for m in wm.members)))
+
+
+def flown(scenario, elements, *, duration=0.0, substeps=None, symmetric=True):
+    """The scenario's aircraft on ``elements`` per wing, trimmed flexibly and flown ``duration`` seconds with
+    mean-axes wings: (trim, history of load factor, tip and root moment, simulation)."""
+    sc = load_scenario(scenario)
+    aircraft = meshed(load_aircraft(sc.aircraft_path), elements)
+    sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, substeps=substeps or sc.substeps,
+                           jsbsim_dt=sc.jsbsim_dt, inertial_coupling=False, symmetric=symmetric)
+    trim = sim.trim(sc.speed, x0=TRIM_GUESS)
+    recs = []
+    if duration:
+        sim.run(duration, on_output=recs.append)
+    hist = {k: np.array([r[k] for r in recs]) for k in ("load_factor", "tip", "root_moment", "phi", "east")}
+    return trim, hist, sim
+
+
+def history_differences(hist_i, hist_s):
+    """Largest differences of the s-beam's histories from the i-beam's: load factor; tip and root moment
+    less their (static) difference at trim, the first row."""
+    d = {k: hist_s[k] - hist_i[k] for k in ("load_factor", "tip", "root_moment")}
+    return (np.abs(d["load_factor"]).max(), np.abs(d["tip"] - d["tip"][0]).max(),
+            np.abs(d["root_moment"] - d["root_moment"][0]).max())
+
+
+def test_base_acceleration_is_gravity():
+    """The root driven with an acceleration a (SBeamAeroelasticSystem.drive_root(acceleration=...), the
+    mean-axes flight step's drive) loads the wing as the uniform gravity -a does (the equivalence
+    principle, exact for the discrete equations: both put m a on every node and its first moment on
+    the rotations): the HALE wing in vacuum, 4 elements, accelerated at (0.3, 0, 2) m/s^2 for 0.5 s, against
+    the same velocities held over each step with gravity -a. Tolerance 1e-9 of the strains' size: the
+    Newton iterations stop at 1e-10 of the step's force level."""
+    model = dataclasses.replace(load_model(aircraft_file("patil_hale", "wing.toml")).with_formulation("s"),
+                                gravity=np.zeros(3))
+    model = dataclasses.replace(model, members=tuple(dataclasses.replace(m, elements=4) for m in model.members))
+    a = np.array([0.3, 0.0, 2.0])
+    v0 = np.array([0.0, 0.0, 0.5])
+    h, n = 0.02, 25
+    out = []
+    for accelerated in (True, False):
+        s = SBeamAeroelasticSystem(model, speed=0.0, density=0.0, gust=None)
+        stepper = ResidualMidpointStepper(s, tol=1e-10)
+        y = s.initial_state()
+        for k in range(n):
+            tm = (k + 0.5) * h
+            if accelerated:
+                s.drive_root(v0 + a * tm, np.zeros(3), gravity=np.zeros(3), acceleration=a, t_ref=tm)
+            else:
+                s.drive_root(v0 + a * tm, np.zeros(3), gravity=-a)
+            y, _ = stepper.step(y, k * h, h)
+        out.append(y)
+    assert np.abs(out[0]).max() > 1e-3  # the wing bent
+    assert np.abs(out[0] - out[1]).max() <= 1e-9 * np.abs(out[1]).max()
+
+
+def test_flexible_trim_agrees_with_the_ibeam_hale():
+    """Flexible trim at 25 m/s, 20 km, both aircraft with mean-axes wings, on 8 and 16 elements.
+
+    Measured (s-beam minus i-beam): 8 elements alpha +0.0327 deg, elevator -0.0639 deg, tip +38.3 mm;
+    16 elements +0.0083 deg, -0.0162 deg, +9.7 mm. The differences fall at order 2.0 (tip 3.93x,
+    alpha 3.95x), that of the formulations' static discretisation difference (docs/sbeam-aeroelastic.md:
+    the clamped wing at the trim's 8.9 deg, tip 30.9 and 7.9 mm): accepted between 1.7 and 2.3. On 16
+    elements the tip must be within 1.5 x that 7.9 mm (the trim's own change of alpha adds to it), alpha
+    and elevator within 1.5 x the measured values (the same load redistribution), far below the
+    flexible-rigid trim difference (1.6 deg, 5.3 deg)."""
+    diffs = []
+    for ne in (8, 16):
+        ti, _, _ = flown(SCENARIO_I, ne)
+        ts, _, sim = flown(SCENARIO_S, ne)
+        assert isinstance(sim.wings[0], SBeamFlexibleWing) and not sim.inertial_coupling
+        diffs.append(np.array([ts.alpha - ti.alpha, ts.elevator - ti.elevator, ts.tip_displacement
+                               - ti.tip_displacement]))
+        assert ts.residual < 1e-6 and 7.5 < ts.tip_displacement < 8.5
+    order = np.log2(np.abs(diffs[0] / diffs[1]))
+    assert np.all((1.7 < order) & (order < 2.3)), order
+    da, de, dt = diffs[1]
+    assert abs(np.degrees(da)) < 1.5 * 0.0083 and abs(np.degrees(de)) < 1.5 * 0.0162 and abs(dt) < 1.5 * 7.9e-3
+
+
+def test_gust_agrees_with_the_ibeam_hale_and_converges_with_the_step():
+    """The default gust (1.5 m/s, H = 10 m, met at 1.6 s) on 8 elements, 3 s, mean axes, at structural
+    steps of 50 and 25 ms: the s-beam HALE's load factor, tip and root-moment histories (the last two less
+    their trim difference) against the i-beam's.
+
+    Measured at 50 / 25 ms: load factor 6.1e-3 / 3.5e-3, tip 6.2 / 3.1 mm, root moment 9.6 / 6.6 N m,
+    against a load-factor excursion of 0.24, a tip swing of 0.3 m and a root-moment swing of 130 N m
+    over these 3 s. The load factor's and tip's differences are the exchange's (first order in the step:
+    the two wings feel the body's acceleration differently in an explicit exchange), not the
+    formulations': they must halve with the step (ratio above 1.6 accepted). The root moment's also
+    holds the mesh's share (its static difference is 6.7 N m on 8 elements, docs/sbeam-aeroelastic.md),
+    which the step does not change: ratio above 1.3 accepted. At 25 ms all stay within 1.3 x the
+    measured values. On 16 elements over 5 s, at 8.3 ms, they are 3.5e-3, 6 mm and 2.5 N m (the slow
+    test below, whose histories include the ringing after the gust)."""
+    out = {}
+    for substeps in (6, 3):
+        _, hi, _ = flown(SCENARIO_I, 8, duration=3.0, substeps=substeps)
+        _, hs, _ = flown(SCENARIO_S, 8, duration=3.0, substeps=substeps)
+        assert hs["load_factor"].max() > hs["load_factor"][0] + 0.1  # the gust was met
+        out[substeps] = np.array(history_differences(hi, hs))
+    ratio = out[6] / out[3]
+    assert np.all(ratio > [1.6, 1.6, 1.3]), (out, ratio)
+    assert np.all(out[3] < 1.3 * np.array([3.5e-3, 3.1e-3, 6.6])), out
+
+
+@pytest.mark.slow
+def test_gust_converges_to_the_ibeam_hale_with_the_step():
+    """The same on 16 elements over 5 s at 50, 25 and 8.33 ms (about 40 s). Measured: load factor 1.76e-2,
+    9.6e-3, 3.5e-3; tip 3.0, 1.55, 0.61 cm; root moment 8.8, 4.8, 2.5 N m: first order in the step
+    (observed 0.9-1.0 between the last two; above 0.7 accepted), towards the static discretisation
+    difference (docs/sbeam-aeroelastic.md). At 8.33 ms: within 1.3 x the measured values."""
+    out = {}
+    for substeps in (6, 3, 1):
+        _, hi, _ = flown(SCENARIO_I, 16, duration=5.0, substeps=substeps)
+        _, hs, _ = flown(SCENARIO_S, 16, duration=5.0, substeps=substeps)
+        out[substeps] = np.array(history_differences(hi, hs))
+    assert np.all(np.log(out[6] / out[3]) / np.log(2.0) > 0.7), out
+    assert np.all(np.log(out[3] / out[1]) / np.log(3.0) > 0.7), out
+    assert np.all(out[1] < 1.3 * np.array([3.5e-3, 6.1e-3, 2.5])), out
+
+
+def test_symmetric_run_equals_the_two_wing_run():
+    """The mirrored s-beam wing (one computed) against both computed, 8 elements, through the gust's
+    first 2.5 s: as the i-beam's test (tests/test_flight.py), to 1e-5 in load factor and 1e-4 m at the
+    tip, the two-wing run being symmetric only to its Newton tolerance; the mirrored one stays in the
+    plane to JSBSim's round-off."""
+    sc = load_scenario(SCENARIO_S)
+    assert is_symmetric(sc, load_aircraft(sc.aircraft_path))
+    out = {}
+    for sym in (False, True):
+        _, hist, sim = flown(SCENARIO_S, 8, duration=2.5, symmetric=sym)
+        assert sim.symmetric == sym and len(sim.coupler.wings) == (1 if sym else 2)
+        out[sym] = hist
+    assert np.abs(out[True]["phi"]).max() < 1e-6 and np.abs(out[True]["east"]).max() < 1e-4
+    assert np.abs(out[True]["load_factor"] - out[False]["load_factor"]).max() < 1e-5
+    assert np.abs(out[True]["tip"] - out[False]["tip"]).max() < 1e-4
+    assert out[True]["load_factor"].max() > out[True]["load_factor"][0] + 0.05  # the gust was met
+
+
+def test_coupling_is_mean_axes_by_default_and_an_error_when_forced(tmp_path):
+    """s-beam wings fly mean-axes wings: ``inertial_coupling=None`` gives them; ``True`` is one InputError,
+    naming the aircraft file and ``inertial_coupling`` (the Python keyword), or, from a scenario, the
+    scenario file and ``run.inertial_coupling``."""
+    aircraft = meshed(load_aircraft(AIRCRAFT_S), 4)
+    sim = FlightSimulation(aircraft, altitude=20000.0)
+    assert not sim.inertial_coupling and isinstance(sim.coupler, SBeamMeanAxesStep)
+    with pytest.raises(NotImplementedError):
+        sim.momentum()
+    with pytest.raises(InputError) as err:
+        FlightSimulation(aircraft, altitude=20000.0, inertial_coupling=True)
+    assert "patil_hale_sbeam" in str(err.value) and "inertial_coupling" in str(err.value)
+    # a rigid run of the s-beam aircraft has no wings to couple
+    assert FlightSimulation(aircraft, altitude=20000.0, flexible=False, inertial_coupling=True).wings == []
+    text = SCENARIO_S.read_text()
+    assert "inertial_coupling = false" in text
+    bad = tmp_path / "coupled.toml"
+    bad.write_text(text.replace('aircraft = "patil_hale_sbeam"', f'aircraft = "{AIRCRAFT_S.parent}"')
+                   .replace("inertial_coupling = false", "inertial_coupling = true"))
+    with pytest.raises(InputError) as err:
+        run_scenario(load_scenario(bad))
+    assert "coupled.toml" in str(err.value) and "run.inertial_coupling" in str(err.value)
+
+
+def test_the_sbeam_scenario_runs(tmp_path):
+    """scenarios/hale_gust_sbeam.toml through run_scenario, its first 0.2 s: trimmed, mean axes, mirrored,
+    the history written; the trimmed tip as the i-beam HALE's (8.085 m, docs/flight.md) within the
+    formulations' 16-element difference (about 1 cm, test above)."""
+    sc = dataclasses.replace(load_scenario(SCENARIO_S), duration=0.2)
+    out = tmp_path / "h.csv"
+    summary = run_scenario(sc, out=str(out))
+    assert summary["aircraft"] == "patil_hale_sbeam" and summary["inertial_coupling"] is False
+    assert summary["symmetric"] is True
+    assert abs(summary["trim"]["tip_displacement_m"] - 8.085) < 0.02
+    assert len(out.read_text().splitlines()) == 1 + 4
+
+
+def test_extends_reuses_the_base_aircraft(tmp_path):
+    """aircraft/patil_hale_sbeam states only ``extends`` and ``[wing] formulation``: everything else is the
+    Patil HALE's (mass properties, surfaces, engines, the wing model file); bad ``extends`` and
+    ``formulation`` values and cycles are one InputError naming the file and key."""
+    a_i, a_s = load_aircraft(AIRCRAFT_I), load_aircraft(AIRCRAFT_S)
+    assert (a_i.wing_formulation, a_s.wing_formulation) == ("i", "s")
+    # (models and parts hold arrays: compared by their full repr)
+    assert repr(a_s.wing_model) == repr(a_i.wing_model.with_formulation("s"))
+    for p, q in zip(a_i.total_mass_properties(), a_s.total_mass_properties()):
+        assert np.array_equal(p, q)
+    for part in ("surfaces", "engines", "masses", "bodies", "control_limits", "reference_point"):
+        assert repr(getattr(a_s, part)) == repr(getattr(a_i, part)), part
+    assert a_s.name == "patil_hale_sbeam"
+
+    def bad(text, key, named="aircraft.toml"):
+        path = tmp_path / "aircraft.toml"
+        path.write_text(text)
+        with pytest.raises(InputError) as err:
+            load_aircraft(path)
+        assert key in str(err.value) and named in str(err.value), str(err.value)
+
+    base = f'extends = "{AIRCRAFT_I.parent}"\n'
+    bad(base + '[wing]\nformulation = "d"\n', "wing.formulation")
+    bad(base + '[wing]\nspam = 1\n', "wing.spam")
+    bad('extends = "nowhere"\n', "extends")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "aircraft.toml").write_text('extends = "../aircraft.toml"\n')
+    bad('extends = "b"\n', "extends")  # a cycle
+    # a mixed-formulation wing model names its member
+    wing = (AIRCRAFT_I.parent / "wing.toml").read_text().replace('formulation = "i"', 'formulation = "d"')
+    (tmp_path / "wing.toml").write_text(wing)
+    bad(AIRCRAFT_I.read_text(), "members.wing.formulation", named="wing.toml")
