@@ -86,10 +86,6 @@ class SBeamFlexibleWing(FlexibleWing):
         self.root = aircraft.wing_root
         self.system = SBeamAeroelasticSystem(model, speed=0.0, density=density, gust=gust, unsteady=aircraft.unsteady)
         self.system.strip.gust_in_air_mass = False  # the gust field is posed in earth axes (EarthGust)
-        # simplified Newton without the inertial forces' derivatives in the iteration matrix: on the default
-        # gust a Jacobian refresh costs half as much and the step 30 % less (44 -> 31 ms), with 2.6 instead of
-        # 2.4 iterations and the same converged steps (load factor to 5e-10)
-        self.system.inertia_jacobian = False
         self.beam = self.system.beam
         self.beam.gravity = np.zeros(3)
         x0 = self.beam.x0 - self.beam.x0[self.beam.root]
