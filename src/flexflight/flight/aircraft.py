@@ -112,17 +112,8 @@ class Aircraft:
     def rigid_mass_properties(self):
         """Mass [kg], CG [m] and inertia about that CG [kg m^2] (structural axes) of the rigid parts:
         point masses, bodies, rigid surfaces, and the wings' sectional rotary inertia."""
-        items = []  # (mass, position)
+        items = [(m, x) for _, m, x in self.masses] + self.structure_points()  # (mass, position)
         extra = np.zeros((3, 3))
-        for _, m, x in self.masses:
-            items.append((m, x))
-        for _, a, b, mpl in self.bodies:
-            n = 20
-            for s in (np.arange(n) + 0.5) / n:
-                items.append((mpl * np.linalg.norm(b - a) / n, a + s * (b - a)))
-        for surf in self.surfaces:
-            for x, w in zip(*_surface_points(surf)):
-                items.append((surf.mass_per_length * w, x))
         for _, wm in self.wing_models():
             beam = IBeamSystem(wm)
             frames = beam.node_frame0
@@ -136,6 +127,19 @@ class Aircraft:
             r = x - cg
             inertia += m * (r @ r * np.eye(3) - np.outer(r, r))
         return mass, cg, inertia
+
+    def structure_points(self):
+        """(mass [kg], position [m]) of the points that carry the bodies' and the rigid surfaces' mass in
+        :meth:`rigid_mass_properties` (and JSBSim): what a flexible fuselage model (``[fuselage]``) models."""
+        items = []
+        for _, a, b, mpl in self.bodies:
+            n = 20
+            for s in (np.arange(n) + 0.5) / n:
+                items.append((mpl * np.linalg.norm(b - a) / n, a + s * (b - a)))
+        for surf in self.surfaces:
+            for x, w in zip(*_surface_points(surf)):
+                items.append((surf.mass_per_length * w, x))
+        return items
 
     def wing_point_masses(self):
         """(name, mass [kg], undeformed position [m]) of every wing node (structural frame)."""

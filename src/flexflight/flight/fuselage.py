@@ -143,6 +143,9 @@ class ModalFuselage:
         self._accel = np.zeros(m)  # the last step's modal acceleration
         self._mid = (self.eta.copy(), self.eta_dot.copy())  # the last step's mid-point state
         self.controls = {}
+        #: stepped inside the wings' and body's step (flexflight.flight.wingbody): the body's acceleration is
+        #: an unknown there, so the modes keep their own (identity) mass and no recoil term
+        self.in_step = False
 
     # ------------------------------------------------------------------ the pieces
     @property
@@ -205,7 +208,7 @@ class ModalFuselage:
         vec = np.concatenate([np.concatenate([f, m], axis=-1) for f, m, _ in loads], axis=-2)
         vec = vec.reshape(vec.shape[:-2] + (-1,))
         base = self._kin[3]
-        if self._body_inv is not None:
+        if self._body_inv is not None and not self.in_step:
             base = base - self._body_inv @ self.wrench
         return np.einsum("sm,...s->...m", self.strip_modes, vec) - self.coupling @ base - self._kin[4]
 
@@ -267,7 +270,7 @@ class ModalFuselage:
     def _inertia(self, dt):
         """(the columns of the modal mass that carry inertia in a step of ``dt``, the dynamic mask)."""
         dyn = self.dynamic_mask(dt)
-        return self.modal_mass * dyn[None, :], dyn
+        return (np.eye(self.n_modes) if self.in_step else self.modal_mass) * dyn[None, :], dyn
 
     def _newton_matrix(self, dt, e0, v0, tm):
         q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * v0, v0, tm)

@@ -98,12 +98,13 @@ class FlightSimulation:
         self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
         if self.symmetric and not (symmetric_about_xz(gust) and aircraft.symmetric_about_xz()):
             raise ValueError("a symmetric run needs an aircraft and a gust field symmetric about the x-z plane")
-        # the computed wings stepped with the body's recoil (the mirrored one follows)
-        self.coupler = (WingBodyStep(self.wings[:1] if self.symmetric else self.wings, aircraft,
-                                     mirrored=self.symmetric, coupled=self.inertial_coupling) if self.wings else None)
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
+        # the computed wings stepped with the body (the mirrored one follows), and a flexible fuselage with them
+        self.coupler = (WingBodyStep(self.wings[:1] if self.symmetric else self.wings, aircraft,
+                                     mirrored=self.symmetric, coupled=self.inertial_coupling, fuselage=self.fuselage)
+                        if self.wings else None)
         if self.fuselage is not None:
             self.fuselage.set_body(*aircraft.total_mass_properties())
             f1 = self.fuselage.free_frequencies_hz[0]
@@ -269,6 +270,7 @@ class FlightSimulation:
     def _apply_static_wings(self, speed, alpha, controls, ys):
         v_ref, omega, wind, gravity = self._kin()
         pos, force, moment, outs = [], np.zeros(3), np.zeros(3), []
+        fus_other = None  # a flexible fuselage's tail correction (force; moment about the reference point)
         for k, w in enumerate(self.wings):
             if k == 1 and self.symmetric:
                 out = mirror_outputs(outs[0])
@@ -290,10 +292,12 @@ class FlightSimulation:
             df, dm = fus.correction(0.0)
             force += df
             moment += dm
+            fus_other = np.concatenate([df, dm])
         if pos:
             self.jsb.set_point_masses(np.concatenate(pos))
         if self.coupler is not None:  # at rest in the body: no relative momentum, no wrench to take out
-            self.coupler.reset(np.concatenate([sum(o["air"][0] for o in outs), sum(o["air"][1] for o in outs)]))
+            self.coupler.reset(np.concatenate([sum(o["air"][0] for o in outs), sum(o["air"][1] for o in outs)]),
+                               fus_other)
         self.jsb.set_correction(force, moment)
         self.last_wing_outputs = outs  # the trimmed wings, for observers
 
@@ -331,9 +335,12 @@ class FlightSimulation:
             # (the flexible fuselage's stiff limit); with the wings stepped with the body, the rigid tail's
             # correction is taken once per structural step at its mid-point, as the wings' air loads, held
             # over the step and part of the body's balance (docs/flight.md); a rigid aircraft's once per step
-            every_step = fus is not None or (bool(self.wings) and not coupled)
-            if not every_step:
+            fus_in_step = fus is not None and coupled  # the fuselage's modes in the wings' and body's step
+            every_step = (fus is not None and not fus_in_step) or (bool(self.wings) and not coupled)
+            if not every_step and not fus_in_step:
                 fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
+            if fus_in_step:
+                fus.controls = controls
             if self.wings:
                 # the computed wings over [t, t + dt], with the body when the inertia is coupled (else driven by
                 # JSBSim's motion extrapolated to the step's mid-point)
@@ -344,7 +351,9 @@ class FlightSimulation:
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
-                    other=None if every_step else np.concatenate([fus_f, fus_m]))
+                    other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]))
+                if fus_in_step:  # the deformed tail's correction over the step (its reaction is in the wrench)
+                    fus_f, fus_m, fus_its = self.coupler.fus_correction[:3], self.coupler.fus_correction[3:], its
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
                     # the wings' relative-motion inertia, about the CG: a force at the reference point plus a

@@ -102,8 +102,8 @@ class WingBodyStep:
     JSBSim's extrapolated velocities and feeds nothing back: the mean-axes approximation.
     """
 
-    def __init__(self, wings, aircraft, *, mirrored: bool = False, coupled: bool = True, tol: float = 1e-8,
-                 max_iterations: int = 20, contraction: float = 0.2):
+    def __init__(self, wings, aircraft, *, mirrored: bool = False, coupled: bool = True, fuselage=None,
+                 tol: float = 1e-8, max_iterations: int = 20, contraction: float = 0.2):
         self.wings = list(wings)
         self.mirrored = bool(mirrored)
         self.coupled = bool(coupled)
@@ -131,13 +131,35 @@ class WingBodyStep:
         for k, w in enumerate(self.wings):
             rig = _rigid_part(w, pos0[self._offsets()[k]:][: w.beam.n_nodes], self.ref)
             self.m0 = self.m0 - rig - (MIRROR6 @ rig @ MIRROR6 if self.mirrored and k == 0 else 0.0)
+        # a flexible fuselage stepped with them (coupled): its modes among the unknowns
+        self.fus = fuselage if self.coupled else None
+        self.fus_correction = np.zeros(6)  # its tail's loads over the last step, less the tables' (about the reference)
+        if self.fus is not None:
+            self.fus.in_step = True
+            self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
+            # the modes' momentum about the reference point per unit modal rate: L_bᵀ (about the attach point)
+            # carried to the reference point
+            lb = self.fus.coupling.T
+            arm = self.fus.attach - self.ref
+            self._fus_p = np.vstack([lb[:3], lb[3:] + skew(arm) @ lb[:3]])
+            self._fus_sens = None
+            # M0 with the fuselage model's own rigid-body inertia in place of the aircraft's points for it (the
+            # bodies and rigid surfaces): the two differ by the beam sections' rotary inertia, and with the
+            # aircraft's the body and the modes' coupled mass is not positive (docs/flight.md)
+            move = np.eye(6)  # the reference point's velocity to the attach point's
+            move[:3, 3:] = -skew(arm)
+            fus_rigid = move.T @ (self.fus.rigid_fields.T @ self.fus.mass_matrix @ self.fus.rigid_fields) @ move
+            pts = aircraft.structure_points()
+            self.m0 = self.m0 - sum(spatial_inertia(m, x, np.zeros((3, 3)), self.ref) for m, x in pts) + fus_rigid
 
-    def reset(self, aero):
+    def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim): no wrench in JSBSim's accelerations; ``aero``
-        (force; moment about the reference point) is the wings' air loads it applies."""
+        (force; moment about the reference point) is the wings' air loads it applies, ``other`` the other
+        loads it was handed (a flexible fuselage's tail correction)."""
         self.wrench = np.zeros(6)
         self.aero = np.asarray(aero, float)
-        self.other = np.zeros(6)
+        self.other = np.zeros(6) if other is None else np.asarray(other, float)
+        self.fus_correction = self.other.copy() if self.fus is not None else np.zeros(6)
         self._s_end = None
         self._dy = None
 
@@ -205,7 +227,13 @@ class WingBodyStep:
         JSBSim's body velocity ``s_cg`` = (v_cg, ω) and the wings' current states."""
         _, _, pi = self._momenta([w.y for w in self.wings])
         t = self.m0 @ self._to_ref(np.asarray(s_cg, float), cg) + pi
+        if self.fus is not None:
+            t = t + self._fus_momentum(self.fus.eta_dot, self.fus.dynamic_mask(self._h or 0.0))
         return t[:3], t[3:] + cross(self.ref - cg, t[:3])
+
+    def _fus_momentum(self, eta_dot, dyn):
+        """The fuselage modes' momentum about the reference point (the modes that keep their inertia)."""
+        return self._fus_p @ (eta_dot * dyn)
 
     # ------------------------------------------------------------------ the step
     def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None):
@@ -225,8 +253,14 @@ class WingBodyStep:
             [y.copy() for y in c.y_n]
         prev = None
         body = None
+        fus = self.fus
+        if fus is not None and (fus._newton is None or fus._newton[1] != h):
+            refresh = True
         for it in range(self.max_iterations + 1):
             gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
+            if fus is not None:
+                rf = self._fus_residual(c, c.fvm, ds)
+                rel = max(rel, _norm(rf) / c.fscale)
             if self.coupled:
                 body = self._body(c, x_new, ds, fresh=True)
                 rel = max(rel, _norm(body.b) / c.scale_b)
@@ -244,6 +278,8 @@ class WingBodyStep:
                 refresh = False
             us = [lu.solve(g) for lu, g in zip(self._lu, gs)]
             x_new = [x - u for x, u in zip(x_new, us)]
+            if fus is not None:  # the fuselage's modes at fixed Δs, as the wings
+                c.fvm = c.fvm - fus._newton[0] @ rf
             if self.coupled:
                 # block Gauss-Seidel-Newton: the wings' update at fixed Δs, then Δs from the body's balance
                 # there with the reduced Jacobian (the wings following Δs linearly)
@@ -252,6 +288,8 @@ class WingBodyStep:
                 if self.mirrored:
                     dds = _SYM @ dds
                 x_new = [x - u @ dds for x, u in zip(x_new, u_mats)]
+                if fus is not None:
+                    c.fvm = c.fvm - self._fus_sens @ dds
                 ds = ds + dds
             prev = rel
         self.last_iterations = it
@@ -259,10 +297,18 @@ class WingBodyStep:
         for w, y in zip(wings, x_new):
             w.y = y
         cg = c.cg
+        if fus is not None:
+            vm, dyn = c.fvm, c.fdyn
+            fus._mid = (c.fe0 + 0.5 * h * vm, vm.copy())
+            fus.eta = c.fe0 + h * vm
+            fus.eta_dot = np.where(dyn, 2.0 * vm - c.fv0, vm)
+            fus._accel = np.where(dyn, 2.0 * (vm - c.fv0) / h, 0.0)
+            fus.wrench = np.zeros(6)  # its reaction on the body is in the step's wrench
+            self.fus_correction = body.other_fus.copy()
         if self.coupled:
             self.wrench = self._wrench(c, body, ds)
             self.aero = body.aero
-            self.other = c.other
+            self.other = c.other + (body.other_fus if fus is not None else 0.0)
             self._s_end = c.s_a + ds
             cg = body.cg_end  # JSBSim's CG over the step: the wrench is about it
         s_mid = c.s_a + 0.5 * ds
@@ -313,6 +359,14 @@ class WingBodyStep:
         c.t_n = self.m0 @ c.s_a + c.pi_n
         c.scale_b = max(np.linalg.norm(h * loads), np.linalg.norm(c.t_n) * 1e-3, c.mass * np.linalg.norm(gravity) * h,
                         1e-300)
+        if self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
+            fus = self.fus
+            c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
+            c.fmass, c.fdyn = fus._inertia(h)
+            c.fdamp, c.fom2 = fus.damping * c.fdyn, fus.omega ** 2
+            c.t_n = c.t_n + self._fus_momentum(c.fv0, c.fdyn)
+            c.fvm = c.fv0 + 0.5 * h * fus._accel  # the predictor: the last step's modal acceleration
+            c.fkin, c.fscale = b"", None
         return c
 
     def _drive_all(self, c, ds):
@@ -346,7 +400,7 @@ class WingBodyStep:
             yms.append(ym)
         return gs, rs, jacs, yms, max(_norm(g) / sc for g, sc in zip(gs, c.scales))
 
-    def _body(self, c, x_new, ds, fresh=False):
+    def _body(self, c, x_new, ds, fresh=False, fvm=None):
         """The total momentum balance b(x_new, Δs) about the reference point (module docstring), with the
         wings' air loads at the mid-point state: ``fresh``, their last right-hand side was evaluated there
         (its strip loads are kept); otherwise it is evaluated (the compiled residual)."""
@@ -356,10 +410,56 @@ class WingBodyStep:
                 w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
         parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
         o = c.bodies[bool(fresh)]
+        f_fixed = c.f_fixed
+        if self.fus is not None:  # the modes' momentum at the end, the tail's loads at the mid-point
+            vm = c.fvm if fvm is None else fvm
+            o.other_fus = self._fus_other(c, vm, ds)
+            terms[:6] += self._fus_momentum(np.where(c.fdyn, 2.0 * vm - c.fv0, vm), c.fdyn)
+            f_fixed = f_fixed + o.other_fus
+        o.f_fixed = f_fixed
         mm = self.mass
-        _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, c.f_fixed, c.cg, c.mass,
+        _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, f_fixed, c.cg, c.mass,
                         c.gravity, self.m0, self.ref, c.h, o.b, o.aero, o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid)
         return o
+
+    # ------------------------------------------------------------------ a flexible fuselage in the step
+    def _fus_kin(self, c, ds):
+        """The fuselage's kinematics at the step's mid-point for the body's velocity change ``ds``: the
+        reference point's velocity, ω, the air, the attach point's specific force (inertial acceleration
+        less gravity, from Δs) and angular acceleration, the tables' velocity."""
+        key = ds.tobytes()
+        if c.fkin == key:
+            return
+        h = c.h
+        s_mid = c.s_a + 0.5 * ds
+        v, w = s_mid[:3], s_mid[3:]
+        g_mid = c.gravity - 0.5 * h * cross(w, c.gravity)
+        r = self.fus.attach - self.ref
+        f_att = (ds[:3] + cross(ds[3:], r)) / h + cross(w, v + cross(w, r)) - g_mid
+        self.fus.set_kinematics(v, w, c.wind, f_att, ds[3:] / h, v_ref_tables=v + cross(w, c.cg - self.cg0))
+        c.fkin = key
+
+    def _fus_residual(self, c, vm, ds):
+        """The fuselage modes' mid-point residual (:meth:`ModalFuselage.step`'s, the body's acceleration
+        from Δs and no recoil term) for the mid-point modal rate ``vm``."""
+        self._fus_kin(c, ds)
+        h = c.h
+        em = c.fe0 + 0.5 * h * vm
+        q = self.fus.modal_force(em, vm, c.tm)
+        r = 2.0 * c.fmass @ (vm - c.fv0) - h * (q - c.fdamp * vm - c.fom2 * em)
+        if c.fscale is None:
+            c.fscale = max(_norm(h * q), _norm(h * c.fom2 * em), _norm(2.0 * c.fmass @ c.fv0), 1e-300)
+        return r
+
+    def _fus_other(self, c, vm, ds):
+        """The deformed tail's loads at the mid-point (with our gust) less the rigid tail's at the tables'
+        velocity (what JSBSim's tables apply): force; moment about the reference point."""
+        self._fus_kin(c, ds)
+        fus = self.fus
+        v, w, wind = fus._kin[:3]
+        f, m = fus.tail.tail_correction(v, fus._kin[5], w, wind, fus.controls, fus.gust, c.tm,
+                                        deformation=fus._deformation(c.fe0 + 0.5 * c.h * vm, vm))
+        return np.concatenate([f, m])
 
     def _wrench(self, c, body, ds):
         """The wrench about the new shape's CG (force; moment) that takes JSBSim's body to the step's end:
@@ -375,7 +475,7 @@ class WingBodyStep:
                                j_end @ (w_end - w_n) / h + cross(w_mid, j_end @ w_mid)])
         # the other loads over the step about the reference point; about the new CG, less the weight (which
         # JSBSim applies at its CG: no moment there)
-        given = c.f_fixed + body.aero + body.weight
+        given = body.f_fixed + body.aero + body.weight
         other_f = given[:3] - body.w_g
         other_m = given[3:] - cross(body.cg_mid - self.ref, body.w_g)
         return need - np.concatenate([given[:3], other_m + cross(self.ref - cg_end, other_f)])
@@ -403,12 +503,27 @@ class WingBodyStep:
                 dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
             u_mats.append(self._lu[k].solve(dg))
         self._drive_all(c, ds)
+        fus = self.fus
+        if fus is not None:  # its Newton matrix and its sensitivity to Δs (six differences of its residual)
+            self._fus_kin(c, ds)
+            fus._newton_matrix(h, c.fe0, c.fvm, c.tm)
+            rf = self._fus_residual(c, c.fvm, ds)
+            d_rf = np.zeros((fus.n_modes, 6))
+            for j in range(6):
+                e = np.zeros(6)
+                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
+                d_rf[:, j] = (self._fus_residual(c, c.fvm, ds + e) - rf) / e[j]
+            self._fus_sens = fus._newton[0] @ d_rf
+            self._fus_kin(c, ds)
         jac = np.zeros((6, 6))
         for j in range(6):
             e = np.zeros(6)
             e[j] = 1e-5 * max(1.0, abs(c.s_a[j] + ds[j]))
             xj = [x - u[:, j] * e[j] for x, u in zip(x_new, u_mats)]
-            jac[:, j] = (self._body(c, xj, ds + e).b - body.b) / e[j]
+            fvm = None if fus is None else c.fvm - self._fus_sens[:, j] * e[j]
+            jac[:, j] = (self._body(c, xj, ds + e, fvm=fvm).b - body.b) / e[j]
+        if fus is not None:
+            self._fus_kin(c, ds)
         self._drive_all(c, ds)
         if self.mirrored:  # the antisymmetric motions are not solved for: keep their rows regular
             jac = _SYM @ jac @ _SYM + (np.eye(6) - _SYM) @ self.m0 @ (np.eye(6) - _SYM)
