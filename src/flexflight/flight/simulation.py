@@ -351,7 +351,9 @@ class FlightSimulation:
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
-                    other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]))
+                    other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]),
+                    substeps=self.substeps,
+                    rest=(self.rigid_gust if fus is None else fus.tail, controls))
                 if fus_in_step:  # the deformed tail's correction over the step (its reaction is in the wrench)
                     fus_f, fus_m, fus_its = self.coupler.fus_correction[:3], self.coupler.fus_correction[3:], its
                 self._pose_gust(st, self.dt)
