@@ -258,3 +258,58 @@ def test_free_frequencies_are_the_free_aircraft_modes(ttail):
     assert np.all(fus.free_frequencies_hz[:3] >= direct[:3] * (1 - 1e-7))  # bounds, up to round-off
     assert np.allclose(fus.free_frequencies_hz[:3], direct[:3], rtol=1e-2)
     assert fus.free_frequencies_hz[1] > 3 * fus.frequencies_hz[0]  # the body's recoil: 11.2 Hz, clamped 2.76 Hz
+
+
+def _stiffened(ttail, k):
+    fm = ttail.fuselage.model
+    return dataclasses.replace(ttail, fuselage=dataclasses.replace(ttail.fuselage, model=dataclasses.replace(
+        fm, sections={n: dataclasses.replace(v, stiffness=v.stiffness * k) for n, v in fm.sections.items()})))
+
+
+def _coupled_ttail_run(ac, duration, substeps=3):
+    """The T-tail gust scenario with the wings, the body and the fuselage's modes in one step (symmetric)."""
+    sc = load_scenario(ROOT / "scenarios" / "ttail_hale_gust.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the experimental combination warns
+        sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust, inertial_coupling=True, symmetric=True,
+                               substeps=substeps)
+    trim = sim.trim(sc.speed)
+    recs = []
+    sim.run(duration, on_output=recs.append)
+    return trim, recs
+
+
+def test_fuselage_in_the_step_stiff_limit(ttail):
+    """The fuselage's modes stepped with the wings and the body (inertial_coupling=True): stiffened, they
+    fly the gust like the rigid-fuselage coupled aircraft. The trim elevator's difference falls as
+    1/stiffness (x1e3 -> x1e4: 10x, 5 to 20 accepted); the histories' difference does not fall with the
+    stiffness: it is the two mass models' (the beam model's rigid inertia has its sections' rotary inertia,
+    0.9 kg m^2 more in pitch of 303, which the aircraft's points for the same parts leave out), measured
+    8e-5 in load factor and 5e-5 rad/s in pitch rate over 3.5 s: within 2e-4 of each, and the same at
+    both stiffnesses to 20 %."""
+    out = {}
+    for label, ac in ((1e3, _stiffened(ttail, 1e3)), (1e4, _stiffened(ttail, 1e4)),
+                      ("rigid", dataclasses.replace(ttail, fuselage=None))):
+        trim, recs = _coupled_ttail_run(ac, 3.5)
+        out[label] = trim.elevator, np.array([[r["load_factor"], r["q"]] for r in recs])
+    assert np.ptp(out["rigid"][1][:, 0]) > 0.2  # the gust passes wing and tail
+    d3, d4 = (np.abs(out[k][1] - out["rigid"][1]).max(axis=0) for k in (1e3, 1e4))
+    e3, e4 = (abs(out[k][0] - out["rigid"][0]) for k in (1e3, 1e4))
+    assert 5 < e3 / e4 < 20
+    assert np.all(d4 < 2e-4) and np.all(np.abs(d3 / d4 - 1.0) < 0.2)
+
+
+@pytest.mark.slow
+def test_fuselage_in_the_step_converges_with_the_step(ttail):
+    """The T-tail gust with its flexible fuselage in the wings' and body's step, at 25, 16.7 and 8.3 ms
+    (JSBSim at 120 Hz): it flies through (the fuselage's modes bounded) and its load-factor history
+    converges: the difference to the 8.3 ms run falls from 25 to 16.7 ms."""
+    hist = {}
+    for sub in (3, 2, 1):
+        _, recs = _coupled_ttail_run(ttail, 3.5, substeps=sub)
+        t = np.array([r["t"] for r in recs])
+        hist[sub] = np.interp(np.arange(0.05, 3.5, 0.05), t, [r["load_factor"] for r in recs])
+        assert max(abs(r["fus_htail_right_dz"]) for r in recs) < 0.05  # the tail heaves millimetres, not metres
+    assert np.ptp(hist[1]) > 0.2
+    d3, d2 = (np.abs(hist[k] - hist[1]).max() for k in (3, 2))
+    assert d2 < d3 < 0.02

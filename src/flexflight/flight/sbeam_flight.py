@@ -191,9 +191,9 @@ class SBeamMeanAxesStep:
         #: mid-point velocity, and the wings never feel the body's acceleration (a study switch)
         self.base_acceleration = True
 
-    def reset(self, aero):
+    def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim); ``aero`` (force; moment about the reference point)
-        is their air loads."""
+        is their air loads (``other`` is ignored: mean axes)."""
         self.wrench = np.zeros(6)
         self.aero = np.asarray(aero, float)
         self._dy = None
@@ -210,11 +210,11 @@ class SBeamMeanAxesStep:
         raise NotImplementedError("the aircraft's momentum with s-beam wings: their relative momentum is not "
                                   "computed (mean-axes wings)")
 
-    def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None):
+    def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None, *, substeps: int = 1, rest=None):
         """Step the wings over [t, t + h], driven by JSBSim's body velocity ``s_n`` = (v_cg, ω) and rates
         ``sdot_jsb`` (structural axes) extrapolated to the step's mid-point. Returns (velocity of the
         reference point and ω at the mid-point, the CG of the starting shape, Newton iterations).
-        ``other`` is ignored (mean axes: nothing is balanced with the body)."""
+        ``other``, ``substeps`` and ``rest`` are ignored (mean axes: nothing is balanced with the body)."""
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
             s_n, sdot = _SYM @ s_n, _SYM @ sdot

@@ -65,11 +65,16 @@ class FlightSimulation:
                  substeps: int = 3, jsbsim_dt: float = 1.0 / 120.0, stiffness_scale: float = 1.0,
                  inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True):
         self.aircraft = aircraft
+        has_fuselage = flexible and aircraft.fuselage is not None
         sbeam = flexible and is_sbeam(aircraft)  # s-beam wings fly mean-axes wings only (docs/flight.md)
         if sbeam:
             check_coupling(aircraft, inertial_coupling)
         if inertial_coupling is None:
-            inertial_coupling = not sbeam
+            inertial_coupling = not has_fuselage and not sbeam
+        elif inertial_coupling and has_fuselage:
+            warnings.warn(f"{aircraft.source}: the wings and a flexible fuselage stepped with the body together is "
+                          "experimental: its fast body-fuselage modes ring at the step rate after a sudden load "
+                          "(docs/flight.md, Limits)", stacklevel=2)
         self.inertial_coupling = bool(inertial_coupling) and flexible
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
         self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)
@@ -194,7 +199,8 @@ class FlightSimulation:
     def momentum(self):
         """(linear momentum [N s], angular momentum about the CG [N m s]) of the aircraft, earth (NED)
         axes, Earth-relative velocities: JSBSim's rigid body (m v_cg, J ω) plus the wings' relative
-        momentum (:mod:`flexflight.flight.wingbody`). A flexible fuselage's elastic momentum is not in it."""
+        momentum (:mod:`flexflight.flight.wingbody`), and a flexible fuselage's elastic momentum when it is
+        stepped with them (its modes that keep their inertia)."""
         st = self.jsb.state()
         s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
         if self.coupler is not None:
