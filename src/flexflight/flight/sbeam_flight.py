@@ -191,9 +191,9 @@ class SBeamMeanAxesStep:
         #: mid-point velocity, and the wings never feel the body's acceleration (a study switch)
         self.base_acceleration = True
 
-    def reset(self, aero):
+    def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim); ``aero`` (force; moment about the reference point)
-        is their air loads."""
+        is their air loads (``other`` is ignored: mean axes)."""
         self.wrench = np.zeros(6)
         self.aero = np.asarray(aero, float)
         self._dy = None

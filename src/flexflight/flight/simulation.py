@@ -72,8 +72,9 @@ class FlightSimulation:
         if inertial_coupling is None:
             inertial_coupling = not has_fuselage and not sbeam
         elif inertial_coupling and has_fuselage:
-            warnings.warn(f"{aircraft.source}: the wings' inertial coupling with a flexible fuselage destabilises the "
-                          "body-fuselage mode (docs/flight.md, Limits); for study only", stacklevel=2)
+            warnings.warn(f"{aircraft.source}: the wings and a flexible fuselage stepped with the body together is "
+                          "experimental: its fast body-fuselage modes ring at the step rate after a sudden load "
+                          "(docs/flight.md, Limits)", stacklevel=2)
         self.inertial_coupling = bool(inertial_coupling) and flexible
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
         self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)
@@ -104,16 +105,20 @@ class FlightSimulation:
         self.symmetric = bool(symmetric) and len(self.wings) == 2 and aircraft.wing_mirror
         if self.symmetric and not (symmetric_about_xz(gust) and aircraft.symmetric_about_xz()):
             raise ValueError("a symmetric run needs an aircraft and a gust field symmetric about the x-z plane")
-        # the computed wings stepped with the body's recoil (the mirrored one follows)
-        self.coupler = (step_class(self.wings[:1] if self.symmetric else self.wings, aircraft,
-                                   mirrored=self.symmetric, coupled=self.inertial_coupling) if self.wings else None)
         # the flexible fuselage and tail (Craig-Bampton), if the aircraft has one
         self.fuselage = (ModalFuselage(aircraft, self.density, gust=self.gust)
                          if flexible and aircraft.fuselage is not None else None)
+        # the computed wings stepped with the body (the mirrored one follows), and a flexible fuselage with them
+        extra = {"fuselage": self.fuselage} if step_class is WingBodyStep else {}
+        self.coupler = (step_class(self.wings[:1] if self.symmetric else self.wings, aircraft,
+                                   mirrored=self.symmetric, coupled=self.inertial_coupling, **extra)
+                        if self.wings else None)
         if self.fuselage is not None:
             self.fuselage.set_body(*aircraft.total_mass_properties())
             f1 = self.fuselage.free_frequencies_hz[0]
-            if jsbsim_dt * f1 * STEPS_PER_PERIOD > 1.0:  # an accuracy warning, not an error: stiff is fine
+            # stepped with JSBSim (mean-axes wings): an accuracy warning, not an error (stiff is fine). Stepped with
+            # the wings and the body, its accuracy is the step's (docs/flight.md, "The flexible fuselage and tail")
+            if not self.inertial_coupling and jsbsim_dt * f1 * STEPS_PER_PERIOD > 1.0:
                 warnings.warn(f"{aircraft.source}: the fuselage steps with JSBSim, {1e3 * jsbsim_dt:.2f} ms, that is "
                               f"{1 / (jsbsim_dt * f1):.1f} steps per period of its first free mode ({f1:.3g} Hz); "
                               f"{STEPS_PER_PERIOD} or more resolve it (jsbsim_dt <= "
@@ -194,7 +199,8 @@ class FlightSimulation:
     def momentum(self):
         """(linear momentum [N s], angular momentum about the CG [N m s]) of the aircraft, earth (NED)
         axes, Earth-relative velocities: JSBSim's rigid body (m v_cg, J ω) plus the wings' relative
-        momentum (:mod:`flexflight.flight.wingbody`). A flexible fuselage's elastic momentum is not in it."""
+        momentum (:mod:`flexflight.flight.wingbody`), and a flexible fuselage's elastic momentum when it is
+        stepped with them (its modes that keep their inertia)."""
         st = self.jsb.state()
         s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
         if self.coupler is not None:
@@ -275,6 +281,7 @@ class FlightSimulation:
     def _apply_static_wings(self, speed, alpha, controls, ys):
         v_ref, omega, wind, gravity = self._kin()
         pos, force, moment, outs = [], np.zeros(3), np.zeros(3), []
+        fus_other = None  # a flexible fuselage's tail correction (force; moment about the reference point)
         for k, w in enumerate(self.wings):
             if k == 1 and self.symmetric:
                 out = mirror_outputs(outs[0])
@@ -296,10 +303,12 @@ class FlightSimulation:
             df, dm = fus.correction(0.0)
             force += df
             moment += dm
+            fus_other = np.concatenate([df, dm])
         if pos:
             self.jsb.set_point_masses(np.concatenate(pos))
         if self.coupler is not None:  # at rest in the body: no relative momentum, no wrench to take out
-            self.coupler.reset(np.concatenate([sum(o["air"][0] for o in outs), sum(o["air"][1] for o in outs)]))
+            self.coupler.reset(np.concatenate([sum(o["air"][0] for o in outs), sum(o["air"][1] for o in outs)]),
+                               fus_other)
         self.jsb.set_correction(force, moment)
         self.last_wing_outputs = outs  # the trimmed wings, for observers
 
@@ -337,9 +346,12 @@ class FlightSimulation:
             # (the flexible fuselage's stiff limit); with the wings stepped with the body, the rigid tail's
             # correction is taken once per structural step at its mid-point, as the wings' air loads, held
             # over the step and part of the body's balance (docs/flight.md); a rigid aircraft's once per step
-            every_step = fus is not None or (bool(self.wings) and not coupled)
-            if not every_step:
+            fus_in_step = fus is not None and coupled  # the fuselage's modes in the wings' and body's step
+            every_step = (fus is not None and not fus_in_step) or (bool(self.wings) and not coupled)
+            if not every_step and not fus_in_step:
                 fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
+            if fus_in_step:
+                fus.controls = controls
             if self.wings:
                 # the computed wings over [t, t + dt], with the body when the inertia is coupled (else driven by
                 # JSBSim's motion extrapolated to the step's mid-point)
@@ -350,8 +362,11 @@ class FlightSimulation:
                 sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
-                    other=None if every_step else np.concatenate([fus_f, fus_m]),
-                    substeps=self.substeps, rest=None if self.rigid_gust is None else (self.rigid_gust, controls))
+                    other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]),
+                    substeps=self.substeps,
+                    rest=(self.rigid_gust if fus is None else fus.tail, controls))
+                if fus_in_step:  # the deformed tail's correction over the step (its reaction is in the wrench)
+                    fus_f, fus_m, fus_its = self.coupler.fus_correction[:3], self.coupler.fus_correction[3:], its
                 self._pose_gust(st, self.dt)
                 if self.coupler.coupled:
                     # the wings' relative-motion inertia, about the CG: a force at the reference point plus a
