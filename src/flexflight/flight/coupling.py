@@ -441,24 +441,8 @@ class FlexibleWing:
     """One flexible semi-wing whose root rides on the aircraft (structural frame)."""
 
     def __init__(self, name, model, aircraft: Aircraft, *, density, gust=None, stiffness_scale: float = 1.0):
-        if stiffness_scale != 1.0:
-            model = dataclasses.replace(model, sections={k: dataclasses.replace(s, stiffness=s.stiffness * stiffness_scale)
-                                                         for k, s in model.sections.items()})
-        self.name = name
-        self.ref = aircraft.reference_point
-        self.root = aircraft.wing_root
-        self.system = AeroelasticSystem(model, speed=0.0, density=density, gust=gust, unsteady=aircraft.unsteady)
-        self.system.strip.gust_in_air_mass = False
-        self.beam = self.system.beam
-        self.beam.gravity = np.zeros(3)
+        self._common(name, model, aircraft, AeroelasticSystem, density, gust, stiffness_scale)
         self.beam.has_dead = True
-        x0 = self.beam.x0 - self.beam.x0[self.beam.root]
-        self._tip = int(np.argmax(np.linalg.norm(x0, axis=1)))  # the node farthest from the root
-        self._tip0 = self.root + x0[self._tip]
-        # the undeformed wing in the same rigid motion, quasi-steady: what JSBSim's tables apply
-        st = StripAero(self.beam, model.aero, density=density, unsteady="quasi_steady")
-        self._rigid = RigidAero.from_parts(self.ref, [(st, self.beam.node_frame0[st.nodes], self.root
-                                                       + self.beam.x0[st.nodes] - self.beam.x0[self.beam.root])])
         # the free nodes' lumped masses (6x6, local), point masses and undeformed rotary inertia (structural
         # axes): what JSBSim's rigid body carries of them (flexflight.flight.wingbody)
         fn = self.beam.free_nodes
@@ -478,6 +462,26 @@ class FlexibleWing:
         self._root_pos = np.asarray(self.root, float).reshape(1, 3).copy()
         self.y = None
         self.controls = {}
+
+    def _common(self, name, model, aircraft, system_class, density, gust, stiffness_scale):
+        """What every flexible wing sets up: its aeroelastic system (``system_class``, the stiffness scaled),
+        its tip, and the undeformed wing's quasi-steady strips (what JSBSim's tables apply)."""
+        if stiffness_scale != 1.0:
+            model = dataclasses.replace(model, sections={k: dataclasses.replace(s, stiffness=s.stiffness * stiffness_scale)
+                                                         for k, s in model.sections.items()})
+        self.name = name
+        self.ref = aircraft.reference_point
+        self.root = aircraft.wing_root
+        self.system = system_class(model, speed=0.0, density=density, gust=gust, unsteady=aircraft.unsteady)
+        self.system.strip.gust_in_air_mass = False  # the gust field is posed in earth axes (EarthGust)
+        self.beam = self.system.beam
+        self.beam.gravity = np.zeros(3)
+        x0 = self.beam.x0 - self.beam.x0[self.beam.root]
+        self._tip = int(np.argmax(np.linalg.norm(x0, axis=1)))  # the node farthest from the root
+        self._tip0 = self.root + x0[self._tip]
+        st = StripAero(self.beam, model.aero, density=density, unsteady="quasi_steady")
+        self._rigid = RigidAero.from_parts(self.ref, [(st, self.beam.node_frame0[st.nodes], self.root
+                                                       + self.beam.x0[st.nodes] - self.beam.x0[self.beam.root])])
 
     def drive_root(self, v_root, omega, wind, gravity):
         """Drive the root with velocity ``v_root`` and the body rates (structural axes), held over a step."""
@@ -506,14 +510,19 @@ class FlexibleWing:
                      self._root_pos, _SERIES, st.nodes, st.r_le, frames, pos, np.empty((st.na, 3)))
         return pos[0], frames[0]
 
-    def trim_state(self, v_ref, wind, gravity, y0=None):
-        """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""
+    def _at_rest(self, v_ref, wind, gravity, y0):
+        """The static aeroelastic equilibrium of the wing at rest in the body frame, which moves at
+        ``v_ref`` without rates, in undisturbed air."""
         self.drive_root(np.zeros(3), np.zeros(3), wind - v_ref, gravity)
-        gust, self.system.gust = self.system.gust, None  # trim in undisturbed air
+        gust, self.system.gust = self.system.gust, None
         try:
-            eq = equilibrium(self.system, y0=y0)
+            return equilibrium(self.system, y0=y0)
         finally:
             self.system.gust = gust
+
+    def trim_state(self, v_ref, wind, gravity, y0=None):
+        """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame."""
+        eq = self._at_rest(v_ref, wind, gravity, y0)
         y = eq.y.copy()
         frames, _ = self.beam.kinematics(y[: self.beam.n_state], self.beam.node_frame0[self.beam.root], self.root)
         vn = np.einsum("nji,j->ni", frames, v_ref)  # uniform translation at v_ref, local components
@@ -542,21 +551,26 @@ class FlexibleWing:
         frames, pos, loads = sysm.last_kinematics
         nodes = sysm.strip.nodes
         f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
+        # the moment the wing puts on its root (its root node's balance, rotated to structural axes)
+        x = self.y[: sysm.n_s]
+        m_root = frames[beam.root] @ sysm.root_balance(x, t, loads)[3:]
+        elements = np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)
+        return self._output_record(frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables,
+                                   omega, wind)
+
+    def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
+                       wind):
+        """:meth:`outputs`' record from the deformed frames and positions, the strips' global forces ``f`` and
+        their total, the moment on the root (structural axes) and the elements' bending moments; with the
+        flexible-minus-rigid correction if asked for."""
         aero_corr = None
         if correction:
             fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
             aero_corr = (force - fr, moment - mr)
         tip = pos[self._tip]
-        tip_disp = tip - self._tip0
-        # the moment the wing puts on its root (its root node's balance, rotated to structural axes);
-        # its bending part is the component normal to the root's span axis
-        x = self.y[: sysm.n_s]
-        c0 = frames[beam.root]
-        m_root = c0 @ sysm.root_balance(x, t, loads)[3:]
-        span = c0[:, 0]
+        span = frames[self.beam.root][:, 0]  # the bending part is normal to the root's span axis
         root_m = m_root - (m_root @ span) * span
-        bending = np.concatenate([[np.linalg.norm(root_m)],
-                                  np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
+        bending = np.concatenate([[np.linalg.norm(root_m)], elements])
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
-                "tip_displacement": tip_disp, "root_bending": root_m, "lift": f,
+                "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
                 "max_bending_moment": float(bending.max()), "max_bending_element": int(bending.argmax()) - 1}  # -1: the root

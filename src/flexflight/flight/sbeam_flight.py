@@ -35,22 +35,18 @@ the coupling is an error (:func:`check_coupling`).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from flexflight.aero.sbeam_system import SBeamAeroelasticSystem
-from flexflight.aero.strip import StripAero, resultant
-from flexflight.analysis.aeroelastic import equilibrium
+from flexflight.aero.strip import resultant
 from flexflight.analysis.dynamics import ResidualMidpointStepper
 from flexflight.beams.tree import NS
 from flexflight.errors import InputError
-from flexflight.flight.aircraft import Aircraft, RigidAero
+from flexflight.flight.aircraft import Aircraft
 from flexflight.flight.coupling import FlexibleWing
-from flexflight.flight.wingbody import MIRROR6, MassModel
+from flexflight.flight.wingbody import MIRROR6, MassModel, WingBodyStep
 from flexflight.rotations import cross
 
-_S = np.diag([1.0, -1.0, 1.0])
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
 _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
 
@@ -78,23 +74,7 @@ class SBeamFlexibleWing(FlexibleWing):
     follow from the root's drive and the strain rates (``system.free_node_velocities``)."""
 
     def __init__(self, name, model, aircraft: Aircraft, *, density, gust=None, stiffness_scale: float = 1.0):
-        if stiffness_scale != 1.0:
-            model = dataclasses.replace(model, sections={k: dataclasses.replace(s, stiffness=s.stiffness * stiffness_scale)
-                                                         for k, s in model.sections.items()})
-        self.name = name
-        self.ref = aircraft.reference_point
-        self.root = aircraft.wing_root
-        self.system = SBeamAeroelasticSystem(model, speed=0.0, density=density, gust=gust, unsteady=aircraft.unsteady)
-        self.system.strip.gust_in_air_mass = False  # the gust field is posed in earth axes (EarthGust)
-        self.beam = self.system.beam
-        self.beam.gravity = np.zeros(3)
-        x0 = self.beam.x0 - self.beam.x0[self.beam.root]
-        self._tip = int(np.argmax(np.linalg.norm(x0, axis=1)))  # the node farthest from the root
-        self._tip0 = self.root + x0[self._tip]
-        # the undeformed wing in the same rigid motion, quasi-steady: what JSBSim's tables apply
-        st = StripAero(self.beam, model.aero, density=density, unsteady="quasi_steady")
-        self._rigid = RigidAero.from_parts(self.ref, [(st, self.beam.node_frame0[st.nodes], self.root
-                                                       + self.beam.x0[st.nodes] - self.beam.x0[self.beam.root])])
+        self._common(name, model, aircraft, SBeamAeroelasticSystem, density, gust, stiffness_scale)
         self._root_frame = np.array(self.beam.node_frame0[self.beam.root], float)
         fn = self.beam.free_nodes
         self.free_masses = self.beam.node_mass[fn, 0, 0].copy()
@@ -120,12 +100,7 @@ class SBeamFlexibleWing(FlexibleWing):
     def trim_state(self, v_ref, wind, gravity, y0=None):
         """Static equilibrium in steady straight flight (no rates): the wing at rest in the body frame. The
         strain rates are zero; the uniform translation at ``v_ref`` is the root's drive."""
-        self.drive_root(np.zeros(3), np.zeros(3), wind - v_ref, gravity)
-        gust, self.system.gust = self.system.gust, None  # trim in undisturbed air
-        try:
-            eq = equilibrium(self.system, y0=y0)
-        finally:
-            self.system.gust = gust
+        eq = self._at_rest(v_ref, wind, gravity, y0)
         self.drive_root(v_ref, np.zeros(3), wind, gravity)  # no rates: the root moves with the reference point
         self.y = eq.y.copy()
         return eq.y
@@ -147,20 +122,10 @@ class SBeamFlexibleWing(FlexibleWing):
             beam.root_acceleration = acc
         nodes = sysm.strip.nodes
         f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
-        aero_corr = None
-        if correction:
-            fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
-            aero_corr = (force - fr, moment - mr)
-        tip = pos[self._tip]
-        m_root = root[3:]
-        span = frames[beam.root][:, 0]
-        root_m = m_root - (m_root @ span) * span
         eps = sysm.strains(self.y).reshape(beam.n_strain_elements, NS)
         elem = np.linalg.norm(np.einsum("eij,ej->ei", beam.stiffness, eps)[:, 4:6], axis=1)
-        bending = np.concatenate([[np.linalg.norm(root_m)], elem])
-        return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
-                "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
-                "max_bending_moment": float(bending.max()), "max_bending_element": int(bending.argmax()) - 1}
+        return self._output_record(frames, pos, f, force, moment, root[3:], elem, correction, v_ref, v_ref_tables,
+                                   omega, wind)
 
 
 class SBeamMeanAxesStep:
@@ -198,13 +163,7 @@ class SBeamMeanAxesStep:
         self.aero = np.asarray(aero, float)
         self._dy = None
 
-    def positions(self, pos_computed):
-        """Every wing node's position (the order of :meth:`Aircraft.wing_point_masses`) from the computed
-        wings' node positions: the mirror image appended for a mirrored wing."""
-        pos = list(pos_computed)
-        if self.mirrored:
-            pos.append(pos[0] @ _S)
-        return np.concatenate(pos)
+    positions = WingBodyStep.positions
 
     def momentum(self, s_cg, cg):
         raise NotImplementedError("the aircraft's momentum with s-beam wings: their relative momentum is not "
