@@ -50,12 +50,15 @@ from dataclasses import dataclass
 
 import dataclasses
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import FORM_T, cross, form_jacobian, form_matrix, skew, unskew
+from flexflight.rotations import _SERIES, FORM_T, coefficients_at, cross, form_jacobian, form_matrix, skew, unskew
 
 _CSTEP = 1e-30
 
@@ -202,8 +205,42 @@ class SBeamSystem(BeamTree):
         g_kap = ds**2 * form_jacobian(FORM_T, spsi, tau)
         return a_frame, g_gam, g_kap
 
-    def _project(self, eps, frames, pos, f, m):
-        """Generalised forces on the strains of global nodal forces f and moments m (virtual work)."""
+    def _project(self, eps, frames, pos, f, m, rates=None):
+        """Generalised forces on the strains of global nodal forces f and moments m (virtual work), (..., ne, 6).
+
+        The compiled :func:`_project_kernel` (batch axes broadcast); ``rates`` the element rates of
+        ``eps`` and ``frames`` from :meth:`_rates` if known. :meth:`_project_numpy` is the reference."""
+        eps, frames, pos, f, m = (np.asarray(a) for a in (eps, frames, pos, f, m))
+        batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3], pos.shape[:-2], f.shape[:-2], m.shape[:-2])
+        dtype = np.result_type(eps, frames, pos, f, m)
+        if rates is None:
+            rates = self._rates(eps, frames, batch, dtype)
+        nb = math.prod(batch)
+        posb, fb, mb = (_flat(a, 2, batch, dtype, nb) for a in (pos, f, m))
+        out = np.empty((nb, self.n_elements, NS), dtype)
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        _project_kernel(*rates, posb, fb, mb, pn, pe, self.elem_child, out)
+        return out.reshape(batch + (self.n_elements, NS))
+
+    def _rates(self, eps, frames, batch=None, dtype=None):
+        """(A, G_gam, G_kap) of :meth:`_element_rates` flattened to (nb, ne, 3, 3) each, compiled
+        (:func:`_element_rates_kernel`), over ``batch`` (default: eps' and frames' broadcast) in ``dtype``."""
+        if batch is None:
+            batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3])
+        if dtype is None:
+            dtype = np.result_type(eps, frames)
+        nb, ne = math.prod(batch), self.n_elements
+        epsb = _flat(eps, 2, batch, dtype, nb)
+        frb = _flat(frames, 3, batch, dtype, nb)
+        a_frame = np.empty((nb, ne, 3, 3), dtype)
+        g_gam = np.empty((nb, ne, 3, 3), dtype)
+        g_kap = np.empty((nb, ne, 3, 3), dtype)
+        _element_rates_kernel(epsb, frb, self.k0, self.t0, self.ds, self.elem_sign, self.parent_node[self.elem_child],
+                              self.rot_par, _SERIES, a_frame, g_gam, g_kap)
+        return a_frame, g_gam, g_kap
+
+    def _project_numpy(self, eps, frames, pos, f, m):
+        """:meth:`_project` in NumPy (the reference the compiled kernel is tested against)."""
         pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
         batch = eps.shape[:-2]
         ne = self.n_elements
@@ -301,12 +338,36 @@ class SBeamSystem(BeamTree):
         return np.einsum("nai,im->nam", jac[:, :3], shapes[self.free_dofs])
 
     # ------------------------------------------------------------------ dynamics (Eq. 19-20)
-    def node_velocities(self, eps, eps_dot, t):
-        """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time.
+    def node_velocities(self, eps, eps_dot, t, *, with_rates: bool = False):
+        """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time; also the
+        node frames and positions (and with ``with_rates`` the element rates, :meth:`_rates`, flattened).
 
         Analytic in all arguments (complex-safe): the root's rigid motion plus, for every element
-        between the node and the root, its strain rates carried through the tree.
+        between the node and the root, its strain rates carried through the tree. Compiled
+        (:func:`_velocity_kernel`); :meth:`_node_velocities_numpy` is the reference.
         """
+        eps, eps_dot = np.asarray(eps), np.asarray(eps_dot)
+        x0, c0, v0, w0 = self.root_motion(t)
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        batch = np.broadcast_shapes(eps.shape[:-2], eps_dot.shape[:-2])
+        dtype = np.result_type(frames, eps_dot, v0, w0, x0)
+        rates = self._rates(eps, frames, batch, dtype)
+        nb, nn = math.prod(batch), self.n_nodes
+        posb, frb = _flat(pos, 2, batch, dtype, nb), _flat(frames, 3, batch, dtype, nb)
+        edb = _flat(eps_dot, 2, batch, dtype, nb)
+        root = np.empty((3, 3), dtype)
+        root[0], root[1], root[2] = x0, v0, w0
+        loc = np.empty((nb, nn, 6), dtype)
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        _velocity_kernel(*rates, edb, posb, frb, pn, pe, self.elem_child, root, loc)
+        loc = loc.reshape(batch + (nn, 6))
+        if frames.shape[:-3] != batch:
+            frames = np.broadcast_to(frames, batch + frames.shape[-3:])
+            pos = np.broadcast_to(pos, batch + pos.shape[-2:])
+        return (loc, frames, pos, rates) if with_rates else (loc, frames, pos)
+
+    def _node_velocities_numpy(self, eps, eps_dot, t):
+        """:meth:`node_velocities` in NumPy (the reference the compiled kernel is tested against)."""
         x0, c0, v0, w0 = self.root_motion(t)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         a_frame, g_gam, g_kap = self._element_rates(eps, frames)
@@ -434,3 +495,165 @@ class SBeamSystem(BeamTree):
     def strain_energy(self, eps_flat) -> float:
         return 0.5 * float(eps_flat @ (self.K_s @ eps_flat))
 
+
+
+def _flat(a, ntail, batch, dtype, nb):
+    """``a`` (leading axes broadcast to ``batch``, then ``ntail`` axes of its own) as a contiguous
+    (nb, ...) array of ``dtype``."""
+    a = np.asarray(a)
+    tail = a.shape[a.ndim - ntail:]
+    if a.shape[: a.ndim - ntail] != batch:
+        a = np.broadcast_to(a, batch + tail)
+    return np.ascontiguousarray(a, dtype=dtype).reshape((nb,) + tail)
+
+
+@njit(cache=True)
+def _element_rates_kernel(eps, frames, k0, t0, ds, sign, root_node, rot_par, series, a_frame, g_gam, g_kap):
+    """Per batch column b and element e: the global frame A = C_p R_par at the element's root-side end
+    (node p = ``root_node[e]``), G_gam = sigma ds T(sigma psi) and G_kap = ds^2 d(T(sigma psi) tau)/d psi
+    at psi = (k + kappa) ds, tau = t + gamma (:meth:`SBeamSystem._element_rates`; T = I + c2 psi~ + c3 psi~^2,
+    :func:`flexflight.rotations.form_jacobian` of ``FORM_T``). Writes (nb, ne, 3, 3) each."""
+    nb, ne = eps.shape[0], eps.shape[1]
+    cf = np.empty(9, dtype=eps.dtype)
+    p = np.empty(3, dtype=eps.dtype)
+    v = np.empty(3, dtype=eps.dtype)
+    pxv = np.empty(3, dtype=eps.dtype)
+    for b in range(nb):
+        for e in range(ne):
+            sg, h = sign[e], ds[e]
+            for i in range(3):
+                p[i] = sg * (k0[e, i] + eps[b, e, 3 + i]) * h
+                v[i] = t0[e, i] + eps[b, e, i]
+            s = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+            coefficients_at(s, series, cf)
+            c1, c1s, c2, c2s = cf[3], cf[4], cf[6], cf[7]
+            dsv = -c2 - s * c2s
+            pv = p[0] * v[0] + p[1] * v[1] + p[2] * v[2]
+            pxv[0] = p[1] * v[2] - p[2] * v[1]
+            pxv[1] = p[2] * v[0] - p[0] * v[2]
+            pxv[2] = p[0] * v[1] - p[1] * v[0]
+            n = root_node[e]
+            for i in range(3):
+                for j in range(3):
+                    a_frame[b, e, i, j] = (frames[b, n, i, 0] * rot_par[e, 0, j] + frames[b, n, i, 1] * rot_par[e, 1, j]
+                                           + frames[b, n, i, 2] * rot_par[e, 2, j])
+                    # T = I + c1 p~ + c2 (p p^T - s I)
+                    tij = c2 * p[i] * p[j]
+                    jij = (2 * dsv * v[i] * p[j] + 2 * c1s * pxv[i] * p[j] + 2 * c2s * pv * p[i] * p[j]
+                           + c2 * p[i] * v[j])
+                    if i == j:
+                        tij += 1.0 - c2 * s
+                        jij += c2 * pv
+                    g_gam[b, e, i, j] = tij
+                    g_kap[b, e, i, j] = jij
+            # the skew parts: c1 p~ in T, -c1 v~ in the Jacobian
+            g_gam[b, e, 0, 1] -= c1 * p[2]
+            g_gam[b, e, 0, 2] += c1 * p[1]
+            g_gam[b, e, 1, 0] += c1 * p[2]
+            g_gam[b, e, 1, 2] -= c1 * p[0]
+            g_gam[b, e, 2, 0] -= c1 * p[1]
+            g_gam[b, e, 2, 1] += c1 * p[0]
+            g_kap[b, e, 0, 1] += c1 * v[2]
+            g_kap[b, e, 0, 2] -= c1 * v[1]
+            g_kap[b, e, 1, 0] -= c1 * v[2]
+            g_kap[b, e, 1, 2] += c1 * v[0]
+            g_kap[b, e, 2, 0] += c1 * v[1]
+            g_kap[b, e, 2, 1] -= c1 * v[0]
+            for i in range(3):
+                for j in range(3):
+                    g_gam[b, e, i, j] *= sg * h
+                    g_kap[b, e, i, j] *= h * h
+
+
+@njit(cache=True)
+def _velocity_kernel(a_frame, g_gam, g_kap, eps_dot, pos, frames, pairs_node, pairs_elem, elem_child, root, loc):
+    """Local (V, Omega) of every node (nb, nn, 6) (:meth:`SBeamSystem.node_velocities`): per element its far
+    end's velocity A (G_gam gamma' + G_kap kappa') and angular velocity A G_gam kappa', carried to each node
+    beyond it with the lever from the element's far end; plus the root's rigid field (``root`` rows: x0,
+    v0, w0, global), then turned into the node's frame."""
+    nb, ne, nn = a_frame.shape[0], a_frame.shape[1], pos.shape[1]
+    drc = np.empty((ne, 3), dtype=loc.dtype)
+    dth = np.empty((ne, 3), dtype=loc.dtype)
+    u = np.empty(3, dtype=loc.dtype)
+    r = np.empty(3, dtype=loc.dtype)
+    vg = np.empty((nn, 3), dtype=loc.dtype)
+    wg = np.empty((nn, 3), dtype=loc.dtype)
+    x0, v0, w0 = root[0], root[1], root[2]
+    for b in range(nb):
+        for e in range(ne):
+            for i in range(3):
+                u[i] = (g_gam[b, e, i, 0] * eps_dot[b, e, 0] + g_gam[b, e, i, 1] * eps_dot[b, e, 1]
+                        + g_gam[b, e, i, 2] * eps_dot[b, e, 2]
+                        + g_kap[b, e, i, 0] * eps_dot[b, e, 3] + g_kap[b, e, i, 1] * eps_dot[b, e, 4]
+                        + g_kap[b, e, i, 2] * eps_dot[b, e, 5])
+                r[i] = (g_gam[b, e, i, 0] * eps_dot[b, e, 3] + g_gam[b, e, i, 1] * eps_dot[b, e, 4]
+                        + g_gam[b, e, i, 2] * eps_dot[b, e, 5])
+            for i in range(3):
+                drc[e, i] = a_frame[b, e, i, 0] * u[0] + a_frame[b, e, i, 1] * u[1] + a_frame[b, e, i, 2] * u[2]
+                dth[e, i] = a_frame[b, e, i, 0] * r[0] + a_frame[b, e, i, 1] * r[1] + a_frame[b, e, i, 2] * r[2]
+        for n in range(nn):
+            for i in range(3):
+                vg[n, i] = 0.0
+                wg[n, i] = 0.0
+        for k in range(pairs_node.shape[0]):
+            n, e = pairs_node[k], pairs_elem[k]
+            c = elem_child[e]
+            for i in range(3):
+                r[i] = pos[b, n, i] - pos[b, c, i]
+            vg[n, 0] += drc[e, 0] + (dth[e, 1] * r[2] - dth[e, 2] * r[1])
+            vg[n, 1] += drc[e, 1] + (dth[e, 2] * r[0] - dth[e, 0] * r[2])
+            vg[n, 2] += drc[e, 2] + (dth[e, 0] * r[1] - dth[e, 1] * r[0])
+            for i in range(3):
+                wg[n, i] += dth[e, i]
+        for n in range(nn):
+            for i in range(3):
+                r[i] = pos[b, n, i] - x0[i]
+            vg[n, 0] += v0[0] + (w0[1] * r[2] - w0[2] * r[1])
+            vg[n, 1] += v0[1] + (w0[2] * r[0] - w0[0] * r[2])
+            vg[n, 2] += v0[2] + (w0[0] * r[1] - w0[1] * r[0])
+            for i in range(3):
+                wg[n, i] += w0[i]
+            for i in range(3):
+                loc[b, n, i] = frames[b, n, 0, i] * vg[n, 0] + frames[b, n, 1, i] * vg[n, 1] + frames[b, n, 2, i] * vg[n, 2]
+                loc[b, n, 3 + i] = (frames[b, n, 0, i] * wg[n, 0] + frames[b, n, 1, i] * wg[n, 1]
+                                    + frames[b, n, 2, i] * wg[n, 2])
+
+
+@njit(cache=True)
+def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, elem_child, out):
+    """Generalised forces (nb, ne, 6) of global nodal forces f and moments m (:meth:`SBeamSystem._project`):
+    per element the total force F and moment M (about its far end) of the loads beyond it, then
+    Q_gam = G_gam^T A^T F and Q_kap = G_kap^T A^T F + G_gam^T A^T M."""
+    nb, ne = a_frame.shape[0], a_frame.shape[1]
+    fs = np.empty((ne, 3), dtype=out.dtype)
+    ms = np.empty((ne, 3), dtype=out.dtype)
+    af = np.empty(3, dtype=out.dtype)
+    am = np.empty(3, dtype=out.dtype)
+    for b in range(nb):
+        for e in range(ne):
+            for i in range(3):
+                fs[e, i] = 0.0
+                ms[e, i] = 0.0
+        for k in range(pairs_node.shape[0]):
+            n, e = pairs_node[k], pairs_elem[k]
+            px, py, pz = pos[b, n, 0], pos[b, n, 1], pos[b, n, 2]
+            fx, fy, fz = f[b, n, 0], f[b, n, 1], f[b, n, 2]
+            fs[e, 0] += fx
+            fs[e, 1] += fy
+            fs[e, 2] += fz
+            ms[e, 0] += m[b, n, 0] + (py * fz - pz * fy)
+            ms[e, 1] += m[b, n, 1] + (pz * fx - px * fz)
+            ms[e, 2] += m[b, n, 2] + (px * fy - py * fx)
+        for e in range(ne):
+            c = elem_child[e]
+            px, py, pz = pos[b, c, 0], pos[b, c, 1], pos[b, c, 2]
+            ms[e, 0] -= py * fs[e, 2] - pz * fs[e, 1]
+            ms[e, 1] -= pz * fs[e, 0] - px * fs[e, 2]
+            ms[e, 2] -= px * fs[e, 1] - py * fs[e, 0]
+            for i in range(3):
+                af[i] = a_frame[b, e, 0, i] * fs[e, 0] + a_frame[b, e, 1, i] * fs[e, 1] + a_frame[b, e, 2, i] * fs[e, 2]
+                am[i] = a_frame[b, e, 0, i] * ms[e, 0] + a_frame[b, e, 1, i] * ms[e, 1] + a_frame[b, e, 2, i] * ms[e, 2]
+            for i in range(3):
+                out[b, e, i] = g_gam[b, e, 0, i] * af[0] + g_gam[b, e, 1, i] * af[1] + g_gam[b, e, 2, i] * af[2]
+                out[b, e, 3 + i] = (g_kap[b, e, 0, i] * af[0] + g_kap[b, e, 1, i] * af[1] + g_kap[b, e, 2, i] * af[2]
+                                    + g_gam[b, e, 0, i] * am[0] + g_gam[b, e, 1, i] * am[1] + g_gam[b, e, 2, i] * am[2])
