@@ -470,6 +470,37 @@ class SBeamAeroelasticSystem:
             jac[iz, iz] += sla.block_diag(*([self._ez] * st.na)) / h
         return g, jac, scale
 
+    def step_solver(self, jac, h: float):
+        """A solve b -> jac^-1 b of :meth:`step_residual`'s Jacobian at step ``h``
+        (:class:`~flexflight.analysis.dynamics.ResidualMidpointStepper` uses it).
+
+        The kinematic rows are [I/h, -I/2, 0], so with y = (q, v, z) the strain increment is
+        dq = h b_q + (h/2) dv and the rest is the reduced system on (v, z)
+
+        .. math::
+
+            \begin{bmatrix} J_{vv} + \tfrac h2 J_{vq} & J_{vz}\\ J_{zv} + \tfrac h2 J_{zq} & J_{zz}\end{bmatrix}
+            \begin{bmatrix} dv\\ dz\end{bmatrix} = \begin{bmatrix} b_v\\ b_z\end{bmatrix} - h J_{\cdot q} b_q,
+
+        factorised by the compiled single-threaded :class:`~flexflight.analysis.dense_lu.DenseLU`
+        (a third of the unknowns fewer, about a quarter of the flops, and no BLAS threads)."""
+        from flexflight.analysis.dense_lu import DenseLU
+
+        nq = self.n_q
+        jac = np.asarray(jac, float)
+        jq = np.ascontiguousarray(jac[nq:, :nq])
+        reduced = jac[nq:, nq:].copy()
+        reduced[:, :nq] += 0.5 * h * jq
+        lu = DenseLU(reduced)
+
+        def solve(b):
+            b = np.asarray(b, float)
+            bq = b[:nq]
+            rest = lu.solve(b[nq:] - h * np.einsum("ij,j->i", jq, bq))
+            return np.concatenate([h * bq + 0.5 * h * rest[:nq], rest])
+
+        return solve
+
     def strain_accelerations(self, y, t: float = 0.0, load_scale=1.0):
         """dv/dt from the strain rates' equations at state ``y`` (M dv/dt = Q - K eps - N)."""
         q, v, z = self.split(np.asarray(y, float))

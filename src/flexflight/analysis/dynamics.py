@@ -25,10 +25,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from flexflight.analysis.dense_lu import DenseLU
 from flexflight.errors import NotConvergedError
 
 
@@ -242,12 +242,17 @@ class ResidualMidpointStepper:
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
         self._lu, self._h, self.last_iterations = None, None, 0
 
-    def _factor(self, jac):
+    def _factor(self, jac, h):
+        """A solve b -> jac^-1 b: the system's own ``step_solver(jac, h)`` if it has one (one that knows
+        the matrix's structure), else SuperLU for a sparse matrix or the compiled single-threaded dense
+        LU (:class:`flexflight.analysis.dense_lu.DenseLU`)."""
+        solver = getattr(self.system, "step_solver", None)
+        if solver is not None:
+            return solver(jac, h)
         if sp.issparse(jac):
             lu = spla.splu(jac.tocsc())
             return lu.solve
-        lu = sla.lu_factor(jac)
-        return lambda b: sla.lu_solve(lu, b)
+        return DenseLU(jac).solve
 
     def step(self, y, t, h, *, guess=None, load_scale=1.0, what="time step"):
         """y at t + h from y at t; returns (y_new, Newton iterations)."""
@@ -270,7 +275,7 @@ class ResidualMidpointStepper:
             if refresh or (prev is not None and gnorm > self.contraction * prev):
                 # the Jacobian only when the kept matrix is to be replaced (it costs far more than g)
                 _, jac, _ = system.step_residual(y, y_new, t, h, jacobian=True, load_scale=load_scale)
-                self._lu, self._h = self._factor(jac), h
+                self._lu, self._h = self._factor(jac, h), h
                 refresh = False
             y_new = y_new - self._lu(g)
             prev = gnorm
