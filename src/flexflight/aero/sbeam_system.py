@@ -471,7 +471,7 @@ class SBeamAeroelasticSystem:
         return g, jac, scale
 
     def step_solver(self, jac, h: float):
-        """A solve b -> jac^-1 b of :meth:`step_residual`'s Jacobian at step ``h``
+        r"""A solve b -> jac^-1 b of :meth:`step_residual`'s Jacobian at step ``h``
         (:class:`~flexflight.analysis.dynamics.ResidualMidpointStepper` uses it).
 
         The kinematic rows are [I/h, -I/2, 0], so with y = (q, v, z) the strain increment is

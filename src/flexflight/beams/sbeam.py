@@ -141,6 +141,9 @@ class SBeamSystem(BeamTree):
         #: (a0, alpha0, t_ref): with ``root_override``, the root's velocity and angular velocity grow
         #: linearly in time from their values at t_ref (a driven root's acceleration; :meth:`root_motion`)
         self.root_acceleration = None
+        #: the velocity map and the virtual-work projection by the compiled kernels (True) or by the
+        #: NumPy reference (False: the same maths, what the kernels are tested against)
+        self.compiled = True
 
     def root_motion(self, t):
         """:meth:`BeamTree.root_motion`, plus a driven root's acceleration: with ``root_override``
@@ -210,6 +213,8 @@ class SBeamSystem(BeamTree):
 
         The compiled :func:`_project_kernel` (batch axes broadcast); ``rates`` the element rates of
         ``eps`` and ``frames`` from :meth:`_rates` if known. :meth:`_project_numpy` is the reference."""
+        if not self.compiled:
+            return self._project_numpy(eps, frames, pos, f, m)
         eps, frames, pos, f, m = (np.asarray(a) for a in (eps, frames, pos, f, m))
         batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3], pos.shape[:-2], f.shape[:-2], m.shape[:-2])
         dtype = np.result_type(eps, frames, pos, f, m)
@@ -346,6 +351,10 @@ class SBeamSystem(BeamTree):
         between the node and the root, its strain rates carried through the tree. Compiled
         (:func:`_velocity_kernel`); :meth:`_node_velocities_numpy` is the reference.
         """
+        if not self.compiled:
+            if with_rates:
+                raise ValueError("with_rates needs the compiled velocity map")
+            return self._node_velocities_numpy(eps, eps_dot, t)
         eps, eps_dot = np.asarray(eps), np.asarray(eps_dot)
         x0, c0, v0, w0 = self.root_motion(t)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
