@@ -77,18 +77,20 @@ def test_step_residual_and_jacobian_match_the_numpy_path(unsteady, mass_at):
 
 
 def test_outputs_and_static_rhs_match_the_numpy_path():
-    """The strips' loads, the strain accelerations and the first-order rhs and its Jacobian (statics and
-    trim use it) to 1e-12; the root load of the whole wing's balance to 1e-10: it is the small difference
-    of the nodes' applied and inertial loads at this random state (measured 1.4e-11)."""
+    """The strips' loads and the first-order rhs and its Jacobian (statics and trim use it) to 1e-12; the
+    strain accelerations and the root load of the whole wing's balance (which uses them) to 1e-9: they
+    solve with the mass matrix, whose condition number (about 1e7 here: stiff extension next to soft
+    bending) multiplies its round-off (measured 4e-11)."""
     s = _wing("wagner")
     y, _ = _state(s, 11)
-    out = (s.strip_loads(y, 1.0)[2], s.strain_accelerations(y, 1.0), *s.rhs(y, 1.0), s.root_load(y, 1.0))
+    out = (s.strip_loads(y, 1.0)[2], *s.rhs(y, 1.0), s.strain_accelerations(y, 1.0), s.root_load(y, 1.0))
     s.beam.compiled = False
-    ref = (s.strip_loads(y, 1.0)[2], s.strain_accelerations(y, 1.0), *s.rhs(y, 1.0), s.root_load(y, 1.0))
-    for a, b in zip(out[:3], ref[:3]):
-        assert _rel(a, b) < 1e-12
-    assert _rel(out[4], ref[4]) < 1e-10
-    assert _rel(out[3].toarray(), ref[3].toarray()) < 1e-12
+    ref = (s.strip_loads(y, 1.0)[2], *s.rhs(y, 1.0), s.strain_accelerations(y, 1.0), s.root_load(y, 1.0))
+    assert _rel(out[0], ref[0]) < 1e-12
+    assert _rel(out[1], ref[1]) < 1e-12
+    assert _rel(out[2].toarray(), ref[2].toarray()) < 1e-12
+    assert _rel(out[3], ref[3]) < 1e-9
+    assert _rel(out[4], ref[4]) < 1e-9
 
 
 def test_velocity_map_and_projection_batched_complex():
@@ -156,3 +158,19 @@ def test_step_solver_solves_the_step_jacobian():
     _, jac, _ = s.step_residual(y_n, y_new, 1.0, 0.02)
     b = np.random.default_rng(4).standard_normal(s.n_state)
     assert _rel(s.step_solver(jac, 0.02)(b), np.linalg.solve(jac, b)) < 1e-10
+
+
+@pytest.mark.parametrize("mass_at", ["nodes", "centres"])
+def test_local_jacobian_and_mass_matrix_match_the_numpy_path(mass_at):
+    """The nodes' local kinematic Jacobians and the mass matrix sum J^T (M + M_a) J (the step's E) at a
+    random deformed state, with the driven root's pose."""
+    s = _wing("peters", mass_at=mass_at)
+    y, _ = _state(s, 9)
+    q = y[: s.n_q]
+    jac = s.beam.local_jacobian(s.strains(q), 1.0)
+    mmat = s.mass_matrix(q, 1.0)[0]
+    dyn = s.beam.dynamic_mass_matrix(s.strains(q), 1.0)
+    s.beam.compiled = False
+    assert _rel(jac, s.beam.local_jacobian(s.strains(q), 1.0)) < 1e-12
+    assert _rel(mmat, s.mass_matrix(q, 1.0)[0]) < 1e-12
+    assert _rel(dyn, s.beam.dynamic_mass_matrix(s.strains(q), 1.0)) < 1e-12

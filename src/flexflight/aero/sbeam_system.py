@@ -61,7 +61,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from flexflight.aero.strip import StripAero
-from flexflight.beams.sbeam import SBeamSystem
+from flexflight.analysis.dense_lu import DenseLU
+from flexflight.beams.sbeam import SBeamSystem, mass_matrix
 from flexflight.beams.tree import NS
 from flexflight.errors import InputError
 from flexflight.rotations import cross
@@ -271,10 +272,14 @@ class SBeamAeroelasticSystem:
         ed = self._expand(v)
         edd = np.zeros_like(ed) if a is None else self._expand(a)
         if include_inertia:
-            locc, frc, posc = beam.node_velocities(eps + 1j * _CSTEP * ed, ed + 1j * _CSTEP * edd, t + 1j * _CSTEP)
+            locc, frc, posc, rates = beam.node_velocities(eps + 1j * _CSTEP * ed, ed + 1j * _CSTEP * edd,
+                                                          t + 1j * _CSTEP, with_rates=True)
             loc, wdot, frames, pos = locc.real, locc.imag / _CSTEP, frc.real, posc.real
+            # the element rates of the real strains: the real parts (exact: a complex step's real part
+            # carries no term of the step)
+            rates = None if rates is None else tuple(np.ascontiguousarray(r.real) for r in rates)
         else:
-            loc, frames, pos = beam.node_velocities(eps, ed, t)
+            loc, frames, pos, rates = beam.node_velocities(eps, ed, t, with_rates=True)
             wdot = np.zeros_like(loc)
         g_glob = self._gust_global(frames, pos, t)
         f, m, loads, zdot = self._applied(eps, frames, pos, loc, z, load_scale, g_glob)
@@ -283,8 +288,8 @@ class SBeamAeroelasticSystem:
             fin = self._inertia(loc, wdot)
             f -= np.einsum("nij,nj->ni", frames, fin[:, :3])
             m -= np.einsum("nij,nj->ni", frames, fin[:, 3:])
-        q_all = beam._coarse(beam._project(eps, frames, pos, f, m))[self.free]
-        q_app = beam._coarse(beam._project(eps, frames, pos, fa, ma))[self.free]
+        q_all = beam._coarse(beam._project(eps, frames, pos, f, m, rates))[self.free]
+        q_app = beam._coarse(beam._project(eps, frames, pos, fa, ma, rates))[self.free]
         pacc = None
         if st.unsteady == "peters":
             nodes = st.nodes
@@ -313,10 +318,10 @@ class SBeamAeroelasticSystem:
         qb[np.arange(nq), np.arange(nq)] += 1j * _CSTEP
         eps = self._expand(qb)
         ed = np.broadcast_to(self._expand(v), eps.shape)
-        loc, frames, pos = beam.node_velocities(eps, ed, t)
+        loc, frames, pos, rates = beam.node_velocities(eps, ed, t, with_rates=True)
         g_glob = self._gust_global(frames[0].real, pos[0].real, t)
         f, m, _, zdot = self._applied(eps, frames, pos, loc, z, load_scale, g_glob)
-        qg = beam._coarse(beam._project(eps, frames, pos, f, m))[:, self.free]
+        qg = beam._coarse(beam._project(eps, frames, pos, f, m, rates))[:, self.free]
         dq_out[:, :nq] = qg.imag.T / _CSTEP
         dz_out[:, :nq] = zdot.reshape(nq, na * nz).imag.T / _CSTEP
         # strain rates and aerodynamic states: the strips' local derivatives
@@ -355,14 +360,14 @@ class SBeamAeroelasticSystem:
         yb[np.arange(nc), np.arange(nc)] += 1j * _CSTEP
         eps, ed = self._expand(yb[:, :nq]), self._expand(yb[:, nq:])
         edd = np.broadcast_to(self._expand(np.asarray(a, float)), eps.shape)
-        loc, frames, pos = beam.node_velocities(eps, ed, t)
+        loc, frames, pos, rates = beam.node_velocities(eps, ed, t, with_rates=True)
         loc_p, _, _ = beam.node_velocities(eps + tau * ed, ed + tau * edd, t + tau)
         loc_m, _, _ = beam.node_velocities(eps - tau * ed, ed - tau * edd, t - tau)
         wdot = (loc_p - loc_m) / (2 * tau)
         fin = self._inertia(loc, wdot)
         f = np.einsum("...nij,...nj->...ni", frames, fin[..., :3])
         m = np.einsum("...nij,...nj->...ni", frames, fin[..., 3:])
-        qin = beam._coarse(beam._project(eps, frames, pos, f, m))[:, self.free]
+        qin = beam._coarse(beam._project(eps, frames, pos, f, m, rates))[:, self.free]
         dpeters = np.zeros((st.na * self.n_z, nc))
         if st.unsteady == "peters":
             acc = np.einsum("ni,bni->bn", st.g34, wdot[:, st.nodes]) * self._strip_free
@@ -375,9 +380,11 @@ class SBeamAeroelasticSystem:
         """sum_i J_i^T (M_i + M^a_i) J_i on the free strains (n_q, n_q), and J (nn, 6, n_q)."""
         if jac is None:
             jac = self.beam.local_jacobian(self.strains(q), t)
-        mj = np.einsum("nab,nbj->naj", self._mass_total, jac)
-        mmat = np.einsum("nai,naj->ij", jac, mj)  # (not BLAS: small products, no thread start-up)
-        return 0.5 * (mmat + mmat.T), jac
+        if not self.beam.compiled:
+            mj = np.einsum("nab,nbj->naj", self._mass_total, jac)
+            mmat = np.einsum("nai,naj->ij", jac, mj)  # (not BLAS: small products, no thread start-up)
+            return 0.5 * (mmat + mmat.T), jac
+        return mass_matrix(jac, self._mass_total), jac
 
     def _peters_coupling(self, jac):
         """P (na n_z, n_q): the Peters states' equations' dependence on the strain accelerations."""
@@ -484,8 +491,6 @@ class SBeamAeroelasticSystem:
 
         factorised by the compiled single-threaded :class:`~flexflight.analysis.dense_lu.DenseLU`
         (a third of the unknowns fewer, about a quarter of the flops, and no BLAS threads)."""
-        from flexflight.analysis.dense_lu import DenseLU
-
         nq = self.n_q
         jac = np.asarray(jac, float)
         jq = np.ascontiguousarray(jac[nq:, :nq])
@@ -506,7 +511,8 @@ class SBeamAeroelasticSystem:
         q, v, z = self.split(np.asarray(y, float))
         ev = self._evaluate(q, v, None, z, t, load_scale)
         mmat, _ = self.mass_matrix(q, t)
-        return np.linalg.solve(mmat, ev["Q"] - ev["Qin"] - self._ks @ q)
+        # the compiled single-threaded LU: LAPACK's threads cost more than this small solve on a busy machine
+        return DenseLU(mmat).solve(ev["Q"] - ev["Qin"] - self._ks @ q)
 
     # ------------------------------------------------------------------ outputs
     def node_positions(self, y, t: float = 0.0) -> np.ndarray:

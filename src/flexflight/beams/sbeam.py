@@ -58,7 +58,7 @@ from numba import njit
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import _SERIES, FORM_T, coefficients_at, cross, form_jacobian, form_matrix, skew, unskew
+from flexflight.rotations import _SERIES, _SERIES_SWITCH, FORM_T, coefficients_at, cross, form_jacobian, form_matrix, skew, unskew
 
 _CSTEP = 1e-30
 
@@ -218,9 +218,9 @@ class SBeamSystem(BeamTree):
         eps, frames, pos, f, m = (np.asarray(a) for a in (eps, frames, pos, f, m))
         batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3], pos.shape[:-2], f.shape[:-2], m.shape[:-2])
         dtype = np.result_type(eps, frames, pos, f, m)
-        if rates is None:
-            rates = self._rates(eps, frames, batch, dtype)
         nb = math.prod(batch)
+        if rates is None or rates[0].dtype != dtype or rates[0].shape[0] != nb:
+            rates = self._rates(eps, frames, batch, dtype)
         posb, fb, mb = (_flat(a, 2, batch, dtype, nb) for a in (pos, f, m))
         out = np.empty((nb, self.n_elements, NS), dtype)
         pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
@@ -345,16 +345,16 @@ class SBeamSystem(BeamTree):
     # ------------------------------------------------------------------ dynamics (Eq. 19-20)
     def node_velocities(self, eps, eps_dot, t, *, with_rates: bool = False):
         """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time; also the
-        node frames and positions (and with ``with_rates`` the element rates, :meth:`_rates`, flattened).
+        node frames and positions (and with ``with_rates`` the element rates, :meth:`_rates`, flattened,
+        for :meth:`_project`; None when not ``compiled``).
 
         Analytic in all arguments (complex-safe): the root's rigid motion plus, for every element
         between the node and the root, its strain rates carried through the tree. Compiled
         (:func:`_velocity_kernel`); :meth:`_node_velocities_numpy` is the reference.
         """
         if not self.compiled:
-            if with_rates:
-                raise ValueError("with_rates needs the compiled velocity map")
-            return self._node_velocities_numpy(eps, eps_dot, t)
+            out = self._node_velocities_numpy(eps, eps_dot, t)
+            return out + (None,) if with_rates else out
         eps, eps_dot = np.asarray(eps), np.asarray(eps_dot)
         x0, c0, v0, w0 = self.root_motion(t)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
@@ -424,8 +424,24 @@ class SBeamSystem(BeamTree):
 
         For node i and an element n on its path to the root (frame A at its root-side end):
         d R_i = A G_gam d gamma + (A G_kap - (R_i - R_c)~ A G_gam) d kappa, d theta_i = A G_gam d kappa,
-        turned into node i's frame.
+        turned into node i's frame. Compiled (:func:`_local_jacobian_kernel`);
+        :meth:`_local_jacobian_numpy` is the reference.
         """
+        if not self.compiled or np.iscomplexobj(eps_flat):
+            return self._local_jacobian_numpy(eps_flat, t)
+        x0, c0, _, _ = self.root_motion(t)
+        eps = self._fine(np.asarray(eps_flat, float))
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        rates = self._rates(eps, frames, (), np.dtype(float))
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        jac = np.zeros((self.n_nodes, 6, self.n_elements, 6))
+        _local_jacobian_kernel(*(r[0] for r in rates), pos, frames, pn, pe, self.elem_child, jac)
+        if self._rep > 1:
+            jac = jac.reshape(self.n_nodes, 6, self.n_strain_elements, self._rep, 6).sum(axis=3)
+        return np.ascontiguousarray(jac.reshape(self.n_nodes, 6, self.n_dof)[:, :, self.free_dofs])
+
+    def _local_jacobian_numpy(self, eps_flat, t: float = 0.0):
+        """:meth:`local_jacobian` in NumPy (the reference the compiled kernel is tested against)."""
         x0, c0, _, _ = self.root_motion(t)
         eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
@@ -448,10 +464,7 @@ class SBeamSystem(BeamTree):
 
     def dynamic_mass_matrix(self, eps_flat, t: float = 0.0):
         """M_s(eps) = sum_i J_i^T M_i J_i on the free strains, with the root pose at time t."""
-        jac = self.local_jacobian(eps_flat, t)
-        mj = np.einsum("nab,nbj->naj", self.node_mass, jac)
-        mmat = jac.reshape(-1, jac.shape[-1]).T @ mj.reshape(-1, jac.shape[-1])
-        return 0.5 * (mmat + mmat.T)
+        return mass_matrix(self.local_jacobian(eps_flat, t), self.node_mass)
 
     def kinetic_energy(self, eps_flat, eps_dot_flat, t: float = 0.0) -> float:
         loc, _, _ = self.node_velocities(self._fine(eps_flat), self._fine(eps_dot_flat), t)
@@ -534,8 +547,16 @@ def _element_rates_kernel(eps, frames, k0, t0, ds, sign, root_node, rot_par, ser
                 p[i] = sg * (k0[e, i] + eps[b, e, 3 + i]) * h
                 v[i] = t0[e, i] + eps[b, e, i]
             s = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
-            coefficients_at(s, series, cf)
-            c1, c1s, c2, c2s = cf[3], cf[4], cf[6], cf[7]
+            if s.real < _SERIES_SWITCH:  # the Taylor series of coefficients_at, only the four columns T needs
+                c1, c1s, c2, c2s = s * 0.0, s * 0.0, s * 0.0, s * 0.0
+                for k in range(series.shape[0] - 1, -1, -1):
+                    c1 = c1 * s + series[k, 3]
+                    c1s = c1s * s + series[k, 4]
+                    c2 = c2 * s + series[k, 6]
+                    c2s = c2s * s + series[k, 7]
+            else:
+                coefficients_at(s, series, cf)
+                c1, c1s, c2, c2s = cf[3], cf[4], cf[6], cf[7]
             dsv = -c2 - s * c2s
             pv = p[0] * v[0] + p[1] * v[1] + p[2] * v[2]
             pxv[0] = p[1] * v[2] - p[2] * v[1]
@@ -666,3 +687,59 @@ def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, el
                 out[b, e, i] = g_gam[b, e, 0, i] * af[0] + g_gam[b, e, 1, i] * af[1] + g_gam[b, e, 2, i] * af[2]
                 out[b, e, 3 + i] = (g_kap[b, e, 0, i] * af[0] + g_kap[b, e, 1, i] * af[1] + g_kap[b, e, 2, i] * af[2]
                                     + g_gam[b, e, 0, i] * am[0] + g_gam[b, e, 1, i] * am[1] + g_gam[b, e, 2, i] * am[2])
+
+
+def mass_matrix(jac, node_mass):
+    """sum_i J_i^T M_i J_i (n_q, n_q), symmetrised, of local kinematic Jacobians ``jac`` (nn, 6, n_q) and
+    nodal masses (nn, 6, 6): compiled (:func:`_mass_kernel`, skipping the zeros of J: node i moves only
+    with the strains between it and the root; no BLAS threads)."""
+    jac = np.ascontiguousarray(jac, dtype=float)
+    out = np.zeros((jac.shape[2], jac.shape[2]))
+    _mass_kernel(jac, np.ascontiguousarray(node_mass, dtype=float), out)
+    return 0.5 * (out + out.T)
+
+
+@njit(cache=True)
+def _mass_kernel(jac, mass, out):
+    nn, nq = jac.shape[0], jac.shape[2]
+    mj = np.empty((6, nq))
+    for n in range(nn):
+        for a in range(6):
+            for j in range(nq):
+                acc = 0.0
+                for b in range(6):
+                    acc += mass[n, a, b] * jac[n, b, j]
+                mj[a, j] = acc
+        for a in range(6):
+            for i in range(nq):
+                jai = jac[n, a, i]
+                if jai != 0.0:
+                    for j in range(nq):
+                        out[i, j] += jai * mj[a, j]
+
+
+@njit(cache=True)
+def _local_jacobian_kernel(a_frame, g_gam, g_kap, pos, frames, pairs_node, pairs_elem, elem_child, out):
+    """The blocks of :meth:`SBeamSystem.local_jacobian` into ``out`` (nn, 6, ne, 6) (zero elsewhere):
+    for node n beyond element e, with AG = A G_gam and the lever r = x_n - x_c from the element's far end,
+    C_n^T [[AG, A G_kap - r~ AG], [0, AG]]."""
+    ag = np.empty((3, 3))
+    top = np.empty((3, 3))
+    for k in range(pairs_node.shape[0]):
+        n, e = pairs_node[k], pairs_elem[k]
+        c = elem_child[e]
+        r0, r1, r2 = pos[n, 0] - pos[c, 0], pos[n, 1] - pos[c, 1], pos[n, 2] - pos[c, 2]
+        for i in range(3):
+            for j in range(3):
+                ag[i, j] = a_frame[e, i, 0] * g_gam[e, 0, j] + a_frame[e, i, 1] * g_gam[e, 1, j] + a_frame[e, i, 2] * g_gam[e, 2, j]
+                top[i, j] = a_frame[e, i, 0] * g_kap[e, 0, j] + a_frame[e, i, 1] * g_kap[e, 1, j] + a_frame[e, i, 2] * g_kap[e, 2, j]
+        for j in range(3):
+            top[0, j] -= r1 * ag[2, j] - r2 * ag[1, j]
+            top[1, j] -= r2 * ag[0, j] - r0 * ag[2, j]
+            top[2, j] -= r0 * ag[1, j] - r1 * ag[0, j]
+        for i in range(3):
+            for j in range(3):
+                u = frames[n, 0, i] * ag[0, j] + frames[n, 1, i] * ag[1, j] + frames[n, 2, i] * ag[2, j]
+                out[n, i, e, j] = u
+                out[n, 3 + i, e, 3 + j] = u
+                out[n, i, e, 3 + j] = frames[n, 0, i] * top[0, j] + frames[n, 1, i] * top[1, j] + frames[n, 2, i] * top[2, j]
