@@ -188,8 +188,10 @@ class MidpointStepper:
     level max(|r|, |E x|/h).
     """
 
-    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1):
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1,
+                 refresh_iterations: int = 3):
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
+        self.refresh_iterations = refresh_iterations
         self._lu, self._h, self.last_iterations = None, None, 0
 
     def step(self, x, t, h, *, guess=None, load_scale=1.0, what="time step"):
@@ -232,14 +234,22 @@ class ResidualMidpointStepper:
     ``step_residual(y_n, y_new, t, h, *, jacobian, load_scale) -> (g, dg/dy_new, scale)`` gives
     g = E(y_m)(y_new - y_n)/h - r(y_m, t + h/2). The conventions are :class:`MidpointStepper`'s:
     the iteration matrix (dense or sparse) is kept from step to step, refactorised at the start of
-    a step when the previous one needed more than 3 iterations or the step size changed, and within
-    a step whenever the residual falls by less than ``contraction`` (a Jacobian is requested only
-    then: a step that converges on its predictor builds none); ``tol`` is relative to the
-    step's force level (``scale`` at the first iterate); NotConvergedError on failure.
+    a step when the previous one needed more than ``refresh_iterations`` iterations or the step size
+    changed, and within a step whenever the residual falls by less than ``contraction`` (a Jacobian
+    is requested only then: a step that converges on its predictor builds none); ``tol`` is relative
+    to the step's force level (``scale`` at the first iterate); NotConvergedError on failure.
+
+    ``refresh_iterations`` is 5 (:class:`MidpointStepper`: 3): the s-beam wing's step Jacobian costs
+    about 40 of its residuals (docs/performance.md, "s-beam wings"), so a kept matrix that needs four
+    or five iterations is still the cheaper one; the contraction test still replaces a matrix that
+    stops converging. Measured on ``scenarios/hale_gust_sbeam.toml``: 37 -> 12 Jacobians for 432 ->
+    547 residuals, the results the same within the Newton tolerance (4e-9 relative).
     """
 
-    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1):
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1,
+                 refresh_iterations: int = 5):
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
+        self.refresh_iterations = refresh_iterations
         self._lu, self._h, self.last_iterations = None, None, 0
 
     def _factor(self, jac, h):
@@ -259,7 +269,7 @@ class ResidualMidpointStepper:
         system = self.system
         y = np.asarray(y, float)
         y_new = y.copy() if guess is None else np.array(guess, float)
-        refresh = self._lu is None or self._h != h or self.last_iterations > 3
+        refresh = self._lu is None or self._h != h or self.last_iterations > self.refresh_iterations
         scale = prev = None
         for it in range(self.max_iterations + 1):
             g, _, level = system.step_residual(y, y_new, t, h, jacobian=False, load_scale=load_scale)
