@@ -59,6 +59,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from numba import njit
 
 from flexflight.aero.strip import StripAero
 from flexflight.analysis.dense_lu import DenseLU
@@ -282,14 +283,28 @@ class SBeamAeroelasticSystem:
             loc, frames, pos, rates = beam.node_velocities(eps, ed, t, with_rates=True)
             wdot = np.zeros_like(loc)
         g_glob = self._gust_global(frames, pos, t)
-        f, m, loads, zdot = self._applied(eps, frames, pos, loc, z, load_scale, g_glob)
-        fa, ma = f.copy(), m.copy()
-        if include_inertia:
-            fin = self._inertia(loc, wdot)
-            f -= np.einsum("nij,nj->ni", frames, fin[:, :3])
-            m -= np.einsum("nij,nj->ni", frames, fin[:, 3:])
-        q_all = beam._coarse(beam._project(eps, frames, pos, f, m, rates))[self.free]
-        q_app = beam._coarse(beam._project(eps, frames, pos, fa, ma, rates))[self.free]
+        if beam.compiled:
+            nodes = st.nodes
+            fr = frames[nodes]
+            a_loc = np.einsum("nji,j->ni", fr, self.wind)
+            g_loc = np.zeros_like(a_loc) if g_glob is None else np.einsum("nji,nj->ni", fr, g_glob)
+            loads, zdot = st.evaluate(loc[nodes], a_loc, g_loc, z, self.controls)
+            fm = np.empty((2, 2, beam.n_nodes, 3))  # (applied, total) x (force, moment)
+            _nodal_forces_kernel(frames, loc, wdot, nodes, loads, beam.follower_load, beam.dead_load, beam.gravity,
+                                 beam._m_node, beam._s_loc, float(load_scale), beam.node_mass, self._mass_total,
+                                 bool(include_inertia), fm)
+            qq = beam._coarse(beam._project(eps, frames, pos, fm[:, 0], fm[:, 1], rates))[:, self.free]
+            q_app, q_all = qq[0], qq[1]
+            f, m = fm[1, 0], fm[1, 1]
+        else:
+            f, m, loads, zdot = self._applied(eps, frames, pos, loc, z, load_scale, g_glob)
+            fa, ma = f.copy(), m.copy()
+            if include_inertia:
+                fin = self._inertia(loc, wdot)
+                f -= np.einsum("nij,nj->ni", frames, fin[:, :3])
+                m -= np.einsum("nij,nj->ni", frames, fin[:, 3:])
+            q_all = beam._coarse(beam._project(eps, frames, pos, f, m, rates))[self.free]
+            q_app = beam._coarse(beam._project(eps, frames, pos, fa, ma, rates))[self.free]
         pacc = None
         if st.unsteady == "peters":
             nodes = st.nodes
@@ -592,3 +607,66 @@ class SBeamAeroelasticSystem:
         from flexflight.analysis.dynamics import ResidualMidpointStepper
 
         return ResidualMidpointStepper(self, **kw)
+
+
+@njit(cache=True)
+def _nodal_forces_kernel(frames, loc, wdot, strip_nodes, strip_loads, follower, dead, gravity, m_node, s_loc, lam,
+                         node_mass, mass_total, include_inertia, out):
+    """Global nodal forces and moments of one real state, ``out`` (2, 2, nn, 3): [0] applied (the model's
+    dead and follower loads and gravity, times ``lam``, plus the strips' local loads turned global), [1]
+    applied minus the inertial forces C ((M + M_a) dW/dt + (Omega x P, Omega x H + V x P)), P, H from the
+    structural mass -- :meth:`SBeamAeroelasticSystem._applied` and ``_inertia`` in one pass."""
+    nn = frames.shape[0]
+    grav = gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0
+    sg = np.empty(3)
+    loc6 = np.empty(6)
+    ph = np.empty(6)
+    for n in range(nn):
+        for i in range(3):
+            fi = dead[n, i] + frames[n, i, 0] * follower[n, 0] + frames[n, i, 1] * follower[n, 1] \
+                + frames[n, i, 2] * follower[n, 2]
+            mi = dead[n, 3 + i] + frames[n, i, 0] * follower[n, 3] + frames[n, i, 1] * follower[n, 4] \
+                + frames[n, i, 2] * follower[n, 5]
+            out[0, 0, n, i] = lam * fi
+            out[0, 1, n, i] = lam * mi
+        if grav:
+            for i in range(3):
+                out[0, 0, n, i] = out[0, 0, n, i] + lam * m_node[n] * gravity[i]
+                sg[i] = frames[n, i, 0] * s_loc[n, 0] + frames[n, i, 1] * s_loc[n, 1] + frames[n, i, 2] * s_loc[n, 2]
+            out[0, 1, n, 0] = out[0, 1, n, 0] + lam * (sg[1] * gravity[2] - sg[2] * gravity[1])
+            out[0, 1, n, 1] = out[0, 1, n, 1] + lam * (sg[2] * gravity[0] - sg[0] * gravity[2])
+            out[0, 1, n, 2] = out[0, 1, n, 2] + lam * (sg[0] * gravity[1] - sg[1] * gravity[0])
+    for k in range(strip_nodes.shape[0]):
+        n = strip_nodes[k]
+        for i in range(3):
+            out[0, 0, n, i] += (frames[n, i, 0] * strip_loads[k, 0] + frames[n, i, 1] * strip_loads[k, 1]
+                                + frames[n, i, 2] * strip_loads[k, 2])
+            out[0, 1, n, i] += (frames[n, i, 0] * strip_loads[k, 3] + frames[n, i, 1] * strip_loads[k, 4]
+                                + frames[n, i, 2] * strip_loads[k, 5])
+    for n in range(nn):
+        for j in range(2):
+            for i in range(3):
+                out[1, j, n, i] = out[0, j, n, i]
+        if not include_inertia:
+            continue
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += mass_total[n, a, b] * wdot[n, b]
+            loc6[a] = acc
+        for a in range(6):
+            acc = 0.0
+            for b in range(6):
+                acc += node_mass[n, a, b] * loc[n, b]
+            ph[a] = acc
+        p0 = ph[0]
+        v0, v1, v2, w0, w1, w2 = loc[n, 0], loc[n, 1], loc[n, 2], loc[n, 3], loc[n, 4], loc[n, 5]
+        loc6[0] += w1 * ph[2] - w2 * ph[1]
+        loc6[1] += w2 * p0 - w0 * ph[2]
+        loc6[2] += w0 * ph[1] - w1 * p0
+        loc6[3] += (w1 * ph[5] - w2 * ph[4]) + (v1 * ph[2] - v2 * ph[1])
+        loc6[4] += (w2 * ph[3] - w0 * ph[5]) + (v2 * p0 - v0 * ph[2])
+        loc6[5] += (w0 * ph[4] - w1 * ph[3]) + (v0 * ph[1] - v1 * p0)
+        for i in range(3):
+            out[1, 0, n, i] -= frames[n, i, 0] * loc6[0] + frames[n, i, 1] * loc6[1] + frames[n, i, 2] * loc6[2]
+            out[1, 1, n, i] -= frames[n, i, 0] * loc6[3] + frames[n, i, 1] * loc6[4] + frames[n, i, 2] * loc6[5]

@@ -219,7 +219,8 @@ class SBeamSystem(BeamTree):
         batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3], pos.shape[:-2], f.shape[:-2], m.shape[:-2])
         dtype = np.result_type(eps, frames, pos, f, m)
         nb = math.prod(batch)
-        if rates is None or rates[0].dtype != dtype or rates[0].shape[0] != nb:
+        if rates is None or rates[0].dtype != dtype or rates[0].shape[0] not in (1, nb) or (
+                rates[0].shape[0] == 1 < nb and (eps.shape[:-2] or frames.shape[:-3])):
             rates = self._rates(eps, frames, batch, dtype)
         posb, fb, mb = (_flat(a, 2, batch, dtype, nb) for a in (pos, f, m))
         out = np.empty((nb, self.n_elements, NS), dtype)
@@ -653,8 +654,10 @@ def _velocity_kernel(a_frame, g_gam, g_kap, eps_dot, pos, frames, pairs_node, pa
 def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, elem_child, out):
     """Generalised forces (nb, ne, 6) of global nodal forces f and moments m (:meth:`SBeamSystem._project`):
     per element the total force F and moment M (about its far end) of the loads beyond it, then
-    Q_gam = G_gam^T A^T F and Q_kap = G_kap^T A^T F + G_gam^T A^T M."""
-    nb, ne = a_frame.shape[0], a_frame.shape[1]
+    Q_gam = G_gam^T A^T F and Q_kap = G_kap^T A^T F + G_gam^T A^T M. The element rates may be one set
+    (leading axis 1) for every column of the loads."""
+    nb, ne = out.shape[0], a_frame.shape[1]
+    one = a_frame.shape[0] == 1  # one set of element rates for every column
     fs = np.empty((ne, 3), dtype=out.dtype)
     ms = np.empty((ne, 3), dtype=out.dtype)
     af = np.empty(3, dtype=out.dtype)
@@ -674,6 +677,7 @@ def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, el
             ms[e, 0] += m[b, n, 0] + (py * fz - pz * fy)
             ms[e, 1] += m[b, n, 1] + (pz * fx - px * fz)
             ms[e, 2] += m[b, n, 2] + (px * fy - py * fx)
+        rb = 0 if one else b
         for e in range(ne):
             c = elem_child[e]
             px, py, pz = pos[b, c, 0], pos[b, c, 1], pos[b, c, 2]
@@ -681,12 +685,12 @@ def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, el
             ms[e, 1] -= pz * fs[e, 0] - px * fs[e, 2]
             ms[e, 2] -= px * fs[e, 1] - py * fs[e, 0]
             for i in range(3):
-                af[i] = a_frame[b, e, 0, i] * fs[e, 0] + a_frame[b, e, 1, i] * fs[e, 1] + a_frame[b, e, 2, i] * fs[e, 2]
-                am[i] = a_frame[b, e, 0, i] * ms[e, 0] + a_frame[b, e, 1, i] * ms[e, 1] + a_frame[b, e, 2, i] * ms[e, 2]
+                af[i] = a_frame[rb, e, 0, i] * fs[e, 0] + a_frame[rb, e, 1, i] * fs[e, 1] + a_frame[rb, e, 2, i] * fs[e, 2]
+                am[i] = a_frame[rb, e, 0, i] * ms[e, 0] + a_frame[rb, e, 1, i] * ms[e, 1] + a_frame[rb, e, 2, i] * ms[e, 2]
             for i in range(3):
-                out[b, e, i] = g_gam[b, e, 0, i] * af[0] + g_gam[b, e, 1, i] * af[1] + g_gam[b, e, 2, i] * af[2]
-                out[b, e, 3 + i] = (g_kap[b, e, 0, i] * af[0] + g_kap[b, e, 1, i] * af[1] + g_kap[b, e, 2, i] * af[2]
-                                    + g_gam[b, e, 0, i] * am[0] + g_gam[b, e, 1, i] * am[1] + g_gam[b, e, 2, i] * am[2])
+                out[b, e, i] = g_gam[rb, e, 0, i] * af[0] + g_gam[rb, e, 1, i] * af[1] + g_gam[rb, e, 2, i] * af[2]
+                out[b, e, 3 + i] = (g_kap[rb, e, 0, i] * af[0] + g_kap[rb, e, 1, i] * af[1] + g_kap[rb, e, 2, i] * af[2]
+                                    + g_gam[rb, e, 0, i] * am[0] + g_gam[rb, e, 1, i] * am[1] + g_gam[rb, e, 2, i] * am[2])
 
 
 def mass_matrix(jac, node_mass):
