@@ -46,16 +46,18 @@ def _git(*args, cwd=ROOT) -> str:
     return subprocess.run(["git", *args], cwd=cwd, check=True, capture_output=True, text=True).stdout.strip()
 
 
-def run_once(tree: Path) -> dict:
-    """One timed flight in a fresh interpreter importing flexflight from ``tree``/src."""
+def run_once(tree: Path, child: str = CHILD) -> dict:
+    """One timed flight (``child``: the code that prints one JSON line) in a fresh interpreter importing
+    flexflight from ``tree``/src."""
     env = dict(os.environ, PYTHONPATH=str(tree / "src"), JSBSIM_DEBUG="0")
-    out = subprocess.run([sys.executable, "-c", CHILD], cwd=tree, env=env, check=True, capture_output=True,
+    out = subprocess.run([sys.executable, "-c", child], cwd=tree, env=env, check=True, capture_output=True,
                          text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
-def compare(base: str, repeat: int, log=None) -> dict:
-    """Median real-time factors (and CPU times) of ``base`` and of this tree, interleaved."""
+def compare(base: str, repeat: int, log=None, child: str = CHILD) -> dict:
+    """Median real-time factors (and CPU times) of ``base`` and of this tree, interleaved (``child``: what
+    each subprocess runs, :data:`CHILD` by default)."""
     sha = _git("rev-parse", base)
     with tempfile.TemporaryDirectory(prefix="flexflight-base-") as tmp:
         wt = Path(tmp) / "base"
@@ -63,11 +65,11 @@ def compare(base: str, repeat: int, log=None) -> dict:
         try:
             trees = {"base": wt, "new": ROOT}
             for tree in trees.values():  # warm-up: imports, numba's cache
-                run_once(tree)
+                run_once(tree, child)
             runs = {k: [] for k in trees}
             for i in range(repeat):
                 for name, tree in trees.items():
-                    r = run_once(tree)
+                    r = run_once(tree, child)
                     runs[name].append(r)
                     if log is not None:
                         print(f"run {i + 1}/{repeat} {name}: {r['real_time_factor']:.2f}x real time, "
