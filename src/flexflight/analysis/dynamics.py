@@ -239,14 +239,16 @@ class ResidualMidpointStepper:
     is requested only then: a step that converges on its predictor builds none); ``tol`` is relative
     to the step's force level (``scale`` at the first iterate); NotConvergedError on failure.
 
-    ``refresh_iterations`` is 5 (:class:`MidpointStepper`: 3): the s-beam wing's step Jacobian costs
-    about 40 of its residuals (docs/performance.md, "s-beam wings"), so a kept matrix that needs four
-    or five iterations is still the cheaper one; the contraction test still replaces a matrix that
-    stops converging. Measured on ``scenarios/hale_gust_sbeam.toml``: 37 -> 12 Jacobians for 432 ->
-    547 residuals, the results the same within the Newton tolerance (4e-9 relative).
+    ``refresh_iterations`` is 5 and ``contraction`` 0.2 (:class:`MidpointStepper`: 3 and 0.1): the
+    s-beam wing's step Jacobian costs about 50 of its residuals (docs/performance.md, "s-beam wings
+    compiled"), so a kept matrix that needs four or five iterations, or contracts the residual only
+    5x per iteration, is still the cheaper one. Measured on ``scenarios/hale_gust_sbeam.toml``
+    (whose step sets contraction 0.2 itself): 37 -> 12 Jacobians for 432 -> 547 iterations; on the
+    clamped 16-element gust response 45 -> 31 Jacobians for 318 -> 344 iterations (1.86 -> 1.39 s);
+    the results the same within the Newton tolerance (4e-9 relative).
     """
 
-    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1,
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.2,
                  refresh_iterations: int = 5):
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
         self.refresh_iterations = refresh_iterations
