@@ -25,10 +25,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from flexflight.analysis.dense_lu import DenseLU
 from flexflight.errors import NotConvergedError
 
 
@@ -188,8 +188,10 @@ class MidpointStepper:
     level max(|r|, |E x|/h).
     """
 
-    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1):
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1,
+                 refresh_iterations: int = 3):
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
+        self.refresh_iterations = refresh_iterations
         self._lu, self._h, self.last_iterations = None, None, 0
 
     def step(self, x, t, h, *, guess=None, load_scale=1.0, what="time step"):
@@ -232,29 +234,44 @@ class ResidualMidpointStepper:
     ``step_residual(y_n, y_new, t, h, *, jacobian, load_scale) -> (g, dg/dy_new, scale)`` gives
     g = E(y_m)(y_new - y_n)/h - r(y_m, t + h/2). The conventions are :class:`MidpointStepper`'s:
     the iteration matrix (dense or sparse) is kept from step to step, refactorised at the start of
-    a step when the previous one needed more than 3 iterations or the step size changed, and within
-    a step whenever the residual falls by less than ``contraction`` (a Jacobian is requested only
-    then: a step that converges on its predictor builds none); ``tol`` is relative to the
-    step's force level (``scale`` at the first iterate); NotConvergedError on failure.
+    a step when the previous one needed more than ``refresh_iterations`` iterations or the step size
+    changed, and within a step whenever the residual falls by less than ``contraction`` (a Jacobian
+    is requested only then: a step that converges on its predictor builds none); ``tol`` is relative
+    to the step's force level (``scale`` at the first iterate); NotConvergedError on failure.
+
+    ``refresh_iterations`` is 5 and ``contraction`` 0.2 (:class:`MidpointStepper`: 3 and 0.1): the
+    s-beam wing's step Jacobian costs about 50 of its residuals (docs/performance.md, "s-beam wings
+    compiled"), so a kept matrix that needs four or five iterations, or contracts the residual only
+    5x per iteration, is still the cheaper one. Measured on ``scenarios/hale_gust_sbeam.toml``
+    (whose step sets contraction 0.2 itself): 37 -> 12 Jacobians for 432 -> 547 iterations; on the
+    clamped 16-element gust response 45 -> 31 Jacobians for 318 -> 344 iterations (1.86 -> 1.39 s);
+    the results the same within the Newton tolerance (4e-9 relative).
     """
 
-    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.1):
+    def __init__(self, system, *, tol: float = 1e-8, max_iterations: int = 30, contraction: float = 0.2,
+                 refresh_iterations: int = 5):
         self.system, self.tol, self.max_iterations, self.contraction = system, tol, max_iterations, contraction
+        self.refresh_iterations = refresh_iterations
         self._lu, self._h, self.last_iterations = None, None, 0
 
-    def _factor(self, jac):
+    def _factor(self, jac, h):
+        """A solve b -> jac^-1 b: the system's own ``step_solver(jac, h)`` if it has one (one that knows
+        the matrix's structure), else SuperLU for a sparse matrix or the compiled single-threaded dense
+        LU (:class:`flexflight.analysis.dense_lu.DenseLU`)."""
+        solver = getattr(self.system, "step_solver", None)
+        if solver is not None:
+            return solver(jac, h)
         if sp.issparse(jac):
             lu = spla.splu(jac.tocsc())
             return lu.solve
-        lu = sla.lu_factor(jac)
-        return lambda b: sla.lu_solve(lu, b)
+        return DenseLU(jac).solve
 
     def step(self, y, t, h, *, guess=None, load_scale=1.0, what="time step"):
         """y at t + h from y at t; returns (y_new, Newton iterations)."""
         system = self.system
         y = np.asarray(y, float)
         y_new = y.copy() if guess is None else np.array(guess, float)
-        refresh = self._lu is None or self._h != h or self.last_iterations > 3
+        refresh = self._lu is None or self._h != h or self.last_iterations > self.refresh_iterations
         scale = prev = None
         for it in range(self.max_iterations + 1):
             g, _, level = system.step_residual(y, y_new, t, h, jacobian=False, load_scale=load_scale)
@@ -270,7 +287,7 @@ class ResidualMidpointStepper:
             if refresh or (prev is not None and gnorm > self.contraction * prev):
                 # the Jacobian only when the kept matrix is to be replaced (it costs far more than g)
                 _, jac, _ = system.step_residual(y, y_new, t, h, jacobian=True, load_scale=load_scale)
-                self._lu, self._h = self._factor(jac), h
+                self._lu, self._h = self._factor(jac, h), h
                 refresh = False
             y_new = y_new - self._lu(g)
             prev = gnorm

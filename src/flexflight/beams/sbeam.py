@@ -50,12 +50,15 @@ from dataclasses import dataclass
 
 import dataclasses
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from flexflight.beams.tree import NS, BeamTree
 from flexflight.model import Model
-from flexflight.rotations import FORM_T, cross, form_jacobian, form_matrix, skew, unskew
+from flexflight.rotations import _SERIES, _SERIES_SWITCH, FORM_T, coefficients_at, cross, form_jacobian, form_matrix, skew, unskew
 
 _CSTEP = 1e-30
 
@@ -138,6 +141,9 @@ class SBeamSystem(BeamTree):
         #: (a0, alpha0, t_ref): with ``root_override``, the root's velocity and angular velocity grow
         #: linearly in time from their values at t_ref (a driven root's acceleration; :meth:`root_motion`)
         self.root_acceleration = None
+        #: the velocity map and the virtual-work projection by the compiled kernels (True) or by the
+        #: NumPy reference (False: the same maths, what the kernels are tested against)
+        self.compiled = True
 
     def root_motion(self, t):
         """:meth:`BeamTree.root_motion`, plus a driven root's acceleration: with ``root_override``
@@ -202,8 +208,45 @@ class SBeamSystem(BeamTree):
         g_kap = ds**2 * form_jacobian(FORM_T, spsi, tau)
         return a_frame, g_gam, g_kap
 
-    def _project(self, eps, frames, pos, f, m):
-        """Generalised forces on the strains of global nodal forces f and moments m (virtual work)."""
+    def _project(self, eps, frames, pos, f, m, rates=None):
+        """Generalised forces on the strains of global nodal forces f and moments m (virtual work), (..., ne, 6).
+
+        The compiled :func:`_project_kernel` (batch axes broadcast); ``rates`` the element rates of
+        ``eps`` and ``frames`` from :meth:`_rates` if known. :meth:`_project_numpy` is the reference."""
+        if not self.compiled:
+            return self._project_numpy(eps, frames, pos, f, m)
+        eps, frames, pos, f, m = (np.asarray(a) for a in (eps, frames, pos, f, m))
+        batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3], pos.shape[:-2], f.shape[:-2], m.shape[:-2])
+        dtype = np.result_type(eps, frames, pos, f, m)
+        nb = math.prod(batch)
+        if rates is None or rates[0].dtype != dtype or rates[0].shape[0] not in (1, nb) or (
+                rates[0].shape[0] == 1 < nb and (eps.shape[:-2] or frames.shape[:-3])):
+            rates = self._rates(eps, frames, batch, dtype)
+        posb, fb, mb = (_flat(a, 2, batch, dtype, nb) for a in (pos, f, m))
+        out = np.empty((nb, self.n_elements, NS), dtype)
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        _project_kernel(*rates, posb, fb, mb, pn, pe, self.elem_child, out)
+        return out.reshape(batch + (self.n_elements, NS))
+
+    def _rates(self, eps, frames, batch=None, dtype=None):
+        """(A, G_gam, G_kap) of :meth:`_element_rates` flattened to (nb, ne, 3, 3) each, compiled
+        (:func:`_element_rates_kernel`), over ``batch`` (default: eps' and frames' broadcast) in ``dtype``."""
+        if batch is None:
+            batch = np.broadcast_shapes(eps.shape[:-2], frames.shape[:-3])
+        if dtype is None:
+            dtype = np.result_type(eps, frames)
+        nb, ne = math.prod(batch), self.n_elements
+        epsb = _flat(eps, 2, batch, dtype, nb)
+        frb = _flat(frames, 3, batch, dtype, nb)
+        a_frame = np.empty((nb, ne, 3, 3), dtype)
+        g_gam = np.empty((nb, ne, 3, 3), dtype)
+        g_kap = np.empty((nb, ne, 3, 3), dtype)
+        _element_rates_kernel(epsb, frb, self.k0, self.t0, self.ds, self.elem_sign, self.parent_node[self.elem_child],
+                              self.rot_par, _SERIES, a_frame, g_gam, g_kap)
+        return a_frame, g_gam, g_kap
+
+    def _project_numpy(self, eps, frames, pos, f, m):
+        """:meth:`_project` in NumPy (the reference the compiled kernel is tested against)."""
         pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
         batch = eps.shape[:-2]
         ne = self.n_elements
@@ -301,12 +344,40 @@ class SBeamSystem(BeamTree):
         return np.einsum("nai,im->nam", jac[:, :3], shapes[self.free_dofs])
 
     # ------------------------------------------------------------------ dynamics (Eq. 19-20)
-    def node_velocities(self, eps, eps_dot, t):
-        """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time.
+    def node_velocities(self, eps, eps_dot, t, *, with_rates: bool = False):
+        """Local (V, Omega) of every node (..., n_nodes, 6) for strains, strain rates and time; also the
+        node frames and positions (and with ``with_rates`` the element rates, :meth:`_rates`, flattened,
+        for :meth:`_project`; None when not ``compiled``).
 
         Analytic in all arguments (complex-safe): the root's rigid motion plus, for every element
-        between the node and the root, its strain rates carried through the tree.
+        between the node and the root, its strain rates carried through the tree. Compiled
+        (:func:`_velocity_kernel`); :meth:`_node_velocities_numpy` is the reference.
         """
+        if not self.compiled:
+            out = self._node_velocities_numpy(eps, eps_dot, t)
+            return out + (None,) if with_rates else out
+        eps, eps_dot = np.asarray(eps), np.asarray(eps_dot)
+        x0, c0, v0, w0 = self.root_motion(t)
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        batch = np.broadcast_shapes(eps.shape[:-2], eps_dot.shape[:-2])
+        dtype = np.result_type(frames, eps_dot, v0, w0, x0)
+        rates = self._rates(eps, frames, batch, dtype)
+        nb, nn = math.prod(batch), self.n_nodes
+        posb, frb = _flat(pos, 2, batch, dtype, nb), _flat(frames, 3, batch, dtype, nb)
+        edb = _flat(eps_dot, 2, batch, dtype, nb)
+        root = np.empty((3, 3), dtype)
+        root[0], root[1], root[2] = x0, v0, w0
+        loc = np.empty((nb, nn, 6), dtype)
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        _velocity_kernel(*rates, edb, posb, frb, pn, pe, self.elem_child, root, loc)
+        loc = loc.reshape(batch + (nn, 6))
+        if frames.shape[:-3] != batch:
+            frames = np.broadcast_to(frames, batch + frames.shape[-3:])
+            pos = np.broadcast_to(pos, batch + pos.shape[-2:])
+        return (loc, frames, pos, rates) if with_rates else (loc, frames, pos)
+
+    def _node_velocities_numpy(self, eps, eps_dot, t):
+        """:meth:`node_velocities` in NumPy (the reference the compiled kernel is tested against)."""
         x0, c0, v0, w0 = self.root_motion(t)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
         a_frame, g_gam, g_kap = self._element_rates(eps, frames)
@@ -354,8 +425,24 @@ class SBeamSystem(BeamTree):
 
         For node i and an element n on its path to the root (frame A at its root-side end):
         d R_i = A G_gam d gamma + (A G_kap - (R_i - R_c)~ A G_gam) d kappa, d theta_i = A G_gam d kappa,
-        turned into node i's frame.
+        turned into node i's frame. Compiled (:func:`_local_jacobian_kernel`);
+        :meth:`_local_jacobian_numpy` is the reference.
         """
+        if not self.compiled or np.iscomplexobj(eps_flat):
+            return self._local_jacobian_numpy(eps_flat, t)
+        x0, c0, _, _ = self.root_motion(t)
+        eps = self._fine(np.asarray(eps_flat, float))
+        frames, pos = self.kinematics_from_strains(eps, c0, x0)
+        rates = self._rates(eps, frames, (), np.dtype(float))
+        pn, pe = self._ancestor_pairs(tuple(self.free_nodes))
+        jac = np.zeros((self.n_nodes, 6, self.n_elements, 6))
+        _local_jacobian_kernel(*(r[0] for r in rates), pos, frames, pn, pe, self.elem_child, jac)
+        if self._rep > 1:
+            jac = jac.reshape(self.n_nodes, 6, self.n_strain_elements, self._rep, 6).sum(axis=3)
+        return np.ascontiguousarray(jac.reshape(self.n_nodes, 6, self.n_dof)[:, :, self.free_dofs])
+
+    def _local_jacobian_numpy(self, eps_flat, t: float = 0.0):
+        """:meth:`local_jacobian` in NumPy (the reference the compiled kernel is tested against)."""
         x0, c0, _, _ = self.root_motion(t)
         eps = self._fine(eps_flat)
         frames, pos = self.kinematics_from_strains(eps, c0, x0)
@@ -378,10 +465,7 @@ class SBeamSystem(BeamTree):
 
     def dynamic_mass_matrix(self, eps_flat, t: float = 0.0):
         """M_s(eps) = sum_i J_i^T M_i J_i on the free strains, with the root pose at time t."""
-        jac = self.local_jacobian(eps_flat, t)
-        mj = np.einsum("nab,nbj->naj", self.node_mass, jac)
-        mmat = jac.reshape(-1, jac.shape[-1]).T @ mj.reshape(-1, jac.shape[-1])
-        return 0.5 * (mmat + mmat.T)
+        return mass_matrix(self.local_jacobian(eps_flat, t), self.node_mass)
 
     def kinetic_energy(self, eps_flat, eps_dot_flat, t: float = 0.0) -> float:
         loc, _, _ = self.node_velocities(self._fine(eps_flat), self._fine(eps_dot_flat), t)
@@ -434,3 +518,232 @@ class SBeamSystem(BeamTree):
     def strain_energy(self, eps_flat) -> float:
         return 0.5 * float(eps_flat @ (self.K_s @ eps_flat))
 
+
+
+def _flat(a, ntail, batch, dtype, nb):
+    """``a`` (leading axes broadcast to ``batch``, then ``ntail`` axes of its own) as a contiguous
+    (nb, ...) array of ``dtype``."""
+    a = np.asarray(a)
+    tail = a.shape[a.ndim - ntail:]
+    if a.shape[: a.ndim - ntail] != batch:
+        a = np.broadcast_to(a, batch + tail)
+    return np.ascontiguousarray(a, dtype=dtype).reshape((nb,) + tail)
+
+
+@njit(cache=True)
+def _element_rates_kernel(eps, frames, k0, t0, ds, sign, root_node, rot_par, series, a_frame, g_gam, g_kap):
+    """Per batch column b and element e: the global frame A = C_p R_par at the element's root-side end
+    (node p = ``root_node[e]``), G_gam = sigma ds T(sigma psi) and G_kap = ds^2 d(T(sigma psi) tau)/d psi
+    at psi = (k + kappa) ds, tau = t + gamma (:meth:`SBeamSystem._element_rates`; T = I + c2 psi~ + c3 psi~^2,
+    :func:`flexflight.rotations.form_jacobian` of ``FORM_T``). Writes (nb, ne, 3, 3) each."""
+    nb, ne = eps.shape[0], eps.shape[1]
+    cf = np.empty(9, dtype=eps.dtype)
+    p = np.empty(3, dtype=eps.dtype)
+    v = np.empty(3, dtype=eps.dtype)
+    pxv = np.empty(3, dtype=eps.dtype)
+    for b in range(nb):
+        for e in range(ne):
+            sg, h = sign[e], ds[e]
+            for i in range(3):
+                p[i] = sg * (k0[e, i] + eps[b, e, 3 + i]) * h
+                v[i] = t0[e, i] + eps[b, e, i]
+            s = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+            if s.real < _SERIES_SWITCH:  # the Taylor series of coefficients_at, only the four columns T needs
+                c1, c1s, c2, c2s = s * 0.0, s * 0.0, s * 0.0, s * 0.0
+                for k in range(series.shape[0] - 1, -1, -1):
+                    c1 = c1 * s + series[k, 3]
+                    c1s = c1s * s + series[k, 4]
+                    c2 = c2 * s + series[k, 6]
+                    c2s = c2s * s + series[k, 7]
+            else:
+                coefficients_at(s, series, cf)
+                c1, c1s, c2, c2s = cf[3], cf[4], cf[6], cf[7]
+            dsv = -c2 - s * c2s
+            pv = p[0] * v[0] + p[1] * v[1] + p[2] * v[2]
+            pxv[0] = p[1] * v[2] - p[2] * v[1]
+            pxv[1] = p[2] * v[0] - p[0] * v[2]
+            pxv[2] = p[0] * v[1] - p[1] * v[0]
+            n = root_node[e]
+            for i in range(3):
+                for j in range(3):
+                    a_frame[b, e, i, j] = (frames[b, n, i, 0] * rot_par[e, 0, j] + frames[b, n, i, 1] * rot_par[e, 1, j]
+                                           + frames[b, n, i, 2] * rot_par[e, 2, j])
+                    # T = I + c1 p~ + c2 (p p^T - s I)
+                    tij = c2 * p[i] * p[j]
+                    jij = (2 * dsv * v[i] * p[j] + 2 * c1s * pxv[i] * p[j] + 2 * c2s * pv * p[i] * p[j]
+                           + c2 * p[i] * v[j])
+                    if i == j:
+                        tij += 1.0 - c2 * s
+                        jij += c2 * pv
+                    g_gam[b, e, i, j] = tij
+                    g_kap[b, e, i, j] = jij
+            # the skew parts: c1 p~ in T, -c1 v~ in the Jacobian
+            g_gam[b, e, 0, 1] -= c1 * p[2]
+            g_gam[b, e, 0, 2] += c1 * p[1]
+            g_gam[b, e, 1, 0] += c1 * p[2]
+            g_gam[b, e, 1, 2] -= c1 * p[0]
+            g_gam[b, e, 2, 0] -= c1 * p[1]
+            g_gam[b, e, 2, 1] += c1 * p[0]
+            g_kap[b, e, 0, 1] += c1 * v[2]
+            g_kap[b, e, 0, 2] -= c1 * v[1]
+            g_kap[b, e, 1, 0] -= c1 * v[2]
+            g_kap[b, e, 1, 2] += c1 * v[0]
+            g_kap[b, e, 2, 0] += c1 * v[1]
+            g_kap[b, e, 2, 1] -= c1 * v[0]
+            for i in range(3):
+                for j in range(3):
+                    g_gam[b, e, i, j] *= sg * h
+                    g_kap[b, e, i, j] *= h * h
+
+
+@njit(cache=True)
+def _velocity_kernel(a_frame, g_gam, g_kap, eps_dot, pos, frames, pairs_node, pairs_elem, elem_child, root, loc):
+    """Local (V, Omega) of every node (nb, nn, 6) (:meth:`SBeamSystem.node_velocities`): per element its far
+    end's velocity A (G_gam gamma' + G_kap kappa') and angular velocity A G_gam kappa', carried to each node
+    beyond it with the lever from the element's far end; plus the root's rigid field (``root`` rows: x0,
+    v0, w0, global), then turned into the node's frame."""
+    nb, ne, nn = a_frame.shape[0], a_frame.shape[1], pos.shape[1]
+    drc = np.empty((ne, 3), dtype=loc.dtype)
+    dth = np.empty((ne, 3), dtype=loc.dtype)
+    u = np.empty(3, dtype=loc.dtype)
+    r = np.empty(3, dtype=loc.dtype)
+    vg = np.empty((nn, 3), dtype=loc.dtype)
+    wg = np.empty((nn, 3), dtype=loc.dtype)
+    x0, v0, w0 = root[0], root[1], root[2]
+    for b in range(nb):
+        for e in range(ne):
+            for i in range(3):
+                u[i] = (g_gam[b, e, i, 0] * eps_dot[b, e, 0] + g_gam[b, e, i, 1] * eps_dot[b, e, 1]
+                        + g_gam[b, e, i, 2] * eps_dot[b, e, 2]
+                        + g_kap[b, e, i, 0] * eps_dot[b, e, 3] + g_kap[b, e, i, 1] * eps_dot[b, e, 4]
+                        + g_kap[b, e, i, 2] * eps_dot[b, e, 5])
+                r[i] = (g_gam[b, e, i, 0] * eps_dot[b, e, 3] + g_gam[b, e, i, 1] * eps_dot[b, e, 4]
+                        + g_gam[b, e, i, 2] * eps_dot[b, e, 5])
+            for i in range(3):
+                drc[e, i] = a_frame[b, e, i, 0] * u[0] + a_frame[b, e, i, 1] * u[1] + a_frame[b, e, i, 2] * u[2]
+                dth[e, i] = a_frame[b, e, i, 0] * r[0] + a_frame[b, e, i, 1] * r[1] + a_frame[b, e, i, 2] * r[2]
+        for n in range(nn):
+            for i in range(3):
+                vg[n, i] = 0.0
+                wg[n, i] = 0.0
+        for k in range(pairs_node.shape[0]):
+            n, e = pairs_node[k], pairs_elem[k]
+            c = elem_child[e]
+            for i in range(3):
+                r[i] = pos[b, n, i] - pos[b, c, i]
+            vg[n, 0] += drc[e, 0] + (dth[e, 1] * r[2] - dth[e, 2] * r[1])
+            vg[n, 1] += drc[e, 1] + (dth[e, 2] * r[0] - dth[e, 0] * r[2])
+            vg[n, 2] += drc[e, 2] + (dth[e, 0] * r[1] - dth[e, 1] * r[0])
+            for i in range(3):
+                wg[n, i] += dth[e, i]
+        for n in range(nn):
+            for i in range(3):
+                r[i] = pos[b, n, i] - x0[i]
+            vg[n, 0] += v0[0] + (w0[1] * r[2] - w0[2] * r[1])
+            vg[n, 1] += v0[1] + (w0[2] * r[0] - w0[0] * r[2])
+            vg[n, 2] += v0[2] + (w0[0] * r[1] - w0[1] * r[0])
+            for i in range(3):
+                wg[n, i] += w0[i]
+            for i in range(3):
+                loc[b, n, i] = frames[b, n, 0, i] * vg[n, 0] + frames[b, n, 1, i] * vg[n, 1] + frames[b, n, 2, i] * vg[n, 2]
+                loc[b, n, 3 + i] = (frames[b, n, 0, i] * wg[n, 0] + frames[b, n, 1, i] * wg[n, 1]
+                                    + frames[b, n, 2, i] * wg[n, 2])
+
+
+@njit(cache=True)
+def _project_kernel(a_frame, g_gam, g_kap, pos, f, m, pairs_node, pairs_elem, elem_child, out):
+    """Generalised forces (nb, ne, 6) of global nodal forces f and moments m (:meth:`SBeamSystem._project`):
+    per element the total force F and moment M (about its far end) of the loads beyond it, then
+    Q_gam = G_gam^T A^T F and Q_kap = G_kap^T A^T F + G_gam^T A^T M. The element rates may be one set
+    (leading axis 1) for every column of the loads."""
+    nb, ne = out.shape[0], a_frame.shape[1]
+    one = a_frame.shape[0] == 1  # one set of element rates for every column
+    fs = np.empty((ne, 3), dtype=out.dtype)
+    ms = np.empty((ne, 3), dtype=out.dtype)
+    af = np.empty(3, dtype=out.dtype)
+    am = np.empty(3, dtype=out.dtype)
+    for b in range(nb):
+        for e in range(ne):
+            for i in range(3):
+                fs[e, i] = 0.0
+                ms[e, i] = 0.0
+        for k in range(pairs_node.shape[0]):
+            n, e = pairs_node[k], pairs_elem[k]
+            px, py, pz = pos[b, n, 0], pos[b, n, 1], pos[b, n, 2]
+            fx, fy, fz = f[b, n, 0], f[b, n, 1], f[b, n, 2]
+            fs[e, 0] += fx
+            fs[e, 1] += fy
+            fs[e, 2] += fz
+            ms[e, 0] += m[b, n, 0] + (py * fz - pz * fy)
+            ms[e, 1] += m[b, n, 1] + (pz * fx - px * fz)
+            ms[e, 2] += m[b, n, 2] + (px * fy - py * fx)
+        rb = 0 if one else b
+        for e in range(ne):
+            c = elem_child[e]
+            px, py, pz = pos[b, c, 0], pos[b, c, 1], pos[b, c, 2]
+            ms[e, 0] -= py * fs[e, 2] - pz * fs[e, 1]
+            ms[e, 1] -= pz * fs[e, 0] - px * fs[e, 2]
+            ms[e, 2] -= px * fs[e, 1] - py * fs[e, 0]
+            for i in range(3):
+                af[i] = a_frame[rb, e, 0, i] * fs[e, 0] + a_frame[rb, e, 1, i] * fs[e, 1] + a_frame[rb, e, 2, i] * fs[e, 2]
+                am[i] = a_frame[rb, e, 0, i] * ms[e, 0] + a_frame[rb, e, 1, i] * ms[e, 1] + a_frame[rb, e, 2, i] * ms[e, 2]
+            for i in range(3):
+                out[b, e, i] = g_gam[rb, e, 0, i] * af[0] + g_gam[rb, e, 1, i] * af[1] + g_gam[rb, e, 2, i] * af[2]
+                out[b, e, 3 + i] = (g_kap[rb, e, 0, i] * af[0] + g_kap[rb, e, 1, i] * af[1] + g_kap[rb, e, 2, i] * af[2]
+                                    + g_gam[rb, e, 0, i] * am[0] + g_gam[rb, e, 1, i] * am[1] + g_gam[rb, e, 2, i] * am[2])
+
+
+def mass_matrix(jac, node_mass):
+    """sum_i J_i^T M_i J_i (n_q, n_q), symmetrised, of local kinematic Jacobians ``jac`` (nn, 6, n_q) and
+    nodal masses (nn, 6, 6): compiled (:func:`_mass_kernel`, skipping the zeros of J: node i moves only
+    with the strains between it and the root; no BLAS threads)."""
+    jac = np.ascontiguousarray(jac, dtype=float)
+    out = np.zeros((jac.shape[2], jac.shape[2]))
+    _mass_kernel(jac, np.ascontiguousarray(node_mass, dtype=float), out)
+    return 0.5 * (out + out.T)
+
+
+@njit(cache=True)
+def _mass_kernel(jac, mass, out):
+    nn, nq = jac.shape[0], jac.shape[2]
+    mj = np.empty((6, nq))
+    for n in range(nn):
+        for a in range(6):
+            for j in range(nq):
+                acc = 0.0
+                for b in range(6):
+                    acc += mass[n, a, b] * jac[n, b, j]
+                mj[a, j] = acc
+        for a in range(6):
+            for i in range(nq):
+                jai = jac[n, a, i]
+                if jai != 0.0:
+                    for j in range(nq):
+                        out[i, j] += jai * mj[a, j]
+
+
+@njit(cache=True)
+def _local_jacobian_kernel(a_frame, g_gam, g_kap, pos, frames, pairs_node, pairs_elem, elem_child, out):
+    """The blocks of :meth:`SBeamSystem.local_jacobian` into ``out`` (nn, 6, ne, 6) (zero elsewhere):
+    for node n beyond element e, with AG = A G_gam and the lever r = x_n - x_c from the element's far end,
+    C_n^T [[AG, A G_kap - r~ AG], [0, AG]]."""
+    ag = np.empty((3, 3))
+    top = np.empty((3, 3))
+    for k in range(pairs_node.shape[0]):
+        n, e = pairs_node[k], pairs_elem[k]
+        c = elem_child[e]
+        r0, r1, r2 = pos[n, 0] - pos[c, 0], pos[n, 1] - pos[c, 1], pos[n, 2] - pos[c, 2]
+        for i in range(3):
+            for j in range(3):
+                ag[i, j] = a_frame[e, i, 0] * g_gam[e, 0, j] + a_frame[e, i, 1] * g_gam[e, 1, j] + a_frame[e, i, 2] * g_gam[e, 2, j]
+                top[i, j] = a_frame[e, i, 0] * g_kap[e, 0, j] + a_frame[e, i, 1] * g_kap[e, 1, j] + a_frame[e, i, 2] * g_kap[e, 2, j]
+        for j in range(3):
+            top[0, j] -= r1 * ag[2, j] - r2 * ag[1, j]
+            top[1, j] -= r2 * ag[0, j] - r0 * ag[2, j]
+            top[2, j] -= r0 * ag[1, j] - r1 * ag[0, j]
+        for i in range(3):
+            for j in range(3):
+                u = frames[n, 0, i] * ag[0, j] + frames[n, 1, i] * ag[1, j] + frames[n, 2, i] * ag[2, j]
+                out[n, i, e, j] = u
+                out[n, 3 + i, e, 3 + j] = u
+                out[n, i, e, 3 + j] = frames[n, 0, i] * top[0, j] + frames[n, 1, i] * top[1, j] + frames[n, 2, i] * top[2, j]
