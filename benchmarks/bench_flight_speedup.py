@@ -98,8 +98,12 @@ def main():
     if args.json:
         print(json.dumps(res))
         return
-    print(f"scenarios/hale_gust.toml, 8 s, median of {args.repeat} interleaved runs each "
-          f"(load average {res['load_average'][0]:.2f})")
+    print_comparison(res, "scenarios/hale_gust.toml, 8 s", args.repeat)
+
+
+def print_comparison(res, what, repeat):
+    """One :func:`compare` result as text: each tree's median real-time factor, CPU time and runs."""
+    print(f"{what}, median of {repeat} interleaved runs each (load average {res['load_average'][0]:.2f})")
     for name in ("base", "new"):
         r = res[name]
         label = (f"base {res['base_commit'][:7]}" if name == "base"

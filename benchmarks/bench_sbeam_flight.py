@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_flight_speedup import _git, compare  # noqa: E402
+from bench_flight_speedup import _git, compare, print_comparison  # noqa: E402
 
 FLIGHT = """
 import json, time
@@ -76,15 +76,7 @@ def main():
     for name, res in out.items():
         what = ("scenarios/hale_gust_sbeam.toml, 8 s" if name == "flight"
                 else "clamped s-beam gust response, 16 elements, 120 steps")
-        print(f"{name}: {what}, median of {args.repeat} interleaved runs each "
-              f"(load average {res['load_average'][0]:.2f})")
-        for tree in ("base", "new"):
-            r = res[tree]
-            label = (f"base {res['base_commit'][:7]}" if tree == "base"
-                     else f"this tree ({res['head_commit'][:7]}{'+' if res['dirty'] else ''})")
-            print(f"  {label:24s} {r['real_time_factor']:7.2f}x real time   CPU {r['cpu_s']:.3f} s   "
-                  f"runs {', '.join(f'{v:.2f}' for v in r['runs'])}")
-        print(f"  speedup: {res['speedup_real_time_factor']:.2f}x (real-time factor), {res['speedup_cpu']:.2f}x (CPU time)")
+        print_comparison(res, f"{name}: {what}", args.repeat)
 
 
 if __name__ == "__main__":
