@@ -47,7 +47,6 @@ from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
-from flexflight.flight.wingbody import rigid_field
 from flexflight.rotations import _SERIES, cross
 
 
@@ -443,17 +442,9 @@ class FlexibleWing:
     def __init__(self, name, model, aircraft: Aircraft, *, density, gust=None, stiffness_scale: float = 1.0):
         self._common(name, model, aircraft, AeroelasticSystem, density, gust, stiffness_scale)
         self.beam.has_dead = True
-        # the free nodes' lumped masses (6x6, local), point masses and undeformed rotary inertia (structural
-        # axes): what JSBSim's rigid body carries of them (flexflight.flight.wingbody)
-        fn = self.beam.free_nodes
-        node_mass = self.beam.node_mass[fn]
-        self.free_masses = node_mass[:, 0, 0].copy()
-        c0 = self.beam.node_frame0[fn]
-        self.free_rotary0 = np.einsum("nij,njk,nlk->il", c0, node_mass[:, 3:, 3:], c0)
-        self.free_mass = node_mass
         # the strips' apparent mass at the free nodes (local, 6x6): its force -M_a dV/dt is inside E, not in
         # the strips' loads
-        self.free_added = np.zeros_like(node_mass)
+        self.free_added = np.zeros_like(self.free_mass)
         st = self.system.strip
         slot = self.beam.node_slot[st.nodes]
         for k in np.nonzero(slot >= 0)[0]:
@@ -482,6 +473,13 @@ class FlexibleWing:
         st = StripAero(self.beam, model.aero, density=density, unsteady="quasi_steady")
         self._rigid = RigidAero.from_parts(self.ref, [(st, self.beam.node_frame0[st.nodes], self.root
                                                        + self.beam.x0[st.nodes] - self.beam.x0[self.beam.root])])
+        # the free nodes' lumped masses (6x6, local), point masses and undeformed rotary inertia (structural
+        # axes): what JSBSim's rigid body carries of them (flexflight.flight.wingbody)
+        fn = self.beam.free_nodes
+        self.free_mass = self.beam.node_mass[fn]
+        self.free_masses = self.free_mass[:, 0, 0].copy()
+        c0 = self.beam.node_frame0[fn]
+        self.free_rotary0 = np.einsum("nij,njk,nlk->il", c0, self.free_mass[:, 3:, 3:], c0)
 
     def drive_root(self, v_root, omega, wind, gravity):
         """Drive the root with velocity ``v_root`` and the body rates (structural axes), held over a step."""
@@ -490,13 +488,6 @@ class FlexibleWing:
                               np.array(omega, float))
         beam.gravity = gravity
         self.system.wind = wind
-
-    def shifted_velocity(self, y, dv_ref, domega, frames, pos):
-        """State ``y`` with the rigid-body velocity field (dv_ref at the reference point, domega) added to
-        every free node's velocities (local components; ``frames`` and ``pos`` of its shape): a copy."""
-        y = np.array(y, float)
-        y[: self.beam.n_v] += rigid_field(self, frames, pos, self.ref, np.concatenate([dv_ref, domega])).ravel()
-        return y
 
     def shape(self, y):
         """(positions, frames) of every node in state ``y``, structural axes (from the strains; one compiled

@@ -76,8 +76,6 @@ class SBeamFlexibleWing(FlexibleWing):
     def __init__(self, name, model, aircraft: Aircraft, *, density, gust=None, stiffness_scale: float = 1.0):
         self._common(name, model, aircraft, SBeamAeroelasticSystem, density, gust, stiffness_scale)
         self._root_frame = np.array(self.beam.node_frame0[self.beam.root], float)
-        fn = self.beam.free_nodes
-        self.free_masses = self.beam.node_mass[fn, 0, 0].copy()
         self.y = None
         self.controls = {}
 
@@ -87,10 +85,6 @@ class SBeamFlexibleWing(FlexibleWing):
         linearly (:meth:`SBeamAeroelasticSystem.drive_root`)."""
         self.system.drive_root(v_root, omega, wind=wind, gravity=gravity, position=self.root, frame=self._root_frame,
                                acceleration=acceleration, angular_acceleration=angular_acceleration, t_ref=t_ref)
-
-    def shifted_velocity(self, y, dv_ref, domega, frames, pos):
-        raise NotImplementedError("an s-beam wing's node velocities follow the root's drive: a rigid-body velocity "
-                                  "change is a change of the drive, not of the state")
 
     def shape(self, y):
         """(positions, frames) of every node in state ``y``, structural axes."""

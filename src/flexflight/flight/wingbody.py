@@ -349,8 +349,7 @@ class WingBodyStep:
             # that change rigidly, so they stay on the body and the momentum it took stays theirs too
             ds_j = c.s_a - self._s_end
             # (on copies: the wings' states change only when the step converges)
-            c.y_n = [w.shifted_velocity(y, ds_j[:3], ds_j[3:], frames, pos)
-                     for w, y, (pos, frames) in zip(self.wings, c.y_n, parts)]
+            c.y_n = [_shifted(w, y, ds_j, frames, pos) for w, y, (pos, frames) in zip(self.wings, c.y_n, parts)]
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
             c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
         # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
@@ -720,6 +719,14 @@ def rigid_field(wing, frames, pos, point, s):
     v6 = np.empty((len(wing.beam.free_nodes), 6))
     _rigid_field_kernel(frames, pos, wing.beam.free_nodes, np.asarray(point, float), np.asarray(s, float), v6)
     return v6
+
+
+def _shifted(wing, y, ds, frames, pos):
+    """A copy of the wing's state ``y`` with the rigid-body velocity field ``ds`` = (Δv at the reference
+    point, Δω) added to every free node's velocities (local components; ``frames``, ``pos`` of its shape)."""
+    y = np.array(y, float)
+    y[: wing.beam.n_v] += rigid_field(wing, frames, pos, wing.ref, ds).ravel()
+    return y
 
 
 def _moving_with(wing, frames, pos, point, s):
