@@ -187,8 +187,6 @@ def test_coupling_is_mean_axes_by_default_and_an_error_when_forced(tmp_path):
     aircraft = meshed(load_aircraft(AIRCRAFT_S), 4)
     sim = FlightSimulation(aircraft, altitude=20000.0)
     assert not sim.inertial_coupling and isinstance(sim.coupler, SBeamMeanAxesStep)
-    with pytest.raises(NotImplementedError):
-        sim.momentum()
     with pytest.raises(InputError) as err:
         FlightSimulation(aircraft, altitude=20000.0, inertial_coupling=True)
     assert "patil_hale_sbeam" in str(err.value) and "inertial_coupling" in str(err.value)
@@ -249,3 +247,24 @@ def test_extends_reuses_the_base_aircraft(tmp_path):
     wing = (AIRCRAFT_I.parent / "wing.toml").read_text().replace('formulation = "i"', 'formulation = "d"')
     (tmp_path / "wing.toml").write_text(wing)
     bad(AIRCRAFT_I.read_text(), "members.wing.formulation", named="wing.toml")
+
+
+def test_trimmed_sbeam_aircraft_has_the_rigid_body_momentum():
+    """At the flexible trim the s-beam wings are at rest in the body (no strain rates, no body rates): the
+    aircraft's momentum (:meth:`FlightSimulation.momentum`: the rest moving with JSBSim's rigid body, the
+    wings' free nodes with their absolute velocities from the root's drive) is the whole mass times the
+    CG's velocity, and the angular momentum about the CG is zero -- to round-off of m |v| (and m |v| times
+    the 32 m span), both wings computed and mirrored."""
+    sc = load_scenario(SCENARIO_S)
+    aircraft = meshed(load_aircraft(sc.aircraft_path), 4)
+    for symmetric in (True, False):
+        sim = FlightSimulation(aircraft, altitude=sc.altitude, inertial_coupling=False, symmetric=symmetric)
+        sim.trim(sc.speed, x0=TRIM_GUESS)
+        p, h = sim.momentum()
+        st = sim.jsb.state()
+        mass = sim.jsb.aircraft.total_mass_properties(
+            sim.coupler.positions([w.shape(w.y)[0] for w in sim.coupler.wings]))[0]
+        mv = mass * st.v_ned
+        assert np.linalg.norm(mv) > 1000.0
+        np.testing.assert_allclose(p, mv, rtol=0, atol=1e-9 * np.linalg.norm(mv))
+        assert np.linalg.norm(h) < 1e-9 * np.linalg.norm(mv) * 32.0

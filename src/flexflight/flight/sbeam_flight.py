@@ -44,7 +44,7 @@ from flexflight.beams.tree import NS
 from flexflight.errors import InputError
 from flexflight.flight.aircraft import Aircraft
 from flexflight.flight.coupling import FlexibleWing
-from flexflight.flight.wingbody import MIRROR6, MassModel, WingBodyStep
+from flexflight.flight.wingbody import MIRROR6, MassModel, WingBodyStep, _momentum, rest_inertia
 from flexflight.rotations import cross
 
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
@@ -139,6 +139,8 @@ class SBeamMeanAxesStep:
         self.mirrored = bool(mirrored)
         self.ref = np.asarray(aircraft.reference_point, float)
         self.mass = MassModel(aircraft)
+        self.m0 = rest_inertia(self)  # for the momentum observer
+        self._t = 0.0  # the time the wings' drive was last stepped to
         self.steppers = [ResidualMidpointStepper(w.system, tol=tol, max_iterations=max_iterations,
                                                  contraction=contraction) for w in self.wings]
         self.last_iterations = 0
@@ -158,10 +160,22 @@ class SBeamMeanAxesStep:
         self._dy = None
 
     positions = WingBodyStep.positions
+    _to_ref = WingBodyStep._to_ref
 
     def momentum(self, s_cg, cg):
-        raise NotImplementedError("the aircraft's momentum with s-beam wings: their relative momentum is not "
-                                  "computed (mean-axes wings)")
+        """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for
+        JSBSim's body velocity ``s_cg`` = (v_cg, ω): the rest of it moving with JSBSim's rigid body, the
+        wings' free nodes with their absolute velocities in the current drive (the mirror image's the
+        reflection)."""
+        pi = np.zeros(6)
+        for w in self.wings:
+            pos, frames = w.shape(w.y)
+            v6 = w.system.free_node_velocities(w.y, self._t)
+            pi += _momentum(w, v6, w.free_mass, frames, pos, self.ref)
+        if self.mirrored:
+            pi += MIRROR6 @ pi
+        t = self.m0 @ self._to_ref(np.asarray(s_cg, float), cg) + pi
+        return t[:3], t[3:] + cross(self.ref - cg, t[:3])
 
     def step(self, t, h, s_n, sdot_jsb, wind, gravity, other=None, *, substeps: int = 1, rest=None):
         """Step the wings over [t, t + h], driven by JSBSim's body velocity ``s_n`` = (v_cg, ω) and rates
@@ -196,6 +210,6 @@ class SBeamMeanAxesStep:
             dys.append(y_new - w.y)
             w.y = y_new
             its = max(its, it)
-        self._dy, self._h = dys, h
+        self._dy, self._h, self._t = dys, h, t + h
         self.last_iterations = its
         return s_mid[:3], s_mid[3:], cg, its

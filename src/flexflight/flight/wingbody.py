@@ -84,6 +84,18 @@ class MassModel:
         return with_point_masses(self.m0, self.c0, self.j0, self.masses, positions)
 
 
+def rest_inertia(step):
+    """M0 of a step over ``step.wings`` (its ``mass`` model, ``ref`` point, ``mirrored``, ``positions``): the
+    whole aircraft's spatial inertia about the reference point less the free wing nodes' (point masses and
+    undeformed rotary inertia), from the undeformed shape (it does not depend on the shape)."""
+    pos0 = [w.root + w.beam.x0 - w.beam.x0[w.beam.root] for w in step.wings]
+    m0 = spatial_inertia(*step.mass.properties(step.positions(pos0)), step.ref)
+    for k, w in enumerate(step.wings):
+        rig = _rigid_part(w, pos0[k], step.ref)
+        m0 = m0 - rig - (MIRROR6 @ rig @ MIRROR6 if step.mirrored and k == 0 else 0.0)
+    return m0
+
+
 def spatial_inertia(mass, cg, inertia, point):
     """The 6x6 inertia about ``point`` of a body of ``mass``, ``cg`` and ``inertia`` about the CG: its
     momentum (linear; angular about the point) for velocity (v_point, ω)."""
@@ -126,13 +138,7 @@ class WingBodyStep:
         self._point_masses = [np.ascontiguousarray(self.mass.masses[off[k]:off[k + 1]]) for k in range(len(self.wings))]
         if self.mirrored and not np.array_equal(self.mass.masses[off[1]:], self._point_masses[0]):
             raise ValueError("a mirrored wing needs the point masses of the computed one")
-        # M0: the whole aircraft's spatial inertia about the reference point less the free wing nodes' (point
-        # masses and undeformed rotary inertia), from the undeformed shape (it does not depend on the shape)
-        pos0 = self.positions([w.root + w.beam.x0 - w.beam.x0[w.beam.root] for w in self.wings])
-        self.m0 = spatial_inertia(*self.mass.properties(pos0), self.ref)
-        for k, w in enumerate(self.wings):
-            rig = _rigid_part(w, pos0[self._offsets()[k]:][: w.beam.n_nodes], self.ref)
-            self.m0 = self.m0 - rig - (MIRROR6 @ rig @ MIRROR6 if self.mirrored and k == 0 else 0.0)
+        self.m0 = rest_inertia(self)
         # a flexible fuselage stepped with them (coupled): its modes among the unknowns
         self.fus = fuselage if self.coupled else None
         self.fus_correction = np.zeros(6)  # its tail's loads over the last step, less the tables' (about the reference)
