@@ -26,13 +26,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: what one subprocess runs: trim (untimed), then the timed run; one JSON line on stdout
-CHILD = """
+
+def flight_child(scenario: str) -> str:
+    """What one subprocess runs for a shipped scenario: trim (untimed), then the timed run; one JSON line
+    on stdout."""
+    return _FLIGHT_CHILD.replace("SCENARIO", scenario)
+
+
+_FLIGHT_CHILD = """
 import json, time
 from flexflight.bench import flight_simulation
 from flexflight.flight.scenario import load_scenario
 from flexflight.paths import scenarios_dir
-sc = load_scenario(scenarios_dir() / "hale_gust.toml")
+sc = load_scenario(scenarios_dir() / "SCENARIO")
 sim = flight_simulation(sc, True)
 t0, c0 = time.perf_counter(), time.process_time()
 res = sim.run(sc.duration)
@@ -40,6 +46,7 @@ wall, cpu = time.perf_counter() - t0, time.process_time() - c0
 print(json.dumps({"real_time_factor": res["sim_time_s"] / wall, "wall_s": wall, "cpu_s": cpu,
                   "sim_time_s": res["sim_time_s"]}))
 """
+CHILD = flight_child("hale_gust.toml")  # the main job
 
 
 def _git(*args, cwd=ROOT) -> str:

@@ -25,21 +25,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_flight_speedup import _git, compare, print_comparison  # noqa: E402
+from bench_flight_speedup import _git, compare, flight_child, print_comparison  # noqa: E402
 
-FLIGHT = """
-import json, time
-from flexflight.bench import flight_simulation
-from flexflight.flight.scenario import load_scenario
-from flexflight.paths import scenarios_dir
-sc = load_scenario(scenarios_dir() / "hale_gust_sbeam.toml")
-sim = flight_simulation(sc, True)
-t0, c0 = time.perf_counter(), time.process_time()
-res = sim.run(sc.duration)
-wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-print(json.dumps({"real_time_factor": res["sim_time_s"] / wall, "wall_s": wall, "cpu_s": cpu,
-                  "sim_time_s": res["sim_time_s"]}))
-"""
+FLIGHT = flight_child("hale_gust_sbeam.toml")
 
 GUST = """
 import dataclasses, json, time
