@@ -61,14 +61,19 @@ class EarthGust:
     def set_pose(self, rot_se, origin_earth):
         self.rot, self.origin = rot_se, origin_earth
 
-    def velocity(self, t, points_struct):
+    def posed(self):
+        """The field posed in the structural frame (positions and velocities in its components), once per
+        pose, if it can be (no transformations per call); else None."""
         posed = self.__dict__.get("_posed")
         if posed is None or posed[0] is not self.rot or posed[1] is not self.origin:
-            # a field that can be posed in the structural frame is, once per pose (no transformations per call)
             in_frame = getattr(self.field, "in_frame", None)
             posed = self._posed = (self.rot, self.origin, None if in_frame is None else in_frame(self.rot, self.origin))
-        if posed[2] is not None:
-            return posed[2].velocity(t, points_struct)
+        return posed[2]
+
+    def velocity(self, t, points_struct):
+        posed = self.posed()
+        if posed is not None:
+            return posed.velocity(t, points_struct)
         cached = self.__dict__.get("_rot_t")
         if cached is None or cached[0] is not self.rot:  # the transpose, once per pose
             cached = self._rot_t = (self.rot, np.ascontiguousarray(self.rot.T))

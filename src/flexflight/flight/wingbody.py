@@ -54,11 +54,13 @@ from types import SimpleNamespace
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from numba import njit
-
+from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
 from flexflight.flight.aircraft import with_point_masses
+from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, _balance_kernel,
+                                               _iterate_kernel, _mass_kernel, _momentum_kernel, _rigid_field_kernel,
+                                               _wing_terms_kernel)
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -139,6 +141,10 @@ class WingBodyStep:
         if self.mirrored and not np.array_equal(self.mass.masses[off[1]:], self._point_masses[0]):
             raise ValueError("a mirrored wing needs the point masses of the computed one")
         self.m0 = rest_inertia(self)
+        # each wing evaluated in one compiled call where that covers it (flexflight.flight.wingbody_kernels)
+        self._compiled = ([CompiledWing(w, self.ref, pm) for w, pm in zip(self.wings, self._point_masses)]
+                          if all(type(w.system) is AeroelasticSystem for w in self.wings) else None)
+        self._lu_fast = [None] * len(self.wings)
         # a flexible fuselage stepped with them (coupled): its modes among the unknowns
         self.fus = fuselage if self.coupled else None
         self.fus_correction = np.zeros(6)  # its tail's loads over the last step, less the tables' (about the reference)
@@ -257,6 +263,8 @@ class WingBodyStep:
         wings = self.wings
         other = np.zeros(6) if other is None else np.asarray(other, float)
         c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
+        c.fast = (self._compiled is not None and self.fus is None and len(wings) <= 2
+                  and all(CompiledWing.applies(w) for w in wings))
         c.k_mid, c.k_jsb = None, None
         if self.coupled and rest is not None:
             k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind)
@@ -274,7 +282,17 @@ class WingBodyStep:
         fus = self.fus
         if fus is not None and (fus._newton is None or fus._newton[1] != h):
             refresh = True
-        for it in range(self.max_iterations + 1):
+        ds = np.array(ds, float)
+        it = 0
+        while True:
+            if c.fast and not refresh:  # the iterations that reuse the matrices, compiled
+                outcome, it, rel, prev = self._iterate(c, x_new, ds, it, prev)
+                if outcome == CONVERGED:
+                    body = c.bodies[True]
+                    break
+                if outcome == FAILED:
+                    self._not_converged(t + h, it, rel)
+                refresh = True  # and the same iteration again, with new matrices
             gs, rs, jacs, yms, rel = self._wings(c, x_new, ds, refresh)
             if fus is not None:
                 rf = self._fus_residual(c, c.fvm, ds)
@@ -286,16 +304,14 @@ class WingBodyStep:
             if rel <= self.tol:
                 break
             if it == self.max_iterations or not np.isfinite(rel):
-                names = ", ".join(w.name for w in wings)
-                raise NotConvergedError(f"{names}: structural step with the body (t = {t + h:.6g} s) did not "
-                                        f"converge: residual {rel:.3e}", iterations=it, residual=rel)
+                self._not_converged(t + h, it, rel)
             if prev is not None and rel > self.contraction * prev and not refresh:
                 refresh = True
                 gs, rs, jacs, yms, _ = self._wings(c, x_new, ds, refresh)
             if refresh:
                 self._refresh(c, jacs, rs, yms, x_new, ds, body)
                 refresh = False
-            us = [lu.solve(g) for lu, g in zip(self._lu, gs)]
+            us = [lu.solve(g) for lu, g in zip(self._lu_fast, gs)]
             x_new = [x - u for x, u in zip(x_new, us)]
             if fus is not None:  # the fuselage's modes at fixed Δs, as the wings
                 c.fvm = c.fvm - fus._newton[0] @ rf
@@ -311,7 +327,11 @@ class WingBodyStep:
                     c.fvm = c.fvm - self._fus_sens @ dds
                 ds = ds + dds
             prev = rel
+            it += 1
         self.last_iterations = it
+        if c.fast:  # the wings left driven at the solution (their outputs read the drive)
+            c.driven = b""
+            self._drive_all(c, ds)
         self._dy = [y - y0 for y, y0 in zip(x_new, c.y_n)]
         for w, y in zip(wings, x_new):
             w.y = y
@@ -332,6 +352,48 @@ class WingBodyStep:
             cg = body.cg_end  # JSBSim's CG over the step: the wrench is about it
         s_mid = c.s_a + 0.5 * ds
         return s_mid[:3], s_mid[3:], cg, it
+
+    def _not_converged(self, t, it, rel):
+        names = ", ".join(w.name for w in self.wings)
+        raise NotConvergedError(f"{names}: structural step with the body (t = {t:.6g} s) did not "
+                                f"converge: residual {rel:.3e}", iterations=it, residual=rel)
+
+    def _iterate(self, c, x_new, ds, it, prev):
+        """The step's iterations from ``it`` with the matrices it has, in one compiled call
+        (:func:`~flexflight.flight.wingbody_kernels._iterate_kernel`; ``x_new`` and ``ds`` updated in
+        place): (outcome, iteration, relative residual, previous residual or None). Converged, the body's
+        outputs are in ``c.bodies[True]``, the wings' strips' kinematics in ``last_kinematics``."""
+        self._prepare(c)
+        two = len(self.wings) == 2
+        k1 = 1 if two else 0
+        o = c.bodies[True]
+        kin = [(np.empty((1, w.beam.n_nodes, 3, 3)), np.empty((1, w.beam.n_nodes, 3)), np.empty((w.system.strip.na, 6)))
+               for w in self.wings]
+        if self.coupled:
+            u_mats, jac_inv = self._sens
+            k_mid = np.zeros((6, 6)) if c.k_mid is None else c.k_mid
+            mm = self.mass
+            body = (mm.m0, mm.c0, mm.j0, c.s_a, c.t_n, c.f_fixed, k_mid, c.cg, c.mass, c.gravity, self.m0, self.ref,
+                    c.h, c.scale_b, jac_inv)
+        else:
+            u_mats = [np.zeros((len(x), 6)) for x in x_new]
+            z3, z6 = np.zeros(3), np.zeros(6)
+            body = (0.0, z3, np.zeros((3, 3)), z6, z6, z6, np.zeros((6, 6)), z3, 0.0, z3, np.zeros((6, 6)), z3, c.h,
+                    1.0, np.zeros((6, 6)))
+        info = np.array([0.0, -1.0 if prev is None else prev])
+        scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
+        terms, ff = np.empty(31), np.empty(6)
+        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds,
+                                      self._lu_fast[0]._args, self._lu_fast[k1]._args, u_mats[0], u_mats[k1], scales,
+                                      self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
+                                      self.tol, self.contraction, it, self.max_iterations, info, terms, ff, o.b, o.aero,
+                                      o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, *kin[0], *kin[k1])
+        c.scales = [float(sc) for sc in scales]
+        if outcome == CONVERGED:
+            o.f_fixed = ff
+            for w, (frames, pos, loads) in zip(self.wings, kin):
+                w.system.last_kinematics = (frames[0], pos[0], loads)
+        return outcome, it, float(info[0]), (None if info[1] < 0.0 else float(info[1]))
 
     def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench, the wings'
@@ -364,6 +426,8 @@ class WingBodyStep:
         c.scales = [None] * len(self.wings)
         c.ey_n = [None] * len(self.wings)  # E y_n per wing
         c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
+        c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
+        c.prepared = None  # the compiled evaluations' arguments of this step
         if not self.coupled:
             return c
         # JSBSim's loads (Newton at its CG, Euler about it), less the wrench and the wings' air loads
@@ -402,7 +466,11 @@ class WingBodyStep:
 
     def _wings(self, c, x_new, ds, jacobian):
         """The wings' mid-point residuals g = E (x_new - y_n)/h - r(mid-point) with the drive of ``ds``:
-        (g, r, Jacobians, mid-point states per wing, the largest relative residual)."""
+        (g, r, Jacobians, mid-point states per wing, the largest relative residual). Without Jacobians
+        and where it covers the wings, in one compiled call per wing (:meth:`_evaluate`)."""
+        if c.fast and not jacobian:
+            return self._evaluate(c, x_new, ds)
+        c.terms = None
         self._drive_all(c, ds)
         gs, rs, jacs, yms = [], [], [], []
         for k, w in enumerate(self.wings):
@@ -418,15 +486,52 @@ class WingBodyStep:
             yms.append(ym)
         return gs, rs, jacs, yms, max(_norm(g) / sc for g, sc in zip(gs, c.scales))
 
+    def _prepare(self, c):
+        """The compiled evaluations' arguments of the step (once)."""
+        if c.prepared is not None:
+            return
+        c.ey_n = [cw.e_times(y) for cw, y in zip(self._compiled, c.y_n)]
+        c.prepared = [cw.prepare(y, ey, c.h, c.tm, c.s_a, c.gravity, c.wind, self.coupled)
+                      for cw, y, ey in zip(self._compiled, c.y_n, c.ey_n)]
+
+    def _evaluate(self, c, x_new, ds):
+        """:meth:`_wings` without Jacobians, each wing in one compiled call
+        (:class:`~flexflight.flight.wingbody_kernels.CompiledWing`), which also leaves the wings' summed terms of
+        the body's balance in ``c.terms`` when coupled."""
+        self._prepare(c)
+        gs, rs, yms = [], [], []
+        total = np.zeros(31)
+        rel = 0.0
+        ds = np.asarray(ds, float)
+        for k, (w, cw) in enumerate(zip(self.wings, self._compiled)):
+            g, norm, r, ym, w.system.last_kinematics, terms = cw.evaluate(x_new[k], ds, c.prepared[k])
+            if c.scales[k] is None:
+                c.scales[k] = max(_norm(r), _norm(c.ey_n[k]) / c.h, 1e-300)
+            rel = max(rel, norm / c.scales[k])
+            gs.append(g)
+            rs.append(r)
+            yms.append(ym)
+            if self.coupled:
+                total += terms
+        if self.mirrored:
+            total += _MIRROR_TERMS * total
+        c.terms = total if self.coupled else None
+        return gs, rs, None, yms, rel
+
     def _body(self, c, x_new, ds, fresh=False, fvm=None):
         """The total momentum balance b(x_new, Δs) about the reference point (module docstring), with the
         wings' air loads at the mid-point state: ``fresh``, their last right-hand side was evaluated there
         (its strip loads are kept); otherwise it is evaluated (the compiled residual)."""
-        if not fresh:
+        if c.fast and not fresh:
+            self._evaluate(c, x_new, ds)
+        elif not fresh:
             self._drive_all(c, ds)
             for w, y0, y1 in zip(self.wings, c.y_n, x_new):
                 w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
-        parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
+        if c.fast and c.terms is not None:
+            terms = c.terms.copy()
+        else:
+            parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
         o = c.bodies[bool(fresh)]
         f_fixed = c.f_fixed
         if c.k_mid is not None:  # JSBSim's own loads at the mid-point, linearised in Δs
@@ -512,6 +617,7 @@ class WingBodyStep:
         h = c.h
         self._h = h
         self._lu = [spla.splu(_iteration_matrix(w.system.E, jac, h)) for w, jac in zip(self.wings, jacs)]
+        self._lu_fast = [CompiledLU(lu) for lu in self._lu]
         if body is None:
             return
         u_mats = []
@@ -550,163 +656,12 @@ class WingBodyStep:
         self._drive_all(c, ds)
         if self.mirrored:  # the antisymmetric motions are not solved for: keep their rows regular
             jac = _SYM @ jac @ _SYM + (np.eye(6) - _SYM) @ self.m0 @ (np.eye(6) - _SYM)
-        self._sens = (u_mats, np.linalg.inv(jac))
-
-
-@njit(cache=True)
-def _momentum_kernel(v6, mass, frames, pos, free_nodes, point, out):
-    """out (6,) = Σ over the free nodes of (C M v, ρ x C M v[:3] + C M v[3:]): the lumped 6x6 masses ``mass``
-    (nf, 6, 6) times the local velocities ``v6`` (nf, 6), turned by the node frames ``frames`` (nn, 3, 3) to
-    structural axes, with their moment about ``point`` (ρ = pos - point)."""
-    for k in range(6):
-        out[k] = 0.0
-    lm = np.empty(6)
-    for j in range(free_nodes.shape[0]):
-        n = free_nodes[j]
-        for r in range(6):
-            acc = 0.0
-            for c in range(6):
-                acc += mass[j, r, c] * v6[j, c]
-            lm[r] = acc
-        px = frames[n, 0, 0] * lm[0] + frames[n, 0, 1] * lm[1] + frames[n, 0, 2] * lm[2]
-        py = frames[n, 1, 0] * lm[0] + frames[n, 1, 1] * lm[1] + frames[n, 1, 2] * lm[2]
-        pz = frames[n, 2, 0] * lm[0] + frames[n, 2, 1] * lm[1] + frames[n, 2, 2] * lm[2]
-        hx = frames[n, 0, 0] * lm[3] + frames[n, 0, 1] * lm[4] + frames[n, 0, 2] * lm[5]
-        hy = frames[n, 1, 0] * lm[3] + frames[n, 1, 1] * lm[4] + frames[n, 1, 2] * lm[5]
-        hz = frames[n, 2, 0] * lm[3] + frames[n, 2, 1] * lm[4] + frames[n, 2, 2] * lm[5]
-        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
-        out[0] += px
-        out[1] += py
-        out[2] += pz
-        out[3] += ry * pz - rz * py + hx
-        out[4] += rz * px - rx * pz + hy
-        out[5] += rx * py - ry * px + hz
-
-
-@njit(cache=True)
-def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames, pos, masses, strip_frames,
-                       strip_pos, strip_nodes, loads, point, out):
-    """One wing's part of the body's balance (:meth:`WingBodyStep._body`), out (31,): [0:6] Π, the free
-    nodes' absolute momentum in state ``y_end`` (frames ``frames``, positions ``pos`` of its shape);
-    [6:12] the strips' apparent mass times the free nodes' velocity change y_end - y_n, turned likewise;
-    [12:18] the air loads ``loads`` (na, 6, local) of the strips on nodes ``strip_nodes`` of the
-    frames ``strip_frames`` and positions ``strip_pos`` (of the mid-point state);
-    [18] Σ m, [19:22] Σ m x, [22:31] Σ m x xᵀ of the point masses ``masses`` at the nodes. Moments
-    about ``point``."""
-    nf = free_nodes.shape[0]
-    v6 = np.empty((nf, 6))
-    dv6 = np.empty((nf, 6))
-    for j in range(nf):
-        for k in range(6):
-            v6[j, k] = y_end[6 * j + k]
-            dv6[j, k] = y_end[6 * j + k] - y_n[6 * j + k]
-    _momentum_kernel(v6, free_mass, frames, pos, free_nodes, point, out[0:6])
-    _momentum_kernel(dv6, free_added, frames, pos, free_nodes, point, out[6:12])
-    for k in range(12, 31):
-        out[k] = 0.0
-    f = np.empty(3)
-    m = np.empty(3)
-    for i in range(loads.shape[0]):
-        n = strip_nodes[i]
-        for r in range(3):
-            f[r] = strip_frames[n, r, 0] * loads[i, 0] + strip_frames[n, r, 1] * loads[i, 1] \
-                + strip_frames[n, r, 2] * loads[i, 2]
-            m[r] = strip_frames[n, r, 0] * loads[i, 3] + strip_frames[n, r, 1] * loads[i, 4] \
-                + strip_frames[n, r, 2] * loads[i, 5]
-        rx, ry, rz = strip_pos[n, 0] - point[0], strip_pos[n, 1] - point[1], strip_pos[n, 2] - point[2]
-        out[12] += f[0]
-        out[13] += f[1]
-        out[14] += f[2]
-        out[15] += ry * f[2] - rz * f[1] + m[0]
-        out[16] += rz * f[0] - rx * f[2] + m[1]
-        out[17] += rx * f[1] - ry * f[0] + m[2]
-    for n in range(masses.shape[0]):
-        mn = masses[n]
-        out[18] += mn
-        for r in range(3):
-            out[19 + r] += mn * pos[n, r]
-            for q in range(3):
-                out[22 + 3 * r + q] += mn * pos[n, r] * pos[n, q]
+        self._sens = ([np.ascontiguousarray(u) for u in u_mats], np.linalg.inv(jac))
 
 
 #: the reflection y -> -y of the 31 terms of :func:`_wing_terms_kernel`
 _MIRROR_TERMS = np.concatenate([np.diag(MIRROR6)] * 3 + [[1.0], np.diag(_S),
                                 np.outer(np.diag(_S), np.diag(_S)).ravel()])
-
-
-@njit(cache=True)
-def _cross3(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-@njit(cache=True)
-def _mass_kernel(terms, m_r, c_r, j_r, cg, inertia):
-    """The CG ``cg`` and the inertia about it ``inertia`` of the rigid parts (mass ``m_r``, CG ``c_r``,
-    inertia ``j_r`` about it) with the wings' point masses, from their sums in ``terms``
-    (:func:`_wing_terms_kernel`): :func:`~flexflight.flight.aircraft.with_point_masses` expanded."""
-    total = m_r + terms[18]
-    for r in range(3):
-        cg[r] = (m_r * c_r[r] + terms[19 + r]) / total
-    r0 = c_r - cg
-    tr = 0.0
-    p = np.empty((3, 3))  # Σ m (x - cg)(x - cg)ᵀ
-    for r in range(3):
-        for q in range(3):
-            p[r, q] = terms[22 + 3 * r + q] - terms[19 + r] * cg[q] - cg[r] * terms[19 + q] + terms[18] * cg[r] * cg[q]
-        tr += p[r, r]
-    r0r0 = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
-    for r in range(3):
-        for q in range(3):
-            inertia[r, q] = j_r[r, q] - m_r * r0[r] * r0[q] - p[r, q]
-        inertia[r, r] += m_r * r0r0 + tr
-
-
-@njit(cache=True)
-def _rigid_field_kernel(frames, pos, free_nodes, point, s, v6):
-    """v6 (nf, 6): the free nodes' local (V, Ω) in the rigid-body motion ``s`` = (v at ``point``, ω),
-    their frames ``frames`` and positions ``pos`` (structural axes)."""
-    w0, w1, w2 = s[3], s[4], s[5]
-    for j in range(free_nodes.shape[0]):
-        n = free_nodes[j]
-        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
-        vx = s[0] + w1 * rz - w2 * ry
-        vy = s[1] + w2 * rx - w0 * rz
-        vz = s[2] + w0 * ry - w1 * rx
-        for k in range(3):  # C^T v, C^T ω
-            v6[j, k] = frames[n, 0, k] * vx + frames[n, 1, k] * vy + frames[n, 2, k] * vz
-            v6[j, 3 + k] = frames[n, 0, k] * w0 + frames[n, 1, k] * w1 + frames[n, 2, k] * w2
-
-
-@njit(cache=True)
-def _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, f_fixed, cg_n, mass, gravity, m0, ref, h, b, aero,
-                    weight, cg_end, j_end, w_g, cg_mid):
-    """The body's balance b (6,) of :meth:`WingBodyStep._body` from the wings' summed ``terms``
-    (:func:`_wing_terms_kernel`), with the wings' air loads less the apparent-mass force (``aero``), the
-    weight's change to the mid-point (``weight``), the new shape's CG and inertia about it (the rigid
-    parts ``m_r``, ``c_r``, ``j_r`` with the point masses), the mid-point weight ``w_g`` and CG ``cg_mid``."""
-    s_mid = s_a + 0.5 * ds
-    v_mid, w_mid = s_mid[:3], s_mid[3:]
-    g_mid = gravity - 0.5 * h * _cross3(w_mid, gravity)
-    t_end = m0 @ (s_a + ds) + terms[0:6]
-    t_mid = 0.5 * (t_n + t_end)
-    turn_p = _cross3(w_mid, t_mid[:3])
-    turn_h = _cross3(w_mid, t_mid[3:]) + _cross3(v_mid, t_mid[:3])
-    for k in range(6):
-        aero[k] = terms[12 + k] - terms[6 + k] / h
-    _mass_kernel(terms, m_r, c_r, j_r, cg_end, j_end)  # the new shape's CG and inertia about it
-    # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's (f_fixed
-    # holds m g_n at cg_n)
-    for r in range(3):
-        cg_mid[r] = 0.5 * (cg_n[r] + cg_end[r])
-        w_g[r] = mass * g_mid[r]
-    dg = w_g - mass * gravity
-    wm = _cross3(cg_n - ref, dg) + _cross3(cg_mid - cg_n, w_g)
-    for r in range(3):
-        weight[r] = dg[r]
-        weight[3 + r] = wm[r]
-    for r in range(3):
-        b[r] = t_end[r] - t_n[r] + h * turn_p[r] - h * (f_fixed[r] + aero[r] + weight[r])
-        b[3 + r] = t_end[3 + r] - t_n[3 + r] + h * turn_h[r] - h * (f_fixed[3 + r] + aero[3 + r] + weight[3 + r])
 
 
 def _momentum(wing, v, mass, frames, pos, point):

@@ -1,0 +1,501 @@
+r"""One computed i-beam wing of the wing–body step evaluated in one compiled call.
+
+:class:`~flexflight.flight.wingbody.WingBodyStep` evaluates, at every Newton iteration, each wing's
+mid-point residual and its terms of the body's balance for a trial (yⁿ⁺¹, Δs). Done from Python
+that is a dozen calls per wing (the root's drive, the node frames at the mid-point and at the end,
+the gust at the leading edges, the residual, E y, the momentum sums), about 200 µs of which the
+arithmetic is a tenth. :func:`_wing_eval_kernel` does them in one pass, with the same kernels:
+
+- the drive of the root by the rigid body at the step's mid-point sⁿ + Δs/2, with the weight turned
+  to its attitude (:meth:`WingBodyStep._drive_all`);
+- the frames at y_m = (yⁿ + yⁿ⁺¹)/2 (:func:`~flexflight.aero.system._wing_frames`), a 1-cos gust at
+  the leading edges (:func:`~flexflight.aero.gusts._one_minus_cosine`), the residual r(y_m)
+  (:func:`~flexflight.aero.system._wing_residual`) and g = E (yⁿ⁺¹ - yⁿ)/h - r;
+- the frames at yⁿ⁺¹ and the wing's 31 sums of the balance
+  (:func:`_wing_terms_kernel`).
+
+It applies to the i-beam wing with no gust or a 1-cos gust (posed in structural axes); other gust
+fields take the general path (:meth:`CompiledWing.applies`). ``tests/test_wing_eval.py`` checks that
+both agree to round-off.
+
+:class:`CompiledLU` solves with the factors of a SciPy ``splu`` in compiled triangular sweeps, as
+the Newton iterations solve once per wing per iteration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+
+from flexflight.aero.gusts import _NO_AXIS, OneMinusCosine, _one_minus_cosine
+from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
+from flexflight.rotations import _SERIES
+
+
+def _posed_gust(gust):
+    """The 1-cos gust of a wing's ``gust`` (an :class:`~flexflight.flight.coupling.EarthGust` of a
+    :class:`OneMinusCosine`, posed in structural axes, or one given in them), None for no gust; False
+    for any other field."""
+    if gust is None:
+        return None
+    if isinstance(gust, OneMinusCosine):
+        return gust
+    posed = getattr(gust, "posed", None)
+    field = posed() if posed is not None else None
+    return field if isinstance(field, OneMinusCosine) else False
+
+
+class CompiledWing:
+    """The constant arguments of :func:`_wing_eval_kernel` for one :class:`FlexibleWing` ``wing`` (an i-beam
+    aeroelastic wing) in a step about the reference point ``ref`` with the wing's point ``masses``."""
+
+    def __init__(self, wing, ref, masses):
+        self.wing = wing
+        beam, st = wing.beam, wing.system.strip
+        self.n = wing.system.n_state
+        e = sp.csr_matrix(wing.system.E)
+        e.sum_duplicates()
+        self._e = (e.indptr.astype(np.int64), e.indices.astype(np.int64), e.data.astype(float))
+        self._frame_args = (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
+                            beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem, _SERIES, st.nodes,
+                            st.r_le)
+        code, consts = st._model
+        self._res_args = (beam.root, beam.node_slot, beam.connectivity, beam.rot_a, beam.rot_b, beam.node_mass,
+                          beam.follower_load, beam.dead_load, beam._has_follower, bool(beam.has_dead and beam._has_dead_load),
+                          bool(beam.has_dead), st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho,
+                          wing.system.n_s)
+        self._terms_args = (beam.free_nodes, wing.free_mass, wing.free_added, np.ascontiguousarray(masses, float))
+        self._root = np.ascontiguousarray(wing.root, float)
+        self._c0 = np.ascontiguousarray(beam.node_frame0[beam.root], float)
+        self._ref = np.ascontiguousarray(ref, float)
+        self._delta = None  # (controls, the strips' flap deflections)
+
+    @staticmethod
+    def applies(wing) -> bool:
+        """Whether the compiled evaluation covers ``wing``: an i-beam aeroelastic wing with no gust or a 1-cos."""
+        return type(wing.system) is AeroelasticSystem and _posed_gust(wing.system.gust) is not False
+
+    def _deflections(self):
+        st = self.wing.system.strip
+        controls = self.wing.system.controls
+        key = tuple(controls.items()) if controls else ()
+        if self._delta is None or self._delta[0] != key:
+            delta = st._delta(controls)
+            self._delta = (key, np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float))
+        return self._delta[1]
+
+    def e_times(self, y):
+        """E y."""
+        out = np.empty(self.n)
+        _csr_matvec(*self._e, np.ascontiguousarray(y, float), out)
+        return out
+
+    def prepare(self, y_n, ey_n, h, t, s_a, gravity, wind, terms: bool):
+        """The arguments of a step from ``y_n`` (``ey_n`` = E yⁿ) of length ``h``, evaluated at the mid-point
+        time ``t``, with ``s_a`` the body's velocity at the reference point at the step's start, ``gravity``
+        and ``wind`` (structural axes) there; ``terms``: with the wing's terms of the body's balance."""
+        gust = _posed_gust(self.wing.system.gust)
+        if gust is None:
+            g_par = (False, _NO_AXIS, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0)
+        else:
+            lat = gust.lateral_axis is not None
+            g_par = (True, np.asarray(gust.front + gust.air_velocity * float(t), float), gust.normal, gust.gradient,
+                     gust.amplitude, gust.direction, gust.lateral_axis if lat else _NO_AXIS,
+                     gust.lateral_wavelength if lat else 0.0)
+        return (y_n, ey_n, float(h), *self._e, np.asarray(s_a, float), self._ref, self._root, self._c0,
+                np.asarray(gravity, float), np.ascontiguousarray(wind, float), *g_par, *self._frame_args,
+                self._deflections(), *self._res_args, *self._terms_args, bool(terms))
+
+    def evaluate(self, x, ds, prepared):
+        """The wing at the trial state ``x`` (yⁿ⁺¹) and body velocity change ``ds`` of the step ``prepared``
+        (:meth:`prepare`): (g, ‖g‖, r, y_m, the strips' (frames, positions, loads) at y_m, its 31 terms of
+        the body's balance, if asked for)."""
+        n, nn, na = self.n, self.wing.beam.n_nodes, self.wing.system.strip.na
+        g, r, ym = np.empty(n), np.empty(n), np.empty(n)
+        frames, pos = np.empty((1, nn, 3, 3)), np.empty((1, nn, 3))
+        loads, terms = np.empty((na, 6)), np.empty(31)
+        norm = _wing_eval_kernel(x, ds, *prepared, g, r, ym, frames, pos, loads, terms)
+        return g, norm, r, ym, (frames[0], pos[0], loads), terms
+
+
+@njit(cache=True)
+def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, c0, gravity, wind, gust_on,
+                      g_origin, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
+                      nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
+                      strip_nodes, r_le, delta, root_node, slot, conn, rot_a, rot_b, node_mass, follower, dead,
+                      with_follower, with_dead, need_gravity, geom, polar, width, model, n_motion, consts, rho, n_s,
+                      free_nodes, free_mass, free_added, masses, with_terms, g, r, ym, frames, pos, loads, terms):
+    """Module docstring. Writes g, r, ym (n,), the mid-point node frames and positions ``frames`` (1, nn, 3, 3),
+    ``pos`` (1, nn, 3), the strips' loads (na, 6) and, ``with_terms``, the 31 terms; returns ‖g‖."""
+    n = x.shape[0]
+    # the drive: the rigid body at the step's mid-point, the weight turned to its attitude
+    w = np.empty(3)
+    v = np.empty(3)
+    for k in range(3):
+        w[k] = s_a[3 + k] + 0.5 * ds[3 + k]
+        v[k] = s_a[k] + 0.5 * ds[k]
+    g_mid = np.empty(3)
+    g_mid[0] = gravity[0] - 0.5 * h * (w[1] * gravity[2] - w[2] * gravity[1])
+    g_mid[1] = gravity[1] - 0.5 * h * (w[2] * gravity[0] - w[0] * gravity[2])
+    g_mid[2] = gravity[2] - 0.5 * h * (w[0] * gravity[1] - w[1] * gravity[0])
+    rx, ry, rz = root[0] - ref[0], root[1] - ref[1], root[2] - ref[2]
+    v[0] += w[1] * rz - w[2] * ry
+    v[1] += w[2] * rx - w[0] * rz
+    v[2] += w[0] * ry - w[1] * rx
+    vroot = np.empty(6)
+    for k in range(3):  # in the root's frame
+        vroot[k] = c0[0, k] * v[0] + c0[1, k] * v[1] + c0[2, k] * v[2]
+        vroot[3 + k] = c0[0, k] * w[0] + c0[1, k] * w[1] + c0[2, k] * w[2]
+    for i in range(n):
+        ym[i] = 0.5 * (y_n[i] + x[i])
+    na = strip_nodes.shape[0]
+    x_le = np.empty((na, 3))
+    _wing_frames(ym, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+    gv = np.zeros((na, 3))
+    if gust_on:
+        _one_minus_cosine(x_le, g_origin, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
+                          gv)
+    with_gravity = need_gravity and (g_mid[0] != 0.0 or g_mid[1] != 0.0 or g_mid[2] != 0.0)
+    _wing_residual(ym, vroot, frames[0], gv, wind.reshape(1, 3), delta, 1.0, root_node, slot, conn, comp, k0, t0,
+                   dsl, rot_a, rot_b, node_mass, follower, dead, g_mid, with_follower, with_dead, with_gravity,
+                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, r, loads)
+    g2 = 0.0
+    for i in range(n):  # g = (E x - E y_n)/h - r
+        acc = 0.0
+        for p in range(e_ptr[i], e_ptr[i + 1]):
+            acc += e_val[p] * x[e_idx[p]]
+        g[i] = (acc - ey_n[i]) / h - r[i]
+        g2 += g[i] * g[i]
+    if with_terms:
+        nn = frames.shape[1]
+        frames_e = np.empty((1, nn, 3, 3))
+        pos_e = np.empty((1, nn, 3))
+        _wing_frames(x, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                     c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames_e, pos_e, x_le)
+        _wing_terms_kernel(x, y_n, nv, free_nodes, free_mass, free_added, frames_e[0], pos_e[0], masses, frames[0],
+                           pos[0], strip_nodes, loads, ref, terms)
+    return np.sqrt(g2)
+
+
+@njit(cache=True)
+def _momentum_kernel(v6, mass, frames, pos, free_nodes, point, out):
+    """out (6,) = Σ over the free nodes of (C M v, ρ x C M v[:3] + C M v[3:]): the lumped 6x6 masses ``mass``
+    (nf, 6, 6) times the local velocities ``v6`` (nf, 6), turned by the node frames ``frames`` (nn, 3, 3) to
+    structural axes, with their moment about ``point`` (ρ = pos - point)."""
+    for k in range(6):
+        out[k] = 0.0
+    lm = np.empty(6)
+    for j in range(free_nodes.shape[0]):
+        n = free_nodes[j]
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += mass[j, r, c] * v6[j, c]
+            lm[r] = acc
+        px = frames[n, 0, 0] * lm[0] + frames[n, 0, 1] * lm[1] + frames[n, 0, 2] * lm[2]
+        py = frames[n, 1, 0] * lm[0] + frames[n, 1, 1] * lm[1] + frames[n, 1, 2] * lm[2]
+        pz = frames[n, 2, 0] * lm[0] + frames[n, 2, 1] * lm[1] + frames[n, 2, 2] * lm[2]
+        hx = frames[n, 0, 0] * lm[3] + frames[n, 0, 1] * lm[4] + frames[n, 0, 2] * lm[5]
+        hy = frames[n, 1, 0] * lm[3] + frames[n, 1, 1] * lm[4] + frames[n, 1, 2] * lm[5]
+        hz = frames[n, 2, 0] * lm[3] + frames[n, 2, 1] * lm[4] + frames[n, 2, 2] * lm[5]
+        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
+        out[0] += px
+        out[1] += py
+        out[2] += pz
+        out[3] += ry * pz - rz * py + hx
+        out[4] += rz * px - rx * pz + hy
+        out[5] += rx * py - ry * px + hz
+
+
+@njit(cache=True)
+def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames, pos, masses, strip_frames,
+                       strip_pos, strip_nodes, loads, point, out):
+    """One wing's part of the body's balance (:meth:`WingBodyStep._body`), out (31,): [0:6] Π, the free
+    nodes' absolute momentum in state ``y_end`` (frames ``frames``, positions ``pos`` of its shape);
+    [6:12] the strips' apparent mass times the free nodes' velocity change y_end - y_n, turned likewise;
+    [12:18] the air loads ``loads`` (na, 6, local) of the strips on nodes ``strip_nodes`` of the
+    frames ``strip_frames`` and positions ``strip_pos`` (of the mid-point state);
+    [18] Σ m, [19:22] Σ m x, [22:31] Σ m x xᵀ of the point masses ``masses`` at the nodes. Moments
+    about ``point``."""
+    nf = free_nodes.shape[0]
+    v6 = np.empty((nf, 6))
+    dv6 = np.empty((nf, 6))
+    for j in range(nf):
+        for k in range(6):
+            v6[j, k] = y_end[6 * j + k]
+            dv6[j, k] = y_end[6 * j + k] - y_n[6 * j + k]
+    _momentum_kernel(v6, free_mass, frames, pos, free_nodes, point, out[0:6])
+    _momentum_kernel(dv6, free_added, frames, pos, free_nodes, point, out[6:12])
+    for k in range(12, 31):
+        out[k] = 0.0
+    f = np.empty(3)
+    m = np.empty(3)
+    for i in range(loads.shape[0]):
+        n = strip_nodes[i]
+        for r in range(3):
+            f[r] = strip_frames[n, r, 0] * loads[i, 0] + strip_frames[n, r, 1] * loads[i, 1] \
+                + strip_frames[n, r, 2] * loads[i, 2]
+            m[r] = strip_frames[n, r, 0] * loads[i, 3] + strip_frames[n, r, 1] * loads[i, 4] \
+                + strip_frames[n, r, 2] * loads[i, 5]
+        rx, ry, rz = strip_pos[n, 0] - point[0], strip_pos[n, 1] - point[1], strip_pos[n, 2] - point[2]
+        out[12] += f[0]
+        out[13] += f[1]
+        out[14] += f[2]
+        out[15] += ry * f[2] - rz * f[1] + m[0]
+        out[16] += rz * f[0] - rx * f[2] + m[1]
+        out[17] += rx * f[1] - ry * f[0] + m[2]
+    for n in range(masses.shape[0]):
+        mn = masses[n]
+        out[18] += mn
+        for r in range(3):
+            out[19 + r] += mn * pos[n, r]
+            for q in range(3):
+                out[22 + 3 * r + q] += mn * pos[n, r] * pos[n, q]
+
+
+@njit(cache=True)
+def _cross3(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def _mass_kernel(terms, m_r, c_r, j_r, cg, inertia):
+    """The CG ``cg`` and the inertia about it ``inertia`` of the rigid parts (mass ``m_r``, CG ``c_r``,
+    inertia ``j_r`` about it) with the wings' point masses, from their sums in ``terms``
+    (:func:`_wing_terms_kernel`): :func:`~flexflight.flight.aircraft.with_point_masses` expanded."""
+    total = m_r + terms[18]
+    for r in range(3):
+        cg[r] = (m_r * c_r[r] + terms[19 + r]) / total
+    r0 = c_r - cg
+    tr = 0.0
+    p = np.empty((3, 3))  # Σ m (x - cg)(x - cg)ᵀ
+    for r in range(3):
+        for q in range(3):
+            p[r, q] = terms[22 + 3 * r + q] - terms[19 + r] * cg[q] - cg[r] * terms[19 + q] + terms[18] * cg[r] * cg[q]
+        tr += p[r, r]
+    r0r0 = r0[0] * r0[0] + r0[1] * r0[1] + r0[2] * r0[2]
+    for r in range(3):
+        for q in range(3):
+            inertia[r, q] = j_r[r, q] - m_r * r0[r] * r0[q] - p[r, q]
+        inertia[r, r] += m_r * r0r0 + tr
+
+
+@njit(cache=True)
+def _rigid_field_kernel(frames, pos, free_nodes, point, s, v6):
+    """v6 (nf, 6): the free nodes' local (V, Ω) in the rigid-body motion ``s`` = (v at ``point``, ω),
+    their frames ``frames`` and positions ``pos`` (structural axes)."""
+    w0, w1, w2 = s[3], s[4], s[5]
+    for j in range(free_nodes.shape[0]):
+        n = free_nodes[j]
+        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
+        vx = s[0] + w1 * rz - w2 * ry
+        vy = s[1] + w2 * rx - w0 * rz
+        vz = s[2] + w0 * ry - w1 * rx
+        for k in range(3):  # C^T v, C^T ω
+            v6[j, k] = frames[n, 0, k] * vx + frames[n, 1, k] * vy + frames[n, 2, k] * vz
+            v6[j, 3 + k] = frames[n, 0, k] * w0 + frames[n, 1, k] * w1 + frames[n, 2, k] * w2
+
+
+@njit(cache=True)
+def _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, f_fixed, cg_n, mass, gravity, m0, ref, h, b, aero,
+                    weight, cg_end, j_end, w_g, cg_mid):
+    """The body's balance b (6,) of :meth:`WingBodyStep._body` from the wings' summed ``terms``
+    (:func:`_wing_terms_kernel`), with the wings' air loads less the apparent-mass force (``aero``), the
+    weight's change to the mid-point (``weight``), the new shape's CG and inertia about it (the rigid
+    parts ``m_r``, ``c_r``, ``j_r`` with the point masses), the mid-point weight ``w_g`` and CG ``cg_mid``."""
+    s_mid = s_a + 0.5 * ds
+    v_mid, w_mid = s_mid[:3], s_mid[3:]
+    g_mid = gravity - 0.5 * h * _cross3(w_mid, gravity)
+    t_end = m0 @ (s_a + ds) + terms[0:6]
+    t_mid = 0.5 * (t_n + t_end)
+    turn_p = _cross3(w_mid, t_mid[:3])
+    turn_h = _cross3(w_mid, t_mid[3:]) + _cross3(v_mid, t_mid[:3])
+    for k in range(6):
+        aero[k] = terms[12 + k] - terms[6 + k] / h
+    _mass_kernel(terms, m_r, c_r, j_r, cg_end, j_end)  # the new shape's CG and inertia about it
+    # the weight at the mid-point: turned to its attitude, at the CG half-way to the new shape's (f_fixed
+    # holds m g_n at cg_n)
+    for r in range(3):
+        cg_mid[r] = 0.5 * (cg_n[r] + cg_end[r])
+        w_g[r] = mass * g_mid[r]
+    dg = w_g - mass * gravity
+    wm = _cross3(cg_n - ref, dg) + _cross3(cg_mid - cg_n, w_g)
+    for r in range(3):
+        weight[r] = dg[r]
+        weight[3 + r] = wm[r]
+    for r in range(3):
+        b[r] = t_end[r] - t_n[r] + h * turn_p[r] - h * (f_fixed[r] + aero[r] + weight[r])
+        b[3 + r] = t_end[3 + r] - t_n[3 + r] + h * turn_h[r] - h * (f_fixed[3 + r] + aero[3 + r] + weight[3 + r])
+
+
+class CompiledLU:
+    """A SciPy ``splu`` factorisation (Pr A Pc = L U) solved with compiled triangular sweeps: the factors'
+    strict parts in CSC and their diagonals' inverses, split once."""
+
+    def __init__(self, lu):
+        self.lu = lu
+        parts = []
+        for f in (lu.L, lu.U):  # (CSC)
+            n = f.shape[0]
+            ptr, idx, val, inv = np.empty(n + 1, np.int64), np.empty(f.nnz, np.int64), np.empty(f.nnz), np.empty(n)
+            _split_diagonal(f.indptr.astype(np.int64), f.indices.astype(np.int64), f.data, ptr, idx, val, inv)
+            parts += [ptr, idx, val, inv]
+        self._args = (np.asarray(lu.perm_r, np.int64), np.asarray(lu.perm_c, np.int64), *parts)
+
+    def solve(self, b):
+        out = np.empty(len(b))
+        _lu_solve_kernel(np.ascontiguousarray(b, float), *self._args, out)
+        return out
+
+
+@njit(cache=True)
+def _csr_matvec(ptr, idx, val, x, out):
+    for i in range(out.shape[0]):
+        acc = 0.0
+        for p in range(ptr[i], ptr[i + 1]):
+            acc += val[p] * x[idx[p]]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _split_diagonal(ptr, idx, val, s_ptr, s_idx, s_val, inv):
+    """A square CSC matrix's off-diagonal part (``s_ptr``, ``s_idx``, ``s_val``, sized for all entries) and
+    its diagonal's inverse ``inv`` (1 where there is none)."""
+    n = ptr.shape[0] - 1
+    k = 0
+    s_ptr[0] = 0
+    for j in range(n):
+        inv[j] = 1.0
+        for p in range(ptr[j], ptr[j + 1]):
+            if idx[p] == j:
+                inv[j] = 1.0 / val[p]
+            else:
+                s_idx[k] = idx[p]
+                s_val[k] = val[p]
+                k += 1
+        s_ptr[j + 1] = k
+
+
+@njit(cache=True)
+def _lu_solve_kernel(b, perm_r, perm_c, l_ptr, l_idx, l_val, l_inv, u_ptr, u_idx, u_val, u_inv, out):
+    """out = A⁻¹ b for Pr A Pc = L U (``perm_r``: row i of A is row perm_r[i] of Pr A; ``perm_c``: column j
+    of A Pc is column perm_c[j] of A): L's and U's strict parts in CSC, their diagonals' inverses."""
+    n = b.shape[0]
+    w = np.empty(n)
+    for i in range(n):
+        w[perm_r[i]] = b[i]
+    for j in range(n):  # L w' = w, forward by columns
+        wj = w[j] * l_inv[j]
+        w[j] = wj
+        for p in range(l_ptr[j], l_ptr[j + 1]):
+            w[l_idx[p]] -= l_val[p] * wj
+    for j in range(n - 1, -1, -1):  # U z = w', backward by columns
+        zj = w[j] * u_inv[j]
+        w[j] = zj
+        for p in range(u_ptr[j], u_ptr[j + 1]):
+            w[u_idx[p]] -= u_val[p] * zj
+    for i in range(n):
+        out[i] = w[perm_c[i]]
+
+
+#: :func:`_iterate_kernel`'s outcomes
+CONVERGED, REFRESH, FAILED = 0, 1, 2
+
+
+@njit(cache=True)
+def _one_wing(x, ds, w, g, frames, pos, loads, terms, scales, k, h):
+    """:func:`_wing_eval_kernel` of wing ``k`` (its :meth:`CompiledWing.prepare` tuple ``w``): its relative
+    residual, with its scale set from this trial if < 0: max(‖r‖, ‖E yⁿ‖/h)."""
+    n = x.shape[0]
+    r = np.empty(n)
+    norm = _wing_eval_kernel(x, ds, *w, g, r, np.empty(n), frames, pos, loads, terms)
+    if scales[k] < 0.0:
+        ey = w[1]
+        scales[k] = max(np.sqrt(r @ r), np.sqrt(ey @ ey) / h, 1e-300)
+    return norm / scales[k]
+
+
+@njit(cache=True)
+def _evaluate_kernel(w0, w1, two, x0, x1, ds, scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n,
+                     f_fixed, k_mid, cg_n, mass, gravity, m0, ref, h, g0, g1, terms0, terms1, terms, ff, b, aero, weight,
+                     cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0, frames1, pos1, loads1):
+    """The wings (:func:`_wing_eval_kernel`; g in ``g0``/``g1``) and, ``coupled``, the body's balance
+    (:func:`_balance_kernel`, into ``b`` ... ``cg_mid``) at the trial (``x0``, ``x1``, ``ds``): returns the
+    wings' largest relative residual. A wing's scale < 0 is set from this trial: max(‖r‖, ‖E yⁿ‖/h)."""
+    rel = _one_wing(x0, ds, w0, g0, frames0, pos0, loads0, terms0, scales, 0, h)
+    if two:
+        rel = max(rel, _one_wing(x1, ds, w1, g1, frames1, pos1, loads1, terms1, scales, 1, h))
+    if coupled:
+        for k in range(31):
+            terms[k] = terms0[k] + (terms1[k] if two else 0.0)
+        if mirrored:
+            for k in range(31):
+                terms[k] += mirror_terms[k] * terms[k]
+        for r in range(6):  # JSBSim's own loads at the mid-point, linearised in Δs
+            acc = f_fixed[r]
+            for q in range(6):
+                acc += k_mid[r, q] * ds[q]
+            ff[r] = acc
+        _balance_kernel(terms, m_r, c_r, j_r, s_a, ds, t_n, ff, cg_n, mass, gravity, m0, ref, h, b, aero, weight,
+                        cg_end, j_end, w_g, cg_mid)
+    return rel
+
+
+@njit(cache=True)
+def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, sym, mirror_terms, m_r, c_r,
+                    j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0, ref, h, scale_b, jac_inv, tol, contraction,
+                    it, max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
+                    frames1, pos1, loads1):
+    """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
+    and sensitivities it has (``lu0``/``lu1``: :class:`CompiledLU` arguments, ``u0``/``u1`` the wings'
+    U, ``jac_inv`` the reduced balance's inverse Jacobian), on the one or ``two`` wings ``w0``/``w1``
+    (:meth:`CompiledWing.prepare` tuples, states ``x0``/``x1``) and, ``coupled``, the body's velocity change
+    ``ds``, all updated in place. ``info`` [the relative residual, the previous one (< 0: none)].
+
+    Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``terms``, ``ff`` the
+    fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`) and the wings' mid-point frames, positions
+    and strip loads in the buffers; REFRESH when the residual fell by less than ``contraction`` (new
+    matrices needed, from the state left); FAILED at ``max_it`` or on a non-finite residual."""
+    n0, n1 = x0.shape[0], x1.shape[0]
+    g0, g1, t0, t1 = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31)
+    u = np.empty(max(n0, n1))
+    prev = info[1]
+    args = (w0, w1, two)
+    body = (scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0,
+            ref, h, g0, g1, t0, t1, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
+            frames1, pos1, loads1)
+    while True:
+        rel = _evaluate_kernel(*args, x0, x1, ds, *body)
+        if coupled:  # (symmetric flight: the balance's antisymmetric part is not solved for, as Δs has none)
+            bb = sym @ b if mirrored else b.copy()
+            rel = max(rel, np.sqrt(bb @ bb) / scale_b)
+        info[0] = rel
+        if rel <= tol:
+            return CONVERGED, it
+        if it == max_it or not np.isfinite(rel):
+            return FAILED, it
+        if prev >= 0.0 and rel > contraction * prev:
+            return REFRESH, it
+        # block Gauss-Seidel-Newton: the wings' update at fixed Δs ...
+        _lu_solve_kernel(g0, *lu0, u[:n0])
+        for i in range(n0):
+            x0[i] -= u[i]
+        if two:
+            _lu_solve_kernel(g1, *lu1, u[:n1])
+            for i in range(n1):
+                x1[i] -= u[i]
+        if coupled:  # ... then Δs from the balance there, the wings following linearly
+            _evaluate_kernel(*args, x0, x1, ds, *body)
+            dds = -(jac_inv @ b)
+            if mirrored:
+                dds = sym @ dds
+            x0 -= u0 @ dds
+            if two:
+                x1 -= u1 @ dds
+            for k in range(6):
+                ds[k] += dds[k]
+        prev = rel
+        info[1] = prev
+        it += 1

@@ -1,0 +1,116 @@
+"""The wing-body step's compiled iterations (flexflight.flight.wingbody_kernels) against its general path.
+
+Reference: the general path (the wing's residual from ``AeroelasticSystem.rhs`` after ``drive_root``, the
+balance's terms from ``WingBodyStep._terms``, SciPy's ``splu`` solve), which the rest of the suite
+validates. Both do the same arithmetic in another order, so they agree to round-off (1e-12 relative)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+from scipy.spatial.transform import Rotation
+
+from flexflight.aero.gusts import OneMinusCosine
+from flexflight.analysis.dynamics import _iteration_matrix
+from flexflight.flight.aircraft import load_aircraft
+from flexflight.flight.simulation import FlightSimulation
+from flexflight.flight.wingbody_kernels import CompiledLU
+from flexflight.paths import aircraft_file
+from flexflight.rotations import cross
+
+#: a gust whose front crosses the wings within the first steps of a run from the origin
+GUST = OneMinusCosine(amplitude=2.0, gradient=10.0, direction=(0.0, 0.0, -1.0), front=(3.0, 0.0, 0.0),
+                      normal=(-1.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return load_aircraft(aircraft_file("patil_hale", "aircraft.toml"))
+
+
+def _random_state(w, rng):
+    """A wing state with every kind of unknown excited: velocities, element forces and moments that bend and
+    twist the wing well out of its plane, aerodynamic states."""
+    y = np.zeros(w.system.n_state)
+    nv, ns = w.beam.n_v, w.system.n_s
+    y[:nv] = rng.normal(scale=[1.0, 1.0, 1.0, 0.1, 0.1, 0.1], size=(nv // 6, 6)).ravel()
+    y[nv:ns] = rng.normal(scale=[20.0, 2.0, 2.0, 30.0, 300.0, 60.0], size=(w.beam.n_elements, 6)).ravel()
+    y[ns:] = rng.normal(scale=0.1, size=w.system.n_state - ns)
+    return y
+
+
+def test_lu_solve_equals_superlu(aircraft):
+    """The compiled triangular sweeps on splu's factors solve the wing's iteration matrix as splu does."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True)
+    w = sim.wings[0]
+    rng = np.random.default_rng(5)
+    w.drive_root(np.array([25.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 9.8]))
+    _, jac = w.system.rhs(_random_state(w, rng), 0.0)
+    lu = spla.splu(_iteration_matrix(w.system.E, jac, 0.05))
+    fast = CompiledLU(lu)
+    for _ in range(3):
+        b = rng.normal(size=w.system.n_state)
+        ref = lu.solve(b)
+        np.testing.assert_allclose(fast.solve(b), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_wing_evaluation_equals_the_general_path(aircraft):
+    """One compiled call per wing (drive, frames, 1-cos gust, residual, g, the balance's 31 terms) equals the
+    general path, for both wings at random states, body velocities and attitude, in the gust."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, gust=GUST, symmetric=False)
+    cpl = sim.coupler
+    rng = np.random.default_rng(7)
+    sim.gust.set_pose(Rotation.from_rotvec(rng.normal(scale=0.2, size=3)).as_matrix(), np.array([-12.0, 1.0, -3.0]))
+    h, t = 0.05, 0.375
+    s_a = np.concatenate([[25.0, 0.3, 2.0], rng.normal(scale=0.2, size=3)])
+    ds = rng.normal(scale=0.05, size=6)
+    gravity, wind = np.array([0.8, 0.3, 9.7]), np.array([0.5, -0.2, 0.3])
+    y_n = [_random_state(w, rng) for w in cpl.wings]
+    x = [y + rng.normal(scale=0.01, size=len(y)) * np.abs(y).clip(1e-3) for y in y_n]
+    # the general path
+    s_mid = s_a + 0.5 * ds
+    g_mid = gravity - 0.5 * h * cross(s_mid[3:], gravity)
+    gs, kins = [], []
+    for w, y0, y1 in zip(cpl.wings, y_n, x):
+        w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - cpl.ref), s_mid[3:], wind, g_mid)
+        r, _ = w.system.rhs(0.5 * (y0 + y1), t, jacobian=False)
+        gs.append((w.system.E @ y1 - w.system.E @ y0) / h - r)
+        kins.append(w.system.last_kinematics)
+    _, terms = cpl._terms(x, y_n, kins)
+    gust_on = [np.abs(k[2]).max() for k in kins]
+    assert min(gust_on) > 0.0
+    # compiled
+    total = np.zeros(31)
+    for k, cw in enumerate(cpl._compiled):
+        prep = cw.prepare(y_n[k], cw.e_times(y_n[k]), h, t, s_a, gravity, wind, True)
+        g, norm, _, _, kin, tk = cw.evaluate(x[k], ds, prep)
+        np.testing.assert_allclose(g, gs[k], rtol=0, atol=1e-12 * np.abs(gs[k]).max())
+        assert norm == pytest.approx(np.linalg.norm(gs[k]), rel=1e-12)
+        np.testing.assert_allclose(kin[2], kins[k][2], rtol=0, atol=1e-12 * np.abs(kins[k][2]).max())
+        total += tk
+    np.testing.assert_allclose(total, terms, rtol=0, atol=1e-12 * np.abs(terms).max())
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_compiled_step_follows_the_general_one(aircraft, symmetric):
+    """Trimmed flight into a 1-cos gust, 0.6 s (12 structural steps, through refreshes of the matrices): the
+    compiled iterations and the general path take the same iterations to the same states (1e-9 of the
+    tip deflection: the Newton tolerance is 1e-8 of the residual, and both paths decide alike)."""
+    runs = []
+    for compiled in (True, False):
+        sim = FlightSimulation(aircraft, altitude=20000.0, gust=GUST, symmetric=symmetric, substeps=6)
+        sim.trim(25.0)
+        if not compiled:
+            sim.coupler._compiled = None
+        recs = []
+        sim.run(0.6, on_output=recs.append)
+        runs.append(recs)
+    fast, general = runs
+    assert [r["iterations"] for r in fast] == [r["iterations"] for r in general]
+    tip = np.array([r["tip"] for r in general])
+    assert np.ptp(tip) > 0.05  # the gust bends the wings
+    np.testing.assert_allclose([r["tip"] for r in fast], tip, rtol=0, atol=1e-9 * np.abs(tip).max())
+    for key in ("alpha", "load_factor", "root_moment"):
+        ref = np.array([r[key] for r in general])
+        np.testing.assert_allclose([r[key] for r in fast], ref, rtol=0, atol=1e-9 * np.abs(ref).max())
