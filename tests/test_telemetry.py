@@ -417,11 +417,19 @@ class _GroundStation(threading.Thread):
                 s.sendto(datagrams[k % len(datagrams)], ("127.0.0.1", self.port))
                 self.sent += 1
                 k += 1
-                try:
-                    data, _ = s.recvfrom(65535)
-                    self.received += [m for m in parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
-                except TimeoutError:
-                    pass
+                self._receive(s, parser)
+            # what the vehicle sent and is still queued: the run may end faster than one read per send drains it
+            while self._receive(s, parser):
+                pass
+
+    def _receive(self, s, parser):
+        """One datagram from the vehicle, parsed (False when none came within the socket's timeout)."""
+        try:
+            data, _ = s.recvfrom(65535)
+        except TimeoutError:
+            return False
+        self.received += [m for m in parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+        return True
 
 
 def _piloted_run(capsys, baseline, tmp_path, port, traffic):
