@@ -273,7 +273,9 @@ class WingBodyStep:
             # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
             c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
         ds = c.ds0
-        refresh = any(lu is None for lu in self._lu) or self._h != h or self.last_iterations > 3
+        # new matrices when the step length changed, else only when an iteration contracts the residual by less
+        # than `contraction` (below): an iteration costs a fortieth of a refresh (docs/performance.md)
+        refresh = any(lu is None for lu in self._lu) or self._h != h
         # the predictor: the last step's change again (the wings' states are smooth in time)
         x_new = [y + d for y, d in zip(c.y_n, self._dy)] if self._dy is not None and self._h == h else \
             [y.copy() for y in c.y_n]
