@@ -59,8 +59,8 @@ from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
 from flexflight.flight.aircraft import with_point_masses
 from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, _balance_kernel,
-                                               _iterate_kernel, _mass_kernel, _momentum_kernel, _rigid_field_kernel,
-                                               _wing_terms_kernel)
+                                               _fixed_loads_kernel, _iterate_kernel, _mass_kernel, _momentum_kernel,
+                                               _rigid_field_kernel, _wing_terms_kernel, _wrench_kernel)
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -422,27 +422,19 @@ class WingBodyStep:
             c.y_n = [_shifted(w, y, ds_j, frames, pos) for w, y, (pos, frames) in zip(self.wings, c.y_n, parts)]
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
             c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
-        # the reference point's acceleration on the rigid body, and the extrapolated step (the mean-axes drive)
-        sdot_a = np.concatenate([sdot[:3] + cross(sdot[3:], self.ref - c.cg), sdot[3:]])
-        c.ds0 = h * sdot_a
         c.scales = [None] * len(self.wings)
         c.ey_n = [None] * len(self.wings)  # E y_n per wing
         c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
         c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
         c.prepared = None  # the compiled evaluations' arguments of this step
+        # the extrapolated step (the mean-axes drive: the reference point's acceleration on the rigid body);
+        # coupled, JSBSim's loads less the wrench and the wings' air loads, and the momentum at the start
+        c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
+        c.other = other
+        c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, s_n, self.wrench, c.cg, self.ref, self.aero, self.other,
+                                        other, self.m0, c.s_a, c.pi_n, h, _norm(gravity), c.ds0, c.f_fixed, c.t_n)
         if not self.coupled:
             return c
-        # JSBSim's loads (Newton at its CG, Euler about it), less the wrench and the wings' air loads
-        mm = np.zeros((6, 6))
-        mm[:3, :3] = c.mass * np.eye(3)
-        mm[3:, 3:] = c.j_n
-        loads = mm @ sdot + _axes_rate(mm, s_n) - self.wrench  # about the CG
-        loads[3:] += cross(c.cg - self.ref, loads[:3])  # about the reference point
-        c.other = other
-        c.f_fixed = loads - self.aero - self.other + other
-        c.t_n = self.m0 @ c.s_a + c.pi_n
-        c.scale_b = max(np.linalg.norm(h * loads), np.linalg.norm(c.t_n) * 1e-3, c.mass * np.linalg.norm(gravity) * h,
-                        1e-300)
         if self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
             fus = self.fus
             c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
@@ -593,22 +585,15 @@ class WingBodyStep:
         """The wrench about the new shape's CG (force; moment) that takes JSBSim's body to the step's end:
         JSBSim integrates the step with the wings' new point masses, so about their CG, with their inertia;
         its CG velocity is the rigid field there."""
-        h = c.h
-        mass, cg_end, j_end = c.mass, body.cg_end, body.j_end
-        s_end = c.s_a + ds
-        v_end = s_end[:3] + cross(s_end[3:], cg_end - self.ref)
-        w_n, w_end = c.s_n[3:], s_end[3:]
-        v_mid, w_mid = 0.5 * (c.s_n[:3] + v_end), 0.5 * (w_n + w_end)
-        need = np.concatenate([mass * ((v_end - c.s_n[:3]) / h + cross(w_mid, v_mid)),
-                               j_end @ (w_end - w_n) / h + cross(w_mid, j_end @ w_mid)])
         # the other loads over the step about the reference point; about the new CG, less the weight (which
         # JSBSim applies at its CG: no moment there)
         given = body.f_fixed + body.aero + body.weight
         if c.k_mid is not None:  # what JSBSim's Euler steps apply of its own loads' change, not the mid-point's
             given = given - (c.k_mid - c.k_jsb) @ ds
-        other_f = given[:3] - body.w_g
-        other_m = given[3:] - cross(body.cg_mid - self.ref, body.w_g)
-        return need - np.concatenate([given[:3], other_m + cross(self.ref - cg_end, other_f)])
+        out = np.empty(6)
+        _wrench_kernel(c.h, c.mass, body.cg_end, body.j_end, c.s_a, ds, c.s_n, self.ref, given, body.w_g, body.cg_mid,
+                       out)
+        return out
 
     def _refresh(self, c, jacs, rs, yms, x_new, ds, body):
         """New iteration matrices; with the coupling, the wings' sensitivity to the body's velocity
@@ -735,9 +720,3 @@ def _body_outputs():
 
 def _norm(v):
     return math.sqrt(float(v @ v))
-
-
-def _axes_rate(mm, s):
-    """(m ω x v, ω x J ω): the turning axes' terms of a rigid body's balance at its CG."""
-    v, w = s[:3], s[3:]
-    return np.concatenate([mm[0, 0] * cross(w, v), cross(w, mm[3:, 3:] @ w)])

@@ -499,3 +499,49 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
         prev = rel
         info[1] = prev
         it += 1
+
+
+@njit(cache=True)
+def _fixed_loads_kernel(mass, j_n, sdot, s_n, wrench, cg, ref, aero, other_prev, other, m0, s_a, pi_n, h, g_norm,
+                        ds0, f_fixed, t_n):
+    """The step's fixed data (:meth:`WingBodyStep._start`) from JSBSim's body velocity ``s_n`` = (v_cg, ω)
+    and rates ``sdot`` (structural axes): the extrapolated change ``ds0`` = h ṡ at the reference point;
+    JSBSim's loads (Newton at its CG, Euler about it: m v̇ + m ω x v, J ω̇ + ω x J ω) less the ``wrench``,
+    about the reference point, less the wings' air loads ``aero`` and the other loads ``other_prev`` it was
+    given, plus the step's ``other`` (``f_fixed``); the momentum ``t_n`` = M0 s_a + Π. Returns the
+    balance's scale max(‖h loads‖, 1e-3 ‖t_n‖, m ‖g‖ h)."""
+    r = np.empty(3)
+    for k in range(3):
+        r[k] = ref[k] - cg[k]
+    wd = sdot[3:]
+    ds0[:3] = h * (sdot[:3] + _cross3(wd, r))
+    ds0[3:] = h * wd
+    w = s_n[3:]
+    jw = j_n @ w
+    loads = np.empty(6)
+    loads[:3] = mass * (sdot[:3] + _cross3(w, s_n[:3])) - wrench[:3]
+    loads[3:] = j_n @ wd + _cross3(w, jw) - wrench[3:]
+    loads[3:] -= _cross3(r, loads[:3])  # about the reference point
+    for k in range(6):
+        f_fixed[k] = loads[k] - aero[k] - other_prev[k] + other[k]
+    t = m0 @ s_a
+    for k in range(6):
+        t_n[k] = t[k] + pi_n[k]
+    return max(h * np.sqrt(loads @ loads), 1e-3 * np.sqrt(t_n @ t_n), mass * g_norm * h, 1e-300)
+
+
+@njit(cache=True)
+def _wrench_kernel(h, mass, cg_end, j_end, s_a, ds, s_n, ref, given, w_g, cg_mid, out):
+    """The wrench about the new shape's CG (:meth:`WingBodyStep._wrench`) into ``out``: what JSBSim's rigid
+    body (Newton at that CG with its mass, Euler with ``j_end``) needs to go from ``s_n`` to the step's end
+    s_a + Δs over h, less the other loads over the step ``given`` (force; moment about the reference
+    point) with the mid-point weight ``w_g`` at ``cg_mid`` taken out (JSBSim applies it at its CG)."""
+    w_end = s_a[3:] + ds[3:]
+    v_end = s_a[:3] + ds[:3] + _cross3(w_end, cg_end - ref)
+    w_n = s_n[3:]
+    v_mid, w_mid = 0.5 * (s_n[:3] + v_end), 0.5 * (w_n + w_end)
+    jw = j_end @ w_mid
+    out[:3] = mass * ((v_end - s_n[:3]) / h + _cross3(w_mid, v_mid)) - given[:3]
+    other_f = given[:3] - w_g
+    other_m = given[3:] - _cross3(cg_mid - ref, w_g)
+    out[3:] = j_end @ (w_end - w_n) / h + _cross3(w_mid, jw) - (other_m + _cross3(ref - cg_end, other_f))
