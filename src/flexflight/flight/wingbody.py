@@ -52,6 +52,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from flexflight.aero.system import AeroelasticSystem
@@ -165,6 +166,8 @@ class WingBodyStep:
             fus_rigid = move.T @ (self.fus.rigid_fields.T @ self.fus.mass_matrix @ self.fus.rigid_fields) @ move
             pts = aircraft.structure_points()
             self.m0 = self.m0 - sum(spatial_inertia(m, x, np.zeros((3, 3)), self.ref) for m, x in pts) + fus_rigid
+        if self._compiled is not None and self.fus is None:
+            self._load_compiled()
 
     def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim): no wrench in JSBSim's accelerations; ``aero``
@@ -360,7 +363,38 @@ class WingBodyStep:
         raise NotConvergedError(f"{names}: structural step with the body (t = {t:.6g} s) did not "
                                 f"converge: residual {rel:.3e}", iterations=it, residual=rel)
 
-    def _iterate(self, c, x_new, ds, it, prev):
+    def _load_compiled(self):
+        """Load the compiled step's machine code now, at set-up: numba loads a cached function at its first
+        call (80 ms for the iterations, 200 ms in all), which would otherwise fall in the run's first step.
+        One evaluation of the wings at rest through the step's kernels, with stand-in matrices, all on
+        copies (nothing of the step's state changes)."""
+        kept = [(w.y, w.system.__dict__.get("last_kinematics")) for w in self.wings]
+        try:
+            for w in self.wings:
+                w.y = np.zeros(w.system.n_state)
+            c = self._start(0.0, 0.05, np.array([1.0, 0, 0, 0, 0, 0]), np.zeros(6), np.zeros(3), np.array([0, 0, 9.8]),
+                            np.zeros(6))
+            c.fast = True
+            c.k_mid = c.k_jsb = None
+            self._lu_fast = [CompiledLU(spla.splu(sp.identity(w.system.n_state, format="csc"))) for w in self.wings]
+            self._sens = ([np.zeros((w.system.n_state, 6)) for w in self.wings], np.eye(6))
+            self._iterate(c, [y.copy() for y in c.y_n], c.ds0.copy(), 0, None, max_it=0)
+            self._evaluate(c, [y.copy() for y in c.y_n], c.ds0.copy())  # (the refreshes' evaluations)
+            self._body(c, [y.copy() for y in c.y_n], c.ds0.copy(), fresh=True)
+            self._lu_fast[0].solve(np.zeros(self.wings[0].system.n_state))
+            c.bodies[True].f_fixed = c.f_fixed
+            self._wrench(c, c.bodies[True], c.ds0)
+        finally:
+            self._lu_fast = [None] * len(self.wings)
+            self._sens = None
+            for w, (y, kin) in zip(self.wings, kept):
+                w.y = y
+                if kin is None:
+                    w.system.__dict__.pop("last_kinematics", None)
+                else:
+                    w.system.last_kinematics = kin
+
+    def _iterate(self, c, x_new, ds, it, prev, max_it=None):
         """The step's iterations from ``it`` with the matrices it has, in one compiled call
         (:func:`~flexflight.flight.wingbody_kernels._iterate_kernel`; ``x_new`` and ``ds`` updated in
         place): (outcome, iteration, relative residual, previous residual or None). Converged, the body's
@@ -388,7 +422,8 @@ class WingBodyStep:
         outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds,
                                       self._lu_fast[0]._args, self._lu_fast[k1]._args, u_mats[0], u_mats[k1], scales,
                                       self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
-                                      self.tol, self.contraction, it, self.max_iterations, info, terms, ff, o.b, o.aero,
+                                      self.tol, self.contraction, it,
+                                      self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, *kin[0], *kin[k1])
         c.scales = [float(sc) for sc in scales]
         if outcome == CONVERGED:
