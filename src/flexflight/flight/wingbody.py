@@ -226,15 +226,23 @@ class WingBodyStep:
         parts, terms = self._terms(ys)
         return parts, self.positions([p[0] for p in parts]), terms[:6].copy()
 
-    def _rigid_momentum(self, parts, s):
-        """The free nodes' momentum about the reference point if they moved with the rigid body at ``s``
-        (point masses and rotary inertia in the current shape), the mirror image included."""
-        out = np.zeros(6)
-        for k, (w, (pos, frames)) in enumerate(zip(self.wings, parts)):
-            out += _moving_with(w, frames, pos, self.ref, s)
+    def _shift(self, ys, parts, s):
+        """The wings' states ``ys`` (copies) with the rigid-body velocity field ``s`` = (Δv at the reference
+        point, Δω) added to every free node's velocities (local components; ``parts`` the (positions,
+        frames) of their shapes), and the momentum about the reference point that field gives the free
+        nodes (point masses and rotary inertia in the current shape), the mirror image included."""
+        out, moved = np.zeros(6), []
+        for k, (w, y, (pos, frames)) in enumerate(zip(self.wings, ys, parts)):
+            v6 = rigid_field(w, frames, pos, self.ref, s)
+            y = np.array(y, float)
+            y[: w.beam.n_v] += v6.ravel()
+            moved.append(y)
+            m = _momentum(w, v6, w.free_mass, frames, pos, self.ref)
+            out += m
             if self.mirrored and k == 0:  # the mirror image moving with s: the reflection of this one with S s
-                out += MIRROR6 @ _moving_with(w, frames, pos, self.ref, MIRROR6 @ s)
-        return out
+                out += MIRROR6 @ (m if np.array_equal(MIRROR6 @ s, s) else _moving_with(w, frames, pos, self.ref,
+                                                                                         MIRROR6 @ s))
+        return moved, out
 
     def _to_ref(self, s_cg, cg):
         return np.concatenate([s_cg[:3] + cross(s_cg[3:], self.ref - cg), s_cg[3:]])
@@ -454,9 +462,9 @@ class WingBodyStep:
             # that change rigidly, so they stay on the body and the momentum it took stays theirs too
             ds_j = c.s_a - self._s_end
             # (on copies: the wings' states change only when the step converges)
-            c.y_n = [_shifted(w, y, ds_j, frames, pos) for w, y, (pos, frames) in zip(self.wings, c.y_n, parts)]
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
-            c.pi_n = c.pi_n + self._rigid_momentum(parts, ds_j)
+            c.y_n, pi = self._shift(c.y_n, parts, ds_j)
+            c.pi_n = c.pi_n + pi
         c.scales = [None] * len(self.wings)
         c.ey_n = [None] * len(self.wings)  # E y_n per wing
         c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
@@ -702,14 +710,6 @@ def rigid_field(wing, frames, pos, point, s):
     v6 = np.empty((len(wing.beam.free_nodes), 6))
     _rigid_field_kernel(frames, pos, wing.beam.free_nodes, np.asarray(point, float), np.asarray(s, float), v6)
     return v6
-
-
-def _shifted(wing, y, ds, frames, pos):
-    """A copy of the wing's state ``y`` with the rigid-body velocity field ``ds`` = (Δv at the reference
-    point, Δω) added to every free node's velocities (local components; ``frames``, ``pos`` of its shape)."""
-    y = np.array(y, float)
-    y[: wing.beam.n_v] += rigid_field(wing, frames, pos, wing.ref, ds).ravel()
-    return y
 
 
 def _moving_with(wing, frames, pos, point, s):
