@@ -405,3 +405,33 @@ def test_concatenated_strips_equal_their_parts():
     fm, mm = merged.loads(*args)
     fp, mp = parts.loads(*args)
     assert np.allclose(fm, fp, rtol=1e-12, atol=1e-10) and np.allclose(mm, mp, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("include_wings", [False, True])
+def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wings):
+    """RigidAero.load_jacobian (six complex steps in one compiled pass, what the wing-body step linearises
+    JSBSim's loads with) equals six complex-step calls of ``loads`` to round-off, and central differences
+    to their truncation error, at a seeded random motion with the flaps deflected."""
+    from flexflight.flight.wingbody import _load_derivatives
+
+    ra = RigidAero(aircraft, 0.0889, include_wings=include_wings)
+    rng = np.random.default_rng(7)
+    ctrl = surface_controls({"elevator": 0.05, "aileron": -0.03, "rudder": 0.02})
+    s = np.array([-25.0, 0.5, -2.0, 0.0, 0.0, 0.0]) + rng.normal(size=6) * [1.0, 1.0, 1.0, 0.05, 0.05, 0.05]
+    wind = rng.normal(size=3)
+    k = _load_derivatives(ra, ctrl, s, wind)
+    cs, fd = np.empty((6, 6)), np.empty((6, 6))
+    for j in range(6):
+        sj = s.astype(complex)
+        sj[j] += 1e-30j
+        f, m = ra.loads(sj[:3], sj[3:], wind, ctrl)
+        cs[:, j] = np.concatenate([f.imag, m.imag]) / 1e-30
+        e = np.zeros(6)
+        e[j] = 1e-5
+        fp, mp = ra.loads(*np.split(s + e, 2), wind, ctrl)
+        fm, mm = ra.loads(*np.split(s - e, 2), wind, ctrl)
+        fd[:, j] = np.concatenate([fp - fm, mp - mm]) / 2e-5
+    scale = np.abs(cs).max()
+    assert scale > 1.0
+    assert np.abs(k - cs).max() <= 1e-12 * scale
+    assert np.abs(k - fd).max() <= 1e-6 * scale

@@ -331,8 +331,22 @@ class StripAero:
         g = np.zeros((1, na, 3), dtype) if g_glob is None else c[6].reshape(-1, na, 3)
         delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
         out = np.empty((nb, 6), dtype)
-        _rigid_totals_kernel(c[0], c[1], c[2], c[3], c[4], c[5], g, delta, self._geometry, self._polar, self._width,
-                             self.rho, out)
+        _rigid_totals_kernel(c[0], c[1], c[2], c[3], c[4].reshape(1, 3), c[5], g, delta, self._geometry, self._polar,
+                             self._width, self.rho, out)
+        return out
+
+    def rigid_motion_jacobian(self, frames, r, v_ref, omega, wind, controls=None):
+        """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`rigid_motion_totals` (one column, no velocity
+        offset, no gust) at real ``v_ref``, ``omega``, ``wind`` and controls: six complex steps, one
+        batched pass of :func:`_rigid_jacobian_kernel` (the same arithmetic as six complex-step calls)."""
+        if self.n_z:
+            raise ValueError("rigid_motion_jacobian is for quasi-steady strips (no aerodynamic states)")
+        delta = self._delta(controls)
+        out = np.empty((6, 6))
+        _rigid_jacobian_kernel(np.ascontiguousarray(frames, dtype=float), np.ascontiguousarray(r, dtype=float),
+                               np.asarray(v_ref, float), np.asarray(omega, float), np.asarray(wind, float),
+                               np.zeros(self.na) if delta is None else np.asarray(delta, float), self._geometry,
+                               self._polar, self._width, self.rho, out)
         return out
 
     def _delta(self, controls):
@@ -522,23 +536,21 @@ def _to_local(frames, u, out):
 
 @njit(cache=True)
 def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, out):
-    """:meth:`StripAero.rigid_motion_totals`: the strips' velocities (v_ref + omega x r) + dv_b, the loads
+    """:meth:`StripAero.rigid_motion_totals`: the strips' velocities (v_ref + omega_b x r) + dv_b, the loads
     (:func:`_strip_global_kernel`) and, per column b, their sums: the force, and the moment about the
-    reference point, r x f + m."""
+    reference point, r x f + m. ``omega`` (1 or nb, 3): one angular velocity for every column, or one each."""
     nb, na = dv.shape[0], r.shape[0]
     dt = out.dtype
     v = np.empty((nb, na, 3), dt)
     w = np.empty((nb, na, 3), dt)
-    for i in range(na):
-        c0 = omega[1] * r[i, 2] - omega[2] * r[i, 1]
-        c1 = omega[2] * r[i, 0] - omega[0] * r[i, 2]
-        c2 = omega[0] * r[i, 1] - omega[1] * r[i, 0]
-        for b in range(nb):
-            v[b, i, 0] = (v_ref[0] + c0) + dv[b, 0]
-            v[b, i, 1] = (v_ref[1] + c1) + dv[b, 1]
-            v[b, i, 2] = (v_ref[2] + c2) + dv[b, 2]
+    for b in range(nb):
+        om = omega[0 if omega.shape[0] == 1 else b]
+        for i in range(na):
+            v[b, i, 0] = (v_ref[0] + (om[1] * r[i, 2] - om[2] * r[i, 1])) + dv[b, 0]
+            v[b, i, 1] = (v_ref[1] + (om[2] * r[i, 0] - om[0] * r[i, 2])) + dv[b, 1]
+            v[b, i, 2] = (v_ref[2] + (om[0] * r[i, 1] - om[1] * r[i, 0])) + dv[b, 2]
             for k in range(3):
-                w[b, i, k] = omega[k]
+                w[b, i, k] = om[k]
     loads = np.empty((nb, na, 6), dt)
     _strip_global_kernel(frames.reshape(1, na, 3, 3), v, w, wind, g, delta, geom, polar, width, rho, loads)
     for b in range(nb):
@@ -552,3 +564,33 @@ def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, pola
             out[b, 3] += (r[i, 1] * f2 - r[i, 2] * f1) + loads[b, i, 3]
             out[b, 4] += (r[i, 2] * f0 - r[i, 0] * f2) + loads[b, i, 4]
             out[b, 5] += (r[i, 0] * f1 - r[i, 1] * f0) + loads[b, i, 5]
+
+
+#: the complex step of :func:`_rigid_jacobian_kernel` (exact to round-off: no difference is taken)
+COMPLEX_STEP = 1e-30
+
+
+@njit(cache=True)
+def _rigid_jacobian_kernel(frames, r, v_ref, omega, wind, delta, geom, polar, width, rho, out):
+    """:meth:`StripAero.rigid_motion_jacobian`: :func:`_rigid_totals_kernel` on six complex columns, column j
+    the motion (v_ref, omega) with component j stepped by i h (the velocity's as the offset dv_j, the
+    angular velocity's in omega_j), and ``out`` (6, 6) the imaginary parts over h: column j the derivative
+    of (force; moment) with respect to component j."""
+    h = COMPLEX_STEP
+    na = r.shape[0]
+    dv = np.zeros((6, 3), np.complex128)
+    om = np.empty((6, 3), np.complex128)
+    for j in range(6):
+        for k in range(3):
+            om[j, k] = omega[k]
+    for j in range(3):
+        dv[j, j] = 1j * h
+        om[3 + j, j] = omega[j] + 1j * h
+    tot = np.empty((6, 6), np.complex128)
+    _rigid_totals_kernel(frames.astype(np.complex128), r.astype(np.complex128),
+                         v_ref.astype(np.complex128), dv, om, wind.astype(np.complex128),
+                         np.zeros((1, na, 3), np.complex128), delta.astype(np.complex128), geom, polar, width, rho,
+                         tot)
+    for j in range(6):
+        for k in range(6):
+            out[k, j] = tot[j, k].imag / h

@@ -357,6 +357,15 @@ class RigidAero:
             moment = moment + (cross(pos - self.ref, f) + m).sum(axis=0)
         return force, moment
 
+    def load_jacobian(self, v_ref, omega, wind, controls=None):
+        """d(force; moment about the reference point)/d(v_ref, omega) (6, 6) of :meth:`loads` (undeformed
+        strips, no gust) at a real motion: complex steps, one compiled pass per part
+        (:meth:`StripAero.rigid_motion_jacobian`)."""
+        out = np.zeros((6, 6))
+        for k, (st, frames, _) in enumerate(self.parts):
+            out += st.rigid_motion_jacobian(frames, self._geometry(k)[1], v_ref, omega, wind, controls)
+        return out
+
     def _geometry(self, k):
         """Constant geometry of part ``k``: leading edges and offsets from ``ref`` (undeformed)."""
         cache = self.__dict__.setdefault("_geometry_cache", {})

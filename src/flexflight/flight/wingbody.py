@@ -759,15 +759,9 @@ def _rigid_part(wing, pos, point):
 def _load_derivatives(aero, controls, s, wind):
     """d(force; moment about the reference point)/d(v_A, ω) (6x6) of the quasi-steady strip loads of
     ``aero`` (a :class:`~flexflight.flight.aircraft.RigidAero`) in the rigid motion ``s`` = (v_A, ω) in
-    ``wind``: six complex steps."""
-    step = 1e-30
-    out = np.empty((6, 6))
-    for j in range(6):
-        sj = np.asarray(s, float).astype(complex)
-        sj[j] += 1j * step
-        f, m = aero.loads(sj[:3], sj[3:], wind, controls)
-        out[:3, j], out[3:, j] = np.imag(f) / step, np.imag(m) / step
-    return out
+    ``wind``: six complex steps in one compiled pass (:meth:`RigidAero.load_jacobian`)."""
+    s = np.asarray(s, float)
+    return aero.load_jacobian(s[:3], s[3:], wind, controls)
 
 
 def _body_outputs():
