@@ -720,6 +720,12 @@ def test_root_balance_equals_the_root_row_of_rhs():
     sys = IBeamSystem(model.with_formulation("i"))
     rng = np.random.default_rng(3)
     x = rng.standard_normal(sys.n_state) * 100
-    sys.root_override = (np.zeros(3), np.eye(3), np.array([1.0, 2.0, 3.0]), np.array([0.1, -0.2, 0.3]))
-    _, _, row = sys.rhs(x, 0.0, load_scale=0.7, jacobian=False, root_row=True)
-    assert np.allclose(sys.root_balance(x, 0.0, load_scale=0.7), row, rtol=1e-13, atol=1e-9)
+    from flexflight.rotations import exp_so3
+
+    for frame in (np.eye(3), exp_so3(np.array([0.3, -0.5, 0.2]))):  # a turned root too
+        sys.root_override = (np.zeros(3), frame, np.array([1.0, 2.0, 3.0]), np.array([0.1, -0.2, 0.3]))
+        _, _, row = sys.rhs(x, 0.0, load_scale=0.7, jacobian=False, root_row=True)
+        bal = sys.root_balance(x, 0.0, load_scale=0.7)
+        assert np.allclose(bal, row, rtol=1e-13, atol=1e-9)
+        # the compiled pass is complex-safe (complex-step derivatives through it)
+        assert np.allclose(sys.root_balance(x + 0j, 0.0, load_scale=0.7), bal, rtol=1e-15, atol=1e-12)

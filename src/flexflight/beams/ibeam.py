@@ -246,12 +246,19 @@ class IBeamSystem(BeamTree):
     def root_balance(self, x, t: float = 0.0, *, load_scale=1.0, include_inertia: bool = True):
         """The root node's momentum balance (local frame): its elements' end loads, its own loads
         and gyroscopic terms -- the load the beam puts on whatever holds its root. The root's row
-        of :meth:`rhs` (which needs no node frame but the root's own); complex-safe."""
-        frames = None
-        if self.has_dead:  # only the root's row is kept, and it sees only the root's frame
-            frames = np.broadcast_to(self.root_velocity(t)[1], (self.n_nodes, 3, 3))
-        return self.rhs(x, t, jacobian=False, include_inertia=include_inertia, load_scale=load_scale, frames=frames,
-                        root_row=True)[2]
+        of :meth:`rhs` (which needs no node frame but the root's own), in one compiled pass
+        (:func:`_root_balance_kernel`); complex-safe."""
+        _, c0, v0, w0 = self.root_motion(t)
+        x = np.asarray(x)
+        dtype = np.dtype(complex if np.result_type(x, c0, v0, w0, load_scale).kind == "c" else float)
+        out = np.empty(6, dtype)
+        _root_balance_kernel(np.ascontiguousarray(x, dtype=dtype), np.ascontiguousarray(c0, dtype=dtype),
+                             np.ascontiguousarray(v0, dtype=dtype), np.ascontiguousarray(w0, dtype=dtype), self.root,
+                             self.node_slot, self.connectivity, self.compliance, self.k0, self.t0, self.ds, self.rot_a,
+                             self.rot_b, self.node_mass, self.follower_load, self.dead_load,
+                             np.ascontiguousarray(self.gravity, dtype=float), dtype.type(load_scale),
+                             include_inertia, self._has_follower, self._has_dead_load, bool(self.has_dead), out)
+        return out
 
     def _assemble(self, parts, key):
         """Sparse csc matrix from (row0, col0, blocks) parts, on a sparsity pattern built once per key.
@@ -506,6 +513,31 @@ def _end_to_node(node_rhs, node, rot, end, o):
     for i in range(3):
         node_rhs[node, i] += rot[i, 0] * end[o] + rot[i, 1] * end[o + 1] + rot[i, 2] * end[o + 2]
         node_rhs[node, 3 + i] += rot[i, 0] * end[o + 3] + rot[i, 1] * end[o + 4] + rot[i, 2] * end[o + 5]
+
+
+@njit(cache=True)
+def _root_balance_kernel(x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead, gravity,
+                         load_scale, inertia, with_follower, with_dead, need_frames, out):
+    """:meth:`IBeamSystem.root_balance`, ``out`` (6,): the root node's row of :func:`_residual_kernel` with the
+    root's local velocity (C0^T v0, C0^T w0) from its global frame ``c0`` and rates, and, when the beam has
+    dead loads or gravity (``need_frames``), every node's frame taken as C0 (the root's row sees only its own)."""
+    dt = out.dtype
+    nn = mass.shape[0]
+    vroot = np.empty(6, dt)
+    for i in range(3):
+        vroot[i] = c0[0, i] * v0[0] + c0[1, i] * v0[1] + c0[2, i] * v0[2]
+        vroot[3 + i] = c0[0, i] * w0[0] + c0[1, i] * w0[1] + c0[2, i] * w0[2]
+    frames = np.empty((nn if need_frames else 0, 3, 3), dt)
+    for n in range(frames.shape[0]):
+        frames[n, :, :] = c0
+    with_gravity = need_frames and (gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
+    res = np.empty(x.shape[0], dt)
+    node_rhs = np.empty((nn, 6), dt)
+    _residual_kernel(x, vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead, gravity, frames,
+                     np.zeros((0, 6), dt), load_scale, inertia, with_follower, need_frames and with_dead, with_gravity,
+                     res, node_rhs)
+    for k in range(6):
+        out[k] = node_rhs[root, k]
 
 
 @njit(cache=True)

@@ -33,6 +33,7 @@ undeformed wing's, which JSBSim's tables apply, one structural step late.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -423,17 +424,21 @@ class FlightState:
 
 # ---------------------------------------------------------------------- one flexible wing
 _S = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
+_S_SIGNS = np.diag(_S).copy()  # S v = v * _S_SIGNS
+_AXIAL_SIGNS = -_S_SIGNS  # the reflection of an axial vector: -S m
+_FRAME_SIGNS = np.outer(_S_SIGNS, [1.0, 1.0, -1.0])  # S C diag(1, 1, -1) = C * _FRAME_SIGNS
 
 
 def mirror_outputs(out: dict) -> dict:
     """The outputs of the mirror image (y -> -y) of a wing in symmetric flight, from its own:
     positions and forces reflect (S v), moments are axial vectors (-S m), node frames become
-    S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3)."""
-    axial = -_S
-    return {**out, "positions": out["positions"] @ _S, "frames": _S @ out["frames"] @ np.diag([1.0, 1.0, -1.0]),
-            "aero": None if out["aero"] is None else (_S @ out["aero"][0], axial @ out["aero"][1]),
-            "air": (_S @ out["air"][0], axial @ out["air"][1]), "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
-            "root_bending": axial @ out["root_bending"], "lift": out["lift"] @ _S, "mirrored": True}
+    S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3). (The diagonal matrices as sign flips.)"""
+    s, axial = _S_SIGNS, _AXIAL_SIGNS
+    aero, air = out["aero"], out["air"]
+    return {**out, "positions": out["positions"] * s, "frames": out["frames"] * _FRAME_SIGNS,
+            "aero": None if aero is None else (aero[0] * s, aero[1] * axial), "air": (air[0] * s, air[1] * axial),
+            "tip": out["tip"] * s, "tip_displacement": out["tip_displacement"] * s,
+            "root_bending": out["root_bending"] * axial, "lift": out["lift"] * s, "mirrored": True}
 
 
 class FlexibleWing:
@@ -545,7 +550,8 @@ class FlexibleWing:
         # the moment the wing puts on its root (its root node's balance, rotated to structural axes)
         x = self.y[: sysm.n_s]
         m_root = frames[beam.root] @ sysm.root_balance(x, t, loads)[3:]
-        elements = np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)
+        fm = x[beam.n_v:].reshape(beam.n_elements, NS)
+        elements = np.sqrt(fm[:, 4] * fm[:, 4] + fm[:, 5] * fm[:, 5])  # |(M2, M3)| per element
         return self._output_record(frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables,
                                    omega, wind)
 
@@ -561,7 +567,8 @@ class FlexibleWing:
         tip = pos[self._tip]
         span = frames[self.beam.root][:, 0]  # the bending part is normal to the root's span axis
         root_m = m_root - (m_root @ span) * span
-        bending = np.concatenate([[np.linalg.norm(root_m)], elements])
+        bending = np.concatenate([[math.sqrt(root_m @ root_m)], elements])
+        k = int(bending.argmax())
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
                 "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
-                "max_bending_moment": float(bending.max()), "max_bending_element": int(bending.argmax()) - 1}  # -1: the root
+                "max_bending_moment": float(bending[k]), "max_bending_element": k - 1}  # -1: the root
