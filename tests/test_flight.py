@@ -435,3 +435,34 @@ def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wi
     assert scale > 1.0
     assert np.abs(k - cs).max() <= 1e-12 * scale
     assert np.abs(k - fd).max() <= 1e-6 * scale
+
+
+def test_tail_correction_equals_its_two_evaluations(aircraft):
+    """RigidAero.tail_correction of the undeformed tail (both columns in one compiled pass,
+    StripAero.rigid_motion_difference) equals the NumPy evaluation of its two terms: the strips' loads in
+    the motion with the gust (StripAero.evaluate_global) less those at the tables' velocity without it,
+    at a seeded random motion with the flaps deflected and every strip inside a 1-cos gust."""
+    from flexflight.aero.gusts import OneMinusCosine
+
+    ra = RigidAero(aircraft, 0.0889, include_wings=False)
+    gust = OneMinusCosine(amplitude=3.0, gradient=30.0, direction=np.array([0.2, 0.3, 1.0]) / np.linalg.norm([0.2, 0.3, 1.0]),
+                          front=(40.0, 0.0, 0.0),
+                          normal=(1.0, 0.0, 0.0))
+    rng = np.random.default_rng(11)
+    ctrl = surface_controls({"elevator": 0.04, "rudder": -0.02})
+    v = np.array([25.0, 0.0, -2.0]) + rng.normal(size=3)
+    v_tab, w, wind = v + 0.3 * rng.normal(size=3), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    assert np.abs(gust.velocity(0.3, ra._geometry(0)[0])).min(axis=0)[2] > 0.1  # every strip in the gust
+    f, m = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+    f1, m1 = ra.loads(v, w, wind, ctrl, gust=gust, t=0.3)
+    f0, m0 = ra.loads(v_tab, w, wind, ctrl)
+    scale = np.abs(np.concatenate([f1, m1])).max()
+    assert np.abs(np.concatenate([f1 - f0, m1 - m0])).max() > 1e-2 * scale  # a correction to check
+    assert np.abs(np.concatenate([f - (f1 - f0), m - (m1 - m0)])).max() <= 1e-12 * scale
+    # the kernel is complex-safe (the rigid-motion kernels take complex steps too)
+    st, frames, _ = ra.parts[0]
+    args = (frames, ra._geometry(0)[1], v, v_tab - v, w, wind, gust.velocity(0.3, ra._geometry(0)[0]), ctrl)
+    real = st.rigid_motion_difference(*args)
+    assert np.abs(real - np.concatenate([f, m])).max() <= 1e-12 * scale
+    cplx = st.rigid_motion_difference(*args[:2], v + 1e-30j * np.array([1.0, 0.0, 0.0]), *args[3:])
+    assert np.abs(cplx.real - real).max() <= 1e-12 * scale and np.abs(cplx.imag).max() > 0.0

@@ -320,20 +320,38 @@ class StripAero:
         (v_ref + omega x r) + dv_b, column b of ``dv`` (nb, 3), and turn at ``omega``; ``frames``
         (na, 3, 3), the air velocity ``wind`` (3,), the gust ``g_glob`` (1 or nb, na, 3) or None.
         Returns (nb, 6): force, then the moment sum of r x f + m (:func:`_rigid_totals_kernel`)."""
+        frames, r, v_ref, dv, omega, wind, g, delta = self._rigid_inputs(frames, r, v_ref, dv, omega, wind, g_glob,
+                                                                         controls)
+        out = np.empty((dv.shape[0], 6), dv.dtype)
+        _rigid_totals_kernel(frames, r, v_ref, dv, omega.reshape(1, 3), wind, g, delta, self._geometry, self._polar,
+                             self._width, self.rho, out)
+        return out
+
+    def rigid_motion_difference(self, frames, r, v_ref, dv, omega, wind, g_glob, controls=None):
+        """:meth:`rigid_motion_totals` of the motion (v_ref, omega) in the gust ``g_glob`` (na, 3) (None: no
+        gust) minus that of the motion (v_ref + ``dv``, omega) without it, (6,): the two columns in one pass
+        (:func:`_rigid_difference_kernel`)."""
+        frames, r, v_ref, dv, omega, wind, g, delta = self._rigid_inputs(frames, r, v_ref, dv, omega, wind, g_glob,
+                                                                         controls)
+        out = np.empty(6, dv.dtype)
+        _rigid_difference_kernel(frames, r, v_ref, dv, omega, wind, g, delta, self._geometry, self._polar,
+                                 self._width, self.rho, out)
+        return out
+
+    def _rigid_inputs(self, frames, r, v_ref, dv, omega, wind, g_glob, controls):
+        """The arguments of the rigid-motion kernels: every array C-contiguous and complex if any input is
+        (complex step), else float; the gust (1 or nb, na, 3), zeros if None; the strips' flap deflections."""
         if self.n_z:
-            raise ValueError("rigid_motion_totals is for quasi-steady strips (no aerodynamic states)")
+            raise ValueError("the rigid-motion totals are for quasi-steady strips (no aerodynamic states)")
         delta = self._delta(controls)
         ins = [np.asarray(u) for u in (frames, r, v_ref, dv, omega, wind) + (() if g_glob is None else (g_glob,))]
         complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
         dtype = np.dtype(complex if complex_ else float)
         c = [np.ascontiguousarray(u, dtype=dtype) for u in ins]
-        na, nb = self.na, c[3].shape[0]
+        na = self.na
         g = np.zeros((1, na, 3), dtype) if g_glob is None else c[6].reshape(-1, na, 3)
         delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
-        out = np.empty((nb, 6), dtype)
-        _rigid_totals_kernel(c[0], c[1], c[2], c[3], c[4].reshape(1, 3), c[5], g, delta, self._geometry, self._polar,
-                             self._width, self.rho, out)
-        return out
+        return c[0], c[1], c[2], c[3].reshape(-1, 3), c[4], c[5], g, delta
 
     def rigid_motion_jacobian(self, frames, r, v_ref, omega, wind, controls=None):
         """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`rigid_motion_totals` (one column, no velocity
@@ -564,6 +582,26 @@ def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, pola
             out[b, 3] += (r[i, 1] * f2 - r[i, 2] * f1) + loads[b, i, 3]
             out[b, 4] += (r[i, 2] * f0 - r[i, 0] * f2) + loads[b, i, 4]
             out[b, 5] += (r[i, 0] * f1 - r[i, 1] * f0) + loads[b, i, 5]
+
+
+@njit(cache=True)
+def _rigid_difference_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, out):
+    """:meth:`StripAero.rigid_motion_difference`: :func:`_rigid_totals_kernel` on two columns, the motion with
+    the gust ``g`` (1, na, 3) and the motion offset by ``dv`` (1, 3) without it, and ``out`` (6,) the first's
+    totals less the second's."""
+    na = r.shape[0]
+    dt = out.dtype
+    cols = np.zeros((2, 3), dt)
+    gust = np.zeros((2, na, 3), dt)
+    for k in range(3):
+        cols[1, k] = dv[0, k]
+    for i in range(na):
+        for k in range(3):
+            gust[0, i, k] = g[0, i, k]
+    tot = np.empty((2, 6), dt)
+    _rigid_totals_kernel(frames, r, v_ref, cols, omega.reshape(1, 3), wind, gust, delta, geom, polar, width, rho, tot)
+    for k in range(6):
+        out[k] = tot[0, k] - tot[1, k]
 
 
 #: the complex step of :func:`_rigid_jacobian_kernel` (exact to round-off: no difference is taken)

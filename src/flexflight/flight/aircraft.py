@@ -302,7 +302,7 @@ class RigidAero:
         at_le = None  # the gust at the undeformed leading edges, per part (sampled once, used twice)
         if gust is not None and deformation is None:
             at_le = [np.asarray(gust.velocity(t, self._geometry(k)[0]), float) for k in range(len(self.parts))]
-        use_gust = gust is not None and (deformation is not None or any(g.any() for g in at_le))
+        use_gust = gust is not None and (deformation is not None or any(np.count_nonzero(g) for g in at_le))
         if deformation is None and not use_gust and _close(v_ref, v_ref_tables, 1e-9):
             return np.zeros(3), np.zeros(3)
         # one batched evaluation: column 0 the actual (deformed) motion with the gust, column 1 the tables'
@@ -331,11 +331,9 @@ class RigidAero:
         v_ref + omega x r (and the gust sampled at the leading edges, ``at_le``) minus those with
         v_ref + omega x r + ``dv`` (and no gust), about ``ref``."""
         total = np.zeros(6)
-        cols = np.stack([np.zeros(3), dv])
         for k, (st, frames, _) in enumerate(self.parts):
-            g = None if at_le is None else at_le[k] * _GUST_ON_OFF[:, None, None]
-            tot = st.rigid_motion_totals(frames, self._geometry(k)[1], v_ref, cols, omega, wind, g, controls)
-            total = total + (tot[0] - tot[1])
+            total += st.rigid_motion_difference(frames, self._geometry(k)[1], v_ref, dv, omega, wind,
+                                                None if at_le is None else at_le[k], controls)
         return total[:3], total[3:]
 
     def loads(self, v_ref, omega, wind, controls=None, *, gust=None, t=0.0, deformation=None):
@@ -417,11 +415,16 @@ class RigidAero:
 
 
 def _close(a, b, atol):
-    """``np.allclose(a, b, rtol=0, atol=atol)``, decided without it when every difference is finite."""
-    d = np.abs(np.subtract(a, b))
-    if (d <= atol).all():
-        return True
-    return False if np.isfinite(d).all() else bool(np.allclose(a, b, rtol=0.0, atol=atol))
+    """``np.allclose(a, b, rtol=0, atol=atol)``, decided in scalar arithmetic for two arrays of one shape when
+    every difference is finite."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape == b.shape:
+        d = [abs(x - y) for x, y in zip(a.ravel().tolist(), b.ravel().tolist())]
+        if all(e <= atol for e in d):
+            return True
+        if all(map(math.isfinite, d)):
+            return False
+    return bool(np.allclose(a, b, rtol=0.0, atol=atol))
 
 
 #: a single column without velocity offset (RigidAero.loads)

@@ -266,10 +266,16 @@ class FlightSimulation:
         return self.trim_result
 
     def _pose_gust(self, st, ahead):
-        """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st``."""
+        """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st`` (once:
+        posed again at the same state, instant and start position, it stays as it is)."""
         if self.gust is not None:
+            key = (st, ahead, self.position_ned.tobytes())
+            last = self.__dict__.get("_gust_key")
+            if last is not None and last[0] is st and last[1:] == key[1:]:
+                return
             rot = st.rot_se
             self.gust.set_pose(rot, self.position_ned + ahead * st.v_ned - rot @ st.cg_struct)
+            self._gust_key = key
 
     def _table_velocity(self, st, ahead: float = 0.0):
         """The reference point's velocity as JSBSim's tables see it: turned about the undeformed CG."""
@@ -349,7 +355,7 @@ class FlightSimulation:
             fus_in_step = fus is not None and coupled  # the fuselage's modes in the wings' and body's step
             every_step = (fus is not None and not fus_in_step) or (bool(self.wings) and not coupled)
             if not every_step and not fus_in_step:
-                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
+                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls, v_tab=v_tab)
             if fus_in_step:
                 fus.controls = controls
             if self.wings:
@@ -432,13 +438,15 @@ class FlightSimulation:
                 break
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
 
-    def _tail_correction(self, st, t, h, controls):
+    def _tail_correction(self, st, t, h, controls, v_tab=None):
         """(force, moment, fuselage Newton iterations) for JSBSim's step [t, t + h] from state ``st``, taken
         at its mid-point: the flexible fuselage stepped over it and its correction, or the rigid tail's
-        (rigid surfaces, and the wings when they are rigid too)."""
+        (rigid surfaces, and the wings when they are rigid too). ``v_tab``: the tables' velocity at the
+        mid-point if known (:meth:`_table_velocity`)."""
         ref = self.aircraft.reference_point
         v, w, wind, _ = st.struct_kinematics(ref, ahead=0.5 * h)
-        v_tab = self._table_velocity(st, 0.5 * h)
+        if v_tab is None:
+            v_tab = self._table_velocity(st, 0.5 * h)
         self._pose_gust(st, 0.5 * h)
         fus = self.fuselage
         if fus is None:
