@@ -466,3 +466,29 @@ def test_tail_correction_equals_its_two_evaluations(aircraft):
     assert np.abs(real - np.concatenate([f, m])).max() <= 1e-12 * scale
     cplx = st.rigid_motion_difference(*args[:2], v + 1e-30j * np.array([1.0, 0.0, 0.0]), *args[3:])
     assert np.abs(cplx.real - real).max() <= 1e-12 * scale and np.abs(cplx.imag).max() > 0.0
+
+
+def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
+    """The per-step exchange in scalar arithmetic (JSBSimModel.set_correction, JSBSimModel.step, the
+    FlightState's struct_motion and struct_air_gravity) gives what the unit conversions give."""
+    jsb = JSBSimModel(aircraft)
+    jsb.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
+    rng = np.random.default_rng(5)
+    force, moment = rng.normal(size=3) * 100.0, rng.normal(size=3) * 50.0
+    jsb.set_correction(force, moment)
+    got = [jsb.get(f"external_reactions/{n}/magnitude") for n in ("flex_fx", "flex_fy", "flex_fz")] \
+        + [jsb.get(f"external_reactions/{n}/magnitude-lbsft") for n in ("flex_mx", "flex_my", "flex_mz")]
+    want = np.concatenate([units.n_to_lbf(units.struct_to_body(force)), units.nm_to_lbfft(units.struct_to_body(moment))])
+    assert np.array_equal(got, want)
+    st = jsb.state()
+    s, sdot = st.struct_motion()
+    assert np.array_equal(s, np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)]))
+    assert np.array_equal(sdot, np.concatenate([units.body_to_struct(st.accel_body),
+                                                units.body_to_struct(st.omega_dot_body)]))
+    wind, gravity = st.struct_air_gravity()
+    _, _, wind_k, gravity_k = st.struct_kinematics(aircraft.reference_point)
+    assert np.array_equal(wind, wind_k) and np.array_equal(gravity, gravity_k)
+    x = rng.normal(size=3)
+    v = jsb.v_ned()
+    assert np.array_equal(jsb.step(x), x + v * jsb.dt)
+    assert jsb.state().t == pytest.approx(st.t + jsb.dt)

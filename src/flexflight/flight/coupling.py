@@ -283,9 +283,13 @@ class JSBSimModel:
             setter(v)
 
     def set_correction(self, force_struct, moment_struct):
-        fb = units.n_to_lbf(units.struct_to_body(force_struct))
-        mb = units.nm_to_lbfft(units.struct_to_body(moment_struct))
-        for setter, v in zip(self._correction_nodes, fb.tolist() + mb.tolist()):
+        """The plugin's external force [N] and moment [N m] at the reference point, structural axes (in
+        JSBSim's body axes, lbf and lbf ft: the half turn (x, y, z) -> (-x, y, -z), in scalar arithmetic)."""
+        f0, f1, f2 = np.asarray(force_struct, float).tolist()
+        m0, m1, m2 = np.asarray(moment_struct, float).tolist()
+        lbf, lbfft = units.LBF, units.LBF * units.FT
+        for setter, v in zip(self._correction_nodes, (-f0 / lbf, f1 / lbf, -f2 / lbf,
+                                                      -m0 / lbfft, m1 / lbfft, -m2 / lbfft)):
             setter(v)
 
     def apply(self):
@@ -302,15 +306,23 @@ class JSBSimModel:
         """The CG's velocity over the ground, NED axes [m/s]."""
         return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
+    def step(self, position_ned) -> np.ndarray:
+        """One JSBSim step (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over it
+        with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
+        dt = self.dt
+        (x0, x1, x2), (v0, v1, v2) = np.asarray(position_ned, float).tolist(), [g() * units.FT for g in self._v_ned_nodes]
+        self.fdm.run()
+        return np.array([x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt])
+
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
         r = [g() for g in self._state_nodes]
         si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
         return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
                            cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
-                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=si[22], load_factor=r[23],
-                           omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30], latitude=r[31],
-                           radius=si[32])
+                           density=np.float64(r[20] * units.SLUG / _FT3), alpha=r[21], airspeed=si[22],
+                           load_factor=r[23], omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30],
+                           latitude=r[31], radius=si[32])
 
 
 #: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
@@ -333,6 +345,9 @@ _STATE_READS = (
 )
 _STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
 _STATE_TO_SI = np.array([f for _, f in _STATE_READS])
+_FT3 = units.FT ** 3  # units.slugft3_to_kgm3: x SLUG / FT^3
+#: the half turn between body and structural axes on a (velocity; angular velocity) pair
+_HALF_TURN_6 = np.tile(units.STRUCT_TO_BODY.diagonal(), 2)
 
 
 @dataclass
@@ -409,6 +424,17 @@ class FlightState:
                           -(u2 + ahead * du2) + (o0 * d1 - o1 * d0)])
         wind, gravity = self._struct_air_gravity()
         return v_ref, np.array([o0, o1, o2]), wind.copy(), gravity.copy()
+
+    def struct_air_gravity(self):
+        """(air velocity [struct], gravity [struct]): those of :meth:`struct_kinematics` alone (copies)."""
+        wind, gravity = self._struct_air_gravity()
+        return wind.copy(), gravity.copy()
+
+    def struct_motion(self):
+        """(v_cg, ω) and its rate (u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) from JSBSim, (6,) each in
+        structural axes."""
+        return (np.concatenate([self.v_cg_body, self.omega_body]) * _HALF_TURN_6,
+                np.concatenate([self.accel_body, self.omega_dot_body]) * _HALF_TURN_6)
 
     def _struct_air_gravity(self):
         """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mir
 from flexflight.flight.fuselage import ModalFuselage
 from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, check_coupling, is_sbeam
 from flexflight.flight.wingbody import WingBodyStep
+from flexflight.rotations import cross
 
 
 
@@ -332,14 +334,14 @@ class FlightSimulation:
                 self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
             st = self.jsb.state()
             ahead = 0.5 * self.dt  # the step's mid-point
-            _, _, wind, gravity = st.struct_kinematics(self.aircraft.reference_point)
+            wind, gravity = st.struct_air_gravity()
             ctrl = dict(self.controls)
             if control_input is not None:
                 for name, dv in control_input(t).items():
                     ctrl[name] = ctrl.get(name, 0.0) + dv
             for name, lim in self.aircraft.control_limits.items():
                 if name in ctrl:
-                    ctrl[name] = float(np.clip(ctrl[name], -lim, lim))
+                    ctrl[name] = float(min(max(ctrl[name], -lim), lim))  # (np.clip's, NaN kept)
             v_tab = self._table_velocity(st, ahead)  # the same instant as the wings' drive
             force, moment = np.zeros(3), np.zeros(3)
             positions, wing_out = [], []
@@ -364,8 +366,7 @@ class FlightSimulation:
                 self._pose_gust(st, ahead)  # the step is evaluated at its mid-point
                 for w in self.wings:
                     w.system.controls = controls
-                s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
-                sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
+                s_n, sdot = st.struct_motion()
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
                     other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]),
@@ -379,7 +380,7 @@ class FlightSimulation:
                     # couple; and their aerodynamic correction, solved with it
                     wrench = self.coupler.wrench  # about the CG JSBSim has over the step (the new shape's)
                     force += wrench[:3] + self.coupler.aero[:3]
-                    moment += (wrench[3:] + np.cross(cg_w - self.aircraft.reference_point, wrench[:3])
+                    moment += (wrench[3:] + cross(cg_w - self.aircraft.reference_point, wrench[:3])
                                + self.coupler.aero[3:])
             for k_w, w in enumerate(self.wings):
                 if k_w == 1 and self.symmetric:
@@ -408,13 +409,11 @@ class FlightSimulation:
                     fus_its = its_j if j == 0 else max(fus_its, its_j)
                     self.jsb.set_correction(force + fus_f, moment + fus_m)
                     self.jsb.apply()  # acting in this JSBSim step, not the next
-                v_ned = self.jsb.v_ned()
-                self.jsb.fdm.run()
-                self.position_ned = self.position_ned + v_ned * self.jsb.dt
+                self.position_ned = self.jsb.step(self.position_ned)
             t += self.dt
             st = self.jsb.state()
             # a blow-up (there is no terrain: a sea-level scenario may dip below 0 m; a kilometre down is not flight)
-            if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < -1000.0:
+            if not all(map(math.isfinite, st.v_cg_body.tolist())) or st.altitude < -1000.0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
             rec = self._record(t, st, ctrl, wing_out, force + fus_f, moment + fus_m)
             if fus is not None:
@@ -464,9 +463,13 @@ class FlightSimulation:
         if wing_out:
             w0 = self.wings[0]
             rec["tip"] = float(wing_out[0]["tip_displacement"][2])
-            rec["root_moment"] = float(np.linalg.norm(wing_out[0]["root_bending"]))
+            root = wing_out[0]["root_bending"]
+            rec["root_moment"] = math.sqrt(root @ root)  # its norm
             lift = wing_out[0]["lift"][:, 2] / w0.system.strip.width
-            rec.update({f"lift_{i}": float(v) for i, v in enumerate(lift)})
+            names = self.__dict__.get("_lift_names")
+            if names is None or len(names) != len(lift):
+                names = self._lift_names = [f"lift_{i}" for i in range(len(lift))]
+            rec.update(zip(names, lift.tolist()))
             rec["iterations"] = max(o["iterations"] for o in wing_out)
         else:
             rec["tip"] = 0.0
