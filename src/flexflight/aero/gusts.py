@@ -360,14 +360,19 @@ class OneMinusCosine:
     def in_frame(self, rot, origin) -> "OneMinusCosine":
         """The same gust seen in a frame whose axes are the columns of ``rot`` (frame -> global) and
         whose origin is at global ``origin``: positions and velocities in that frame's components."""
-        rt = np.asarray(rot, float).T
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(rot, float).tolist()
+
+        def turned(v):  # rot^T v, in scalar arithmetic (once per pose: the same operations as the matrix's)
+            x, y, z = v
+            return np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z])
+
+        (f0, f1, f2), (o0, o1, o2) = self.front.tolist(), np.asarray(origin, float).tolist()
         out = object.__new__(OneMinusCosine)  # a rotation of a checked gust: no checks again (once per pose)
-        for name, value in (("amplitude", self.amplitude), ("gradient", self.gradient),
-                            ("direction", rt @ self.direction), ("front", rt @ (self.front - np.asarray(origin, float))),
-                            ("normal", rt @ self.normal), ("air_velocity", rt @ self.air_velocity),
-                            ("lateral_axis", None if self.lateral_axis is None else rt @ self.lateral_axis),
-                            ("lateral_wavelength", self.lateral_wavelength)):
-            object.__setattr__(out, name, value)
+        out.__dict__.update(amplitude=self.amplitude, gradient=self.gradient, direction=turned(self.direction.tolist()),
+                            front=turned((f0 - o0, f1 - o1, f2 - o2)), normal=turned(self.normal.tolist()),
+                            air_velocity=turned(self.air_velocity.tolist()),
+                            lateral_axis=None if self.lateral_axis is None else turned(self.lateral_axis.tolist()),
+                            lateral_wavelength=self.lateral_wavelength)
         return out
 
     def describe(self) -> dict:

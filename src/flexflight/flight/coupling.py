@@ -391,7 +391,7 @@ class FlightState:
         cached = self.__dict__.get("_gravity_ned")
         if cached is None or cached[0] != key:
             w2r = units.EARTH_RATE ** 2 * self.radius
-            c, s = np.cos(self.latitude), np.sin(self.latitude)
+            c, s = math.cos(self.latitude), math.sin(self.latitude)
             cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
             self.__dict__["_gravity_ned"] = cached
         return cached[1].copy()
@@ -414,16 +414,21 @@ class FlightState:
         (u-dot, ..., r-dot), to drive a structural step at its mid-point instead of its start.
         ``turn_about``: the point the rotation is taken about (default the current CG; JSBSim's
         tables turn the aircraft about its undeformed CG)."""
+        return (*self.struct_velocity(ref, ahead, turn_about), *self.struct_air_gravity())
+
+    def struct_velocity(self, ref, ahead: float = 0.0, turn_about=None):
+        """(velocity of ``ref``, angular velocity), structural axes: the first two of :meth:`struct_kinematics`."""
         # three-vectors in scalar arithmetic (the same operations as on arrays, without their overhead);
         # body -> structural axes is the half turn (x, y, z) -> (-x, y, -z)
-        (w0, w1, w2), (dw0, dw1, dw2) = np.asarray(self.omega_body).tolist(), np.asarray(self.omega_dot_body).tolist()
-        (u0, u1, u2), (du0, du1, du2) = np.asarray(self.v_cg_body).tolist(), np.asarray(self.accel_body).tolist()
+        (w0, w1, w2), (dw0, dw1, dw2) = self.omega_body.tolist(), self.omega_dot_body.tolist()
+        (u0, u1, u2), (du0, du1, du2) = self.v_cg_body.tolist(), self.accel_body.tolist()
         o0, o1, o2 = -(w0 + ahead * dw0), w1 + ahead * dw1, -(w2 + ahead * dw2)
-        d0, d1, d2 = (np.asarray(ref) - (self.cg_struct if turn_about is None else turn_about)).tolist()
+        (r0, r1, r2), (c0, c1, c2) = np.asarray(ref).tolist(), np.asarray(
+            self.cg_struct if turn_about is None else turn_about).tolist()
+        d0, d1, d2 = r0 - c0, r1 - c1, r2 - c2
         v_ref = np.array([-(u0 + ahead * du0) + (o1 * d2 - o2 * d1), (u1 + ahead * du1) + (o2 * d0 - o0 * d2),
                           -(u2 + ahead * du2) + (o0 * d1 - o1 * d0)])
-        wind, gravity = self._struct_air_gravity()
-        return v_ref, np.array([o0, o1, o2]), wind.copy(), gravity.copy()
+        return v_ref, np.array([o0, o1, o2])
 
     def struct_air_gravity(self):
         """(air velocity [struct], gravity [struct]): those of :meth:`struct_kinematics` alone (copies)."""

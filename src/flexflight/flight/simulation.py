@@ -281,7 +281,7 @@ class FlightSimulation:
 
     def _table_velocity(self, st, ahead: float = 0.0):
         """The reference point's velocity as JSBSim's tables see it: turned about the undeformed CG."""
-        return st.struct_kinematics(self.aircraft.reference_point, ahead, turn_about=self.cg0)[0]
+        return st.struct_velocity(self.aircraft.reference_point, ahead, turn_about=self.cg0)[0]
 
     def _kin(self):
         return self.jsb.state().struct_kinematics(self.aircraft.reference_point)
@@ -329,10 +329,12 @@ class FlightSimulation:
         wall0 = time.perf_counter()
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
         coupled = self.coupler is not None and self.coupler.coupled
+        last = None  # the last state read while nothing can have changed JSBSim since (no callbacks)
         for k in range(n):
             if coupled and k:
                 self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
-            st = self.jsb.state()
+                last = None
+            st = self.jsb.state() if last is None else last
             ahead = 0.5 * self.dt  # the step's mid-point
             wind, gravity = st.struct_air_gravity()
             ctrl = dict(self.controls)
@@ -435,6 +437,7 @@ class FlightSimulation:
                             f"bending_moment_limit of {limit:g} N m ({self.aircraft.source})")
             if stop is not None and stop():
                 break
+            last = st if on_output is None and stop is None else None
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
 
     def _tail_correction(self, st, t, h, controls, v_tab=None):

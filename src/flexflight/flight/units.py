@@ -15,6 +15,8 @@ JSBSim's units are ft, lbf, slug and lbf ft; ours are SI.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 FT = 0.3048  # m
@@ -79,10 +81,10 @@ body_to_struct = struct_to_body  # the same half turn
 
 
 def body_to_earth(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix taking body-axis components to NED earth components (3-2-1 Euler angles)."""
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
+    """Rotation matrix taking body-axis components to NED earth components (3-2-1 Euler angles [rad])."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
     return np.array([
         [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
         [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
@@ -91,5 +93,6 @@ def body_to_earth(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def struct_to_earth(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Rotation matrix taking structural-axis components to NED earth components."""
-    return body_to_earth(phi, theta, psi) @ STRUCT_TO_BODY
+    """Rotation matrix taking structural-axis components to NED earth components: body_to_earth @ STRUCT_TO_BODY,
+    its first and last columns negated."""
+    return body_to_earth(phi, theta, psi) * _HALF_TURN_Y
