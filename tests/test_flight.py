@@ -492,3 +492,22 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     v = jsb.v_ned()
     assert np.array_equal(jsb.step(x), x + v * jsb.dt)
     assert jsb.state().t == pytest.approx(st.t + jsb.dt)
+
+
+def test_run_without_callbacks_flies_as_with_them(aircraft):
+    """A run without callbacks reuses the end-of-step state at the next step (nothing can change JSBSim in
+    between): the rigid aircraft through a 1-cos gust flies exactly as with an on_output callback."""
+    from flexflight.aero.gusts import OneMinusCosine
+
+    gust = OneMinusCosine(amplitude=1.5, gradient=10.0, direction=(0.0, 0.0, -1.0), front=(20.0, 0.0, 0.0),
+                          normal=(-1.0, 0.0, 0.0))
+    out = []
+    for callback in (None, lambda rec: None):
+        sim = FlightSimulation(aircraft, altitude=20000.0, gust=gust, flexible=False)
+        sim.trim(25.0, x0=[0.127, -0.017, 0.089])
+        res = sim.run(1.5, on_output=callback)
+        out.append((res, sim.position_ned.copy(), sim.jsb.state().v_cg_body.copy()))
+    (r0, p0, v0), (r1, p1, v1) = out
+    assert r0["tip"] == r1["tip"] and r0["load_factor_max"] == r1["load_factor_max"] != 1.0
+    assert r0["load_factor_min"] == r1["load_factor_min"]
+    assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
