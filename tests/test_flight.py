@@ -511,3 +511,39 @@ def test_run_without_callbacks_flies_as_with_them(aircraft):
     assert r0["tip"] == r1["tip"] and r0["load_factor_max"] == r1["load_factor_max"] != 1.0
     assert r0["load_factor_min"] == r1["load_factor_min"]
     assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
+
+
+def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
+    """FlexibleWing.outputs' sums in one compiled pass (the strips' resultant, the moment on the root, the
+    elements' bending) equal their NumPy evaluation from the same residual pass (strip.resultant,
+    AeroelasticSystem.root_balance, the force states' norms) at a seeded random state and drive."""
+    from flexflight.aero.strip import resultant
+    from flexflight.beams.tree import NS
+    from flexflight.flight.coupling import FlexibleWing
+
+    name, model = aircraft.wing_models()[0]
+    wing = FlexibleWing(name, model, aircraft, density=0.0889)
+    beam, sysm = wing.beam, wing.system
+    rng = np.random.default_rng(13)
+    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
+                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
+    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
+    sysm.controls = surface_controls({"elevator": 0.02})
+    out = wing.outputs(0.4, v_ref, omega, wind, correction=True)
+    frames, pos, loads = sysm.last_kinematics
+    nodes = sysm.strip.nodes
+    f, force, moment = resultant(frames[nodes], pos[nodes], loads, wing.ref)
+    x = wing.y[: sysm.n_s]
+    m_root = frames[beam.root] @ sysm.root_balance(x, 0.4, loads)[3:]
+    span = frames[beam.root][:, 0]
+    root_m = m_root - (m_root @ span) * span
+    bending = np.concatenate([[np.linalg.norm(root_m)],
+                              np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
+    assert np.abs(force).max() > 1.0 and np.abs(root_m).max() > 1.0
+    tol = lambda a: 1e-13 * max(1.0, np.abs(a).max())  # noqa: E731
+    assert np.abs(out["lift"] - f).max() <= tol(f)
+    assert np.abs(out["air"][0] - force).max() <= tol(force) and np.abs(out["air"][1] - moment).max() <= tol(moment)
+    assert np.abs(out["root_bending"] - root_m).max() <= tol(root_m)
+    assert out["max_bending_moment"] == pytest.approx(bending.max(), rel=1e-14)
+    assert out["max_bending_element"] == int(bending.argmax()) - 1

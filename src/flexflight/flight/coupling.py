@@ -40,10 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexflight.aero.strip import StripAero, resultant
+from numba import njit
+
+from flexflight.aero.strip import StripAero, _resultant_kernel
 from flexflight.aero.system import AeroelasticSystem, _wing_frames
 from flexflight.analysis.aeroelastic import equilibrium
-from flexflight.beams.tree import NS
+from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
@@ -487,6 +489,9 @@ class FlexibleWing:
             self.free_added[slot[k]] = st.added_mass[k]
         self._root_frame = np.ascontiguousarray(self.beam.node_frame0[self.beam.root], dtype=float).reshape(1, 3, 3)
         self._root_pos = np.asarray(self.root, float).reshape(1, 3).copy()
+        self._ref = np.ascontiguousarray(self.ref, dtype=float)
+        root_strip = np.nonzero(st.nodes == self.beam.root)[0]
+        self._root_strip = int(root_strip[0]) if len(root_strip) else -1  # the root node's strip, if it has one
         self.y = None
         self.controls = {}
 
@@ -576,15 +581,19 @@ class FlexibleWing:
         sysm.wind = wind
         sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
         frames, pos, loads = sysm.last_kinematics
-        nodes = sysm.strip.nodes
-        f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
-        # the moment the wing puts on its root (its root node's balance, rotated to structural axes)
-        x = self.y[: sysm.n_s]
-        m_root = frames[beam.root] @ sysm.root_balance(x, t, loads)[3:]
-        fm = x[beam.n_v:].reshape(beam.n_elements, NS)
-        elements = np.sqrt(fm[:, 4] * fm[:, 4] + fm[:, 5] * fm[:, 5])  # |(M2, M3)| per element
-        return self._output_record(frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables,
-                                   omega, wind)
+        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
+        # loads, rotated to structural axes) and the elements' bending moments, in one compiled pass
+        st = sysm.strip
+        f, sums = np.empty((st.na, 3)), np.empty(9 + beam.n_elements)
+        _, c0, v0, w0 = beam.root_motion(t)
+        _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], np.ascontiguousarray(c0, float),
+                          np.ascontiguousarray(v0, float), np.ascontiguousarray(w0, float), beam.root, beam.node_slot,
+                          beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b,
+                          beam.node_mass, beam.follower_load, beam.dead_load,
+                          np.ascontiguousarray(beam.gravity, dtype=float), beam._has_follower, beam._has_dead_load,
+                          bool(beam.has_dead), self._root_strip, f, sums)
+        return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
+                                   v_ref_tables, omega, wind)
 
     def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -603,3 +612,33 @@ class FlexibleWing:
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
                 "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
                 "max_bending_moment": float(bending[k]), "max_bending_element": k - 1}  # -1: the root
+
+
+@njit(cache=True)
+def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a,
+                      rot_b, mass, follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+    """:meth:`FlexibleWing.outputs`' sums from the node frames, positions and strip loads of the residual's pass:
+    ``f`` (na, 3) the strips' global forces and ``sums[0:6]`` their total force and moment about ``ref``
+    (:func:`~flexflight.aero.strip._resultant_kernel`); ``sums[6:9]`` the moment the wing puts on its root,
+    structural axes: the root node's balance (:func:`~flexflight.beams.ibeam._root_balance_kernel`) plus its
+    strip's loads (``root_strip``, -1: none), turned by the root's frame; ``sums[9:]`` every element's
+    bending moment |(M2, M3)|."""
+    na = loads.shape[0]
+    sf = np.empty((na, 3, 3))
+    sp = np.empty((na, 3))
+    for i in range(na):
+        sf[i] = frames[strip_nodes[i]]
+        sp[i] = pos[strip_nodes[i]]
+    _resultant_kernel(sf, sp, loads, ref, f, sums[0:6])
+    bal = np.empty(6)
+    _root_balance_kernel(x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead,
+                         gravity, 1.0, True, with_follower, with_dead, need_frames, bal)
+    if root_strip >= 0:
+        for k in range(6):
+            bal[k] = bal[k] + loads[root_strip, k]
+    for r in range(3):
+        sums[6 + r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
+    nv = x.shape[0] - 6 * conn.shape[0]
+    for e in range(conn.shape[0]):
+        m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
+        sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)
