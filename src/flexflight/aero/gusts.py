@@ -352,7 +352,7 @@ class OneMinusCosine:
         p, single = _points(points)
         out = np.empty(p.shape)
         lateral = self.lateral_axis is not None
-        _one_minus_cosine(np.ascontiguousarray(p), self.front + self.air_velocity * float(t), self.normal,
+        _one_minus_cosine(np.ascontiguousarray(p), self.front, self.air_velocity, float(t), self.normal,
                           self.gradient, self.amplitude, self.direction,
                           self.lateral_axis if lateral else _NO_AXIS, self.lateral_wavelength if lateral else 0.0, out)
         return out[0] if single else out
@@ -797,10 +797,14 @@ _NO_AXIS = np.zeros(3)
 
 
 @njit(cache=True)
-def _one_minus_cosine(points, origin, normal, gradient, amplitude, direction, lateral_axis, wavelength, out):
-    """:meth:`OneMinusCosine.velocity` at each point: penetration s = -n . (x - x_front - V t) (``origin`` is
-    x_front + V t), u = U/2 (1 - cos(pi s / H)) for 0 <= s <= 2H and 0 elsewhere, times
-    cos(2 pi (x - x_front - V t) . a / lambda) if ``wavelength`` > 0; out = u * direction."""
+def _one_minus_cosine(points, front, air_velocity, t, normal, gradient, amplitude, direction, lateral_axis, wavelength,
+                      out):
+    """:meth:`OneMinusCosine.velocity` at each point: penetration s = -n . (x - x_front - V t), u = U/2 (1 -
+    cos(pi s / H)) for 0 <= s <= 2H and 0 elsewhere, times cos(2 pi (x - x_front - V t) . a / lambda) if
+    ``wavelength`` > 0; out = u * direction."""
+    origin = np.empty(3)  # x_front + V t
+    for k in range(3):
+        origin[k] = front[k] + air_velocity[k] * t
     for i in range(points.shape[0]):
         r0, r1, r2 = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
         s = -(r0 * normal[0] + r1 * normal[1] + r2 * normal[2])

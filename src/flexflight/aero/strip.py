@@ -345,8 +345,7 @@ class StripAero:
             raise ValueError("the rigid-motion totals are for quasi-steady strips (no aerodynamic states)")
         delta = self._delta(controls)
         ins = [np.asarray(u) for u in (frames, r, v_ref, dv, omega, wind) + (() if g_glob is None else (g_glob,))]
-        complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
-        dtype = np.dtype(complex if complex_ else float)
+        dtype = np.dtype(complex if np.result_type(*ins, *(() if delta is None else (delta,))).kind == "c" else float)
         c = [np.ascontiguousarray(u, dtype=dtype) for u in ins]
         na = self.na
         g = np.zeros((1, na, 3), dtype) if g_glob is None else c[6].reshape(-1, na, 3)

@@ -401,7 +401,8 @@ class FlightSimulation:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
             if not every_step:
-                self.jsb.set_correction(force + fus_f, moment + fus_m)
+                corr = (force + fus_f, moment + fus_m)  # JSBSim's correction over the step
+                self.jsb.set_correction(*corr)
                 self.jsb.apply()
             for j in range(self.substeps):
                 if every_step:
@@ -409,7 +410,8 @@ class FlightSimulation:
                     fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
                                                                 self.jsb.dt, controls)
                     fus_its = its_j if j == 0 else max(fus_its, its_j)
-                    self.jsb.set_correction(force + fus_f, moment + fus_m)
+                    corr = (force + fus_f, moment + fus_m)
+                    self.jsb.set_correction(*corr)
                     self.jsb.apply()  # acting in this JSBSim step, not the next
                 self.position_ned = self.jsb.step(self.position_ned)
             t += self.dt
@@ -417,7 +419,7 @@ class FlightSimulation:
             # a blow-up (there is no terrain: a sea-level scenario may dip below 0 m; a kilometre down is not flight)
             if not all(map(math.isfinite, st.v_cg_body.tolist())) or st.altitude < -1000.0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
-            rec = self._record(t, st, ctrl, wing_out, force + fus_f, moment + fus_m)
+            rec = self._record(t, st, ctrl, wing_out, *corr)
             if fus is not None:
                 rec["fuselage_iterations"] = fus_its
             for key in ("tip", "root_moment"):
