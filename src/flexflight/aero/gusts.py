@@ -361,17 +361,21 @@ class OneMinusCosine:
         """The same gust seen in a frame whose axes are the columns of ``rot`` (frame -> global) and
         whose origin is at global ``origin``: positions and velocities in that frame's components."""
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(rot, float).tolist()
-
-        def turned(v):  # rot^T v, in scalar arithmetic (once per pose: the same operations as the matrix's)
-            x, y, z = v
-            return np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z])
-
-        (f0, f1, f2), (o0, o1, o2) = self.front.tolist(), np.asarray(origin, float).tolist()
+        o0, o1, o2 = np.asarray(origin, float).tolist()
+        vectors = self.__dict__.get("_vectors")  # direction, front, normal, air velocity, lateral axis as floats
+        if vectors is None:
+            vectors = self.__dict__["_vectors"] = [
+                v.tolist() for v in (self.direction, self.front, self.normal, self.air_velocity)
+                + (() if self.lateral_axis is None else (self.lateral_axis,))]
+        turned = []  # rot^T v, in scalar arithmetic (the matrix product's operations), the front's from the origin
+        for k, (x, y, z) in enumerate(vectors):
+            if k == 1:
+                x, y, z = x - o0, y - o1, z - o2
+            turned += (r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z)
+        t = np.array(turned)
         out = object.__new__(OneMinusCosine)  # a rotation of a checked gust: no checks again (once per pose)
-        out.__dict__.update(amplitude=self.amplitude, gradient=self.gradient, direction=turned(self.direction.tolist()),
-                            front=turned((f0 - o0, f1 - o1, f2 - o2)), normal=turned(self.normal.tolist()),
-                            air_velocity=turned(self.air_velocity.tolist()),
-                            lateral_axis=None if self.lateral_axis is None else turned(self.lateral_axis.tolist()),
+        out.__dict__.update(amplitude=self.amplitude, gradient=self.gradient, direction=t[0:3], front=t[3:6],
+                            normal=t[6:9], air_velocity=t[9:12], lateral_axis=None if len(t) < 15 else t[12:15],
                             lateral_wavelength=self.lateral_wavelength)
         return out
 

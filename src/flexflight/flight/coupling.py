@@ -449,8 +449,13 @@ class FlightState:
                self.latitude, self.gravity)
         cached = self.__dict__.get("_air_gravity")
         if cached is None or cached[0] != key:
-            rot = self.rot_se
-            cached = (key, (rot.T @ self.wind_ned, rot.T @ self.gravity_ned))
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rot_se.tolist()
+            turned = []  # R^T v, in scalar arithmetic (the matrix product's operations)
+            for v in (self.wind_ned, self.gravity_ned):
+                x, y, z = np.asarray(v, float).tolist()
+                turned.append(np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z,
+                                        r02 * x + r12 * y + r22 * z]))
+            cached = (key, tuple(turned))
             self.__dict__["_air_gravity"] = cached
         return cached[1]
 
