@@ -100,6 +100,7 @@ class FlightSimulation:
         self.substeps = int(substeps)
         self.dt = self.substeps * jsbsim_dt
         self.gust = None if gust is None else EarthGust(gust)
+        self._gust_posed = (None, None, None)  # see _pose_gust
         wing_class, step_class = (SBeamFlexibleWing, SBeamMeanAxesStep) if sbeam else (FlexibleWing, WingBodyStep)
         self.wings = [wing_class(n, m, aircraft, density=self.density, gust=self.gust,
                                  stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
@@ -271,13 +272,13 @@ class FlightSimulation:
         """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st`` (once:
         posed again at the same state, instant and start position, it stays as it is)."""
         if self.gust is not None:
-            key = (st, ahead, self.position_ned.tobytes())
-            last = self.__dict__.get("_gust_key")
-            if last is not None and last[0] is st and last[1:] == key[1:]:
+            # the last pose's (state, ahead, position); a state and the position array never change in place
+            last = self._gust_posed
+            if last[0] is st and last[1] == ahead and last[2] is self.position_ned:
                 return
             rot = st.rot_se
             self.gust.set_pose(rot, self.position_ned + ahead * st.v_ned - rot @ st.cg_struct)
-            self._gust_key = key
+            self._gust_posed = (st, ahead, self.position_ned)
 
     def _table_velocity(self, st, ahead: float = 0.0):
         """The reference point's velocity as JSBSim's tables see it: turned about the undeformed CG."""
