@@ -541,7 +541,9 @@ def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
     bending = np.concatenate([[np.linalg.norm(root_m)],
                               np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
     assert np.abs(force).max() > 1.0 and np.abs(root_m).max() > 1.0
-    tol = lambda a: 1e-13 * max(1.0, np.abs(a).max())  # noqa: E731
+    def tol(a):
+        return 1e-13 * max(1.0, np.abs(a).max())
+
     assert np.abs(out["lift"] - f).max() <= tol(f)
     assert np.abs(out["air"][0] - force).max() <= tol(force) and np.abs(out["air"][1] - moment).max() <= tol(moment)
     assert np.abs(out["root_bending"] - root_m).max() <= tol(root_m)
