@@ -405,3 +405,147 @@ def test_concatenated_strips_equal_their_parts():
     fm, mm = merged.loads(*args)
     fp, mp = parts.loads(*args)
     assert np.allclose(fm, fp, rtol=1e-12, atol=1e-10) and np.allclose(mm, mp, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("include_wings", [False, True])
+def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wings):
+    """RigidAero.load_jacobian (six complex steps in one compiled pass, what the wing-body step linearises
+    JSBSim's loads with) equals six complex-step calls of ``loads`` to round-off, and central differences
+    to their truncation error, at a seeded random motion with the flaps deflected."""
+    from flexflight.flight.wingbody import _load_derivatives
+
+    ra = RigidAero(aircraft, 0.0889, include_wings=include_wings)
+    rng = np.random.default_rng(7)
+    ctrl = surface_controls({"elevator": 0.05, "aileron": -0.03, "rudder": 0.02})
+    s = np.array([-25.0, 0.5, -2.0, 0.0, 0.0, 0.0]) + rng.normal(size=6) * [1.0, 1.0, 1.0, 0.05, 0.05, 0.05]
+    wind = rng.normal(size=3)
+    k = _load_derivatives(ra, ctrl, s, wind)
+    cs, fd = np.empty((6, 6)), np.empty((6, 6))
+    for j in range(6):
+        sj = s.astype(complex)
+        sj[j] += 1e-30j
+        f, m = ra.loads(sj[:3], sj[3:], wind, ctrl)
+        cs[:, j] = np.concatenate([f.imag, m.imag]) / 1e-30
+        e = np.zeros(6)
+        e[j] = 1e-5
+        fp, mp = ra.loads(*np.split(s + e, 2), wind, ctrl)
+        fm, mm = ra.loads(*np.split(s - e, 2), wind, ctrl)
+        fd[:, j] = np.concatenate([fp - fm, mp - mm]) / 2e-5
+    scale = np.abs(cs).max()
+    assert scale > 1.0
+    assert np.abs(k - cs).max() <= 1e-12 * scale
+    assert np.abs(k - fd).max() <= 1e-6 * scale
+
+
+def test_tail_correction_equals_its_two_evaluations(aircraft):
+    """RigidAero.tail_correction of the undeformed tail (both columns in one compiled pass,
+    StripAero.rigid_motion_difference) equals the NumPy evaluation of its two terms: the strips' loads in
+    the motion with the gust (StripAero.evaluate_global) less those at the tables' velocity without it,
+    at a seeded random motion with the flaps deflected and every strip inside a 1-cos gust."""
+    from flexflight.aero.gusts import OneMinusCosine
+
+    ra = RigidAero(aircraft, 0.0889, include_wings=False)
+    gust = OneMinusCosine(amplitude=3.0, gradient=30.0, direction=np.array([0.2, 0.3, 1.0]) / np.linalg.norm([0.2, 0.3, 1.0]),
+                          front=(40.0, 0.0, 0.0),
+                          normal=(1.0, 0.0, 0.0))
+    rng = np.random.default_rng(11)
+    ctrl = surface_controls({"elevator": 0.04, "rudder": -0.02})
+    v = np.array([25.0, 0.0, -2.0]) + rng.normal(size=3)
+    v_tab, w, wind = v + 0.3 * rng.normal(size=3), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    assert np.abs(gust.velocity(0.3, ra._geometry(0)[0])).min(axis=0)[2] > 0.1  # every strip in the gust
+    f, m = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+    f1, m1 = ra.loads(v, w, wind, ctrl, gust=gust, t=0.3)
+    f0, m0 = ra.loads(v_tab, w, wind, ctrl)
+    scale = np.abs(np.concatenate([f1, m1])).max()
+    assert np.abs(np.concatenate([f1 - f0, m1 - m0])).max() > 1e-2 * scale  # a correction to check
+    assert np.abs(np.concatenate([f - (f1 - f0), m - (m1 - m0)])).max() <= 1e-12 * scale
+    # the kernel is complex-safe (the rigid-motion kernels take complex steps too)
+    st, frames, _ = ra.parts[0]
+    args = (frames, ra._geometry(0)[1], v, v_tab - v, w, wind, gust.velocity(0.3, ra._geometry(0)[0]), ctrl)
+    real = st.rigid_motion_difference(*args)
+    assert np.abs(real - np.concatenate([f, m])).max() <= 1e-12 * scale
+    cplx = st.rigid_motion_difference(*args[:2], v + 1e-30j * np.array([1.0, 0.0, 0.0]), *args[3:])
+    assert np.abs(cplx.real - real).max() <= 1e-12 * scale and np.abs(cplx.imag).max() > 0.0
+
+
+def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
+    """The per-step exchange in scalar arithmetic (JSBSimModel.set_correction, JSBSimModel.step, the
+    FlightState's struct_motion and struct_air_gravity) gives what the unit conversions give."""
+    jsb = JSBSimModel(aircraft)
+    jsb.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
+    rng = np.random.default_rng(5)
+    force, moment = rng.normal(size=3) * 100.0, rng.normal(size=3) * 50.0
+    jsb.set_correction(force, moment)
+    got = [jsb.get(f"external_reactions/{n}/magnitude") for n in ("flex_fx", "flex_fy", "flex_fz")] \
+        + [jsb.get(f"external_reactions/{n}/magnitude-lbsft") for n in ("flex_mx", "flex_my", "flex_mz")]
+    want = np.concatenate([units.n_to_lbf(units.struct_to_body(force)), units.nm_to_lbfft(units.struct_to_body(moment))])
+    assert np.array_equal(got, want)
+    st = jsb.state()
+    s, sdot = st.struct_motion()
+    assert np.array_equal(s, np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)]))
+    assert np.array_equal(sdot, np.concatenate([units.body_to_struct(st.accel_body),
+                                                units.body_to_struct(st.omega_dot_body)]))
+    wind, gravity = st.struct_air_gravity()
+    _, _, wind_k, gravity_k = st.struct_kinematics(aircraft.reference_point)
+    assert np.array_equal(wind, wind_k) and np.array_equal(gravity, gravity_k)
+    x = rng.normal(size=3)
+    v = jsb.v_ned()
+    assert np.array_equal(jsb.step(x), x + v * jsb.dt)
+    assert jsb.state().t == pytest.approx(st.t + jsb.dt)
+
+
+def test_run_without_callbacks_flies_as_with_them(aircraft):
+    """A run without callbacks reuses the end-of-step state at the next step (nothing can change JSBSim in
+    between): the rigid aircraft through a 1-cos gust flies exactly as with an on_output callback."""
+    from flexflight.aero.gusts import OneMinusCosine
+
+    gust = OneMinusCosine(amplitude=1.5, gradient=10.0, direction=(0.0, 0.0, -1.0), front=(20.0, 0.0, 0.0),
+                          normal=(-1.0, 0.0, 0.0))
+    out = []
+    for callback in (None, lambda rec: None):
+        sim = FlightSimulation(aircraft, altitude=20000.0, gust=gust, flexible=False)
+        sim.trim(25.0, x0=[0.127, -0.017, 0.089])
+        res = sim.run(1.5, on_output=callback)
+        out.append((res, sim.position_ned.copy(), sim.jsb.state().v_cg_body.copy()))
+    (r0, p0, v0), (r1, p1, v1) = out
+    assert r0["tip"] == r1["tip"] and r0["load_factor_max"] == r1["load_factor_max"] != 1.0
+    assert r0["load_factor_min"] == r1["load_factor_min"]
+    assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
+
+
+def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
+    """FlexibleWing.outputs' sums in one compiled pass (the strips' resultant, the moment on the root, the
+    elements' bending) equal their NumPy evaluation from the same residual pass (strip.resultant,
+    AeroelasticSystem.root_balance, the force states' norms) at a seeded random state and drive."""
+    from flexflight.aero.strip import resultant
+    from flexflight.beams.tree import NS
+    from flexflight.flight.coupling import FlexibleWing
+
+    name, model = aircraft.wing_models()[0]
+    wing = FlexibleWing(name, model, aircraft, density=0.0889)
+    beam, sysm = wing.beam, wing.system
+    rng = np.random.default_rng(13)
+    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
+                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
+    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
+    sysm.controls = surface_controls({"elevator": 0.02})
+    out = wing.outputs(0.4, v_ref, omega, wind, correction=True)
+    frames, pos, loads = sysm.last_kinematics
+    nodes = sysm.strip.nodes
+    f, force, moment = resultant(frames[nodes], pos[nodes], loads, wing.ref)
+    x = wing.y[: sysm.n_s]
+    m_root = frames[beam.root] @ sysm.root_balance(x, 0.4, loads)[3:]
+    span = frames[beam.root][:, 0]
+    root_m = m_root - (m_root @ span) * span
+    bending = np.concatenate([[np.linalg.norm(root_m)],
+                              np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)])
+    assert np.abs(force).max() > 1.0 and np.abs(root_m).max() > 1.0
+    def tol(a):
+        return 1e-13 * max(1.0, np.abs(a).max())
+
+    assert np.abs(out["lift"] - f).max() <= tol(f)
+    assert np.abs(out["air"][0] - force).max() <= tol(force) and np.abs(out["air"][1] - moment).max() <= tol(moment)
+    assert np.abs(out["root_bending"] - root_m).max() <= tol(root_m)
+    assert out["max_bending_moment"] == pytest.approx(bending.max(), rel=1e-14)
+    assert out["max_bending_element"] == int(bending.argmax()) - 1

@@ -352,7 +352,7 @@ class OneMinusCosine:
         p, single = _points(points)
         out = np.empty(p.shape)
         lateral = self.lateral_axis is not None
-        _one_minus_cosine(np.ascontiguousarray(p), self.front + self.air_velocity * float(t), self.normal,
+        _one_minus_cosine(np.ascontiguousarray(p), self.front, self.air_velocity, float(t), self.normal,
                           self.gradient, self.amplitude, self.direction,
                           self.lateral_axis if lateral else _NO_AXIS, self.lateral_wavelength if lateral else 0.0, out)
         return out[0] if single else out
@@ -360,14 +360,23 @@ class OneMinusCosine:
     def in_frame(self, rot, origin) -> "OneMinusCosine":
         """The same gust seen in a frame whose axes are the columns of ``rot`` (frame -> global) and
         whose origin is at global ``origin``: positions and velocities in that frame's components."""
-        rt = np.asarray(rot, float).T
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(rot, float).tolist()
+        o0, o1, o2 = np.asarray(origin, float).tolist()
+        vectors = self.__dict__.get("_vectors")  # direction, front, normal, air velocity, lateral axis as floats
+        if vectors is None:
+            vectors = self.__dict__["_vectors"] = [
+                v.tolist() for v in (self.direction, self.front, self.normal, self.air_velocity)
+                + (() if self.lateral_axis is None else (self.lateral_axis,))]
+        turned = []  # rot^T v, in scalar arithmetic (the matrix product's operations), the front's from the origin
+        for k, (x, y, z) in enumerate(vectors):
+            if k == 1:
+                x, y, z = x - o0, y - o1, z - o2
+            turned += (r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z)
+        t = np.array(turned)
         out = object.__new__(OneMinusCosine)  # a rotation of a checked gust: no checks again (once per pose)
-        for name, value in (("amplitude", self.amplitude), ("gradient", self.gradient),
-                            ("direction", rt @ self.direction), ("front", rt @ (self.front - np.asarray(origin, float))),
-                            ("normal", rt @ self.normal), ("air_velocity", rt @ self.air_velocity),
-                            ("lateral_axis", None if self.lateral_axis is None else rt @ self.lateral_axis),
-                            ("lateral_wavelength", self.lateral_wavelength)):
-            object.__setattr__(out, name, value)
+        out.__dict__.update(amplitude=self.amplitude, gradient=self.gradient, direction=t[0:3], front=t[3:6],
+                            normal=t[6:9], air_velocity=t[9:12], lateral_axis=None if len(t) < 15 else t[12:15],
+                            lateral_wavelength=self.lateral_wavelength)
         return out
 
     def describe(self) -> dict:
@@ -792,10 +801,14 @@ _NO_AXIS = np.zeros(3)
 
 
 @njit(cache=True)
-def _one_minus_cosine(points, origin, normal, gradient, amplitude, direction, lateral_axis, wavelength, out):
-    """:meth:`OneMinusCosine.velocity` at each point: penetration s = -n . (x - x_front - V t) (``origin`` is
-    x_front + V t), u = U/2 (1 - cos(pi s / H)) for 0 <= s <= 2H and 0 elsewhere, times
-    cos(2 pi (x - x_front - V t) . a / lambda) if ``wavelength`` > 0; out = u * direction."""
+def _one_minus_cosine(points, front, air_velocity, t, normal, gradient, amplitude, direction, lateral_axis, wavelength,
+                      out):
+    """:meth:`OneMinusCosine.velocity` at each point: penetration s = -n . (x - x_front - V t), u = U/2 (1 -
+    cos(pi s / H)) for 0 <= s <= 2H and 0 elsewhere, times cos(2 pi (x - x_front - V t) . a / lambda) if
+    ``wavelength`` > 0; out = u * direction."""
+    origin = np.empty(3)  # x_front + V t
+    for k in range(3):
+        origin[k] = front[k] + air_velocity[k] * t
     for i in range(points.shape[0]):
         r0, r1, r2 = points[i, 0] - origin[0], points[i, 1] - origin[1], points[i, 2] - origin[2]
         s = -(r0 * normal[0] + r1 * normal[1] + r2 * normal[2])

@@ -33,16 +33,19 @@ undeformed wing's, which JSBSim's tables apply, one structural step late.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
-from flexflight.aero.strip import StripAero, resultant
+from numba import njit
+
+from flexflight.aero.strip import StripAero, _resultant_kernel
 from flexflight.aero.system import AeroelasticSystem, _wing_frames
 from flexflight.analysis.aeroelastic import equilibrium
-from flexflight.beams.tree import NS
+from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
@@ -287,9 +290,13 @@ class JSBSimModel:
             setter(v)
 
     def set_correction(self, force_struct, moment_struct):
-        fb = units.n_to_lbf(units.struct_to_body(force_struct))
-        mb = units.nm_to_lbfft(units.struct_to_body(moment_struct))
-        for setter, v in zip(self._correction_nodes, fb.tolist() + mb.tolist()):
+        """The plugin's external force [N] and moment [N m] at the reference point, structural axes (in
+        JSBSim's body axes, lbf and lbf ft: the half turn (x, y, z) -> (-x, y, -z), in scalar arithmetic)."""
+        f0, f1, f2 = np.asarray(force_struct, float).tolist()
+        m0, m1, m2 = np.asarray(moment_struct, float).tolist()
+        lbf, lbfft = units.LBF, units.LBF * units.FT
+        for setter, v in zip(self._correction_nodes, (-f0 / lbf, f1 / lbf, -f2 / lbf,
+                                                      -m0 / lbfft, m1 / lbfft, -m2 / lbfft)):
             setter(v)
 
     def apply(self):
@@ -306,15 +313,23 @@ class JSBSimModel:
         """The CG's velocity over the ground, NED axes [m/s]."""
         return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
+    def step(self, position_ned) -> np.ndarray:
+        """One JSBSim step (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over it
+        with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
+        dt = self.dt
+        (x0, x1, x2), (v0, v1, v2) = np.asarray(position_ned, float).tolist(), [g() * units.FT for g in self._v_ned_nodes]
+        self.fdm.run()
+        return np.array([x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt])
+
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
         r = [g() for g in self._state_nodes]
         si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
         return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
                            cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
-                           density=units.slugft3_to_kgm3(r[20]), alpha=r[21], airspeed=si[22], load_factor=r[23],
-                           omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30], latitude=r[31],
-                           radius=si[32])
+                           density=np.float64(r[20] * units.SLUG / _FT3), alpha=r[21], airspeed=si[22],
+                           load_factor=r[23], omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30],
+                           latitude=r[31], radius=si[32])
 
 
 #: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
@@ -337,6 +352,9 @@ _STATE_READS = (
 )
 _STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
 _STATE_TO_SI = np.array([f for _, f in _STATE_READS])
+_FT3 = units.FT ** 3  # units.slugft3_to_kgm3: x SLUG / FT^3
+#: the half turn between body and structural axes on a (velocity; angular velocity) pair
+_HALF_TURN_6 = np.tile(units.STRUCT_TO_BODY.diagonal(), 2)
 
 
 @dataclass
@@ -380,7 +398,7 @@ class FlightState:
         cached = self.__dict__.get("_gravity_ned")
         if cached is None or cached[0] != key:
             w2r = units.EARTH_RATE ** 2 * self.radius
-            c, s = np.cos(self.latitude), np.sin(self.latitude)
+            c, s = math.cos(self.latitude), math.sin(self.latitude)
             cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
             self.__dict__["_gravity_ned"] = cached
         return cached[1].copy()
@@ -403,16 +421,32 @@ class FlightState:
         (u-dot, ..., r-dot), to drive a structural step at its mid-point instead of its start.
         ``turn_about``: the point the rotation is taken about (default the current CG; JSBSim's
         tables turn the aircraft about its undeformed CG)."""
+        return (*self.struct_velocity(ref, ahead, turn_about), *self.struct_air_gravity())
+
+    def struct_velocity(self, ref, ahead: float = 0.0, turn_about=None):
+        """(velocity of ``ref``, angular velocity), structural axes: the first two of :meth:`struct_kinematics`."""
         # three-vectors in scalar arithmetic (the same operations as on arrays, without their overhead);
         # body -> structural axes is the half turn (x, y, z) -> (-x, y, -z)
-        (w0, w1, w2), (dw0, dw1, dw2) = np.asarray(self.omega_body).tolist(), np.asarray(self.omega_dot_body).tolist()
-        (u0, u1, u2), (du0, du1, du2) = np.asarray(self.v_cg_body).tolist(), np.asarray(self.accel_body).tolist()
+        (w0, w1, w2), (dw0, dw1, dw2) = self.omega_body.tolist(), self.omega_dot_body.tolist()
+        (u0, u1, u2), (du0, du1, du2) = self.v_cg_body.tolist(), self.accel_body.tolist()
         o0, o1, o2 = -(w0 + ahead * dw0), w1 + ahead * dw1, -(w2 + ahead * dw2)
-        d0, d1, d2 = (np.asarray(ref) - (self.cg_struct if turn_about is None else turn_about)).tolist()
+        (r0, r1, r2), (c0, c1, c2) = np.asarray(ref).tolist(), np.asarray(
+            self.cg_struct if turn_about is None else turn_about).tolist()
+        d0, d1, d2 = r0 - c0, r1 - c1, r2 - c2
         v_ref = np.array([-(u0 + ahead * du0) + (o1 * d2 - o2 * d1), (u1 + ahead * du1) + (o2 * d0 - o0 * d2),
                           -(u2 + ahead * du2) + (o0 * d1 - o1 * d0)])
+        return v_ref, np.array([o0, o1, o2])
+
+    def struct_air_gravity(self):
+        """(air velocity [struct], gravity [struct]): those of :meth:`struct_kinematics` alone (copies)."""
         wind, gravity = self._struct_air_gravity()
-        return v_ref, np.array([o0, o1, o2]), wind.copy(), gravity.copy()
+        return wind.copy(), gravity.copy()
+
+    def struct_motion(self):
+        """(v_cg, ω) and its rate (u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) from JSBSim, (6,) each in
+        structural axes."""
+        return (np.concatenate([self.v_cg_body, self.omega_body]) * _HALF_TURN_6,
+                np.concatenate([self.accel_body, self.omega_dot_body]) * _HALF_TURN_6)
 
     def _struct_air_gravity(self):
         """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
@@ -420,25 +454,34 @@ class FlightState:
                self.latitude, self.gravity)
         cached = self.__dict__.get("_air_gravity")
         if cached is None or cached[0] != key:
-            rot = self.rot_se
-            cached = (key, (rot.T @ self.wind_ned, rot.T @ self.gravity_ned))
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rot_se.tolist()
+            turned = []  # R^T v, in scalar arithmetic (the matrix product's operations)
+            for v in (self.wind_ned, self.gravity_ned):
+                x, y, z = np.asarray(v, float).tolist()
+                turned.append(np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z,
+                                        r02 * x + r12 * y + r22 * z]))
+            cached = (key, tuple(turned))
             self.__dict__["_air_gravity"] = cached
         return cached[1]
 
 
 # ---------------------------------------------------------------------- one flexible wing
 _S = np.diag([1.0, -1.0, 1.0])  # the reflection y -> -y
+_S_SIGNS = np.diag(_S).copy()  # S v = v * _S_SIGNS
+_AXIAL_SIGNS = -_S_SIGNS  # the reflection of an axial vector: -S m
+_FRAME_SIGNS = np.outer(_S_SIGNS, [1.0, 1.0, -1.0])  # S C diag(1, 1, -1) = C * _FRAME_SIGNS
 
 
 def mirror_outputs(out: dict) -> dict:
     """The outputs of the mirror image (y -> -y) of a wing in symmetric flight, from its own:
     positions and forces reflect (S v), moments are axial vectors (-S m), node frames become
-    S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3)."""
-    axial = -_S
-    return {**out, "positions": out["positions"] @ _S, "frames": _S @ out["frames"] @ np.diag([1.0, 1.0, -1.0]),
-            "aero": None if out["aero"] is None else (_S @ out["aero"][0], axial @ out["aero"][1]),
-            "air": (_S @ out["air"][0], axial @ out["air"][1]), "tip": _S @ out["tip"], "tip_displacement": _S @ out["tip_displacement"],
-            "root_bending": axial @ out["root_bending"], "lift": out["lift"] @ _S, "mirrored": True}
+    S C diag(1, 1, -1) (mirror_wing keeps x2 and flips x3). (The diagonal matrices as sign flips.)"""
+    s, axial = _S_SIGNS, _AXIAL_SIGNS
+    aero, air = out["aero"], out["air"]
+    return {**out, "positions": out["positions"] * s, "frames": out["frames"] * _FRAME_SIGNS,
+            "aero": None if aero is None else (aero[0] * s, aero[1] * axial), "air": (air[0] * s, air[1] * axial),
+            "tip": out["tip"] * s, "tip_displacement": out["tip_displacement"] * s,
+            "root_bending": out["root_bending"] * axial, "lift": out["lift"] * s, "mirrored": True}
 
 
 class FlexibleWing:
@@ -456,6 +499,9 @@ class FlexibleWing:
             self.free_added[slot[k]] = st.added_mass[k]
         self._root_frame = np.ascontiguousarray(self.beam.node_frame0[self.beam.root], dtype=float).reshape(1, 3, 3)
         self._root_pos = np.asarray(self.root, float).reshape(1, 3).copy()
+        self._ref = np.ascontiguousarray(self.ref, dtype=float)
+        root_strip = np.nonzero(st.nodes == self.beam.root)[0]
+        self._root_strip = int(root_strip[0]) if len(root_strip) else -1  # the root node's strip, if it has one
         self.y = None
         self.controls = {}
 
@@ -545,14 +591,19 @@ class FlexibleWing:
         sysm.wind = wind
         sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
         frames, pos, loads = sysm.last_kinematics
-        nodes = sysm.strip.nodes
-        f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
-        # the moment the wing puts on its root (its root node's balance, rotated to structural axes)
-        x = self.y[: sysm.n_s]
-        m_root = frames[beam.root] @ sysm.root_balance(x, t, loads)[3:]
-        elements = np.linalg.norm(x[beam.n_v:].reshape(beam.n_elements, NS)[:, 4:6], axis=1)
-        return self._output_record(frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables,
-                                   omega, wind)
+        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
+        # loads, rotated to structural axes) and the elements' bending moments, in one compiled pass
+        st = sysm.strip
+        f, sums = np.empty((st.na, 3)), np.empty(9 + beam.n_elements)
+        _, c0, v0, w0 = beam.root_motion(t)
+        _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], np.ascontiguousarray(c0, float),
+                          np.ascontiguousarray(v0, float), np.ascontiguousarray(w0, float), beam.root, beam.node_slot,
+                          beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b,
+                          beam.node_mass, beam.follower_load, beam.dead_load,
+                          np.ascontiguousarray(beam.gravity, dtype=float), beam._has_follower, beam._has_dead_load,
+                          bool(beam.has_dead), self._root_strip, f, sums)
+        return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
+                                   v_ref_tables, omega, wind)
 
     def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -566,7 +617,38 @@ class FlexibleWing:
         tip = pos[self._tip]
         span = frames[self.beam.root][:, 0]  # the bending part is normal to the root's span axis
         root_m = m_root - (m_root @ span) * span
-        bending = np.concatenate([[np.linalg.norm(root_m)], elements])
+        bending = np.concatenate([[math.sqrt(root_m @ root_m)], elements])
+        k = int(bending.argmax())
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
                 "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
-                "max_bending_moment": float(bending.max()), "max_bending_element": int(bending.argmax()) - 1}  # -1: the root
+                "max_bending_moment": float(bending[k]), "max_bending_element": k - 1}  # -1: the root
+
+
+@njit(cache=True)
+def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a,
+                      rot_b, mass, follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+    """:meth:`FlexibleWing.outputs`' sums from the node frames, positions and strip loads of the residual's pass:
+    ``f`` (na, 3) the strips' global forces and ``sums[0:6]`` their total force and moment about ``ref``
+    (:func:`~flexflight.aero.strip._resultant_kernel`); ``sums[6:9]`` the moment the wing puts on its root,
+    structural axes: the root node's balance (:func:`~flexflight.beams.ibeam._root_balance_kernel`) plus its
+    strip's loads (``root_strip``, -1: none), turned by the root's frame; ``sums[9:]`` every element's
+    bending moment |(M2, M3)|."""
+    na = loads.shape[0]
+    sf = np.empty((na, 3, 3))
+    sp = np.empty((na, 3))
+    for i in range(na):
+        sf[i] = frames[strip_nodes[i]]
+        sp[i] = pos[strip_nodes[i]]
+    _resultant_kernel(sf, sp, loads, ref, f, sums[0:6])
+    bal = np.empty(6)
+    _root_balance_kernel(x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead,
+                         gravity, 1.0, True, with_follower, with_dead, need_frames, bal)
+    if root_strip >= 0:
+        for k in range(6):
+            bal[k] = bal[k] + loads[root_strip, k]
+    for r in range(3):
+        sums[6 + r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
+    nv = x.shape[0] - 6 * conn.shape[0]
+    for e in range(conn.shape[0]):
+        m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
+        sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mir
 from flexflight.flight.fuselage import ModalFuselage
 from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, check_coupling, is_sbeam
 from flexflight.flight.wingbody import WingBodyStep
+from flexflight.rotations import cross
 
 
 
@@ -98,6 +100,7 @@ class FlightSimulation:
         self.substeps = int(substeps)
         self.dt = self.substeps * jsbsim_dt
         self.gust = None if gust is None else EarthGust(gust)
+        self._gust_posed = (None, None, None)  # see _pose_gust
         wing_class, step_class = (SBeamFlexibleWing, SBeamMeanAxesStep) if sbeam else (FlexibleWing, WingBodyStep)
         self.wings = [wing_class(n, m, aircraft, density=self.density, gust=self.gust,
                                  stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
@@ -266,14 +269,20 @@ class FlightSimulation:
         return self.trim_result
 
     def _pose_gust(self, st, ahead):
-        """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st``."""
+        """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st`` (once:
+        posed again at the same state, instant and start position, it stays as it is)."""
         if self.gust is not None:
+            # the last pose's (state, ahead, position); a state and the position array never change in place
+            last = self._gust_posed
+            if last[0] is st and last[1] == ahead and last[2] is self.position_ned:
+                return
             rot = st.rot_se
             self.gust.set_pose(rot, self.position_ned + ahead * st.v_ned - rot @ st.cg_struct)
+            self._gust_posed = (st, ahead, self.position_ned)
 
     def _table_velocity(self, st, ahead: float = 0.0):
         """The reference point's velocity as JSBSim's tables see it: turned about the undeformed CG."""
-        return st.struct_kinematics(self.aircraft.reference_point, ahead, turn_about=self.cg0)[0]
+        return st.struct_velocity(self.aircraft.reference_point, ahead, turn_about=self.cg0)[0]
 
     def _kin(self):
         return self.jsb.state().struct_kinematics(self.aircraft.reference_point)
@@ -321,19 +330,21 @@ class FlightSimulation:
         wall0 = time.perf_counter()
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
         coupled = self.coupler is not None and self.coupler.coupled
+        last = None  # the last state read while nothing can have changed JSBSim since (no callbacks)
         for k in range(n):
             if coupled and k:
                 self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
-            st = self.jsb.state()
+                last = None
+            st = self.jsb.state() if last is None else last
             ahead = 0.5 * self.dt  # the step's mid-point
-            _, _, wind, gravity = st.struct_kinematics(self.aircraft.reference_point)
+            wind, gravity = st.struct_air_gravity()
             ctrl = dict(self.controls)
             if control_input is not None:
                 for name, dv in control_input(t).items():
                     ctrl[name] = ctrl.get(name, 0.0) + dv
             for name, lim in self.aircraft.control_limits.items():
                 if name in ctrl:
-                    ctrl[name] = float(np.clip(ctrl[name], -lim, lim))
+                    ctrl[name] = float(min(max(ctrl[name], -lim), lim))  # (np.clip's, NaN kept)
             v_tab = self._table_velocity(st, ahead)  # the same instant as the wings' drive
             force, moment = np.zeros(3), np.zeros(3)
             positions, wing_out = [], []
@@ -349,7 +360,7 @@ class FlightSimulation:
             fus_in_step = fus is not None and coupled  # the fuselage's modes in the wings' and body's step
             every_step = (fus is not None and not fus_in_step) or (bool(self.wings) and not coupled)
             if not every_step and not fus_in_step:
-                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls)
+                fus_f, fus_m, fus_its = self._tail_correction(st, t, self.dt, controls, v_tab=v_tab)
             if fus_in_step:
                 fus.controls = controls
             if self.wings:
@@ -358,8 +369,7 @@ class FlightSimulation:
                 self._pose_gust(st, ahead)  # the step is evaluated at its mid-point
                 for w in self.wings:
                     w.system.controls = controls
-                s_n = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
-                sdot = np.concatenate([units.body_to_struct(st.accel_body), units.body_to_struct(st.omega_dot_body)])
+                s_n, sdot = st.struct_motion()
                 v_end, w_end, cg_w, its = self.coupler.step(
                     t, self.dt, s_n, sdot, wind, gravity,
                     other=None if every_step or fus_in_step else np.concatenate([fus_f, fus_m]),
@@ -373,7 +383,7 @@ class FlightSimulation:
                     # couple; and their aerodynamic correction, solved with it
                     wrench = self.coupler.wrench  # about the CG JSBSim has over the step (the new shape's)
                     force += wrench[:3] + self.coupler.aero[:3]
-                    moment += (wrench[3:] + np.cross(cg_w - self.aircraft.reference_point, wrench[:3])
+                    moment += (wrench[3:] + cross(cg_w - self.aircraft.reference_point, wrench[:3])
                                + self.coupler.aero[3:])
             for k_w, w in enumerate(self.wings):
                 if k_w == 1 and self.symmetric:
@@ -392,7 +402,8 @@ class FlightSimulation:
                 self.jsb.set_point_masses(np.concatenate(positions))
             self.jsb.set_controls(ctrl, self.throttle)
             if not every_step:
-                self.jsb.set_correction(force + fus_f, moment + fus_m)
+                corr = (force + fus_f, moment + fus_m)  # JSBSim's correction over the step
+                self.jsb.set_correction(*corr)
                 self.jsb.apply()
             for j in range(self.substeps):
                 if every_step:
@@ -400,17 +411,16 @@ class FlightSimulation:
                     fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
                                                                 self.jsb.dt, controls)
                     fus_its = its_j if j == 0 else max(fus_its, its_j)
-                    self.jsb.set_correction(force + fus_f, moment + fus_m)
+                    corr = (force + fus_f, moment + fus_m)
+                    self.jsb.set_correction(*corr)
                     self.jsb.apply()  # acting in this JSBSim step, not the next
-                v_ned = self.jsb.v_ned()
-                self.jsb.fdm.run()
-                self.position_ned = self.position_ned + v_ned * self.jsb.dt
+                self.position_ned = self.jsb.step(self.position_ned)
             t += self.dt
             st = self.jsb.state()
             # a blow-up (there is no terrain: a sea-level scenario may dip below 0 m; a kilometre down is not flight)
-            if not np.all(np.isfinite(st.v_cg_body)) or st.altitude < -1000.0:
+            if not all(map(math.isfinite, st.v_cg_body.tolist())) or st.altitude < -1000.0:
                 raise NotConvergedError(f"the flight diverged at t = {t:.3f} s")
-            rec = self._record(t, st, ctrl, wing_out, force + fus_f, moment + fus_m)
+            rec = self._record(t, st, ctrl, wing_out, *corr)
             if fus is not None:
                 rec["fuselage_iterations"] = fus_its
             for key in ("tip", "root_moment"):
@@ -430,15 +440,18 @@ class FlightSimulation:
                             f"bending_moment_limit of {limit:g} N m ({self.aircraft.source})")
             if stop is not None and stop():
                 break
+            last = st if on_output is None and stop is None else None
         return {"sim_time_s": t, "wall_s": time.perf_counter() - wall0, "steps": k + 1 if n else 0, **peaks}
 
-    def _tail_correction(self, st, t, h, controls):
+    def _tail_correction(self, st, t, h, controls, v_tab=None):
         """(force, moment, fuselage Newton iterations) for JSBSim's step [t, t + h] from state ``st``, taken
         at its mid-point: the flexible fuselage stepped over it and its correction, or the rigid tail's
-        (rigid surfaces, and the wings when they are rigid too)."""
+        (rigid surfaces, and the wings when they are rigid too). ``v_tab``: the tables' velocity at the
+        mid-point if known (:meth:`_table_velocity`)."""
         ref = self.aircraft.reference_point
         v, w, wind, _ = st.struct_kinematics(ref, ahead=0.5 * h)
-        v_tab = self._table_velocity(st, 0.5 * h)
+        if v_tab is None:
+            v_tab = self._table_velocity(st, 0.5 * h)
         self._pose_gust(st, 0.5 * h)
         fus = self.fuselage
         if fus is None:
@@ -456,9 +469,13 @@ class FlightSimulation:
         if wing_out:
             w0 = self.wings[0]
             rec["tip"] = float(wing_out[0]["tip_displacement"][2])
-            rec["root_moment"] = float(np.linalg.norm(wing_out[0]["root_bending"]))
+            root = wing_out[0]["root_bending"]
+            rec["root_moment"] = math.sqrt(root @ root)  # its norm
             lift = wing_out[0]["lift"][:, 2] / w0.system.strip.width
-            rec.update({f"lift_{i}": float(v) for i, v in enumerate(lift)})
+            names = self.__dict__.get("_lift_names")
+            if names is None or len(names) != len(lift):
+                names = self._lift_names = [f"lift_{i}" for i in range(len(lift))]
+            rec.update(zip(names, lift.tolist()))
             rec["iterations"] = max(o["iterations"] for o in wing_out)
         else:
             rec["tip"] = 0.0
