@@ -97,12 +97,11 @@ class CompiledWing:
         and ``wind`` (structural axes) there; ``terms``: with the wing's terms of the body's balance."""
         gust = _posed_gust(self.wing.system.gust)
         if gust is None:
-            g_par = (False, _NO_AXIS, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0)
+            g_par = (False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0)
         else:
             lat = gust.lateral_axis is not None
-            g_par = (True, np.asarray(gust.front + gust.air_velocity * float(t), float), gust.normal, gust.gradient,
-                     gust.amplitude, gust.direction, gust.lateral_axis if lat else _NO_AXIS,
-                     gust.lateral_wavelength if lat else 0.0)
+            g_par = (True, gust.front, gust.air_velocity, float(t), gust.normal, gust.gradient, gust.amplitude,
+                     gust.direction, gust.lateral_axis if lat else _NO_AXIS, gust.lateral_wavelength if lat else 0.0)
         return (y_n, ey_n, float(h), *self._e, np.asarray(s_a, float), self._ref, self._root, self._c0,
                 np.asarray(gravity, float), np.ascontiguousarray(wind, float), *g_par, *self._frame_args,
                 self._deflections(), *self._res_args, *self._terms_args, bool(terms))
@@ -121,7 +120,7 @@ class CompiledWing:
 
 @njit(cache=True)
 def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, c0, gravity, wind, gust_on,
-                      g_origin, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
+                      g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
                       nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
                       strip_nodes, r_le, delta, root_node, slot, conn, rot_a, rot_b, node_mass, follower, dead,
                       with_follower, with_dead, need_gravity, geom, polar, width, model, n_motion, consts, rho, n_s,
@@ -155,8 +154,8 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
                  c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
     gv = np.zeros((na, 3))
     if gust_on:
-        _one_minus_cosine(x_le, g_origin, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
-                          gv)
+        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
+                          g_wavelength, gv)
     with_gravity = need_gravity and (g_mid[0] != 0.0 or g_mid[1] != 0.0 or g_mid[2] != 0.0)
     _wing_residual(ym, vroot, frames[0], gv, wind.reshape(1, 3), delta, 1.0, root_node, slot, conn, comp, k0, t0,
                    dsl, rot_a, rot_b, node_mass, follower, dead, g_mid, with_follower, with_dead, with_gravity,
