@@ -266,7 +266,21 @@ class FlightSimulation:
                                 throttle=float(thr), flexible=flex, residual=res, evaluations=count[0],
                                 tip_displacement=tip,
                                 propeller_rpm=tuple(float(e["rpm"]) for e in self.jsb.engine_states()))
+        self._load_compiled()
         return self.trim_result
+
+    def _load_compiled(self):
+        """Load the compiled code a run calls and the trim did not, on the trimmed state (nothing of it
+        changes): numba loads a cached function at its first call, 60 ms that would fall in the run's first
+        step. The rigid tail's correction and JSBSim's load derivatives (the wing-body step loads its own,
+        :meth:`WingBodyStep._load_compiled`)."""
+        if self.rigid_gust is None:
+            return
+        st = self.jsb.state()
+        controls = surface_controls(self.controls)
+        self._tail_correction(st, 0.0, self.dt, controls)
+        v, w, wind, _ = st.struct_kinematics(self.aircraft.reference_point)
+        self.rigid_gust.load_jacobian(v, w, wind, controls)
 
     def _pose_gust(self, st, ahead):
         """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st`` (once:

@@ -392,6 +392,7 @@ class WingBodyStep:
             self._lu_fast[0].solve(np.zeros(self.wings[0].system.n_state))
             c.bodies[True].f_fixed = c.f_fixed
             self._wrench(c, c.bodies[True], c.ds0)
+            self._shift(c.y_n, self._terms(c.y_n)[0], np.zeros(6))  # (the rigid shift's, from the second step on)
         finally:
             self._lu_fast = [None] * len(self.wings)
             self._sens = None
