@@ -114,3 +114,13 @@ def test_compiled_step_follows_the_general_one(aircraft, symmetric):
     for key in ("alpha", "load_factor", "root_moment"):
         ref = np.array([r[key] for r in general])
         np.testing.assert_allclose([r[key] for r in fast], ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+
+
+def test_loading_the_compiled_code_leaves_the_step_as_built(aircraft):
+    """The wing-body step runs its kernels once when built (numba's first-call loading, kept out of the run)
+    on copies: no matrices, no wing states, no strips' kinematics are left behind."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
+    cpl = sim.coupler
+    assert cpl._lu == [None, None] and cpl._lu_fast == [None, None] and cpl._sens is None
+    assert all(w.y is None and "last_kinematics" not in w.system.__dict__ for w in cpl.wings)
+    assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy is None

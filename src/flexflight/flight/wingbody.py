@@ -33,7 +33,10 @@ the aircraft together, and JSBSim is then handed the wrench W that makes its own
   :class:`~flexflight.analysis.dynamics.MidpointStepper`). Its sensitivity U to the body's velocity
   comes from six finite differences of its right-hand side. The reduced Jacobian of the balance, with
   the wings following as y - U dΔs, comes from six finite differences of the balance. Per iteration:
-  a wing update at fixed Δs, then Δs from the balance there (block Gauss-Seidel-Newton).
+  a wing update at fixed Δs, then Δs from the balance there (block Gauss-Seidel-Newton). New
+  matrices when the step length changes or an iteration reduces the residual by less than
+  ``contraction``. The iterations between refreshes are one compiled call for i-beam wings in no
+  gust or a 1-cos gust (:mod:`flexflight.flight.wingbody_kernels`), in Python otherwise.
 
 **To JSBSim.** The wrench about the new shape's CG that makes JSBSim's equations (Newton at its CG
 with the wings' new point masses, Euler with their inertia: JSBSim integrates the step with them)

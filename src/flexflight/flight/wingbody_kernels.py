@@ -1,25 +1,29 @@
-r"""One computed i-beam wing of the wing–body step evaluated in one compiled call.
+r"""The compiled parts of the wing–body step (:class:`~flexflight.flight.wingbody.WingBodyStep`).
 
-:class:`~flexflight.flight.wingbody.WingBodyStep` evaluates, at every Newton iteration, each wing's
-mid-point residual and its terms of the body's balance for a trial (yⁿ⁺¹, Δs). Done from Python
-that is a dozen calls per wing (the root's drive, the node frames at the mid-point and at the end,
-the gust at the leading edges, the residual, E y, the momentum sums), about 200 µs of which the
-arithmetic is a tenth. :func:`_wing_eval_kernel` does them in one pass, with the same kernels:
+**One wing in one call.** At every Newton iteration the step evaluates each wing's mid-point residual
+and its terms of the body's balance for a trial (yⁿ⁺¹, Δs). Done from Python that is a dozen calls
+per wing (the root's drive, the node frames at the mid-point and at the end, the gust at the leading
+edges, the residual, E y, the momentum sums), about 200 µs of which the arithmetic is a tenth.
+:func:`_wing_eval_kernel` does them in one pass (22 µs), with the same kernels:
 
 - the drive of the root by the rigid body at the step's mid-point sⁿ + Δs/2, with the weight turned
   to its attitude (:meth:`WingBodyStep._drive_all`);
 - the frames at y_m = (yⁿ + yⁿ⁺¹)/2 (:func:`~flexflight.aero.system._wing_frames`), a 1-cos gust at
   the leading edges (:func:`~flexflight.aero.gusts._one_minus_cosine`), the residual r(y_m)
   (:func:`~flexflight.aero.system._wing_residual`) and g = E (yⁿ⁺¹ - yⁿ)/h - r;
-- the frames at yⁿ⁺¹ and the wing's 31 sums of the balance
-  (:func:`_wing_terms_kernel`).
+- the frames at yⁿ⁺¹ and the wing's 31 sums of the balance (:func:`_wing_terms_kernel`).
 
 It applies to the i-beam wing with no gust or a 1-cos gust (posed in structural axes); other gust
-fields take the general path (:meth:`CompiledWing.applies`). ``tests/test_wing_eval.py`` checks that
-both agree to round-off.
+fields take the general path (:meth:`CompiledWing.applies`).
 
-:class:`CompiledLU` solves with the factors of a SciPy ``splu`` in compiled triangular sweeps, as
-the Newton iterations solve once per wing per iteration.
+**The iterations in one call.** :func:`_iterate_kernel` runs the step's block Gauss–Seidel–Newton
+iterations between refreshes of its matrices, one or two wings and the body's balance
+(:func:`_balance_kernel`), with :class:`CompiledLU` solving by the factors of a SciPy ``splu`` in
+compiled triangular sweeps; it hands back to Python for a refresh. ``tests/test_wingbody_kernels.py``
+checks every piece against the general path, and whole runs, to round-off.
+
+Also here: the momentum sums, the mass properties from them, the rigid-body field, the step's fixed
+loads and JSBSim's wrench.
 """
 
 from __future__ import annotations
