@@ -277,21 +277,21 @@ class AeroelasticSystem:
         with their constant arguments gathered once."""
         beam, st = self.beam, self.strip
         args = self.__dict__.get("_kernel_args")
-        key = (np.asarray(beam.gravity, float).tobytes(), tuple(self.controls.items()), beam.has_dead)
+        key = (tuple(self.controls.items()), beam.has_dead)  # (the gravity changes with the drive: passed apart)
         if args is None or args[0] != key:
             need_frames = beam.has_dead
             delta = st._delta(self.controls)
-            gravity = np.ascontiguousarray(beam.gravity, dtype=float)
             code, consts = st._model
             frame_args = (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
                           beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem)
             res_args = (beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds,
-                        beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load, gravity,
-                        beam._has_follower, need_frames and beam._has_dead_load,
-                        need_frames and bool(gravity.any()), st.nodes, st._geometry, st._polar, st._width, code,
-                        st.n_motion, consts, st.rho, self.n_s)
+                        beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load)
+            strip_args = (st.nodes, st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, self.n_s)
             delta = np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, dtype=float)
-            args = self._kernel_args = (key, None, frame_args, res_args, delta)
+            args = self._kernel_args = (key, (beam._has_follower, need_frames and beam._has_dead_load), frame_args,
+                                        res_args, delta, strip_args)
+        gravity = np.ascontiguousarray(beam.gravity, dtype=float)
+        with_gravity = bool(beam.has_dead) and bool(gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
         nn, na = beam.n_nodes, st.na
         frames = np.empty((1, nn, 3, 3))
         pos = np.empty((1, nn, 3))
@@ -303,7 +303,7 @@ class AeroelasticSystem:
         out = np.empty(self.n_state)
         loads = np.empty((na, 6))
         _wing_residual(y, np.ascontiguousarray(vroot), frames[0], g, np.ascontiguousarray(wind).reshape(1, 3), args[4],
-                       1.0, *args[3], out, loads)
+                       1.0, *args[3], gravity, *args[1], with_gravity, *args[5], out, loads)
         self.last_kinematics = (frames[0], pos[0], loads)
         return out
 
