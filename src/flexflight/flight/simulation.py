@@ -272,8 +272,8 @@ class FlightSimulation:
     def _load_compiled(self):
         """Load the compiled code a run calls and the trim did not, on the trimmed state (nothing of it
         changes): numba loads a cached function at its first call, 60 ms that would fall in the run's first
-        step. The rigid tail's correction and JSBSim's load derivatives (the wing-body step loads its own,
-        :meth:`WingBodyStep._load_compiled`)."""
+        step. The rigid tail's correction (in calm air and in a gust) and JSBSim's load derivatives (the
+        wing-body step loads its own, :meth:`WingBodyStep._load_compiled`)."""
         if self.rigid_gust is None:
             return
         st = self.jsb.state()
@@ -281,6 +281,9 @@ class FlightSimulation:
         self._tail_correction(st, 0.0, self.dt, controls)
         v, w, wind, _ = st.struct_kinematics(self.aircraft.reference_point)
         self.rigid_gust.load_jacobian(v, w, wind, controls)
+        if self.gust is not None:  # the correction with the strips in a gust (still calm here: sampled as zero)
+            self.rigid_gust._rigid_difference(v, np.zeros(3), w, wind, controls,
+                                              [np.zeros((len(pos), 3)) for _, _, pos in self.rigid_gust.parts])
 
     def _pose_gust(self, st, ahead):
         """Place the gust field's frame at the CG's earth position ``ahead`` seconds after state ``st`` (once:
