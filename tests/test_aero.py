@@ -273,3 +273,19 @@ def test_strip_resultant():
     np.testing.assert_allclose(force, f_ref.sum(axis=0), rtol=0, atol=1e-13)
     np.testing.assert_allclose(moment, (np.cross(pos - ref, f_ref) + np.einsum("nij,nj->ni", q, loads[:, 3:])).sum(axis=0),
                                rtol=0, atol=1e-13)
+
+
+def test_strip_inputs_for_one_strip_stand_for_all():
+    """An input given for one strip is broadcast to every strip of the model (as NumPy broadcasts): the
+    outputs' strips are all computed, equal here. (The strips' axis used to be taken from the inputs
+    while the outputs had all of the model's strips, the others left as uninitialised memory: an
+    intermittent overflow warning in the section's complex-step linearisation.)"""
+    sec = RigidSection(speed=5.0, density=1.0, elastic_axis=0.4, unsteady="wagner")
+    st = sec.strip
+    assert st.na > 1
+    v, a, g = sec.inputs(h_dot=0.3, alpha=0.05, alpha_dot=0.1, gust=0.2)
+    z = np.full(st.n_z, 0.01)
+    loads, zdot = st.evaluate(v[None], a[None], g[None], z[None])
+    assert loads.shape == (st.na, 6) and zdot.shape == (st.na, st.n_z)
+    np.testing.assert_array_equal(loads, np.broadcast_to(loads[0], loads.shape))
+    np.testing.assert_array_equal(zdot, np.broadcast_to(zdot[0], zdot.shape))

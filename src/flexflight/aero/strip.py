@@ -265,7 +265,8 @@ class StripAero:
         ins = [np.asarray(u) for u in (vloc, a_loc, g_loc, z)]
         complex_ = any(u.dtype.kind == "c" for u in ins) or (delta is not None and delta.dtype.kind == "c")
         dtype = np.dtype(complex if complex_ else float)
-        shape = _common_shape([u.shape[:-1] for u in ins])
+        # every strip computed: an input given for one strip stands for all (the outputs have all of them)
+        shape = _common_shape([u.shape[:-1] for u in ins])[:-1] + (na,)
         batch = shape[:-1]
         nb = math.prod(batch)
         args = [_batched(u, shape, k, nb, dtype) for u, k in zip(ins, (6, 3, 3, nz))]
