@@ -121,6 +121,6 @@ def test_loading_the_compiled_code_leaves_the_step_as_built(aircraft):
     on copies: no matrices, no wing states, no strips' kinematics are left behind."""
     sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
     cpl = sim.coupler
-    assert cpl._lu == [None, None] and cpl._lu_fast == [None, None] and cpl._sens is None
+    assert cpl._lu == [None, None] and cpl._sens is None
     assert all(w.y is None and "last_kinematics" not in w.system.__dict__ for w in cpl.wings)
     assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy is None

@@ -130,7 +130,7 @@ class WingBodyStep:
         self.ref = np.asarray(aircraft.reference_point, float)
         self.mass = MassModel(aircraft)
         self.tol, self.max_iterations, self.contraction = tol, max_iterations, contraction
-        self._lu = [None] * len(self.wings)
+        self._lu = [None] * len(self.wings)  # per wing its iteration matrix's factors (CompiledLU)
         self._h = None
         self._sens = None  # (U per wing, inverse reduced Jacobian) of the last refresh
         self.last_iterations = 0
@@ -148,7 +148,6 @@ class WingBodyStep:
         # each wing evaluated in one compiled call where that covers it (flexflight.flight.wingbody_kernels)
         self._compiled = ([CompiledWing(w, self.ref, pm) for w, pm in zip(self.wings, self._point_masses)]
                           if all(type(w.system) is AeroelasticSystem for w in self.wings) else None)
-        self._lu_fast = [None] * len(self.wings)
         # a flexible fuselage stepped with them (coupled): its modes among the unknowns
         self.fus = fuselage if self.coupled else None
         self.fus_correction = np.zeros(6)  # its tail's loads over the last step, less the tables' (about the reference)
@@ -327,7 +326,7 @@ class WingBodyStep:
             if refresh:
                 self._refresh(c, jacs, rs, yms, x_new, ds, body)
                 refresh = False
-            us = [lu.solve(g) for lu, g in zip(self._lu_fast, gs)]
+            us = [lu.solve(g) for lu, g in zip(self._lu, gs)]
             x_new = [x - u for x, u in zip(x_new, us)]
             if fus is not None:  # the fuselage's modes at fixed Δs, as the wings
                 c.fvm = c.fvm - fus._newton[0] @ rf
@@ -387,17 +386,17 @@ class WingBodyStep:
                             np.zeros(6))
             c.fast = True
             c.k_mid = c.k_jsb = None
-            self._lu_fast = [CompiledLU(spla.splu(sp.identity(w.system.n_state, format="csc"))) for w in self.wings]
+            self._lu = [CompiledLU(spla.splu(sp.identity(w.system.n_state, format="csc"))) for w in self.wings]
             self._sens = ([np.zeros((w.system.n_state, 6)) for w in self.wings], np.eye(6))
             self._iterate(c, [y.copy() for y in c.y_n], c.ds0.copy(), 0, None, max_it=0)
             self._evaluate(c, [y.copy() for y in c.y_n], c.ds0.copy())  # (the refreshes' evaluations)
             self._body(c, [y.copy() for y in c.y_n], c.ds0.copy(), fresh=True)
-            self._lu_fast[0].solve(np.zeros(self.wings[0].system.n_state))
+            self._lu[0].solve(np.zeros(self.wings[0].system.n_state))
             c.bodies[True].f_fixed = c.f_fixed
             self._wrench(c, c.bodies[True], c.ds0)
             self._shift(c.y_n, self._terms(c.y_n)[0], np.zeros(6))  # (the rigid shift's, from the second step on)
         finally:
-            self._lu_fast = [None] * len(self.wings)
+            self._lu = [None] * len(self.wings)
             self._sens = None
             for w, (y, kin) in zip(self.wings, kept):
                 w.y = y
@@ -432,7 +431,7 @@ class WingBodyStep:
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         terms, ff = np.empty(31), np.empty(6)
         outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds,
-                                      self._lu_fast[0]._args, self._lu_fast[k1]._args, u_mats[0], u_mats[k1], scales,
+                                      self._lu[0]._args, self._lu[k1]._args, u_mats[0], u_mats[k1], scales,
                                       self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
                                       self.tol, self.contraction, it,
                                       self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
@@ -520,7 +519,7 @@ class WingBodyStep:
             e_mat = w.system.E
             if c.scales[k] is None:
                 c.ey_n[k] = e_mat @ c.y_n[k]
-                c.scales[k] = max(_norm(r), _norm(c.ey_n[k]) / c.h, 1e-300)
+                c.scales[k] = _scale(r, c.ey_n[k], c.h)
             gs.append((e_mat @ x_new[k] - c.ey_n[k]) / c.h - r)
             rs.append(r)
             jacs.append(jac)
@@ -547,7 +546,7 @@ class WingBodyStep:
         for k, (w, cw) in enumerate(zip(self.wings, self._compiled)):
             g, norm, r, ym, w.system.last_kinematics, terms = cw.evaluate(x_new[k], ds, c.prepared[k])
             if c.scales[k] is None:
-                c.scales[k] = max(_norm(r), _norm(c.ey_n[k]) / c.h, 1e-300)
+                c.scales[k] = _scale(r, c.ey_n[k], c.h)
             rel = max(rel, norm / c.scales[k])
             gs.append(g)
             rs.append(r)
@@ -650,8 +649,7 @@ class WingBodyStep:
         the flight velocity, which a Jacobian with the frames held would miss."""
         h = c.h
         self._h = h
-        self._lu = [spla.splu(_iteration_matrix(w.system.E, jac, h)) for w, jac in zip(self.wings, jacs)]
-        self._lu_fast = [CompiledLU(lu) for lu in self._lu]
+        self._lu = [CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, h))) for w, jac in zip(self.wings, jacs)]
         if body is None:
             return
         u_mats = []
@@ -664,7 +662,7 @@ class WingBodyStep:
                 c.driven = b""
                 r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
                 dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
-            u_mats.append(self._lu[k].solve(dg))
+            u_mats.append(self._lu[k].lu.solve(dg))  # (SciPy's, for the six columns at once)
         self._drive_all(c, ds)
         fus = self.fus
         if fus is not None:  # its Newton matrix and its sensitivity to Δs (six differences of its residual)
@@ -753,3 +751,9 @@ def _body_outputs():
 
 def _norm(v):
     return math.sqrt(float(v @ v))
+
+
+def _scale(r, ey_n, h):
+    """A wing's residual scale in a step, from its first trial: max(‖r‖, ‖E yⁿ‖/h) (as the compiled
+    iterations', :func:`~flexflight.flight.wingbody_kernels._one_wing`)."""
+    return max(_norm(r), _norm(ey_n) / h, 1e-300)

@@ -164,12 +164,10 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
     _wing_residual(ym, vroot, frames[0], gv, wind.reshape(1, 3), delta, 1.0, root_node, slot, conn, comp, k0, t0,
                    dsl, rot_a, rot_b, node_mass, follower, dead, g_mid, with_follower, with_dead, with_gravity,
                    strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, r, loads)
+    _csr_matvec(e_ptr, e_idx, e_val, x, g)
     g2 = 0.0
     for i in range(n):  # g = (E x - E y_n)/h - r
-        acc = 0.0
-        for p in range(e_ptr[i], e_ptr[i + 1]):
-            acc += e_val[p] * x[e_idx[p]]
-        g[i] = (acc - ey_n[i]) / h - r[i]
+        g[i] = (g[i] - ey_n[i]) / h - r[i]
         g2 += g[i] * g[i]
     if with_terms:
         nn = frames.shape[1]
@@ -355,6 +353,7 @@ class CompiledLU:
 
 @njit(cache=True)
 def _csr_matvec(ptr, idx, val, x, out):
+    """out = A x, A in CSR (``ptr``, ``idx``, ``val``)."""
     for i in range(out.shape[0]):
         acc = 0.0
         for p in range(ptr[i], ptr[i + 1]):
