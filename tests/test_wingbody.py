@@ -8,7 +8,7 @@ import pytest
 from flexflight.flight import units
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody import MassModel, _moving_with, _rigid_part, spatial_inertia
+from flexflight.flight.wingbody import MassModel, _moving_with, _rigid_part, predicted, spatial_inertia
 from flexflight.paths import aircraft_file
 
 
@@ -173,3 +173,24 @@ def test_two_wings_roll_with_the_body(aircraft):
     # instability's signature)
     rate = np.diff(phi[t > 0.6])
     assert np.count_nonzero(np.diff(np.sign(rate))) <= 3
+
+
+def test_the_predictor_is_exact_for_a_quadratic_drift_plus_a_step_rate_alternation():
+    """:func:`predicted`: a state x_k = a + b k + c k² + d (-1)^k (a smooth drift plus the mid-point rule's
+    step-rate alternation) is predicted exactly from its last three changes, where the last change alone is
+    off by 4 d; a cubic drift e k³ leaves -12 e; with fewer changes the last change is repeated."""
+    rng = np.random.default_rng(3)
+    a, b, c, d, e = (rng.normal(size=5) for _ in range(5))
+
+    def x(k, cubic=0.0):
+        return a + b * k + c * k * k + d * (-1.0) ** k + cubic * e * k ** 3
+
+    changes = [x(k) - x(k - 1) for k in (8, 9, 10)]
+    np.testing.assert_allclose(predicted(x(10), changes), x(11), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(x(10) + changes[-1] - x(11), -2.0 * c + 4.0 * d, rtol=0, atol=1e-9)
+    changes = [x(k, 1.0) - x(k - 1, 1.0) for k in (8, 9, 10)]
+    np.testing.assert_allclose(predicted(x(10, 1.0), changes) - x(11, 1.0), -12.0 * e, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(predicted(a, [b]), a + b)
+    y = predicted(a, [])
+    np.testing.assert_array_equal(y, a)
+    assert y is not a

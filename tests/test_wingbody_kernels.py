@@ -123,4 +123,4 @@ def test_loading_the_compiled_code_leaves_the_step_as_built(aircraft):
     cpl = sim.coupler
     assert cpl._lu == [None, None] and cpl._sens is None
     assert all(w.y is None and "last_kinematics" not in w.system.__dict__ for w in cpl.wings)
-    assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy is None
+    assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy == []

@@ -138,7 +138,7 @@ class WingBodyStep:
         self.aero = np.zeros(6)  # coupled: the wings' air loads applied (force; moment about the reference)
         self.other = np.zeros(6)  # coupled: the other loads JSBSim was handed over the last step (a rigid tail's)
         self._s_end = None  # coupled: the body velocity (v_ref, ω) the last step ended with
-        self._dy = None  # the wings' change over the last step (the next step's predictor)
+        self._dy = []  # the wings' changes over the last steps, newest last (the next step's predictor)
         # each computed wing's point masses (all its nodes, the order of Aircraft.wing_point_masses)
         off = self._offsets()
         self._point_masses = [np.ascontiguousarray(self.mass.masses[off[k]:off[k + 1]]) for k in range(len(self.wings))]
@@ -180,7 +180,7 @@ class WingBodyStep:
         self.other = np.zeros(6) if other is None else np.asarray(other, float)
         self.fus_correction = self.other.copy() if self.fus is not None else np.zeros(6)
         self._s_end = None
-        self._dy = None
+        self._dy = []
 
     # ------------------------------------------------------------------ the wings' state
     def _offsets(self):
@@ -289,9 +289,10 @@ class WingBodyStep:
         # new matrices when the step length changed, else only when an iteration contracts the residual by less
         # than `contraction` (below): an iteration costs a fortieth of a refresh (docs/performance.md)
         refresh = any(lu is None for lu in self._lu) or self._h != h
-        # the predictor: the last step's change again (the wings' states are smooth in time)
-        x_new = [y + d for y, d in zip(c.y_n, self._dy)] if self._dy is not None and self._h == h else \
-            [y.copy() for y in c.y_n]
+        # the predictor from the last steps' changes (:func:`predicted`)
+        if self._h != h:
+            self._dy = []
+        x_new = [predicted(y, [d[k] for d in self._dy]) for k, y in enumerate(c.y_n)]
         prev = None
         body = None
         fus = self.fus
@@ -347,7 +348,7 @@ class WingBodyStep:
         if c.fast:  # the wings left driven at the solution (their outputs read the drive)
             c.driven = b""
             self._drive_all(c, ds)
-        self._dy = [y - y0 for y, y0 in zip(x_new, c.y_n)]
+        self._dy = self._dy[-2:] + [[y - y0 for y, y0 in zip(x_new, c.y_n)]]
         for w, y in zip(wings, x_new):
             w.y = y
         cg = c.cg
@@ -733,6 +734,17 @@ def _rigid_part(wing, pos, point):
     out[3:, 3:] = (m @ np.einsum("ni,ni->n", rho, rho)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, rho, rho) \
         + wing.free_rotary0
     return out
+
+
+def predicted(y, changes):
+    """A step's first guess from the state ``y`` at its start and the changes over the last steps (oldest
+    first): with three, y + Δ₋₁ + Δ₋₂ − Δ₋₃, exact for a state that drifts quadratically plus one that
+    alternates in sign from step to step; else y + Δ₋₁ (or y). The mid-point rule leaves the wings' near-rigid
+    axial and shear modes alternating at the step rate (docs/flight.md), which the last change alone
+    extrapolates the wrong way: 2.5 iterations per step instead of 3.0 in the main job."""
+    if len(changes) >= 3:
+        return y + changes[-1] + changes[-2] - changes[-3]
+    return y + changes[-1] if changes else y.copy()
 
 
 def _load_derivatives(aero, controls, s, wind):
