@@ -64,7 +64,8 @@ from flexflight.errors import NotConvergedError
 from flexflight.flight.aircraft import with_point_masses
 from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, _balance_kernel,
                                                _fixed_loads_kernel, _iterate_kernel, _mass_kernel, _momentum_kernel,
-                                               _rigid_field_kernel, _wing_terms_kernel, _wrench_kernel)
+                                               _rigid_field_kernel, _start_kernel, _wing_terms_kernel,
+                                               _wrench_kernel)
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -395,7 +396,6 @@ class WingBodyStep:
             self._lu[0].solve(np.zeros(self.wings[0].system.n_state))
             c.bodies[True].f_fixed = c.f_fixed
             self._wrench(c, c.bodies[True], c.ds0)
-            self._shift(c.y_n, self._terms(c.y_n)[0], np.zeros(6))  # (the rigid shift's, from the second step on)
         finally:
             self._lu = [None] * len(self.wings)
             self._sens = None
@@ -456,6 +456,15 @@ class WingBodyStep:
             other = _SYM @ other
         c.s_n = s_n
         c.y_n = [w.y.copy() for w in self.wings]
+        c.scales = [None] * len(self.wings)
+        c.ey_n = [None] * len(self.wings)  # E y_n per wing
+        c.ey_c = None  # the same by the compiled product (the compiled evaluations')
+        c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
+        c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
+        c.prepared = None  # the compiled evaluations' arguments of this step
+        c.other = other
+        if self._compiled is not None and self.fus is None:  # all of it in one compiled call
+            return self._start_compiled(c, sdot, gravity, other)
         parts, terms = self._terms(c.y_n)
         c.pi_n = terms[:6].copy()
         c.mass, c.cg, c.j_n = self._mass_properties(terms)
@@ -469,15 +478,9 @@ class WingBodyStep:
             # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
             c.y_n, pi = self._shift(c.y_n, parts, ds_j)
             c.pi_n = c.pi_n + pi
-        c.scales = [None] * len(self.wings)
-        c.ey_n = [None] * len(self.wings)  # E y_n per wing
-        c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
-        c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
-        c.prepared = None  # the compiled evaluations' arguments of this step
         # the extrapolated step (the mean-axes drive: the reference point's acceleration on the rigid body);
         # coupled, JSBSim's loads less the wrench and the wings' air loads, and the momentum at the start
         c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
-        c.other = other
         c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, s_n, self.wrench, c.cg, self.ref, self.aero, self.other,
                                         other, self.m0, c.s_a, c.pi_n, h, _norm(gravity), c.ds0, c.f_fixed, c.t_n)
         if not self.coupled:
@@ -490,6 +493,25 @@ class WingBodyStep:
             c.t_n = c.t_n + self._fus_momentum(c.fv0, c.fdyn)
             c.fvm = c.fv0 + 0.5 * h * fus._accel  # the predictor: the last step's modal acceleration
             c.fkin, c.fscale = b"", None
+        return c
+
+    def _start_compiled(self, c, sdot, gravity, other):
+        """:meth:`_start` for i-beam wings without a flexible fuselage: :func:`_start_kernel`."""
+        cws, ys = self._compiled, c.y_n
+        two = len(cws) == 2
+        k1 = 1 if two else 0
+        c.ey_c = [np.empty(len(y)) for y in ys]
+        c.cg, c.j_n, c.s_a, c.pi_n = np.empty(3), np.empty((3, 3)), np.empty(6), np.empty(6)
+        c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
+        out = np.empty(2)
+        shift = self.coupled and self._s_end is not None
+        mm = self.mass
+        _start_kernel(cws[0].start_args, cws[k1].start_args, two, ys[0], ys[k1], *cws[0].shape_buffers,
+                      *cws[k1].shape_buffers, c.ey_c[0], c.ey_c[k1], self.mirrored, _MIRROR_TERMS, _MIRROR6_SIGNS,
+                      shift, self._s_end if shift else c.s_a, c.s_n, np.asarray(sdot, float), self.wrench, self.aero,
+                      self.other, other, mm.m0, mm.c0, mm.j0, self.m0, self.ref, c.h, _norm(gravity), c.cg, c.j_n,
+                      c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out)
+        c.mass, c.scale_b = float(out[0]), float(out[1])
         return c
 
     def _drive_all(self, c, ds):
@@ -531,7 +553,7 @@ class WingBodyStep:
         """The compiled evaluations' arguments of the step (once)."""
         if c.prepared is not None:
             return
-        c.ey_n = [cw.e_times(y) for cw, y in zip(self._compiled, c.y_n)]
+        c.ey_n = c.ey_c if c.ey_c is not None else [cw.e_times(y) for cw, y in zip(self._compiled, c.y_n)]
         c.prepared = [cw.prepare(y, ey, c.h, c.tm, c.s_a, c.gravity, c.wind, self.coupled)
                       for cw, y, ey in zip(self._compiled, c.y_n, c.ey_n)]
 
@@ -692,6 +714,7 @@ class WingBodyStep:
         self._sens = ([np.ascontiguousarray(u) for u in u_mats], np.linalg.inv(jac))
 
 
+_MIRROR6_SIGNS = np.diag(MIRROR6).copy()  # MIRROR6 s = s * _MIRROR6_SIGNS
 #: the reflection y -> -y of the 31 terms of :func:`_wing_terms_kernel`
 _MIRROR_TERMS = np.concatenate([np.diag(MIRROR6)] * 3 + [[1.0], np.diag(_S),
                                 np.outer(np.diag(_S), np.diag(_S)).ravel()])

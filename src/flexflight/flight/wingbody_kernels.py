@@ -74,6 +74,9 @@ class CompiledWing:
         self._c0 = np.ascontiguousarray(beam.node_frame0[beam.root], float)
         self._ref = np.ascontiguousarray(ref, float)
         self._delta = None  # (controls, the strips' flap deflections)
+        #: :func:`_start_kernel`'s arguments of this wing, and the buffers it leaves the shape in
+        self.start_args = (*self._e, *self._frame_args, self._c0, self._root, *self._terms_args)
+        self.shape_buffers = (np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3)))
 
     @staticmethod
     def applies(wing) -> bool:
@@ -547,3 +550,86 @@ def _wrench_kernel(h, mass, cg_end, j_end, s_a, ds, s_n, ref, given, w_g, cg_mid
     other_f = given[:3] - w_g
     other_m = given[3:] - _cross3(cg_mid - ref, w_g)
     out[3:] = j_end @ (w_end - w_n) / h + _cross3(w_mid, jw) - (other_m + _cross3(ref - cg_end, other_f))
+
+
+@njit(cache=True)
+def _wing_start(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                series, strip_nodes, r_le, c0, root, free_nodes, free_mass, free_added, masses, ref, frames, pos, terms):
+    """One wing at the step's start (:func:`_start_kernel`): the node frames and positions of its state ``y``
+    (``frames`` (1, nn, 3, 3), ``pos`` (1, nn, 3)) and its 31 terms without air loads (Π, the point masses'
+    sums: :meth:`WingBodyStep._terms`)."""
+    x_le = np.empty((strip_nodes.shape[0], 3))
+    _wing_frames(y, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+    _wing_terms_kernel(y, y, nv, free_nodes, free_mass, free_added, frames[0], pos[0], masses, np.zeros((0, 3, 3)),
+                       np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 6)), ref, terms)
+
+
+@njit(cache=True)
+def _wing_shift(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                series, strip_nodes, r_le, c0, root, free_nodes, free_mass, free_added, masses, ref, frames, pos, s,
+                mirrored, mirror6, pi):
+    """:meth:`WingBodyStep._shift` of one wing (``frames``, ``pos`` of its shape): the rigid-body field ``s``
+    added to its free nodes' velocities in ``y``, in place, and the momentum it gives them added to ``pi``;
+    ``mirrored``, the mirror image's too (the reflection when it moves with ``s`` itself)."""
+    f0, p0 = frames[0], pos[0]
+    v6 = np.empty((free_nodes.shape[0], 6))
+    _rigid_field_kernel(f0, p0, free_nodes, ref, s, v6)
+    for j in range(free_nodes.shape[0]):
+        for k in range(6):
+            y[6 * j + k] += v6[j, k]
+    m = np.empty(6)
+    _momentum_kernel(v6, free_mass, f0, p0, free_nodes, ref, m)
+    out = m.copy()
+    if mirrored:
+        s_m = mirror6 * s
+        same = True
+        for k in range(6):
+            same = same and s_m[k] == s[k]
+        if not same:  # the mirror image moving with S s: the reflection of this wing's momentum in it
+            _rigid_field_kernel(f0, p0, free_nodes, ref, s_m, v6)
+            _momentum_kernel(v6, free_mass, f0, p0, free_nodes, ref, m)
+        out += mirror6 * m
+    for k in range(6):
+        pi[k] += out[k]
+
+
+@njit(cache=True)
+def _start_kernel(w0, w1, two, y0, y1, frames0, pos0, frames1, pos1, ey0, ey1, mirrored, mirror_terms, mirror6, shift,
+                  s_end, s_n, sdot, wrench, aero, other_prev, other, m_r, c_r, j_r, m0, ref, h, g_norm, cg, j_n, s_a,
+                  pi_n, ds0, f_fixed, t_n, out):
+    """:meth:`WingBodyStep._start`'s fixed data in one call for one or ``two`` wings (``w0``/``w1``:
+    :attr:`CompiledWing.start_args`, states ``y0``/``y1``, their frames and positions left in ``frames0``
+    ... ``pos1``): the wings' terms at the start (the mirror image's included), the mass properties
+    (``cg``, ``j_n``; ``out[0]`` the mass), the reference point's velocity ``s_a``; ``shift``, the
+    rigid-body field s_a - ``s_end`` added to the wings' velocities in place and its momentum to Π
+    (``pi_n``); E y per wing (``ey0``/``ey1``) and :func:`_fixed_loads_kernel`'s ``ds0``, ``f_fixed``,
+    ``t_n`` (``out[1]`` the balance's scale)."""
+    terms, t1 = np.zeros(31), np.empty(31)
+    _wing_start(y0, *w0, ref, frames0, pos0, t1)
+    terms += t1
+    if two:
+        _wing_start(y1, *w1, ref, frames1, pos1, t1)
+        terms += t1
+    if mirrored:  # one computed wing: the mirror image's terms are their reflection
+        terms += mirror_terms * terms
+    _mass_kernel(terms, m_r, c_r, j_r, cg, j_n)
+    mass = m_r + terms[18]
+    w = s_n[3:]
+    s_a[:3] = s_n[:3] + _cross3(w, ref - cg)
+    s_a[3:] = w
+    shifted = np.zeros(6)
+    if shift:
+        # (``mirrored``: the mirror image of the one wing; with two computed wings each is its own)
+        ds_j = s_a - s_end
+        _wing_shift(y0, *w0, ref, frames0, pos0, ds_j, mirrored, mirror6, shifted)
+        if two:
+            _wing_shift(y1, *w1, ref, frames1, pos1, ds_j, False, mirror6, shifted)
+    for k in range(6):
+        pi_n[k] = terms[k] + shifted[k]
+    _csr_matvec(w0[0], w0[1], w0[2], y0, ey0)
+    if two:
+        _csr_matvec(w1[0], w1[1], w1[2], y1, ey1)
+    out[0] = mass
+    out[1] = _fixed_loads_kernel(mass, j_n, sdot, s_n, wrench, cg, ref, aero, other_prev, other, m0, s_a, pi_n, h,
+                                 g_norm, ds0, f_fixed, t_n)
