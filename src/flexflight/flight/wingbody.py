@@ -73,6 +73,8 @@ _S = np.diag([1.0, -1.0, 1.0])
 MIRROR6 = np.block([[_S, np.zeros((3, 3))], [np.zeros((3, 3)), -_S]])
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
 _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
+_SYM_DIAG = np.diag(_SYM).copy()  # _SYM s = s * _SYM_DIAG (it is diagonal)
+_SYM_OUTER = np.outer(_SYM_DIAG, _SYM_DIAG)  # _SYM k _SYM = k * _SYM_OUTER
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
 
@@ -283,7 +285,7 @@ class WingBodyStep:
         if self.coupled and rest is not None:
             k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind)
             if self.mirrored:
-                k = _SYM @ k @ _SYM
+                k = k * _SYM_OUTER
             # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
             c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
         ds = c.ds0
@@ -450,10 +452,10 @@ class WingBodyStep:
         c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=b"")
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
-            s_n, sdot = _SYM @ s_n, _SYM @ sdot
+            s_n, sdot = s_n * _SYM_DIAG, sdot * _SYM_DIAG
             c.gravity = c.gravity * _IN_PLANE
             c.wind = c.wind * _IN_PLANE
-            other = _SYM @ other
+            other = other * _SYM_DIAG
         c.s_n = s_n
         c.y_n = [w.y.copy() for w in self.wings]
         c.scales = [None] * len(self.wings)
