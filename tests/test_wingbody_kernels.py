@@ -118,9 +118,12 @@ def test_compiled_step_follows_the_general_one(aircraft, symmetric):
 
 def test_loading_the_compiled_code_leaves_the_step_as_built(aircraft):
     """The wing-body step runs its kernels once when built (numba's first-call loading, kept out of the run)
-    on copies: no matrices, no wing states, no strips' kinematics are left behind."""
+    on copies: no matrices, no wing states, no strips' kinematics, no drive of the roots are left behind (a
+    built wing's root is not driven, and it has no gravity and no wind)."""
     sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=False)
     cpl = sim.coupler
     assert cpl._lu == [None, None] and cpl._sens is None
     assert all(w.y is None and "last_kinematics" not in w.system.__dict__ for w in cpl.wings)
+    assert all(w.beam.root_override is None and not w.beam.gravity.any() and not w.system.wind.any()
+               for w in cpl.wings)
     assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy == []

@@ -382,7 +382,8 @@ class WingBodyStep:
         call (80 ms for the iterations, 200 ms in all), which would otherwise fall in the run's first step.
         One evaluation of the wings at rest through the step's kernels, with stand-in matrices, all on
         copies (nothing of the step's state changes)."""
-        kept = [(w.y, w.system.__dict__.get("last_kinematics")) for w in self.wings]
+        kept = [(w.y, w.system.__dict__.get("last_kinematics"), w.beam.root_override, w.beam.gravity, w.system.wind)
+                for w in self.wings]
         try:
             for w in self.wings:
                 w.y = np.zeros(w.system.n_state)
@@ -396,13 +397,16 @@ class WingBodyStep:
             self._evaluate(c, [y.copy() for y in c.y_n], c.ds0.copy())  # (the refreshes' evaluations)
             self._body(c, [y.copy() for y in c.y_n], c.ds0.copy(), fresh=True)
             self._lu[0].solve(np.zeros(self.wings[0].system.n_state))
+            x = [y.copy() for y in c.y_n]  # a refresh's evaluation: the Jacobians, the balance's general path
+            self._wings(c, x, c.ds0.copy(), True)
+            self._body(c, x, c.ds0.copy(), fresh=True)
             c.bodies[True].f_fixed = c.f_fixed
             self._wrench(c, c.bodies[True], c.ds0)
         finally:
             self._lu = [None] * len(self.wings)
             self._sens = None
-            for w, (y, kin) in zip(self.wings, kept):
-                w.y = y
+            for w, (y, kin, root, gravity, wind) in zip(self.wings, kept):
+                w.y, w.beam.root_override, w.beam.gravity, w.system.wind = y, root, gravity, wind
                 if kin is None:
                     w.system.__dict__.pop("last_kinematics", None)
                 else:
