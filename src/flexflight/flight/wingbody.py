@@ -75,6 +75,7 @@ _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about 
 _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetry
 _SYM_DIAG = np.diag(_SYM).copy()  # _SYM s = s * _SYM_DIAG (it is diagonal)
 _SYM_OUTER = np.outer(_SYM_DIAG, _SYM_DIAG)  # _SYM k _SYM = k * _SYM_OUTER
+_ZERO66 = np.zeros((6, 6))
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
 
@@ -364,7 +365,7 @@ class WingBodyStep:
             fus.wrench = np.zeros(6)  # its reaction on the body is in the step's wrench
             self.fus_correction = body.other_fus.copy()
         if self.coupled:
-            self.wrench = self._wrench(c, body, ds)
+            self.wrench = c.wrench if c.wrench_done else self._wrench(c, body, ds)
             self.aero = body.aero
             self.other = c.other + (body.other_fus if fus is not None else 0.0)
             self._s_end = c.s_a + ds
@@ -425,15 +426,15 @@ class WingBodyStep:
                for w in self.wings]
         if self.coupled:
             u_mats, jac_inv = self._sens
-            k_mid = np.zeros((6, 6)) if c.k_mid is None else c.k_mid
+            k_mid, k_jsb = (_ZERO66, _ZERO66) if c.k_mid is None else (c.k_mid, c.k_jsb)
             mm = self.mass
-            body = (mm.m0, mm.c0, mm.j0, c.s_a, c.t_n, c.f_fixed, k_mid, c.cg, c.mass, c.gravity, self.m0, self.ref,
-                    c.h, c.scale_b, jac_inv)
+            body = (mm.m0, mm.c0, mm.j0, c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, self.m0,
+                    self.ref, c.h, c.scale_b, jac_inv)
         else:
             u_mats = [np.zeros((len(x), 6)) for x in x_new]
             z3, z6 = np.zeros(3), np.zeros(6)
-            body = (0.0, z3, np.zeros((3, 3)), z6, z6, z6, np.zeros((6, 6)), z3, 0.0, z3, np.zeros((6, 6)), z3, c.h,
-                    1.0, np.zeros((6, 6)))
+            body = (0.0, z3, np.zeros((3, 3)), z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, _ZERO66, z3, c.h, 1.0,
+                    _ZERO66)
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         terms, ff = np.empty(31), np.empty(6)
@@ -442,10 +443,11 @@ class WingBodyStep:
                                       self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
                                       self.tol, self.contraction, it,
                                       self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
-                                      o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, *kin[0], *kin[k1])
+                                      o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])
         c.scales = [float(sc) for sc in scales]
         if outcome == CONVERGED:
             o.f_fixed = ff
+            c.wrench_done = self.coupled
             for w, (frames, pos, loads) in zip(self.wings, kin):
                 w.system.last_kinematics = (frames[0], pos[0], loads)
         return outcome, it, float(info[0]), (None if info[1] < 0.0 else float(info[1]))
@@ -468,6 +470,7 @@ class WingBodyStep:
         c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
         c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
         c.prepared = None  # the compiled evaluations' arguments of this step
+        c.wrench, c.wrench_done = np.empty(6), False  # JSBSim's wrench, if the compiled iterations computed it
         c.other = other
         if self._compiled is not None and self.fus is None:  # all of it in one compiled call
             return self._start_compiled(c, sdot, gravity, other)

@@ -450,9 +450,9 @@ def _evaluate_kernel(w0, w1, two, x0, x1, ds, scales, coupled, mirrored, mirror_
 
 @njit(cache=True)
 def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, sym, mirror_terms, m_r, c_r,
-                    j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0, ref, h, scale_b, jac_inv, tol, contraction,
-                    it, max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
-                    frames1, pos1, loads1):
+                    j_r, s_a, t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, m0, ref, h, scale_b, jac_inv, tol,
+                    contraction, it, max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench,
+                    frames0, pos0, loads0, frames1, pos1, loads1):
     """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
     and sensitivities it has (``lu0``/``lu1``: :class:`CompiledLU` arguments, ``u0``/``u1`` the wings'
     U, ``jac_inv`` the reduced balance's inverse Jacobian), on the one or ``two`` wings ``w0``/``w1``
@@ -460,8 +460,9 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
     ``ds``, all updated in place. ``info`` [the relative residual, the previous one (< 0: none)].
 
     Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``terms``, ``ff`` the
-    fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`) and the wings' mid-point frames, positions
-    and strip loads in the buffers; REFRESH when the residual fell by less than ``contraction`` (new
+    fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`), coupled JSBSim's ``wrench``
+    (:meth:`WingBodyStep._wrench`, ``k_jsb`` what its Euler steps apply of its loads' derivatives, ``s_n``
+    its body velocity at the start) and the wings' mid-point frames, positions and strip loads in the buffers; REFRESH when the residual fell by less than ``contraction`` (new
     matrices needed, from the state left); FAILED at ``max_it`` or on a non-finite residual."""
     n0, n1 = x0.shape[0], x1.shape[0]
     g0, g1, t0, t1 = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31)
@@ -478,6 +479,9 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
             rel = max(rel, np.sqrt(bb @ bb) / scale_b)
         info[0] = rel
         if rel <= tol:
+            if coupled:
+                given = ff + aero + weight - (k_mid - k_jsb) @ ds
+                _wrench_kernel(h, mass, cg_end, j_end, s_a, ds, s_n, ref, given, w_g, cg_mid, wrench)
             return CONVERGED, it
         if it == max_it or not np.isfinite(rel):
             return FAILED, it
