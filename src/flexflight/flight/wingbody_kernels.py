@@ -70,6 +70,7 @@ class CompiledWing:
                           bool(beam.has_dead), st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho,
                           wing.system.n_s)
         self._terms_args = (beam.free_nodes, wing.free_mass, wing.free_added, np.ascontiguousarray(masses, float))
+        self._tail = self._res_args + self._terms_args
         self._root = np.ascontiguousarray(wing.root, float)
         self._c0 = np.ascontiguousarray(beam.node_frame0[beam.root], float)
         self._ref = np.ascontiguousarray(ref, float)
@@ -109,9 +110,9 @@ class CompiledWing:
             lat = gust.lateral_axis is not None
             g_par = (True, gust.front, gust.air_velocity, float(t), gust.normal, gust.gradient, gust.amplitude,
                      gust.direction, gust.lateral_axis if lat else _NO_AXIS, gust.lateral_wavelength if lat else 0.0)
-        return (y_n, ey_n, float(h), *self._e, np.asarray(s_a, float), self._ref, self._root, self._c0,
-                np.asarray(gravity, float), np.ascontiguousarray(wind, float), *g_par, *self._frame_args,
-                self._deflections(), *self._res_args, *self._terms_args, bool(terms))
+        return ((y_n, ey_n, float(h)) + self._e + (np.asarray(s_a, float), self._ref, self._root, self._c0,
+                np.asarray(gravity, float), np.ascontiguousarray(wind, float)) + g_par + self._frame_args
+                + (self._deflections(),) + self._tail + (bool(terms),))
 
     def evaluate(self, x, ds, prepared):
         """The wing at the trial state ``x`` (yⁿ⁺¹) and body velocity change ``ds`` of the step ``prepared``
