@@ -8,7 +8,7 @@ import pytest
 from flexflight.flight import units
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody import MassModel, _moving_with, _rigid_part, predicted, spatial_inertia
+from flexflight.flight.wingbody import MassModel, _momentum, _rigid_part, predicted, rigid_field, spatial_inertia
 from flexflight.paths import aircraft_file
 
 
@@ -90,8 +90,8 @@ def test_a_wing_moving_with_the_body_has_no_relative_momentum(aircraft):
     _, terms = sim.coupler._terms([y, np.zeros_like(y)])
     np.testing.assert_allclose(terms[:6], _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
     # the same momentum through the rigid-field helper the step's start uses
-    np.testing.assert_allclose(_moving_with(w, frames1, pos1, ref, s), _rigid_part(w, pos, ref) @ s, rtol=0,
-                               atol=1e-11)
+    moving = _momentum(w, rigid_field(w, frames1, pos1, ref, s), w.free_mass, frames1, pos1, ref)
+    np.testing.assert_allclose(moving, _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
 
 
 def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):

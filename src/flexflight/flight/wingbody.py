@@ -245,9 +245,8 @@ class WingBodyStep:
             moved.append(y)
             m = _momentum(w, v6, w.free_mass, frames, pos, self.ref)
             out += m
-            if self.mirrored and k == 0:  # the mirror image moving with s: the reflection of this one with S s
-                out += MIRROR6 @ (m if np.array_equal(MIRROR6 @ s, s) else _moving_with(w, frames, pos, self.ref,
-                                                                                         MIRROR6 @ s))
+            if self.mirrored and k == 0:  # the mirror image: the reflection (a mirrored step's s is symmetric)
+                out += MIRROR6 @ m
         return moved, out
 
     def _to_ref(self, s_cg, cg):
@@ -745,12 +744,6 @@ def rigid_field(wing, frames, pos, point, s):
     v6 = np.empty((len(wing.beam.free_nodes), 6))
     _rigid_field_kernel(frames, pos, wing.beam.free_nodes, np.asarray(point, float), np.asarray(s, float), v6)
     return v6
-
-
-def _moving_with(wing, frames, pos, point, s):
-    """Π of one wing's free nodes moving with the rigid-body velocity ``s`` = (v at ``point``, ω) in
-    their current shape: their lumped masses times the rigid field in their frames."""
-    return _momentum(wing, rigid_field(wing, frames, pos, point, s), wing.free_mass, frames, pos, point)
 
 
 def _rigid_part(wing, pos, point):

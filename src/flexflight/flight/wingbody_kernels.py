@@ -576,7 +576,7 @@ def _wing_shift(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, ro
                 mirrored, mirror6, pi):
     """:meth:`WingBodyStep._shift` of one wing (``frames``, ``pos`` of its shape): the rigid-body field ``s``
     added to its free nodes' velocities in ``y``, in place, and the momentum it gives them added to ``pi``;
-    ``mirrored``, the mirror image's too (the reflection when it moves with ``s`` itself)."""
+    ``mirrored``, the mirror image's too: its reflection, as a mirrored step's motions are symmetric (S s = s)."""
     f0, p0 = frames[0], pos[0]
     v6 = np.empty((free_nodes.shape[0], 6))
     _rigid_field_kernel(f0, p0, free_nodes, ref, s, v6)
@@ -587,13 +587,6 @@ def _wing_shift(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, ro
     _momentum_kernel(v6, free_mass, f0, p0, free_nodes, ref, m)
     out = m.copy()
     if mirrored:
-        s_m = mirror6 * s
-        same = True
-        for k in range(6):
-            same = same and s_m[k] == s[k]
-        if not same:  # the mirror image moving with S s: the reflection of this wing's momentum in it
-            _rigid_field_kernel(f0, p0, free_nodes, ref, s_m, v6)
-            _momentum_kernel(v6, free_mass, f0, p0, free_nodes, ref, m)
         out += mirror6 * m
     for k in range(6):
         pi[k] += out[k]
