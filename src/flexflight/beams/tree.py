@@ -19,7 +19,7 @@ from numba import njit
 from flexflight.beams.mesh import build_mesh
 from flexflight.errors import InputError
 from flexflight.model import Model
-from flexflight.rotations import _SERIES, FORM_Q, FORM_T, coefficients_at, form_matrix, log_so3, tangent_inverse
+from flexflight.rotations import _SERIES, _SERIES_SWITCH, FORM_Q, FORM_T, coefficients_at, form_matrix, log_so3, tangent_inverse
 
 NS = 6
 
@@ -273,6 +273,7 @@ def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_no
     cf = np.empty(9, dtype=frames.dtype)
     h = np.empty((3, 3), dtype=frames.dtype)
     rel = np.empty((3, 3), dtype=frames.dtype)
+    par_rel = np.empty((3, 3, 3), dtype=frames.dtype)
     nrel = np.empty((3, 3), dtype=frames.dtype)
     psi = np.empty(3, dtype=frames.dtype)
     tau = np.empty(3, dtype=frames.dtype)
@@ -292,8 +293,17 @@ def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_no
                 psi[i] = (k0[e, i] + eps[b, e, 3 + i]) * ds[e]
                 tau[i] = t0[e, i] + eps[b, e, i]
             s = psi[0] * psi[0] + psi[1] * psi[1] + psi[2] * psi[2]
-            coefficients_at(s, series, cf)
-            c1, c2, c3 = cf[0], cf[3], cf[6]
+            if s.real < _SERIES_SWITCH:  # the Taylor series of coefficients_at, only the columns of c1, c2, c3
+                c1, c2, c3 = s * 0.0, s * 0.0, s * 0.0
+                power = s * 0.0 + 1.0
+                for q in range(series.shape[0]):
+                    c1 += power * series[q, 0]
+                    c2 += power * series[q, 3]
+                    c3 += power * series[q, 6]
+                    power = power * s
+            else:
+                coefficients_at(s, series, cf)
+                c1, c2, c3 = cf[0], cf[3], cf[6]
             # H0 = I + c1 psi~ + c2 psi~^2, psi~^2 = psi psi^T - s I
             for i in range(3):
                 for j in range(3):
@@ -319,13 +329,18 @@ def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_no
                     off[i] = -(h[0, i] * d[0] + h[1, i] * d[1] + h[2, i] * d[2])
                     for j in range(3):
                         rel[i, j] = h[j, i]
-            # node_rel = R_par rel R_chi^T, node offset R_par off (parent node frame)
+            # node_rel = R_par rel R_chi^T, node offset R_par off (parent node frame); the sum over m, q of
+            # (R_par[i, m] rel[m, q]) R_chi[j, q], its first products formed once for every j
+            for i in range(3):
+                for m in range(3):
+                    for q in range(3):
+                        par_rel[i, m, q] = rot_par[e, i, m] * rel[m, q]
             for i in range(3):
                 for j in range(3):
                     acc = rel[0, 0] * 0.0
                     for m in range(3):
                         for q in range(3):
-                            acc += rot_par[e, i, m] * rel[m, q] * rot_chi[e, j, q]
+                            acc += par_rel[i, m, q] * rot_chi[e, j, q]
                     nrel[i, j] = acc
             for i in range(3):
                 d[i] = rot_par[e, i, 0] * off[0] + rot_par[e, i, 1] * off[1] + rot_par[e, i, 2] * off[2]
