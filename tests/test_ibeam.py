@@ -290,11 +290,12 @@ def test_kinematics_at_zero_is_reference_mesh(case):
         np.testing.assert_allclose(p, s.model.points[name], atol=1e-10)
 
 
-@pytest.mark.parametrize("case", ["arc3", "twisted", "tree"])
+@pytest.mark.parametrize("case", ["arc2", "arc3", "twisted", "tree"])
 def test_kinematics_integrates_strains_along_every_element(case):
     """At a random strained state, across every element (forward or reversed):
     Lambda_b = Lambda_a exp((k + kappa) ds) and X_b - X_a = Lambda_a ds T((k + kappa) ds) (t + gamma)
-    (paper Eq. 8 and 12), with Lambda the element's frames recovered at its end nodes."""
+    (paper Eq. 8 and 12), with Lambda the element's frames recovered at its end nodes. (The arc of two
+    elements turns each by more than 1 rad: the coefficients' closed forms; the others their series.)"""
     s = _kin_cases()[case]
     x = random_state(s, 500, strain=0.03)
     frames, pos = s.kinematics(x)

@@ -238,7 +238,7 @@ class StripAero:
         if gust is None:
             return a_loc, np.zeros_like(a_loc), None
         x_le = np.empty((self.na, 3), dtype)
-        _leading_edges(frames, np.ascontiguousarray(positions, dtype=dtype), self.r_le, x_le)
+        _leading_edges(frames, np.ascontiguousarray(positions, dtype=dtype), np.arange(self.na), self.r_le, x_le)
         g_glob = self.gust_at(gust, x_le, wind, t)
         g_loc = np.empty((self.na, 3), dtype)
         _to_local(frames, np.ascontiguousarray(g_glob, dtype=dtype), g_loc)
@@ -534,12 +534,14 @@ def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, 
 
 
 @njit(cache=True)
-def _leading_edges(frames, positions, r_le, out):
-    """out = x + C r_le per strip: the leading edges from the strips' node frames (na, 3, 3) and positions."""
+def _leading_edges(frames, positions, nodes, r_le, out):
+    """out = x + C r_le per strip: the leading edges from the frames (., 3, 3) and positions (., 3) of the
+    strips' nodes ``nodes`` (indices into them)."""
     for i in range(out.shape[0]):
+        n = nodes[i]
         for k in range(3):
-            out[i, k] = positions[i, k] + (frames[i, k, 0] * r_le[i, 0] + frames[i, k, 1] * r_le[i, 1]
-                                           + frames[i, k, 2] * r_le[i, 2])
+            out[i, k] = positions[n, k] + (frames[n, k, 0] * r_le[i, 0] + frames[n, k, 1] * r_le[i, 1]
+                                           + frames[n, k, 2] * r_le[i, 2])
 
 
 @njit(cache=True)

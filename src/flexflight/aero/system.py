@@ -332,7 +332,8 @@ class AeroelasticSystem:
 def _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, r0, x0, series,
                  strip_nodes, r_le, frames, pos, x_le):
     """The strains C (F, M) of the beam state in ``y``, the node frames and positions from them
-    (:func:`_kinematics_kernel`) and the strips' leading edges (:func:`_leading_edges`)."""
+    (:func:`_kinematics_kernel`) and the strips' leading edges ``x_le`` (:func:`_leading_edges`; none if it is
+    empty)."""
     ne = comp.shape[0]
     eps = np.empty((1, ne, 6), dtype=frames.dtype)
     for e in range(ne):
@@ -343,7 +344,7 @@ def _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_
             eps[0, e, i] = acc
     _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, r0, x0, series,
                        frames, pos)
-    _leading_edges(frames[0][strip_nodes], pos[0][strip_nodes], r_le, x_le)
+    _leading_edges(frames[0], pos[0], strip_nodes, r_le, x_le)
 
 
 @njit(cache=True)
@@ -357,22 +358,20 @@ def _wing_residual(y, vroot, frames, g, wind, delta, load_scale, root, slot, con
     na, nn = strip_nodes.shape[0], frames.shape[0]
     dt = out.dtype
     nz = (y.shape[0] - n_s) // na
-    vloc = np.empty((1, na, 6), dt)
+    pairs6, pairs3, pairs_z = np.empty((2, na, 6), dt), np.empty((2, na, 3), dt), np.empty((2, na, nz), dt)
+    vloc, loads = pairs6[0:1], pairs6[1:2]  # (fewer allocations)
+    a_loc, g_loc = pairs3[0:1], pairs3[1:2]
+    z, zdot = pairs_z[0:1], pairs_z[1:2]
     for i in range(na):
         n = strip_nodes[i]
         for k in range(6):
             vloc[0, i, k] = vroot[k] if n == root else y[6 * slot[n] + k]
     fr = frames[strip_nodes]
-    a_loc = np.empty((1, na, 3), dt)
-    g_loc = np.empty((1, na, 3), dt)
     _to_local(fr, wind, a_loc[0])
     _to_local(fr, g, g_loc[0])
-    z = np.empty((1, na, nz), dt)
     for i in range(na):
         for j in range(nz):
             z[0, i, j] = y[n_s + nz * i + j]
-    loads = np.empty((1, na, 6), dt)
-    zdot = np.empty((1, na, nz), dt)
     _strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_motion, consts, rho, loads, zdot,
                   np.empty((1, na, 5), dt))
     node_loads = np.zeros((nn, 6), dt)

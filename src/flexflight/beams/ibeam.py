@@ -550,7 +550,7 @@ def _residual_kernel(x, vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b,
     ne, nn = conn.shape[0], node_rhs.shape[0]
     nv = x.shape[0] - 6 * ne
     dt = out.dtype
-    vn = np.zeros((nn, 6), dtype=dt)
+    vn = np.empty((nn, 6), dtype=dt)
     for n in range(nn):
         if n == root:
             for k in range(6):
@@ -559,15 +559,10 @@ def _residual_kernel(x, vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b,
             for k in range(6):
                 vn[n, k] = x[6 * slot[n] + k]
     node_rhs[:, :] = 0.0
-    fm = np.empty(6, dtype=dt)
-    eps = np.empty(6, dtype=dt)
-    kk = np.empty(3, dtype=dt)
-    tau = np.empty(3, dtype=dt)
-    end = np.empty(12, dtype=dt)  # f, m at end a then at end b, element frame
-    va = np.empty(6, dtype=dt)
-    vb = np.empty(6, dtype=dt)
-    bar = np.empty(6, dtype=dt)
-    tmp = np.zeros(6, dtype=dt)
+    work = np.empty(63, dtype=dt)  # (one allocation for the temporaries)
+    fm, eps, va, vb, bar, tmp, gl = work[0:6], work[6:12], work[12:18], work[18:24], work[24:30], work[30:36], work[36:42]
+    kk, tau, gloc = work[42:45], work[45:48], work[48:51]
+    end = work[51:63]  # f, m at end a then at end b, element frame
     for e in range(ne):
         for k in range(6):
             fm[k] = x[nv + 6 * e + k]
@@ -606,8 +601,6 @@ def _residual_kernel(x, vroot, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b,
         _cross_add(out, o, 1.0, kk, bar[0:3])
         _cross_add(out, o, 1.0, tau, bar[3:6])
         _cross_add(out, o + 3, 1.0, kk, bar[3:6])
-    gl = np.empty(6, dtype=dt)
-    gloc = np.empty(3, dtype=dt)
     for n in range(nn):
         if inertia:  # - (Omega x P, Omega x H + V x P), (P, H) = M (V, Omega)
             for i in range(6):

@@ -270,15 +270,10 @@ def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_no
     the root's frame and position per batch column; writes ``frames`` (nb, nn, 3, 3), ``pos`` (nb, nn, 3).
     """
     nb = eps.shape[0]
-    cf = np.empty(9, dtype=frames.dtype)
-    h = np.empty((3, 3), dtype=frames.dtype)
-    rel = np.empty((3, 3), dtype=frames.dtype)
-    par_rel = np.empty((3, 3, 3), dtype=frames.dtype)
-    nrel = np.empty((3, 3), dtype=frames.dtype)
-    psi = np.empty(3, dtype=frames.dtype)
-    tau = np.empty(3, dtype=frames.dtype)
-    d = np.empty(3, dtype=frames.dtype)
-    off = np.empty(3, dtype=frames.dtype)
+    mats = np.empty((6, 3, 3), dtype=frames.dtype)  # (one allocation for the temporaries)
+    h, rel, nrel, par_rel = mats[0], mats[1], mats[2], mats[3:]
+    vecs = np.empty((4, 3), dtype=frames.dtype)
+    psi, tau, d, off = vecs[0], vecs[1], vecs[2], vecs[3]
     root = order[0]
     for b in range(nb):
         for i in range(3):
@@ -302,6 +297,7 @@ def _kinematics_kernel(eps, k0, t0, ds, sign, rot_par, rot_chi, order, parent_no
                     c3 += power * series[q, 6]
                     power = power * s
             else:
+                cf = np.empty(9, dtype=frames.dtype)
                 coefficients_at(s, series, cf)
                 c1, c2, c3 = cf[0], cf[3], cf[6]
             # H0 = I + c1 psi~ + c2 psi~^2, psi~^2 = psi psi^T - s I

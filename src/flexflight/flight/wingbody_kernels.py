@@ -58,8 +58,9 @@ class CompiledWing:
         self.wing = wing
         beam, st = wing.beam, wing.system.strip
         self.n = wing.system.n_state
-        e = sp.csr_matrix(wing.system.E)
+        e = sp.csr_matrix(wing.system.E, copy=True)
         e.sum_duplicates()
+        e.eliminate_zeros()  # (the blocks' explicit zeros: most of E's entries)
         self._e = (e.indptr.astype(np.int64), e.indices.astype(np.int64), e.data.astype(float))
         self._frame_args = (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
                             beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem, _SERIES, st.nodes,
@@ -133,12 +134,11 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
     ``pos`` (1, nn, 3), the strips' loads (na, 6) and, ``with_terms``, the 31 terms; returns ‖g‖."""
     n = x.shape[0]
     # the drive: the rigid body at the step's mid-point, the weight turned to its attitude
-    w = np.empty(3)
-    v = np.empty(3)
+    mid = np.empty(15)  # (one allocation)
+    w, v, g_mid, vroot = mid[0:3], mid[3:6], mid[6:9], mid[9:15]
     for k in range(3):
         w[k] = s_a[3 + k] + 0.5 * ds[3 + k]
         v[k] = s_a[k] + 0.5 * ds[k]
-    g_mid = np.empty(3)
     g_mid[0] = gravity[0] - 0.5 * h * (w[1] * gravity[2] - w[2] * gravity[1])
     g_mid[1] = gravity[1] - 0.5 * h * (w[2] * gravity[0] - w[0] * gravity[2])
     g_mid[2] = gravity[2] - 0.5 * h * (w[0] * gravity[1] - w[1] * gravity[0])
@@ -146,7 +146,6 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
     v[0] += w[1] * rz - w[2] * ry
     v[1] += w[2] * rx - w[0] * rz
     v[2] += w[0] * ry - w[1] * rx
-    vroot = np.empty(6)
     for k in range(3):  # in the root's frame
         vroot[k] = c0[0, k] * v[0] + c0[1, k] * v[1] + c0[2, k] * v[2]
         vroot[3 + k] = c0[0, k] * w[0] + c0[1, k] * w[1] + c0[2, k] * w[2]
@@ -174,7 +173,7 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
         frames_e = np.empty((1, nn, 3, 3))
         pos_e = np.empty((1, nn, 3))
         _wing_frames(x, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                     c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames_e, pos_e, x_le)
+                     c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames_e, pos_e, x_le[:0])
         _wing_terms_kernel(x, y_n, nv, free_nodes, free_mass, free_added, frames_e[0], pos_e[0], masses, frames[0],
                            pos[0], strip_nodes, loads, ref, terms)
     return np.sqrt(g2)
@@ -221,11 +220,10 @@ def _wing_terms_kernel(y_end, y_n, nv, free_nodes, free_mass, free_added, frames
     [18] Σ m, [19:22] Σ m x, [22:31] Σ m x xᵀ of the point masses ``masses`` at the nodes. Moments
     about ``point``."""
     nf = free_nodes.shape[0]
-    v6 = np.empty((nf, 6))
+    v6 = y_end[:6 * nf].reshape((nf, 6))
     dv6 = np.empty((nf, 6))
     for j in range(nf):
         for k in range(6):
-            v6[j, k] = y_end[6 * j + k]
             dv6[j, k] = y_end[6 * j + k] - y_n[6 * j + k]
     _momentum_kernel(v6, free_mass, frames, pos, free_nodes, point, out[0:6])
     _momentum_kernel(dv6, free_added, frames, pos, free_nodes, point, out[6:12])
