@@ -549,3 +549,47 @@ def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
     assert np.abs(out["root_bending"] - root_m).max() <= tol(root_m)
     assert out["max_bending_moment"] == pytest.approx(bending.max(), rel=1e-14)
     assert out["max_bending_element"] == int(bending.argmax()) - 1
+
+
+@pytest.mark.parametrize("with_gust", [False, True])
+def test_compiled_wing_outputs_equal_the_residual_pass(aircraft, monkeypatch, with_gust):
+    """FlexibleWing.outputs in one compiled pass (the end state's frames, the 1-cos gust at the leading edges,
+    the strips' loads and the sums, _wing_outputs_kernel) equals the general path (the residual's pass,
+    AeroelasticSystem.rhs, then _wing_sums_kernel) at a seeded random state and drive: every output and the
+    strips' kinematics left in last_kinematics, to the last digit."""
+    from flexflight.aero.gusts import OneMinusCosine
+    from flexflight.flight import coupling
+    from flexflight.flight.coupling import EarthGust, FlexibleWing
+
+    gust = EarthGust(OneMinusCosine(amplitude=2.0, gradient=8.0, direction=(0.0, 0.0, -1.0), front=(0.0, 8.0, 0.0),
+                                    normal=(0.0, -1.0, 0.0))) if with_gust else None  # its front across the span
+    name, model = aircraft.wing_models()[0]
+    wing = FlexibleWing(name, model, aircraft, density=0.0889, gust=gust)
+    beam, sysm = wing.beam, wing.system
+    rng = np.random.default_rng(17)
+    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
+                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
+    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
+    sysm.controls = surface_controls({"elevator": 0.02})
+    if gust is not None:  # the earth frame turned and moved
+        gust.set_pose(units.struct_to_earth(0.05, 0.1, 0.3), np.array([-1.5, 2.0, -0.5]))
+    outs, kins = [], []
+    for general in (False, True):
+        if general:
+            monkeypatch.setattr(coupling, "_posed_gust", lambda g: False)
+        outs.append(wing.outputs(0.4, v_ref, omega, wind, correction=True))
+        kins.append(sysm.last_kinematics)
+    (fast, slow), (kin_fast, kin_slow) = outs, kins
+    if gust is not None:
+        _, pos, loads = kin_fast
+        x_le = pos[sysm.strip.nodes] + np.einsum("nij,nj->ni", kin_fast[0][sysm.strip.nodes], sysm.strip.r_le)
+        g = gust.velocity(0.4, x_le)
+        assert np.count_nonzero(g[:, 2]) and not g[:, 2].all()  # the gust on some strips, not all
+    assert set(fast) == set(slow) and np.abs(fast["lift"]).max() > 1.0
+    for key, a in fast.items():
+        for x, y in zip(a if isinstance(a, tuple) else (a,), slow[key] if isinstance(a, tuple) else (slow[key],)):
+            assert np.array_equal(x, y), key
+    for x, y in zip(kin_fast, kin_slow):
+        assert np.array_equal(x, y)
+

@@ -42,14 +42,16 @@ import numpy as np
 
 from numba import njit
 
+from flexflight.aero.gusts import _NO_AXIS, _one_minus_cosine
 from flexflight.aero.strip import StripAero, _resultant_kernel
-from flexflight.aero.system import AeroelasticSystem, _wing_frames
+from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
 from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
+from flexflight.flight.wingbody_kernels import _posed_gust
 from flexflight.rotations import _SERIES, cross
 
 
@@ -589,21 +591,45 @@ class FlexibleWing:
         JSBSim the air loads whole)."""
         beam, sysm = self.beam, self.system
         sysm.wind = wind
-        sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
-        frames, pos, loads = sysm.last_kinematics
-        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
-        # loads, rotated to structural axes) and the elements' bending moments, in one compiled pass
         st = sysm.strip
         f, sums = np.empty((st.na, 3)), np.empty(9 + beam.n_elements)
-        _, c0, v0, w0 = beam.root_motion(t)
-        _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], np.ascontiguousarray(c0, float),
-                          np.ascontiguousarray(v0, float), np.ascontiguousarray(w0, float), beam.root, beam.node_slot,
-                          beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b,
-                          beam.node_mass, beam.follower_load, beam.dead_load,
-                          np.ascontiguousarray(beam.gravity, dtype=float), beam._has_follower, beam._has_dead_load,
-                          bool(beam.has_dead), self._root_strip, f, sums)
+        x0, c0, v0, w0 = (np.ascontiguousarray(a, float) for a in beam.root_motion(t))
+        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
+        # loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
+        sum_args = (st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root, beam.node_slot, beam.connectivity,
+                    beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
+                    beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
+                    beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
+        gust = _posed_gust(sysm.gust)
+        if gust is False or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
+            sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
+            frames, pos, loads = sysm.last_kinematics
+            _wing_sums_kernel(frames, pos, loads, *sum_args)
+        else:  # no gust or a 1-cos: the end state's strip loads and the sums in one compiled pass
+            frames, pos = np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3))
+            loads = np.empty((st.na, 6))
+            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, np.ascontiguousarray(wind, dtype=float),
+                                 *_gust_arguments(gust, t), *self._outputs_arguments(), frames, pos, loads, *sum_args)
+            frames, pos = frames[0], pos[0]
+            sysm.last_kinematics = (frames, pos, loads)  # as the residual's pass leaves them
         return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
                                    v_ref_tables, omega, wind)
+
+    def _outputs_arguments(self):
+        """:func:`_wing_outputs_kernel`'s constant arguments besides the sums', with the strips' flap deflections
+        (renewed when the controls change)."""
+        sysm = self.system
+        beam, st = self.beam, sysm.strip
+        key = tuple(sysm.controls.items())
+        args = self.__dict__.get("_kernel_args")
+        if args is None or args[0] != key:
+            delta = st._delta(sysm.controls)
+            code, consts = st._model
+            args = self._kernel_args = (key, (
+                beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
+                beam.parent_elem, _SERIES, st.r_le, np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float),
+                st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
+        return args[1]
 
     def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -652,3 +678,45 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     for e in range(conn.shape[0]):
         m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
         sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)
+
+
+def _gust_arguments(gust, t):
+    """:func:`_wing_outputs_kernel`'s gust arguments at time ``t``: a 1-cos posed in structural axes, or None."""
+    if gust is None:
+        return False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0
+    lateral = gust.lateral_axis is not None
+    return (True, gust.front, gust.air_velocity, float(t), gust.normal, gust.gradient, gust.amplitude, gust.direction,
+            gust.lateral_axis if lateral else _NO_AXIS, gust.lateral_wavelength if lateral else 0.0)
+
+
+@njit(cache=True)
+def _wing_outputs_kernel(y, x0, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction,
+                         g_lateral, g_wavelength, nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
+                         r_le, delta, geom, polar, width, model, n_motion, consts, rho, n_s, frames, pos, loads,
+                         strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass,
+                         follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+    """:meth:`FlexibleWing.outputs` at state ``y`` in the root's drive (position ``x0``, frame ``c0``, velocity
+    ``v0``, angular velocity ``w0``) and a 1-cos gust or none, in one pass: what the general residual's pass
+    computes of it (:meth:`~flexflight.aero.system.AeroelasticSystem._real_residual`: the node frames and
+    positions ``frames``, ``pos``, the gust at the leading edges, the strips' loads ``loads``, with the same
+    kernels), then :func:`_wing_sums_kernel` (its arguments last)."""
+    vroot = np.empty(6)
+    for k in range(3):  # (V, Omega) of the root in its frame: C0^T (v0, w0)
+        vroot[k] = c0[0, k] * v0[0] + c0[1, k] * v0[1] + c0[2, k] * v0[2]
+        vroot[3 + k] = c0[0, k] * w0[0] + c0[1, k] * w0[1] + c0[2, k] * w0[2]
+    na = strip_nodes.shape[0]
+    x_le = np.empty((na, 3))
+    _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, c0.reshape(1, 3, 3),
+                 x0.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+    g = np.zeros((na, 3))
+    if gust_on:
+        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
+                          g_wavelength, g)
+    with_gravity = need_frames and (gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
+    dead_loads = need_frames and with_dead
+    _wing_residual(y, vroot, frames[0], g, wind.reshape(1, 3), delta, 1.0, root, slot, conn, comp, k0, t0, ds, rot_a,
+                   rot_b, mass, follower, dead, gravity, with_follower, dead_loads, with_gravity,
+                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, np.empty(y.shape[0]), loads)
+    _wing_sums_kernel(frames[0], pos[0], loads, strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds,
+                      rot_a, rot_b, mass, follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f,
+                      sums)
