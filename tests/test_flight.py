@@ -593,3 +593,39 @@ def test_compiled_wing_outputs_equal_the_residual_pass(aircraft, monkeypatch, wi
     for x, y in zip(kin_fast, kin_slow):
         assert np.array_equal(x, y)
 
+
+def test_compiled_tail_correction_equals_the_general_path(aircraft, monkeypatch):
+    """RigidAero.tail_correction of the undeformed parts in one compiled pass (the 1-cos gust at the leading
+    edges, the closeness test and both columns, _tail_correction_kernel) equals the general path to the last
+    digit: in calm air with the tables' velocity alike (zero) and apart, and in a gust on some strips or on
+    none, with and without the wings' strips."""
+    from flexflight.aero.gusts import OneMinusCosine
+    from flexflight.flight import aircraft as aircraft_module
+    from flexflight.flight.coupling import EarthGust
+
+    rng = np.random.default_rng(23)
+    ctrl = surface_controls({"elevator": 0.04, "rudder": -0.02})
+    v = np.array([25.0, 0.0, -2.0]) + rng.normal(size=3)
+    w, wind = 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    on_some = EarthGust(OneMinusCosine(amplitude=2.0, gradient=3.0, direction=(0.0, 0.0, -1.0), front=(0.0, -1.0, 0.0),
+                                       normal=(0.0, -1.0, 0.0)))
+    on_none = EarthGust(OneMinusCosine(amplitude=2.0, gradient=3.0, direction=(0.0, 0.0, -1.0), front=(500.0, 0.0, 0.0),
+                                       normal=(-1.0, 0.0, 0.0)))
+    for gust in (on_some, on_none):
+        gust.set_pose(units.struct_to_earth(0.02, 0.1, 0.2), np.array([-1.0, 0.5, 0.2]))
+    cases = [(v + 1e-10, None), (v + 0.3 * rng.normal(size=3), None), (v + 1e-10, on_some), (v + 1e-10, on_none),
+             (v - 0.2, on_some)]
+    for include_wings in (False, True):
+        ra = RigidAero(aircraft, 0.0889, include_wings=include_wings)
+        x_le = ra._geometry(0)[0]
+        assert 0 < np.count_nonzero(on_some.velocity(0.3, x_le)[:, 2]) < len(x_le)
+        assert not on_none.velocity(0.3, x_le).any()
+        for v_tab, gust in cases:
+            fast = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+            with monkeypatch.context() as m:
+                m.setattr(aircraft_module, "posed_gust_arguments", lambda g, t: None)
+                slow = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+            assert np.array_equal(np.concatenate(fast), np.concatenate(slow))
+            assert np.array_equal(np.signbit(np.concatenate(fast)), np.signbit(np.concatenate(slow)))
+        assert not np.concatenate(ra.tail_correction(v, v + 1e-10, w, wind, ctrl, None, 0.3)).any()
+        assert np.abs(np.concatenate(ra.tail_correction(v, v + 1e-10, w, wind, ctrl, on_some, 0.3))).max() > 1e-3

@@ -22,8 +22,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
-from flexflight.aero.strip import StripAero
+from flexflight.aero.gusts import _NO_AXIS, _one_minus_cosine
+from flexflight.aero.strip import StripAero, _rigid_difference_kernel
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
 from flexflight.flight import units
@@ -31,6 +33,7 @@ from flexflight.flight.propulsion import Engine, engine_files, engines_symmetric
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
 from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
+from flexflight.flight.wingbody_kernels import _posed_gust
 
 _TOP = ("title", "description", "extends", "reference", "wing", "surfaces", "masses", "bodies", "propulsion",
         "controls", "fuselage")
@@ -299,6 +302,14 @@ class RigidAero:
         undeformed loads at the tables' velocity without it (JSBSim turns the aircraft about the
         undeformed CG). (0, 0) at once when nothing differs: undeformed, the two motions alike, no
         strip in the gust."""
+        if deformation is None and len(self.parts) == 1:  # no gust or a 1-cos: in one compiled pass
+            gust_args = posed_gust_arguments(gust, t)
+            if gust_args is not None:
+                out = np.empty(6)
+                _tail_correction_kernel(np.asarray(v_ref, float), np.asarray(v_ref_tables, float),
+                                        np.asarray(omega, float), np.asarray(wind, float), *gust_args,
+                                        *self._compiled_arguments(controls), out)
+                return out[:3], out[3:]
         at_le = None  # the gust at the undeformed leading edges, per part (sampled once, used twice)
         if gust is not None and deformation is None:
             at_le = [np.asarray(gust.velocity(t, self._geometry(k)[0]), float) for k in range(len(self.parts))]
@@ -325,6 +336,19 @@ class RigidAero:
             force += fm[0] - fm[1]
             moment += mm[0] - mm[1]
         return force, moment
+
+    def _compiled_arguments(self, controls):
+        """:func:`_tail_correction_kernel`'s constant arguments of the one part: leading edges, offsets from
+        ``ref``, frames, the strips' flap deflections for ``controls`` (renewed when they change) and data."""
+        key = tuple(controls.items()) if controls else ()
+        args = self.__dict__.get("_kernel_args")
+        if args is None or args[0] != key:
+            st, frames, _ = self.parts[0]
+            delta = st._delta(controls)
+            args = self._kernel_args = (key, (*self._geometry(0), np.ascontiguousarray(frames, float),
+                                              np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float),
+                                              st._geometry, st._polar, st._width, st.rho))
+        return args[1]
 
     def _rigid_difference(self, v_ref, dv, omega, wind, controls, at_le):
         """:meth:`tail_correction` of the undeformed strips: the loads with the strips' velocities
@@ -412,6 +436,48 @@ class RigidAero:
             f, m = st.evaluate_global(frames, v, w, wind, g_glob, controls)
             out.append((f, m, np.broadcast_to(pos, f.shape)))
         return out
+
+
+def posed_gust_arguments(gust, t):
+    """The arguments of :func:`~flexflight.aero.gusts._one_minus_cosine` after its points, at time ``t``, led by
+    whether there is a gust, for ``gust`` None or a 1-cos posed in structural axes
+    (:func:`~flexflight.flight.wingbody_kernels._posed_gust`); None for any other field."""
+    field = _posed_gust(gust)
+    if field is None:
+        return False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0
+    if field is False:
+        return None
+    lateral = field.lateral_axis is not None
+    return (True, field.front, field.air_velocity, float(t), field.normal, field.gradient, field.amplitude,
+            field.direction, field.lateral_axis if lateral else _NO_AXIS, field.lateral_wavelength if lateral else 0.0)
+
+
+@njit(cache=True)
+def _tail_correction_kernel(v_ref, v_tab, omega, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                            g_direction, g_lateral, g_wavelength, x_le, r, frames, delta, geom, polar, width, rho, out):
+    """:meth:`RigidAero.tail_correction` of one undeformed part in no gust or a 1-cos: the gust at the leading
+    edges ``x_le``, then zero if no strip is in it and the two velocities are within 1e-9 (``_close``), else
+    :func:`~flexflight.aero.strip._rigid_difference_kernel` of the two columns; ``out`` (6,) force, moment."""
+    na = x_le.shape[0]
+    g = np.zeros((1, na, 3))
+    if gust_on:
+        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
+                          g_wavelength, g[0])
+    differs = False  # a strip in the gust, else the gust is +0 (the general path's None)
+    for i in range(na):
+        for k in range(3):
+            differs = differs or g[0, i, k] != 0.0
+    if not differs:
+        g[:] = 0.0
+    dv = np.empty((1, 3))
+    for k in range(3):
+        dv[0, k] = v_tab[k] - v_ref[k]
+        differs = differs or not abs(v_ref[k] - v_tab[k]) <= 1e-9
+    diff = np.zeros(6)
+    if differs:
+        _rigid_difference_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, diff)
+    for k in range(6):
+        out[k] = 0.0 + diff[k]  # (as the sum over parts from zero: no negative zero)
 
 
 def _close(a, b, atol):

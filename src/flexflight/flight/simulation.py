@@ -14,7 +14,8 @@ from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
-from flexflight.flight.aircraft import AERO_SCALE, WING_AERO_SCALE, Aircraft, RigidAero, surface_controls
+from flexflight.flight.aircraft import (AERO_SCALE, WING_AERO_SCALE, Aircraft, RigidAero, posed_gust_arguments,
+                                       surface_controls)
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
@@ -272,8 +273,9 @@ class FlightSimulation:
     def _load_compiled(self):
         """Load the compiled code a run calls and the trim did not, on the trimmed state (nothing of it
         changes): numba loads a cached function at its first call, 60 ms that would fall in the run's first
-        step. The rigid tail's correction (in calm air and in a gust) and JSBSim's load derivatives (the
-        wing-body step loads its own, :meth:`WingBodyStep._load_compiled`)."""
+        step. The rigid tail's correction (compiled for no gust or a 1-cos; the general path's kernels in calm
+        air and in another field's gust) and JSBSim's load derivatives (the wing-body step loads its own,
+        :meth:`WingBodyStep._load_compiled`)."""
         if self.rigid_gust is None:
             return
         st = self.jsb.state()
@@ -281,7 +283,8 @@ class FlightSimulation:
         self._tail_correction(st, 0.0, self.dt, controls)
         v, w, wind, _ = st.struct_kinematics(self.aircraft.reference_point)
         self.rigid_gust.load_jacobian(v, w, wind, controls)
-        if self.gust is not None:  # the correction with the strips in a gust (still calm here: sampled as zero)
+        if self.gust is not None and posed_gust_arguments(self.gust, 0.0) is None:
+            # the general path's correction with the strips in the gust (still calm here: sampled as zero)
             self.rigid_gust._rigid_difference(v, np.zeros(3), w, wind, controls,
                                               [np.zeros((len(pos), 3)) for _, _, pos in self.rigid_gust.parts])
 
