@@ -577,7 +577,7 @@ def test_compiled_wing_outputs_equal_the_residual_pass(aircraft, monkeypatch, wi
     outs, kins = [], []
     for general in (False, True):
         if general:
-            monkeypatch.setattr(coupling, "_posed_gust", lambda g: False)
+            monkeypatch.setattr(coupling, "posed_gust_arguments", lambda g, t: None)
         outs.append(wing.outputs(0.4, v_ref, omega, wind, correction=True))
         kins.append(sysm.last_kinematics)
     (fast, slow), (kin_fast, kin_slow) = outs, kins

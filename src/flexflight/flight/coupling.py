@@ -42,7 +42,7 @@ import numpy as np
 
 from numba import njit
 
-from flexflight.aero.gusts import _NO_AXIS, _one_minus_cosine
+from flexflight.aero.gusts import _one_minus_cosine
 from flexflight.aero.strip import StripAero, _resultant_kernel
 from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
 from flexflight.analysis.aeroelastic import equilibrium
@@ -50,8 +50,7 @@ from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
-                                       write_jsbsim_root)
-from flexflight.flight.wingbody_kernels import _posed_gust
+                                       posed_gust_arguments, write_jsbsim_root)
 from flexflight.rotations import _SERIES, cross
 
 
@@ -600,8 +599,8 @@ class FlexibleWing:
                     beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
                     beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
                     beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
-        gust = _posed_gust(sysm.gust)
-        if gust is False or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
+        gust = posed_gust_arguments(sysm.gust, t)
+        if gust is None or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
             sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
             frames, pos, loads = sysm.last_kinematics
             _wing_sums_kernel(frames, pos, loads, *sum_args)
@@ -609,7 +608,7 @@ class FlexibleWing:
             frames, pos = np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3))
             loads = np.empty((st.na, 6))
             _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, np.ascontiguousarray(wind, dtype=float),
-                                 *_gust_arguments(gust, t), *self._outputs_arguments(), frames, pos, loads, *sum_args)
+                                 *gust, *self._outputs_arguments(), frames, pos, loads, *sum_args)
             frames, pos = frames[0], pos[0]
             sysm.last_kinematics = (frames, pos, loads)  # as the residual's pass leaves them
         return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
@@ -678,15 +677,6 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     for e in range(conn.shape[0]):
         m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
         sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)
-
-
-def _gust_arguments(gust, t):
-    """:func:`_wing_outputs_kernel`'s gust arguments at time ``t``: a 1-cos posed in structural axes, or None."""
-    if gust is None:
-        return False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0
-    lateral = gust.lateral_axis is not None
-    return (True, gust.front, gust.air_velocity, float(t), gust.normal, gust.gradient, gust.amplitude, gust.direction,
-            gust.lateral_axis if lateral else _NO_AXIS, gust.lateral_wavelength if lateral else 0.0)
 
 
 @njit(cache=True)
