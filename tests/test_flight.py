@@ -470,7 +470,7 @@ def test_tail_correction_equals_its_two_evaluations(aircraft):
 
 def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     """The per-step exchange in scalar arithmetic (JSBSimModel.set_correction, JSBSimModel.step, the
-    FlightState's struct_motion and struct_air_gravity) gives what the unit conversions give."""
+    FlightState's rot_se, struct_motion and struct_air_gravity) gives what the unit conversions give."""
     jsb = JSBSimModel(aircraft)
     jsb.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
     rng = np.random.default_rng(5)
@@ -485,6 +485,7 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     assert np.array_equal(s, np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)]))
     assert np.array_equal(sdot, np.concatenate([units.body_to_struct(st.accel_body),
                                                 units.body_to_struct(st.omega_dot_body)]))
+    assert np.array_equal(st.rot_se, units.struct_to_earth(*st.euler))  # (floats as NumPy scalars)
     wind, gravity = st.struct_air_gravity()
     _, _, wind_k, gravity_k = st.struct_kinematics(aircraft.reference_point)
     assert np.array_equal(wind, wind_k) and np.array_equal(gravity, gravity_k)
@@ -492,6 +493,17 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     v = jsb.v_ned()
     assert np.array_equal(jsb.step(x), x + v * jsb.dt)
     assert jsb.state().t == pytest.approx(st.t + jsb.dt)
+    # n steps in one call: as many single steps (a twin model alongside)
+    twin = JSBSimModel(aircraft)
+    twin.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
+    twin.set_correction(force, moment)
+    twin.step(x)
+    y = x
+    for _ in range(3):
+        y = twin.step(y)
+    assert np.array_equal(jsb.step(x, 3), y)
+    a, b = jsb.state(), twin.state()
+    assert all(np.array_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
 
 
 def test_run_without_callbacks_flies_as_with_them(aircraft):

@@ -314,13 +314,17 @@ class JSBSimModel:
         """The CG's velocity over the ground, NED axes [m/s]."""
         return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
-    def step(self, position_ned) -> np.ndarray:
-        """One JSBSim step (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over it
-        with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
-        dt = self.dt
-        (x0, x1, x2), (v0, v1, v2) = np.asarray(position_ned, float).tolist(), [g() * units.FT for g in self._v_ned_nodes]
-        self.fdm.run()
-        return np.array([x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt])
+    def step(self, position_ned, n: int = 1) -> np.ndarray:
+        """``n`` JSBSim steps (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over
+        each with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
+        dt, ft, run = self.dt, units.FT, self.fdm.run
+        g0, g1, g2 = self._v_ned_nodes
+        x0, x1, x2 = np.asarray(position_ned, float).tolist()
+        for _ in range(n):
+            v0, v1, v2 = g0() * ft, g1() * ft, g2() * ft
+            run()
+            x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
+        return np.array([x0, x1, x2])
 
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
@@ -384,7 +388,7 @@ class FlightState:
         key = tuple(self.euler.tolist()) if isinstance(self.euler, np.ndarray) else tuple(self.euler)
         cached = self.__dict__.get("_rot_se")
         if cached is None or cached[0] != key:
-            cached = (key, units.struct_to_earth(*self.euler))
+            cached = (key, units.struct_to_earth(*key))  # (in float arithmetic, not NumPy scalars')
             self.__dict__["_rot_se"] = cached
         return cached[1]
 

@@ -425,15 +425,15 @@ class FlightSimulation:
                 corr = (force + fus_f, moment + fus_m)  # JSBSim's correction over the step
                 self.jsb.set_correction(*corr)
                 self.jsb.apply()
-            for j in range(self.substeps):
-                if every_step:
-                    t_j = t + j * self.jsb.dt
-                    fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
-                                                                self.jsb.dt, controls)
-                    fus_its = its_j if j == 0 else max(fus_its, its_j)
-                    corr = (force + fus_f, moment + fus_m)
-                    self.jsb.set_correction(*corr)
-                    self.jsb.apply()  # acting in this JSBSim step, not the next
+                self.position_ned = self.jsb.step(self.position_ned, self.substeps)  # held over JSBSim's steps
+            for j in range(self.substeps if every_step else 0):
+                t_j = t + j * self.jsb.dt
+                fus_f, fus_m, its_j = self._tail_correction(st if j == 0 else self.jsb.state(), t_j,
+                                                            self.jsb.dt, controls)
+                fus_its = its_j if j == 0 else max(fus_its, its_j)
+                corr = (force + fus_f, moment + fus_m)
+                self.jsb.set_correction(*corr)
+                self.jsb.apply()  # acting in this JSBSim step, not the next
                 self.position_ned = self.jsb.step(self.position_ned)
             t += self.dt
             st = self.jsb.state()
