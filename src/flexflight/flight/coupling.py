@@ -595,10 +595,10 @@ class FlexibleWing:
         beam, sysm = self.beam, self.system
         sysm.wind = wind
         st = sysm.strip
-        f, sums = np.empty((st.na, 3)), np.empty(9 + beam.n_elements)
+        f, sums = np.empty((st.na, 3)), np.empty(10 + beam.n_elements)
         x0, c0, v0, w0 = (np.ascontiguousarray(a, float) for a in beam.root_motion(t))
-        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
-        # loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
+        # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with its
+        # strip's loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
         sum_args = (st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root, beam.node_slot, beam.connectivity,
                     beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
                     beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
@@ -634,19 +634,16 @@ class FlexibleWing:
                 st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
         return args[1]
 
-    def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
+    def _output_record(self, frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables, omega,
                        wind):
         """:meth:`outputs`' record from the deformed frames and positions, the strips' global forces ``f`` and
-        their total, the moment on the root (structural axes) and the elements' bending moments; with the
-        flexible-minus-rigid correction if asked for."""
+        their total, the bending moment on the root ``root_m`` (structural axes) and the bending moments
+        (:func:`_bending_kernel`); with the flexible-minus-rigid correction if asked for."""
         aero_corr = None
         if correction:
             fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
             aero_corr = (force - fr, moment - mr)
         tip = pos[self._tip]
-        span = frames[self.beam.root][:, 0]  # the bending part is normal to the root's span axis
-        root_m = m_root - (m_root @ span) * span
-        bending = np.concatenate([[math.sqrt(root_m @ root_m)], elements])
         k = int(bending.argmax())
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
                 "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
@@ -660,8 +657,8 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     ``f`` (na, 3) the strips' global forces and ``sums[0:6]`` their total force and moment about ``ref``
     (:func:`~flexflight.aero.strip._resultant_kernel`); ``sums[6:9]`` the moment the wing puts on its root,
     structural axes: the root node's balance (:func:`~flexflight.beams.ibeam._root_balance_kernel`) plus its
-    strip's loads (``root_strip``, -1: none), turned by the root's frame; ``sums[9:]`` every element's
-    bending moment |(M2, M3)|."""
+    strip's loads (``root_strip``, -1: none), turned by the root's frame, its bending part in ``sums[6:9]``, then the
+    bending moments, the root's and every element's |(M2, M3)| in ``sums[9:]`` (:func:`_bending_kernel`)."""
     na = loads.shape[0]
     sf = np.empty((na, 3, 3))
     sp = np.empty((na, 3))
@@ -675,12 +672,29 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     if root_strip >= 0:
         for k in range(6):
             bal[k] = bal[k] + loads[root_strip, k]
+    m_root = np.empty(3)
     for r in range(3):
-        sums[6 + r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
-    nv = x.shape[0] - 6 * conn.shape[0]
-    for e in range(conn.shape[0]):
+        m_root[r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
+    ne = conn.shape[0]
+    nv = x.shape[0] - 6 * ne
+    elements = np.empty(ne)
+    for e in range(ne):
         m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
-        sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)
+        elements[e] = np.sqrt(m2 * m2 + m3 * m3)
+    _bending_kernel(frames[root], m_root, elements, sums[6:9], sums[9:])
+
+
+@njit(cache=True)
+def _bending_kernel(c_root, m_root, elements, root_m, bending):
+    """The bending part of the moment on the root ``m_root`` (structural axes), normal to the root's span axis (the
+    first column of its frame ``c_root``), in ``root_m`` (3,); the bending moments, |root_m| then ``elements``',
+    in ``bending`` (1 + ne,)."""
+    d = m_root[0] * c_root[0, 0] + m_root[1] * c_root[1, 0] + m_root[2] * c_root[2, 0]
+    for r in range(3):
+        root_m[r] = m_root[r] - d * c_root[r, 0]
+    bending[0] = np.sqrt(root_m[0] * root_m[0] + root_m[1] * root_m[1] + root_m[2] * root_m[2])
+    for e in range(elements.shape[0]):
+        bending[1 + e] = elements[e]
 
 
 @njit(cache=True)

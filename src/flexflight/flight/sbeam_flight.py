@@ -43,7 +43,7 @@ from flexflight.analysis.dynamics import ResidualMidpointStepper
 from flexflight.beams.tree import NS
 from flexflight.errors import InputError
 from flexflight.flight.aircraft import Aircraft
-from flexflight.flight.coupling import FlexibleWing
+from flexflight.flight.coupling import FlexibleWing, _bending_kernel
 from flexflight.flight.wingbody import MIRROR6, MassModel, WingBodyStep, _momentum, rest_inertia
 from flexflight.rotations import cross
 
@@ -118,7 +118,9 @@ class SBeamFlexibleWing(FlexibleWing):
         f, force, moment = resultant(frames[nodes], pos[nodes], loads, self.ref)
         eps = sysm.strains(self.y).reshape(beam.n_strain_elements, NS)
         elem = np.linalg.norm(np.einsum("eij,ej->ei", beam.stiffness, eps)[:, 4:6], axis=1)
-        return self._output_record(frames, pos, f, force, moment, root[3:], elem, correction, v_ref, v_ref_tables,
+        root_m, bending = np.empty(3), np.empty(1 + len(elem))
+        _bending_kernel(np.ascontiguousarray(frames[beam.root]), np.ascontiguousarray(root[3:]), elem, root_m, bending)
+        return self._output_record(frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables,
                                    omega, wind)
 
 
