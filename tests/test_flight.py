@@ -525,23 +525,32 @@ def test_run_without_callbacks_flies_as_with_them(aircraft):
     assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
 
 
+def _driven_wing(aircraft, seed, gust=None):
+    """(the HALE's right wing at a seeded random state, its root driven by a random motion with the elevator
+    deflected; that motion's v_ref, omega, wind)."""
+    from flexflight.flight.coupling import FlexibleWing
+
+    name, model = aircraft.wing_models()[0]
+    wing = FlexibleWing(name, model, aircraft, density=0.0889, gust=gust)
+    beam, sysm = wing.beam, wing.system
+    rng = np.random.default_rng(seed)
+    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
+                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
+    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
+    sysm.controls = surface_controls({"elevator": 0.02})
+    return wing, v_ref, omega, wind
+
+
 def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
     """FlexibleWing.outputs' sums in one compiled pass (the strips' resultant, the moment on the root, the
     elements' bending) equal their NumPy evaluation from the same residual pass (strip.resultant,
     AeroelasticSystem.root_balance, the force states' norms) at a seeded random state and drive."""
     from flexflight.aero.strip import resultant
     from flexflight.beams.tree import NS
-    from flexflight.flight.coupling import FlexibleWing
 
-    name, model = aircraft.wing_models()[0]
-    wing = FlexibleWing(name, model, aircraft, density=0.0889)
+    wing, v_ref, omega, wind = _driven_wing(aircraft, 13)
     beam, sysm = wing.beam, wing.system
-    rng = np.random.default_rng(13)
-    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
-                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
-    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
-    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
-    sysm.controls = surface_controls({"elevator": 0.02})
     out = wing.outputs(0.4, v_ref, omega, wind, correction=True)
     frames, pos, loads = sysm.last_kinematics
     nodes = sysm.strip.nodes
@@ -571,19 +580,12 @@ def test_compiled_wing_outputs_equal_the_residual_pass(aircraft, monkeypatch, wi
     strips' kinematics left in last_kinematics, to the last digit."""
     from flexflight.aero.gusts import OneMinusCosine
     from flexflight.flight import coupling
-    from flexflight.flight.coupling import EarthGust, FlexibleWing
+    from flexflight.flight.coupling import EarthGust
 
     gust = EarthGust(OneMinusCosine(amplitude=2.0, gradient=8.0, direction=(0.0, 0.0, -1.0), front=(0.0, 8.0, 0.0),
                                     normal=(0.0, -1.0, 0.0))) if with_gust else None  # its front across the span
-    name, model = aircraft.wing_models()[0]
-    wing = FlexibleWing(name, model, aircraft, density=0.0889, gust=gust)
-    beam, sysm = wing.beam, wing.system
-    rng = np.random.default_rng(17)
-    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
-                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
-    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
-    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
-    sysm.controls = surface_controls({"elevator": 0.02})
+    wing, v_ref, omega, wind = _driven_wing(aircraft, 17, gust)
+    sysm = wing.system
     if gust is not None:  # the earth frame turned and moved
         gust.set_pose(units.struct_to_earth(0.05, 0.1, 0.3), np.array([-1.5, 2.0, -0.5]))
     outs, kins = [], []
