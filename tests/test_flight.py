@@ -470,7 +470,7 @@ def test_tail_correction_equals_its_two_evaluations(aircraft):
 
 def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     """The per-step exchange in scalar arithmetic (JSBSimModel.set_correction, JSBSimModel.step, the
-    FlightState's struct_motion and struct_air_gravity) gives what the unit conversions give."""
+    FlightState's rot_se, struct_motion and struct_air_gravity) gives what the unit conversions give."""
     jsb = JSBSimModel(aircraft)
     jsb.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
     rng = np.random.default_rng(5)
@@ -485,6 +485,7 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     assert np.array_equal(s, np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)]))
     assert np.array_equal(sdot, np.concatenate([units.body_to_struct(st.accel_body),
                                                 units.body_to_struct(st.omega_dot_body)]))
+    assert np.array_equal(st.rot_se, units.struct_to_earth(*st.euler))  # (floats as NumPy scalars)
     wind, gravity = st.struct_air_gravity()
     _, _, wind_k, gravity_k = st.struct_kinematics(aircraft.reference_point)
     assert np.array_equal(wind, wind_k) and np.array_equal(gravity, gravity_k)
@@ -492,6 +493,17 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     v = jsb.v_ned()
     assert np.array_equal(jsb.step(x), x + v * jsb.dt)
     assert jsb.state().t == pytest.approx(st.t + jsb.dt)
+    # n steps in one call: as many single steps (a twin model alongside)
+    twin = JSBSimModel(aircraft)
+    twin.initialise(altitude=1000.0, speed=20.0, alpha=0.05)
+    twin.set_correction(force, moment)
+    twin.step(x)
+    y = x
+    for _ in range(3):
+        y = twin.step(y)
+    assert np.array_equal(jsb.step(x, 3), y)
+    a, b = jsb.state(), twin.state()
+    assert all(np.array_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
 
 
 def test_run_without_callbacks_flies_as_with_them(aircraft):
@@ -513,23 +525,32 @@ def test_run_without_callbacks_flies_as_with_them(aircraft):
     assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
 
 
+def _driven_wing(aircraft, seed, gust=None):
+    """(the HALE's right wing at a seeded random state, its root driven by a random motion with the elevator
+    deflected; that motion's v_ref, omega, wind)."""
+    from flexflight.flight.coupling import FlexibleWing
+
+    name, model = aircraft.wing_models()[0]
+    wing = FlexibleWing(name, model, aircraft, density=0.0889, gust=gust)
+    beam, sysm = wing.beam, wing.system
+    rng = np.random.default_rng(seed)
+    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
+                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
+    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
+    sysm.controls = surface_controls({"elevator": 0.02})
+    return wing, v_ref, omega, wind
+
+
 def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
     """FlexibleWing.outputs' sums in one compiled pass (the strips' resultant, the moment on the root, the
     elements' bending) equal their NumPy evaluation from the same residual pass (strip.resultant,
     AeroelasticSystem.root_balance, the force states' norms) at a seeded random state and drive."""
     from flexflight.aero.strip import resultant
     from flexflight.beams.tree import NS
-    from flexflight.flight.coupling import FlexibleWing
 
-    name, model = aircraft.wing_models()[0]
-    wing = FlexibleWing(name, model, aircraft, density=0.0889)
+    wing, v_ref, omega, wind = _driven_wing(aircraft, 13)
     beam, sysm = wing.beam, wing.system
-    rng = np.random.default_rng(13)
-    wing.y = rng.normal(size=sysm.n_state) * np.concatenate([np.full(beam.n_v, 0.5), np.full(sysm.n_s - beam.n_v, 50.0),
-                                                             np.full(sysm.n_state - sysm.n_s, 0.1)])
-    v_ref, omega, wind = np.array([-25.0, 0.3, -1.0]), 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
-    wing.drive_root(v_ref + np.cross(omega, wing.root - wing.ref), omega, wind, np.array([0.3, 0.0, -9.8]))
-    sysm.controls = surface_controls({"elevator": 0.02})
     out = wing.outputs(0.4, v_ref, omega, wind, correction=True)
     frames, pos, loads = sysm.last_kinematics
     nodes = sysm.strip.nodes
@@ -549,3 +570,76 @@ def test_wing_outputs_equal_their_numpy_evaluation(aircraft):
     assert np.abs(out["root_bending"] - root_m).max() <= tol(root_m)
     assert out["max_bending_moment"] == pytest.approx(bending.max(), rel=1e-14)
     assert out["max_bending_element"] == int(bending.argmax()) - 1
+
+
+@pytest.mark.parametrize("with_gust", [False, True])
+def test_compiled_wing_outputs_equal_the_residual_pass(aircraft, monkeypatch, with_gust):
+    """FlexibleWing.outputs in one compiled pass (the end state's frames, the 1-cos gust at the leading edges,
+    the strips' loads and the sums, _wing_outputs_kernel) equals the general path (the residual's pass,
+    AeroelasticSystem.rhs, then _wing_sums_kernel) at a seeded random state and drive: every output and the
+    strips' kinematics left in last_kinematics, to the last digit."""
+    from flexflight.aero.gusts import OneMinusCosine
+    from flexflight.flight import coupling
+    from flexflight.flight.coupling import EarthGust
+
+    gust = EarthGust(OneMinusCosine(amplitude=2.0, gradient=8.0, direction=(0.0, 0.0, -1.0), front=(0.0, 8.0, 0.0),
+                                    normal=(0.0, -1.0, 0.0))) if with_gust else None  # its front across the span
+    wing, v_ref, omega, wind = _driven_wing(aircraft, 17, gust)
+    sysm = wing.system
+    if gust is not None:  # the earth frame turned and moved
+        gust.set_pose(units.struct_to_earth(0.05, 0.1, 0.3), np.array([-1.5, 2.0, -0.5]))
+    outs, kins = [], []
+    for general in (False, True):
+        if general:
+            monkeypatch.setattr(coupling, "posed_gust_arguments", lambda g, t: None)
+        outs.append(wing.outputs(0.4, v_ref, omega, wind, correction=True))
+        kins.append(sysm.last_kinematics)
+    (fast, slow), (kin_fast, kin_slow) = outs, kins
+    if gust is not None:
+        _, pos, loads = kin_fast
+        x_le = pos[sysm.strip.nodes] + np.einsum("nij,nj->ni", kin_fast[0][sysm.strip.nodes], sysm.strip.r_le)
+        g = gust.velocity(0.4, x_le)
+        assert np.count_nonzero(g[:, 2]) and not g[:, 2].all()  # the gust on some strips, not all
+    assert set(fast) == set(slow) and np.abs(fast["lift"]).max() > 1.0
+    for key, a in fast.items():
+        for x, y in zip(a if isinstance(a, tuple) else (a,), slow[key] if isinstance(a, tuple) else (slow[key],)):
+            assert np.array_equal(x, y), key
+    for x, y in zip(kin_fast, kin_slow):
+        assert np.array_equal(x, y)
+
+
+def test_compiled_tail_correction_equals_the_general_path(aircraft, monkeypatch):
+    """RigidAero.tail_correction of the undeformed parts in one compiled pass (the 1-cos gust at the leading
+    edges, the closeness test and both columns, _tail_correction_kernel) equals the general path to the last
+    digit: in calm air with the tables' velocity alike (zero) and apart, and in a gust on some strips or on
+    none, with and without the wings' strips."""
+    from flexflight.aero.gusts import OneMinusCosine
+    from flexflight.flight import aircraft as aircraft_module
+    from flexflight.flight.coupling import EarthGust
+
+    rng = np.random.default_rng(23)
+    ctrl = surface_controls({"elevator": 0.04, "rudder": -0.02})
+    v = np.array([25.0, 0.0, -2.0]) + rng.normal(size=3)
+    w, wind = 0.05 * rng.normal(size=3), 0.5 * rng.normal(size=3)
+    on_some = EarthGust(OneMinusCosine(amplitude=2.0, gradient=3.0, direction=(0.0, 0.0, -1.0), front=(0.0, -1.0, 0.0),
+                                       normal=(0.0, -1.0, 0.0)))
+    on_none = EarthGust(OneMinusCosine(amplitude=2.0, gradient=3.0, direction=(0.0, 0.0, -1.0), front=(500.0, 0.0, 0.0),
+                                       normal=(-1.0, 0.0, 0.0)))
+    for gust in (on_some, on_none):
+        gust.set_pose(units.struct_to_earth(0.02, 0.1, 0.2), np.array([-1.0, 0.5, 0.2]))
+    cases = [(v + 1e-10, None), (v + 0.3 * rng.normal(size=3), None), (v + 1e-10, on_some), (v + 1e-10, on_none),
+             (v - 0.2, on_some)]
+    for include_wings in (False, True):
+        ra = RigidAero(aircraft, 0.0889, include_wings=include_wings)
+        x_le = ra._geometry(0)[0]
+        assert 0 < np.count_nonzero(on_some.velocity(0.3, x_le)[:, 2]) < len(x_le)
+        assert not on_none.velocity(0.3, x_le).any()
+        for v_tab, gust in cases:
+            fast = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+            with monkeypatch.context() as m:
+                m.setattr(aircraft_module, "posed_gust_arguments", lambda g, t: None)
+                slow = ra.tail_correction(v, v_tab, w, wind, ctrl, gust, 0.3)
+            assert np.array_equal(np.concatenate(fast), np.concatenate(slow))
+            assert np.array_equal(np.signbit(np.concatenate(fast)), np.signbit(np.concatenate(slow)))
+        assert not np.concatenate(ra.tail_correction(v, v + 1e-10, w, wind, ctrl, None, 0.3)).any()
+        assert np.abs(np.concatenate(ra.tail_correction(v, v + 1e-10, w, wind, ctrl, on_some, 0.3))).max() > 1e-3

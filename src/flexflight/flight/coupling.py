@@ -42,14 +42,15 @@ import numpy as np
 
 from numba import njit
 
+from flexflight.aero.gusts import _one_minus_cosine
 from flexflight.aero.strip import StripAero, _resultant_kernel
-from flexflight.aero.system import AeroelasticSystem, _wing_frames
+from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
 from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
-                                       write_jsbsim_root)
+                                       posed_gust_arguments, write_jsbsim_root)
 from flexflight.rotations import _SERIES, cross
 
 
@@ -313,13 +314,17 @@ class JSBSimModel:
         """The CG's velocity over the ground, NED axes [m/s]."""
         return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
 
-    def step(self, position_ned) -> np.ndarray:
-        """One JSBSim step (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over it
-        with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
-        dt = self.dt
-        (x0, x1, x2), (v0, v1, v2) = np.asarray(position_ned, float).tolist(), [g() * units.FT for g in self._v_ned_nodes]
-        self.fdm.run()
-        return np.array([x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt])
+    def step(self, position_ned, n: int = 1) -> np.ndarray:
+        """``n`` JSBSim steps (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over
+        each with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
+        dt, ft, run = self.dt, units.FT, self.fdm.run
+        g0, g1, g2 = self._v_ned_nodes
+        x0, x1, x2 = np.asarray(position_ned, float).tolist()
+        for _ in range(n):
+            v0, v1, v2 = g0() * ft, g1() * ft, g2() * ft
+            run()
+            x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
+        return np.array([x0, x1, x2])
 
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
@@ -383,7 +388,7 @@ class FlightState:
         key = tuple(self.euler.tolist()) if isinstance(self.euler, np.ndarray) else tuple(self.euler)
         cached = self.__dict__.get("_rot_se")
         if cached is None or cached[0] != key:
-            cached = (key, units.struct_to_earth(*self.euler))
+            cached = (key, units.struct_to_earth(*key))  # (in float arithmetic, not NumPy scalars')
             self.__dict__["_rot_se"] = cached
         return cached[1]
 
@@ -589,35 +594,56 @@ class FlexibleWing:
         JSBSim the air loads whole)."""
         beam, sysm = self.beam, self.system
         sysm.wind = wind
-        sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
-        frames, pos, loads = sysm.last_kinematics
-        # the strips' resultant, the moment the wing puts on its root (its root node's balance with its strip's
-        # loads, rotated to structural axes) and the elements' bending moments, in one compiled pass
         st = sysm.strip
-        f, sums = np.empty((st.na, 3)), np.empty(9 + beam.n_elements)
-        _, c0, v0, w0 = beam.root_motion(t)
-        _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], np.ascontiguousarray(c0, float),
-                          np.ascontiguousarray(v0, float), np.ascontiguousarray(w0, float), beam.root, beam.node_slot,
-                          beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b,
-                          beam.node_mass, beam.follower_load, beam.dead_load,
-                          np.ascontiguousarray(beam.gravity, dtype=float), beam._has_follower, beam._has_dead_load,
-                          bool(beam.has_dead), self._root_strip, f, sums)
+        f, sums = np.empty((st.na, 3)), np.empty(10 + beam.n_elements)
+        x0, c0, v0, w0 = (np.ascontiguousarray(a, float) for a in beam.root_motion(t))
+        # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with its
+        # strip's loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
+        sum_args = (st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root, beam.node_slot, beam.connectivity,
+                    beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
+                    beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
+                    beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
+        gust = posed_gust_arguments(sysm.gust, t)
+        if gust is None or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
+            sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
+            frames, pos, loads = sysm.last_kinematics
+            _wing_sums_kernel(frames, pos, loads, *sum_args)
+        else:  # no gust or a 1-cos: the end state's strip loads and the sums in one compiled pass
+            frames, pos = np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3))
+            loads = np.empty((st.na, 6))
+            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, np.ascontiguousarray(wind, dtype=float),
+                                 *gust, *self._outputs_arguments(), frames, pos, loads, *sum_args)
+            frames, pos = frames[0], pos[0]
+            sysm.last_kinematics = (frames, pos, loads)  # as the residual's pass leaves them
         return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
                                    v_ref_tables, omega, wind)
 
-    def _output_record(self, frames, pos, f, force, moment, m_root, elements, correction, v_ref, v_ref_tables, omega,
+    def _outputs_arguments(self):
+        """:func:`_wing_outputs_kernel`'s constant arguments besides the sums', with the strips' flap deflections
+        (renewed when the controls change)."""
+        sysm = self.system
+        beam, st = self.beam, sysm.strip
+        key = tuple(sysm.controls.items())
+        args = self.__dict__.get("_kernel_args")
+        if args is None or args[0] != key:
+            delta = st._delta(sysm.controls)
+            code, consts = st._model
+            args = self._kernel_args = (key, (
+                beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
+                beam.parent_elem, _SERIES, st.r_le, np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float),
+                st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
+        return args[1]
+
+    def _output_record(self, frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables, omega,
                        wind):
         """:meth:`outputs`' record from the deformed frames and positions, the strips' global forces ``f`` and
-        their total, the moment on the root (structural axes) and the elements' bending moments; with the
-        flexible-minus-rigid correction if asked for."""
+        their total, the bending moment on the root ``root_m`` (structural axes) and the bending moments
+        (:func:`_bending_kernel`); with the flexible-minus-rigid correction if asked for."""
         aero_corr = None
         if correction:
             fr, mr = self.rigid_loads(v_ref if v_ref_tables is None else v_ref_tables, omega, wind)
             aero_corr = (force - fr, moment - mr)
         tip = pos[self._tip]
-        span = frames[self.beam.root][:, 0]  # the bending part is normal to the root's span axis
-        root_m = m_root - (m_root @ span) * span
-        bending = np.concatenate([[math.sqrt(root_m @ root_m)], elements])
         k = int(bending.argmax())
         return {"positions": pos, "frames": frames, "aero": aero_corr, "air": (force, moment), "tip": tip,
                 "tip_displacement": tip - self._tip0, "root_bending": root_m, "lift": f,
@@ -631,8 +657,8 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     ``f`` (na, 3) the strips' global forces and ``sums[0:6]`` their total force and moment about ``ref``
     (:func:`~flexflight.aero.strip._resultant_kernel`); ``sums[6:9]`` the moment the wing puts on its root,
     structural axes: the root node's balance (:func:`~flexflight.beams.ibeam._root_balance_kernel`) plus its
-    strip's loads (``root_strip``, -1: none), turned by the root's frame; ``sums[9:]`` every element's
-    bending moment |(M2, M3)|."""
+    strip's loads (``root_strip``, -1: none), turned by the root's frame, its bending part in ``sums[6:9]``, then the
+    bending moments, the root's and every element's |(M2, M3)| in ``sums[9:]`` (:func:`_bending_kernel`)."""
     na = loads.shape[0]
     sf = np.empty((na, 3, 3))
     sp = np.empty((na, 3))
@@ -646,9 +672,59 @@ def _wing_sums_kernel(frames, pos, loads, strip_nodes, ref, x, c0, v0, w0, root,
     if root_strip >= 0:
         for k in range(6):
             bal[k] = bal[k] + loads[root_strip, k]
+    m_root = np.empty(3)
     for r in range(3):
-        sums[6 + r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
-    nv = x.shape[0] - 6 * conn.shape[0]
-    for e in range(conn.shape[0]):
+        m_root[r] = frames[root, r, 0] * bal[3] + frames[root, r, 1] * bal[4] + frames[root, r, 2] * bal[5]
+    ne = conn.shape[0]
+    nv = x.shape[0] - 6 * ne
+    elements = np.empty(ne)
+    for e in range(ne):
         m2, m3 = x[nv + 6 * e + 4], x[nv + 6 * e + 5]
-        sums[9 + e] = np.sqrt(m2 * m2 + m3 * m3)
+        elements[e] = np.sqrt(m2 * m2 + m3 * m3)
+    _bending_kernel(frames[root], m_root, elements, sums[6:9], sums[9:])
+
+
+@njit(cache=True)
+def _bending_kernel(c_root, m_root, elements, root_m, bending):
+    """The bending part of the moment on the root ``m_root`` (structural axes), normal to the root's span axis (the
+    first column of its frame ``c_root``), in ``root_m`` (3,); the bending moments, |root_m| then ``elements``',
+    in ``bending`` (1 + ne,)."""
+    d = m_root[0] * c_root[0, 0] + m_root[1] * c_root[1, 0] + m_root[2] * c_root[2, 0]
+    for r in range(3):
+        root_m[r] = m_root[r] - d * c_root[r, 0]
+    bending[0] = np.sqrt(root_m[0] * root_m[0] + root_m[1] * root_m[1] + root_m[2] * root_m[2])
+    for e in range(elements.shape[0]):
+        bending[1 + e] = elements[e]
+
+
+@njit(cache=True)
+def _wing_outputs_kernel(y, x0, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction,
+                         g_lateral, g_wavelength, nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
+                         r_le, delta, geom, polar, width, model, n_motion, consts, rho, n_s, frames, pos, loads,
+                         strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass,
+                         follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+    """:meth:`FlexibleWing.outputs` at state ``y`` in the root's drive (position ``x0``, frame ``c0``, velocity
+    ``v0``, angular velocity ``w0``) and a 1-cos gust or none, in one pass: what the general residual's pass
+    computes of it (:meth:`~flexflight.aero.system.AeroelasticSystem._real_residual`: the node frames and
+    positions ``frames``, ``pos``, the gust at the leading edges, the strips' loads ``loads``, with the same
+    kernels), then :func:`_wing_sums_kernel` (its arguments last)."""
+    vroot = np.empty(6)
+    for k in range(3):  # (V, Omega) of the root in its frame: C0^T (v0, w0)
+        vroot[k] = c0[0, k] * v0[0] + c0[1, k] * v0[1] + c0[2, k] * v0[2]
+        vroot[3 + k] = c0[0, k] * w0[0] + c0[1, k] * w0[1] + c0[2, k] * w0[2]
+    na = strip_nodes.shape[0]
+    x_le = np.empty((na, 3))
+    _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, c0.reshape(1, 3, 3),
+                 x0.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+    g = np.zeros((na, 3))
+    if gust_on:
+        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
+                          g_wavelength, g)
+    with_gravity = need_frames and (gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
+    dead_loads = need_frames and with_dead
+    _wing_residual(y, vroot, frames[0], g, wind.reshape(1, 3), delta, 1.0, root, slot, conn, comp, k0, t0, ds, rot_a,
+                   rot_b, mass, follower, dead, gravity, with_follower, dead_loads, with_gravity,
+                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, np.empty(y.shape[0]), loads)
+    _wing_sums_kernel(frames[0], pos[0], loads, strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds,
+                      rot_a, rot_b, mass, follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f,
+                      sums)
