@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from flexflight.aero.gusts import _NO_AXIS, _one_minus_cosine
+from flexflight.aero.gusts import _one_minus_cosine
 from flexflight.aero.strip import StripAero, _rigid_difference_kernel
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
@@ -33,7 +33,7 @@ from flexflight.flight.propulsion import Engine, engine_files, engines_symmetric
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
 from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
-from flexflight.flight.wingbody_kernels import _posed_gust
+from flexflight.flight.wingbody_kernels import posed_gust_arguments
 
 _TOP = ("title", "description", "extends", "reference", "wing", "surfaces", "masses", "bodies", "propulsion",
         "controls", "fuselage")
@@ -436,20 +436,6 @@ class RigidAero:
             f, m = st.evaluate_global(frames, v, w, wind, g_glob, controls)
             out.append((f, m, np.broadcast_to(pos, f.shape)))
         return out
-
-
-def posed_gust_arguments(gust, t):
-    """The arguments of :func:`~flexflight.aero.gusts._one_minus_cosine` after its points, at time ``t``, led by
-    whether there is a gust, for ``gust`` None or a 1-cos posed in structural axes
-    (:func:`~flexflight.flight.wingbody_kernels._posed_gust`); None for any other field."""
-    field = _posed_gust(gust)
-    if field is None:
-        return False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0
-    if field is False:
-        return None
-    lateral = field.lateral_axis is not None
-    return (True, field.front, field.air_velocity, float(t), field.normal, field.gradient, field.amplitude,
-            field.direction, field.lateral_axis if lateral else _NO_AXIS, field.lateral_wavelength if lateral else 0.0)
 
 
 @njit(cache=True)

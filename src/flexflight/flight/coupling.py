@@ -50,7 +50,8 @@ from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
-                                       posed_gust_arguments, write_jsbsim_root)
+                                       write_jsbsim_root)
+from flexflight.flight.wingbody_kernels import posed_gust_arguments
 from flexflight.rotations import _SERIES, cross
 
 

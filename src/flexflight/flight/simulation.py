@@ -14,13 +14,13 @@ from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import NotConvergedError, StructuralFailureError
 from flexflight.flight import units
-from flexflight.flight.aircraft import (AERO_SCALE, WING_AERO_SCALE, Aircraft, RigidAero, posed_gust_arguments,
-                                       surface_controls)
+from flexflight.flight.aircraft import AERO_SCALE, WING_AERO_SCALE, Aircraft, RigidAero, surface_controls
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
 from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, check_coupling, is_sbeam
 from flexflight.flight.wingbody import WingBodyStep
+from flexflight.flight.wingbody_kernels import posed_gust_arguments
 from flexflight.rotations import cross
 
 

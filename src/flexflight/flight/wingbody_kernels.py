@@ -50,6 +50,20 @@ def _posed_gust(gust):
     return field if isinstance(field, OneMinusCosine) else False
 
 
+def posed_gust_arguments(gust, t):
+    """The arguments of :func:`~flexflight.aero.gusts._one_minus_cosine` after its points, at time ``t``, led by
+    whether there is a gust, for ``gust`` None or a 1-cos posed in structural axes
+    (:func:`_posed_gust`); None for any other field."""
+    field = _posed_gust(gust)
+    if field is None:
+        return False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0
+    if field is False:
+        return None
+    lateral = field.lateral_axis is not None
+    return (True, field.front, field.air_velocity, float(t), field.normal, field.gradient, field.amplitude,
+            field.direction, field.lateral_axis if lateral else _NO_AXIS, field.lateral_wavelength if lateral else 0.0)
+
+
 class CompiledWing:
     """The constant arguments of :func:`_wing_eval_kernel` for one :class:`FlexibleWing` ``wing`` (an i-beam
     aeroelastic wing) in a step about the reference point ``ref`` with the wing's point ``masses``."""
@@ -104,13 +118,7 @@ class CompiledWing:
         """The arguments of a step from ``y_n`` (``ey_n`` = E yⁿ) of length ``h``, evaluated at the mid-point
         time ``t``, with ``s_a`` the body's velocity at the reference point at the step's start, ``gravity``
         and ``wind`` (structural axes) there; ``terms``: with the wing's terms of the body's balance."""
-        gust = _posed_gust(self.wing.system.gust)
-        if gust is None:
-            g_par = (False, _NO_AXIS, _NO_AXIS, 0.0, _NO_AXIS, 1.0, 0.0, _NO_AXIS, _NO_AXIS, 0.0)
-        else:
-            lat = gust.lateral_axis is not None
-            g_par = (True, gust.front, gust.air_velocity, float(t), gust.normal, gust.gradient, gust.amplitude,
-                     gust.direction, gust.lateral_axis if lat else _NO_AXIS, gust.lateral_wavelength if lat else 0.0)
+        g_par = posed_gust_arguments(self.wing.system.gust, t)
         return ((y_n, ey_n, float(h)) + self._e + (np.asarray(s_a, float), self._ref, self._root, self._c0,
                 np.asarray(gravity, float), np.ascontiguousarray(wind, float)) + g_par + self._frame_args
                 + (self._deflections(),) + self._tail + (bool(terms),))
