@@ -289,3 +289,21 @@ def test_strip_inputs_for_one_strip_stand_for_all():
     assert loads.shape == (st.na, 6) and zdot.shape == (st.na, st.n_z)
     np.testing.assert_array_equal(loads, np.broadcast_to(loads[0], loads.shape))
     np.testing.assert_array_equal(zdot, np.broadcast_to(zdot[0], zdot.shape))
+
+
+def test_flap_deflections_are_reused_only_for_the_same_controls():
+    """``StripAero._delta`` hands back its last array for the same deflections, a new one when a deflection
+    changes or turns complex (a complex step), and None with no flap deflected."""
+    from flexflight.flight.aircraft import RigidAero, load_aircraft
+    from flexflight.paths import aircraft_file
+    st = RigidAero(load_aircraft(aircraft_file("patil_hale", "aircraft.toml")), 0.09, include_wings=False).parts[0][0]
+    name = st.flap_names[0]
+    d1 = st._delta({name: 0.01})
+    assert st._delta({name: 0.01}) is d1 and d1.dtype == float
+    d2 = st._delta({name: 0.02})
+    assert d2 is not d1 and np.array_equal(d2 == 0.02, d1 == 0.01)
+    d3 = st._delta({name: 0.02 + 0j})
+    assert d3.dtype == complex and np.array_equal(d3, d2)
+    d4 = st._delta({name: 0.02 + 1e-30j})
+    assert d4.imag.max() == 1e-30
+    assert st._delta({}) is None

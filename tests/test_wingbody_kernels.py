@@ -127,3 +127,37 @@ def test_loading_the_compiled_code_leaves_the_step_as_built(aircraft):
     assert all(w.beam.root_override is None and not w.beam.gravity.any() and not w.system.wind.any()
                for w in cpl.wings)
     assert np.all(cpl.wrench == 0.0) and cpl._s_end is None and cpl._dy == []
+
+
+def test_the_trim_primes_the_first_step_and_nothing_else(aircraft):
+    """The trim builds the first step's iteration matrices (``WingBodyStep.prime``) and leaves the rest as it
+    was: the wings' states and drive are the trim's (the same as in a run whose matrices are cleared after the
+    trim), the step has no history. A run from them takes the same iterations to the same states as the one
+    that builds them in its first step, with one refresh fewer (1e-12: its first evaluations are the compiled
+    ones instead of the general path's)."""
+    runs = []
+    for primed in (True, False):
+        sim = FlightSimulation(aircraft, altitude=20000.0, gust=GUST, symmetric=True, substeps=6)
+        sim.trim(25.0)
+        cpl = sim.coupler
+        assert cpl._h == sim.dt and all(lu is not None for lu in cpl._lu) and cpl._sens is not None
+        assert cpl._dy == [] and cpl._s_end is None and not cpl.wrench.any() and cpl.last_iterations == 0
+        if not primed:
+            cpl._lu, cpl._sens, cpl._h = [None] * len(cpl.wings), None, None
+        refreshes = []
+        refresh = cpl._refresh
+        cpl._refresh = lambda *a, **k: (refreshes.append(1), refresh(*a, **k))[1]
+        wings = [(w.y.copy(), w.beam.root_override, w.system.last_kinematics) for w in cpl.wings]
+        recs = []
+        sim.run(0.6, on_output=recs.append)
+        runs.append((wings, recs, len(refreshes)))
+    (w_p, fast, n_p), (w_u, slow, n_u) = runs
+    for (y_p, drive_p, kin_p), (y_u, drive_u, kin_u) in zip(w_p, w_u):
+        np.testing.assert_array_equal(y_p, y_u)
+        for a, b in zip(drive_p + kin_p, drive_u + kin_u):
+            np.testing.assert_array_equal(a, b)
+    assert n_p == n_u - 1
+    assert [r["iterations"] for r in fast] == [r["iterations"] for r in slow]
+    for key in ("tip", "alpha", "load_factor", "root_moment"):
+        ref = np.array([r[key] for r in slow])
+        np.testing.assert_allclose([r[key] for r in fast], ref, rtol=0, atol=1e-12 * np.abs(ref).max())

@@ -368,9 +368,15 @@ class StripAero:
         return out
 
     def _delta(self, controls):
-        """Flap deflection of every strip (None: no flap deflected), complex if the controls are."""
+        """Flap deflection of every strip (None: no flap deflected), complex if the controls are; the last
+        one's array again for the same deflections (callers do not write to it)."""
         if controls and self.flap_names:
-            return np.array([controls.get(name, 0.0) for name in self.flap_names] + [0.0])[self.flap]
+            values = tuple(controls.get(name, 0.0) for name in self.flap_names)
+            key = (values, any(isinstance(v, complex) for v in values))  # (1 + 0j == 1: the dtype apart)
+            cached = self.__dict__.get("_delta_cache")
+            if cached is None or cached[0] != key:
+                cached = self._delta_cache = (key, np.array(values + (0.0,))[self.flap])
+            return cached[1]
         return None
 
     def root_load(self, loads):

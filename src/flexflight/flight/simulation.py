@@ -268,7 +268,27 @@ class FlightSimulation:
                                 tip_displacement=tip,
                                 propeller_rpm=tuple(float(e["rpm"]) for e in self.jsb.engine_states()))
         self._load_compiled()
+        self._prime()
         return self.trim_result
+
+    def _prime(self):
+        """The inertially coupled wings' first step prepared at set-up, on the trimmed state: its iteration
+        matrices (:meth:`WingBodyStep.prime`), which the run's first step would otherwise build (6 ms, a
+        thirtieth of the main job), from the inputs that step gets without control inputs."""
+        cpl = self.coupler
+        if not isinstance(cpl, WingBodyStep) or not cpl.coupled or cpl.fus is not None:
+            return
+        st = self.jsb.state()
+        ahead = 0.5 * self.dt
+        wind, gravity = st.struct_air_gravity()
+        controls = surface_controls(self.controls)
+        fus_f, fus_m, _ = self._tail_correction(st, 0.0, self.dt, controls, v_tab=self._table_velocity(st, ahead))
+        self._pose_gust(st, ahead)
+        for w in self.wings:
+            w.system.controls = controls
+        s_n, sdot = st.struct_motion()
+        cpl.prime(0.0, self.dt, s_n, sdot, wind, gravity, other=np.concatenate([fus_f, fus_m]),
+                  substeps=self.substeps, rest=(self.rigid_gust, controls))
 
     def _load_compiled(self):
         """Load the compiled code a run calls and the trim did not, on the trimmed state (nothing of it

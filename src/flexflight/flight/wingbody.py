@@ -52,6 +52,7 @@ wrench into the next.
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from types import SimpleNamespace
 
 import numpy as np
@@ -372,6 +373,35 @@ class WingBodyStep:
         s_mid = c.s_a + 0.5 * ds
         return s_mid[:3], s_mid[3:], cg, it
 
+    def prime(self, *args, **kwargs):
+        """Build the iteration matrices of the step :meth:`step` (``args``, ``kwargs``) would take now, at set-up:
+        the step is taken and undone but for its matrices (:meth:`_refresh`), so the next step, given the same
+        inputs, starts on them instead of building them. Nothing else of the step's or the wings' state changes."""
+        kept = dict(self.__dict__)
+        with self._wings_kept():
+            try:
+                self.step(*args, **kwargs)
+            finally:
+                matrices = self._lu, self._sens, self._h
+                self.__dict__.clear()
+                self.__dict__.update(kept)
+                self._lu, self._sens, self._h = matrices
+
+    @contextmanager
+    def _wings_kept(self):
+        """The wings' states, strips' kinematics and roots' drive as they were, whatever happens inside."""
+        kept = [(w.y, w.system.__dict__.get("last_kinematics"), w.beam.root_override, w.beam.gravity, w.system.wind)
+                for w in self.wings]
+        try:
+            yield
+        finally:
+            for w, (y, kin, root, gravity, wind) in zip(self.wings, kept):
+                w.y, w.beam.root_override, w.beam.gravity, w.system.wind = y, root, gravity, wind
+                if kin is None:
+                    w.system.__dict__.pop("last_kinematics", None)
+                else:
+                    w.system.last_kinematics = kin
+
     def _not_converged(self, t, it, rel):
         names = ", ".join(w.name for w in self.wings)
         raise NotConvergedError(f"{names}: structural step with the body (t = {t:.6g} s) did not "
@@ -382,35 +412,28 @@ class WingBodyStep:
         call (80 ms for the iterations, 200 ms in all), which would otherwise fall in the run's first step.
         One evaluation of the wings at rest through the step's kernels, with stand-in matrices, all on
         copies (nothing of the step's state changes)."""
-        kept = [(w.y, w.system.__dict__.get("last_kinematics"), w.beam.root_override, w.beam.gravity, w.system.wind)
-                for w in self.wings]
-        try:
-            for w in self.wings:
-                w.y = np.zeros(w.system.n_state)
-            c = self._start(0.0, 0.05, np.array([1.0, 0, 0, 0, 0, 0]), np.zeros(6), np.zeros(3), np.array([0, 0, 9.8]),
-                            np.zeros(6))
-            c.fast = True
-            c.k_mid = c.k_jsb = None
-            self._lu = [CompiledLU(spla.splu(sp.identity(w.system.n_state, format="csc"))) for w in self.wings]
-            self._sens = ([np.zeros((w.system.n_state, 6)) for w in self.wings], np.eye(6))
-            self._iterate(c, [y.copy() for y in c.y_n], c.ds0.copy(), 0, None, max_it=0)
-            self._evaluate(c, [y.copy() for y in c.y_n], c.ds0.copy())  # (the refreshes' evaluations)
-            self._body(c, [y.copy() for y in c.y_n], c.ds0.copy(), fresh=True)
-            self._lu[0].solve(np.zeros(self.wings[0].system.n_state))
-            x = [y.copy() for y in c.y_n]  # a refresh's evaluation: the Jacobians, the balance's general path
-            self._wings(c, x, c.ds0.copy(), True)
-            self._body(c, x, c.ds0.copy(), fresh=True)
-            c.bodies[True].f_fixed = c.f_fixed
-            self._wrench(c, c.bodies[True], c.ds0)
-        finally:
-            self._lu = [None] * len(self.wings)
-            self._sens = None
-            for w, (y, kin, root, gravity, wind) in zip(self.wings, kept):
-                w.y, w.beam.root_override, w.beam.gravity, w.system.wind = y, root, gravity, wind
-                if kin is None:
-                    w.system.__dict__.pop("last_kinematics", None)
-                else:
-                    w.system.last_kinematics = kin
+        with self._wings_kept():
+            try:
+                for w in self.wings:
+                    w.y = np.zeros(w.system.n_state)
+                c = self._start(0.0, 0.05, np.array([1.0, 0, 0, 0, 0, 0]), np.zeros(6), np.zeros(3),
+                                np.array([0, 0, 9.8]), np.zeros(6))
+                c.fast = True
+                c.k_mid = c.k_jsb = None
+                self._lu = [CompiledLU(spla.splu(sp.identity(w.system.n_state, format="csc"))) for w in self.wings]
+                self._sens = ([np.zeros((w.system.n_state, 6)) for w in self.wings], np.eye(6))
+                self._iterate(c, [y.copy() for y in c.y_n], c.ds0.copy(), 0, None, max_it=0)
+                self._evaluate(c, [y.copy() for y in c.y_n], c.ds0.copy())  # (the refreshes' evaluations)
+                self._body(c, [y.copy() for y in c.y_n], c.ds0.copy(), fresh=True)
+                self._lu[0].solve(np.zeros(self.wings[0].system.n_state))
+                x = [y.copy() for y in c.y_n]  # a refresh's evaluation: the Jacobians, the balance's general path
+                self._wings(c, x, c.ds0.copy(), True)
+                self._body(c, x, c.ds0.copy(), fresh=True)
+                c.bodies[True].f_fixed = c.f_fixed
+                self._wrench(c, c.bodies[True], c.ds0)
+            finally:
+                self._lu = [None] * len(self.wings)
+                self._sens = None
 
     def _iterate(self, c, x_new, ds, it, prev, max_it=None):
         """The step's iterations from ``it`` with the matrices it has, in one compiled call
@@ -466,7 +489,7 @@ class WingBodyStep:
         c.scales = [None] * len(self.wings)
         c.ey_n = [None] * len(self.wings)  # E y_n per wing
         c.ey_c = None  # the same by the compiled product (the compiled evaluations')
-        c.bodies = {True: _body_outputs(), False: _body_outputs()}  # the balance's outputs, fresh and trial
+        c.bodies = {True: _body_outputs()}  # the balance's outputs, fresh (and trial, made when first needed)
         c.terms = None  # the wings' summed terms of the balance at the last compiled evaluation
         c.prepared = None  # the compiled evaluations' arguments of this step
         c.wrench, c.wrench_done = np.empty(6), False  # JSBSim's wrench, if the compiled iterations computed it
@@ -603,7 +626,7 @@ class WingBodyStep:
             terms = c.terms.copy()
         else:
             parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
-        o = c.bodies[bool(fresh)]
+        o = c.bodies.get(bool(fresh)) or c.bodies.setdefault(bool(fresh), _body_outputs())
         f_fixed = c.f_fixed
         if c.k_mid is not None:  # JSBSim's own loads at the mid-point, linearised in Δs
             f_fixed = f_fixed + c.k_mid @ ds
