@@ -411,7 +411,9 @@ def test_concatenated_strips_equal_their_parts():
 def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wings):
     """RigidAero.load_jacobian (six complex steps in one compiled pass, what the wing-body step linearises
     JSBSim's loads with) equals six complex-step calls of ``loads`` to round-off, and central differences
-    to their truncation error, at a seeded random motion with the flaps deflected."""
+    to their truncation error, at a seeded random motion with the flaps deflected; some columns only
+    (symmetric flight's) are those columns of it exactly, the others zero."""
+    from flexflight.aero.strip import ALL_COLUMNS
     from flexflight.flight.wingbody import _load_derivatives
 
     ra = RigidAero(aircraft, 0.0889, include_wings=include_wings)
@@ -419,7 +421,11 @@ def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wi
     ctrl = surface_controls({"elevator": 0.05, "aileron": -0.03, "rudder": 0.02})
     s = np.array([-25.0, 0.5, -2.0, 0.0, 0.0, 0.0]) + rng.normal(size=6) * [1.0, 1.0, 1.0, 0.05, 0.05, 0.05]
     wind = rng.normal(size=3)
-    k = _load_derivatives(ra, ctrl, s, wind)
+    k = _load_derivatives(ra, ctrl, s, wind, ALL_COLUMNS)
+    cols = np.array([0, 2, 4])
+    some = _load_derivatives(ra, ctrl, s, wind, cols)
+    np.testing.assert_array_equal(some[:, cols], k[:, cols])
+    assert not some[:, [1, 3, 5]].any()
     cs, fd = np.empty((6, 6)), np.empty((6, 6))
     for j in range(6):
         sj = s.astype(complex)

@@ -90,6 +90,10 @@ def _resultant_kernel(frames, positions, loads, ref, f, total):
         total[5] += rx * f[i, 1] - ry * f[i, 0] + m[2]
 
 
+#: every component of (v_ref, omega): :meth:`StripAero.rigid_motion_jacobian`'s full Jacobian
+ALL_COLUMNS = np.arange(6)
+
+
 class StripAero:
     """Strips on the nodes of an intrinsic-beam discretisation (``beam``), for one air density.
 
@@ -353,18 +357,19 @@ class StripAero:
         delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
         return c[0], c[1], c[2], c[3].reshape(-1, 3), c[4], c[5], g, delta
 
-    def rigid_motion_jacobian(self, frames, r, v_ref, omega, wind, controls=None):
+    def rigid_motion_jacobian(self, frames, r, v_ref, omega, wind, controls=None, columns=ALL_COLUMNS):
         """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`rigid_motion_totals` (one column, no velocity
-        offset, no gust) at real ``v_ref``, ``omega``, ``wind`` and controls: six complex steps, one
-        batched pass of :func:`_rigid_jacobian_kernel` (the same arithmetic as six complex-step calls)."""
+        offset, no gust) at real ``v_ref``, ``omega``, ``wind`` and controls: a complex step per component
+        of (v_ref, omega) in ``columns`` (the others' columns zero), one batched pass of
+        :func:`_rigid_jacobian_kernel` (the same arithmetic as one complex-step call each)."""
         if self.n_z:
             raise ValueError("rigid_motion_jacobian is for quasi-steady strips (no aerodynamic states)")
         delta = self._delta(controls)
-        out = np.empty((6, 6))
+        out = np.zeros((6, 6))
         _rigid_jacobian_kernel(np.ascontiguousarray(frames, dtype=float), np.ascontiguousarray(r, dtype=float),
                                np.asarray(v_ref, float), np.asarray(omega, float), np.asarray(wind, float),
                                np.zeros(self.na) if delta is None else np.asarray(delta, float), self._geometry,
-                               self._polar, self._width, self.rho, out)
+                               self._polar, self._width, self.rho, columns, out)
         return out
 
     def _delta(self, controls):
@@ -617,26 +622,28 @@ COMPLEX_STEP = 1e-30
 
 
 @njit(cache=True)
-def _rigid_jacobian_kernel(frames, r, v_ref, omega, wind, delta, geom, polar, width, rho, out):
-    """:meth:`StripAero.rigid_motion_jacobian`: :func:`_rigid_totals_kernel` on six complex columns, column j
-    the motion (v_ref, omega) with component j stepped by i h (the velocity's as the offset dv_j, the
-    angular velocity's in omega_j), and ``out`` (6, 6) the imaginary parts over h: column j the derivative
-    of (force; moment) with respect to component j."""
+def _rigid_jacobian_kernel(frames, r, v_ref, omega, wind, delta, geom, polar, width, rho, columns, out):
+    """:meth:`StripAero.rigid_motion_jacobian`: :func:`_rigid_totals_kernel` on one complex column per
+    component j of (v_ref, omega) in ``columns``, the motion with component j stepped by i h (the velocity's
+    as the offset dv_j, the angular velocity's in omega_j), and ``out[:, j]`` the imaginary parts over h: the
+    derivative of (force; moment) with respect to component j (the other columns of ``out`` untouched)."""
     h = COMPLEX_STEP
-    na = r.shape[0]
-    dv = np.zeros((6, 3), np.complex128)
-    om = np.empty((6, 3), np.complex128)
-    for j in range(6):
+    na, nb = r.shape[0], columns.shape[0]
+    dv = np.zeros((nb, 3), np.complex128)
+    om = np.empty((nb, 3), np.complex128)
+    for b in range(nb):
         for k in range(3):
-            om[j, k] = omega[k]
-    for j in range(3):
-        dv[j, j] = 1j * h
-        om[3 + j, j] = omega[j] + 1j * h
-    tot = np.empty((6, 6), np.complex128)
+            om[b, k] = omega[k]
+        j = columns[b]
+        if j < 3:
+            dv[b, j] = 1j * h
+        else:
+            om[b, j - 3] = omega[j - 3] + 1j * h
+    tot = np.empty((nb, 6), np.complex128)
     _rigid_totals_kernel(frames.astype(np.complex128), r.astype(np.complex128),
                          v_ref.astype(np.complex128), dv, om, wind.astype(np.complex128),
                          np.zeros((1, na, 3), np.complex128), delta.astype(np.complex128), geom, polar, width, rho,
                          tot)
-    for j in range(6):
+    for b in range(nb):
         for k in range(6):
-            out[k, j] = tot[j, k].imag / h
+            out[k, columns[b]] = tot[b, k].imag / h

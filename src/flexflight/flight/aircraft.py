@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from flexflight.aero.gusts import _one_minus_cosine
-from flexflight.aero.strip import StripAero, _rigid_difference_kernel
+from flexflight.aero.strip import ALL_COLUMNS, StripAero, _rigid_difference_kernel
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.errors import InputError
 from flexflight.flight import units
@@ -379,13 +379,13 @@ class RigidAero:
             moment = moment + (cross(pos - self.ref, f) + m).sum(axis=0)
         return force, moment
 
-    def load_jacobian(self, v_ref, omega, wind, controls=None):
+    def load_jacobian(self, v_ref, omega, wind, controls=None, columns=ALL_COLUMNS):
         """d(force; moment about the reference point)/d(v_ref, omega) (6, 6) of :meth:`loads` (undeformed
         strips, no gust) at a real motion: complex steps, one compiled pass per part
-        (:meth:`StripAero.rigid_motion_jacobian`)."""
+        (:meth:`StripAero.rigid_motion_jacobian`); only the ``columns`` of the components in it."""
         out = np.zeros((6, 6))
         for k, (st, frames, _) in enumerate(self.parts):
-            out += st.rigid_motion_jacobian(frames, self._geometry(k)[1], v_ref, omega, wind, controls)
+            out += st.rigid_motion_jacobian(frames, self._geometry(k)[1], v_ref, omega, wind, controls, columns)
         return out
 
     def _geometry(self, k):

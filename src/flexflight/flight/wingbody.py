@@ -59,6 +59,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from flexflight.aero.strip import ALL_COLUMNS
 from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
@@ -77,6 +78,7 @@ _IN_PLANE = np.array([1.0, 0.0, 1.0])  # a vector's part in the plane of symmetr
 _SYM_DIAG = np.diag(_SYM).copy()  # _SYM s = s * _SYM_DIAG (it is diagonal)
 _SYM_OUTER = np.outer(_SYM_DIAG, _SYM_DIAG)  # _SYM k _SYM = k * _SYM_OUTER
 _ZERO66 = np.zeros((6, 6))
+_SYM_COLUMNS = np.nonzero(_SYM_DIAG)[0]  # the components of the motions symmetric about the x-z plane
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
 
@@ -284,7 +286,8 @@ class WingBodyStep:
                   and all(CompiledWing.applies(w) for w in wings))
         c.k_mid, c.k_jsb = None, None
         if self.coupled and rest is not None:
-            k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind)
+            # (symmetric flight: only the symmetric motions' columns, and of them the symmetric rows)
+            k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind, _SYM_COLUMNS if self.mirrored else ALL_COLUMNS)
             if self.mirrored:
                 k = k * _SYM_OUTER
             # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
@@ -795,12 +798,13 @@ def predicted(y, changes):
     return y + changes[-1] if changes else y.copy()
 
 
-def _load_derivatives(aero, controls, s, wind):
+def _load_derivatives(aero, controls, s, wind, columns):
     """d(force; moment about the reference point)/d(v_A, ω) (6x6) of the quasi-steady strip loads of
     ``aero`` (a :class:`~flexflight.flight.aircraft.RigidAero`) in the rigid motion ``s`` = (v_A, ω) in
-    ``wind``: six complex steps in one compiled pass (:meth:`RigidAero.load_jacobian`)."""
+    ``wind``: a complex step per component in ``columns`` in one compiled pass (:meth:`RigidAero.load_jacobian`;
+    the other columns zero)."""
     s = np.asarray(s, float)
-    return aero.load_jacobian(s[:3], s[3:], wind, controls)
+    return aero.load_jacobian(s[:3], s[3:], wind, controls, columns)
 
 
 def _body_outputs():
