@@ -549,17 +549,22 @@ class WingBodyStep:
         return c
 
     def _drive_all(self, c, ds):
-        """Drive every computed wing for the body velocity change ``ds`` (unless they are already);
-        returns the mid-point gravity."""
-        s_mid = c.s_a + 0.5 * ds
-        # gravity (an earth vector) at the step's mid-point attitude: body axes turn with omega
-        g_mid = c.gravity - 0.5 * c.h * cross(s_mid[3:], c.gravity)
+        """Drive every computed wing for the body velocity change ``ds`` (unless they are already): the root's
+        velocity and ω at the step's mid-point, with gravity (an earth vector) turned to its attitude (body
+        axes turn with ω). In scalar arithmetic, the array expressions' operations in their order."""
         key = ds.tobytes()
-        if c.driven != key:
-            for w in self.wings:
-                w.drive_root(s_mid[:3] + cross(s_mid[3:], w.root - self.ref), s_mid[3:], c.wind, g_mid)
-            c.driven = key
-        return g_mid
+        if c.driven == key:
+            return
+        v0, v1, v2, w0, w1, w2 = (c.s_a + 0.5 * ds).tolist()
+        g0, g1, g2 = c.gravity.tolist()
+        hh = 0.5 * c.h
+        g_mid = np.array([g0 - hh * (w1 * g2 - w2 * g1), g1 - hh * (w2 * g0 - w0 * g2), g2 - hh * (w0 * g1 - w1 * g0)])
+        omega = np.array([w0, w1, w2])
+        for w in self.wings:
+            r0, r1, r2 = (w.root - self.ref).tolist()
+            w.drive_root(np.array([v0 + (w1 * r2 - w2 * r1), v1 + (w2 * r0 - w0 * r2), v2 + (w0 * r1 - w1 * r0)]),
+                         omega, c.wind, g_mid)
+        c.driven = key
 
     def _wings(self, c, x_new, ds, jacobian):
         """The wings' mid-point residuals g = E (x_new - y_n)/h - r(mid-point) with the drive of ``ds``:
