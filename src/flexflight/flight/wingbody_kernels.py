@@ -22,8 +22,13 @@ iterations between refreshes of its matrices, one or two wings and the body's ba
 compiled triangular sweeps; it hands back to Python for a refresh. ``tests/test_wingbody_kernels.py``
 checks every piece against the general path, and whole runs, to round-off.
 
+**The step's start in one call.** :func:`_start_kernel` takes the wings' shape and terms at the start,
+the mass properties, the rigid shift with its momentum, E yⁿ and the fixed loads; the iterations compute
+JSBSim's wrench when they converge.
+
 Also here: the momentum sums, the mass properties from them, the rigid-body field, the step's fixed
-loads and JSBSim's wrench.
+loads and JSBSim's wrench, and the 1-cos gust's arguments of the compiled passes
+(:func:`posed_gust_arguments`).
 """
 
 from __future__ import annotations
