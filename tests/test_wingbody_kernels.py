@@ -161,3 +161,17 @@ def test_the_trim_primes_the_first_step_and_nothing_else(aircraft):
     for key in ("tip", "alpha", "load_factor", "root_moment"):
         ref = np.array([r[key] for r in slow])
         np.testing.assert_allclose([r[key] for r in fast], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+def test_a_first_step_that_fails_at_the_trim_is_left_to_the_run(aircraft):
+    """If the primed first step does not converge, the trim still stands (no matrices kept) and the run's
+    first step reports the failure, as without the priming."""
+    from flexflight.errors import NotConvergedError
+
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True)
+    sim.coupler.max_iterations = 0
+    trim = sim.trim(25.0)
+    assert trim.residual < 1e-6
+    assert sim.coupler._lu == [None] and sim.coupler._sens is None and sim.coupler._h is None
+    with pytest.raises(NotConvergedError, match="did not converge"):
+        sim.run(0.05)
