@@ -364,12 +364,11 @@ class StripAero:
         :func:`_rigid_jacobian_kernel` (the same arithmetic as one complex-step call each)."""
         if self.n_z:
             raise ValueError("rigid_motion_jacobian is for quasi-steady strips (no aerodynamic states)")
-        delta = self._delta(controls)
         out = np.zeros((6, 6))
         _rigid_jacobian_kernel(np.ascontiguousarray(frames, dtype=float), np.ascontiguousarray(r, dtype=float),
                                np.asarray(v_ref, float), np.asarray(omega, float), np.asarray(wind, float),
-                               np.zeros(self.na) if delta is None else np.asarray(delta, float), self._geometry,
-                               self._polar, self._width, self.rho, columns, out)
+                               self.deflections(controls), self._geometry, self._polar, self._width, self.rho, columns,
+                               out)
         return out
 
     def _delta(self, controls):
@@ -383,6 +382,17 @@ class StripAero:
                 cached = self._delta_cache = (key, np.array(values + (0.0,))[self.flap])
             return cached[1]
         return None
+
+    def deflections(self, controls):
+        """:meth:`_delta` as the compiled passes take it: a real array for every strip, zeros with no flap
+        deflected (one array each, reused)."""
+        delta = self._delta(controls)
+        if delta is None:
+            zeros = self.__dict__.get("_no_deflection")
+            if zeros is None:
+                zeros = self._no_deflection = np.zeros(self.na)
+            return zeros
+        return np.ascontiguousarray(delta, float)
 
     def root_load(self, loads):
         """The strip loads (na, 6) acting on the beam's root node (local frame; zero if it has no strip)."""

@@ -338,17 +338,13 @@ class RigidAero:
         return force, moment
 
     def _compiled_arguments(self, controls):
-        """:func:`_tail_correction_kernel`'s constant arguments of the one part: leading edges, offsets from
-        ``ref``, frames, the strips' flap deflections for ``controls`` (renewed when they change) and data."""
-        key = tuple(controls.items()) if controls else ()
+        """:func:`_tail_correction_kernel`'s arguments of the one part: leading edges, offsets from ``ref``,
+        frames (made once), the strips' flap deflections for ``controls``, and the strips' data."""
+        st = self.parts[0][0]
         args = self.__dict__.get("_kernel_args")
-        if args is None or args[0] != key:
-            st, frames, _ = self.parts[0]
-            delta = st._delta(controls)
-            args = self._kernel_args = (key, (*self._geometry(0), np.ascontiguousarray(frames, float),
-                                              np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float),
-                                              st._geometry, st._polar, st._width, st.rho))
-        return args[1]
+        if args is None:
+            args = self._kernel_args = (*self._geometry(0), np.ascontiguousarray(self.parts[0][1], float))
+        return args + (st.deflections(controls), st._geometry, st._polar, st._width, st.rho)
 
     def _rigid_difference(self, v_ref, dv, omega, wind, controls, at_le):
         """:meth:`tail_correction` of the undeformed strips: the loads with the strips' velocities

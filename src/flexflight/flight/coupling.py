@@ -42,16 +42,15 @@ import numpy as np
 
 from numba import njit
 
-from flexflight.aero.gusts import _one_minus_cosine
 from flexflight.aero.strip import StripAero, _resultant_kernel
-from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
+from flexflight.aero.system import AeroelasticSystem, _wing_frames
 from flexflight.analysis.aeroelastic import equilibrium
 from flexflight.beams.ibeam import _root_balance_kernel
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
-from flexflight.flight.wingbody_kernels import posed_gust_arguments
+from flexflight.flight.wingbody_kernels import _wing_loads, posed_gust_arguments
 from flexflight.rotations import _SERIES, cross
 
 
@@ -555,7 +554,7 @@ class FlexibleWing:
         pos = np.empty((1, beam.n_nodes, 3))
         _wing_frames(y, beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
                      beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem, self._root_frame,
-                     self._root_pos, _SERIES, st.nodes, st.r_le, frames, pos, np.empty((st.na, 3)))
+                     self._root_pos, _SERIES, st.nodes, st.r_le, frames, pos, np.empty((0, 3)))  # (no leading edges)
         return pos[0], frames[0]
 
     def _at_rest(self, v_ref, wind, gravity, y0):
@@ -620,20 +619,18 @@ class FlexibleWing:
                                    v_ref_tables, omega, wind)
 
     def _outputs_arguments(self):
-        """:func:`_wing_outputs_kernel`'s constant arguments besides the sums', with the strips' flap deflections
-        (renewed when the controls change)."""
+        """:func:`_wing_outputs_kernel`'s arguments besides the sums': the constant ones (made once) around the
+        strips' flap deflections for the current controls."""
         sysm = self.system
         beam, st = self.beam, sysm.strip
-        key = tuple(sysm.controls.items())
         args = self.__dict__.get("_kernel_args")
-        if args is None or args[0] != key:
-            delta = st._delta(sysm.controls)
+        if args is None:
             code, consts = st._model
-            args = self._kernel_args = (key, (
-                beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
-                beam.parent_elem, _SERIES, st.r_le, np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float),
-                st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
-        return args[1]
+            args = self._kernel_args = (
+                (beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
+                 beam.parent_elem, _SERIES, st.r_le),
+                (st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
+        return args[0] + (st.deflections(sysm.controls),) + args[1]
 
     def _output_record(self, frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -713,19 +710,12 @@ def _wing_outputs_kernel(y, x0, wind, gust_on, g_front, g_air, t, g_normal, g_gr
     for k in range(3):  # (V, Omega) of the root in its frame: C0^T (v0, w0)
         vroot[k] = c0[0, k] * v0[0] + c0[1, k] * v0[1] + c0[2, k] * v0[2]
         vroot[3 + k] = c0[0, k] * w0[0] + c0[1, k] * w0[1] + c0[2, k] * w0[2]
-    na = strip_nodes.shape[0]
-    x_le = np.empty((na, 3))
-    _wing_frames(y, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node, parent_elem, c0.reshape(1, 3, 3),
-                 x0.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
-    g = np.zeros((na, 3))
-    if gust_on:
-        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
-                          g_wavelength, g)
-    with_gravity = need_frames and (gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
     dead_loads = need_frames and with_dead
-    _wing_residual(y, vroot, frames[0], g, wind.reshape(1, 3), delta, 1.0, root, slot, conn, comp, k0, t0, ds, rot_a,
-                   rot_b, mass, follower, dead, gravity, with_follower, dead_loads, with_gravity,
-                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, np.empty(y.shape[0]), loads)
+    _wing_loads(y, vroot, c0, x0, gravity, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                g_direction, g_lateral, g_wavelength, nv, comp, k0, t0, ds, sign, rot_par, rot_chi, order, parent_node,
+                parent_elem, series, strip_nodes, r_le, delta, root, slot, conn, rot_a, rot_b, mass, follower, dead,
+                with_follower, dead_loads, need_frames, geom, polar, width, model, n_motion, consts,
+                rho, n_s, frames, pos, np.empty(y.shape[0]), loads)
     _wing_sums_kernel(frames[0], pos[0], loads, strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds,
                       rot_a, rot_b, mass, follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f,
                       sums)

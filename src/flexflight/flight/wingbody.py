@@ -497,29 +497,15 @@ class WingBodyStep:
         c.prepared = None  # the compiled evaluations' arguments of this step
         c.wrench, c.wrench_done = np.empty(6), False  # JSBSim's wrench, if the compiled iterations computed it
         c.other = other
-        if self._compiled is not None and self.fus is None:  # all of it in one compiled call
-            return self._start_compiled(c, sdot, gravity, other)
-        parts, terms = self._terms(c.y_n)
-        c.pi_n = terms[:6].copy()
-        c.mass, c.cg, c.j_n = self._mass_properties(terms)
-        c.s_a = self._to_ref(s_n, c.cg)
-        if self.coupled and self._s_end is not None:
-            # JSBSim moved the body a little off the last step's end: the loads that changed within it (the
-            # tail, a flexible fuselage's reaction) acted on its rigid body, wings included. The wings take
-            # that change rigidly, so they stay on the body and the momentum it took stays theirs too
-            ds_j = c.s_a - self._s_end
-            # (on copies: the wings' states change only when the step converges)
-            # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
-            c.y_n, pi = self._shift(c.y_n, parts, ds_j)
-            c.pi_n = c.pi_n + pi
-        # the extrapolated step (the mean-axes drive: the reference point's acceleration on the rigid body);
-        # coupled, JSBSim's loads less the wrench and the wings' air loads, and the momentum at the start
+        # the wings' state, the mass properties, the rigid shift, the extrapolated step (the mean-axes drive: the
+        # reference point's acceleration on the rigid body); coupled, JSBSim's loads less the wrench and the
+        # wings' air loads, and the momentum at the start
         c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
-        c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, s_n, self.wrench, c.cg, self.ref, self.aero, self.other,
-                                        other, self.m0, c.s_a, c.pi_n, h, _norm(gravity), c.ds0, c.f_fixed, c.t_n)
-        if not self.coupled:
-            return c
-        if self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
+        if self._compiled is not None:  # in one compiled call
+            self._start_compiled(c, sdot, gravity, other)
+        else:
+            self._start_general(c, sdot, gravity, other)
+        if self.coupled and self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
             fus = self.fus
             c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
             c.fmass, c.fdyn = fus._inertia(h)
@@ -529,24 +515,41 @@ class WingBodyStep:
             c.fkin, c.fscale = b"", None
         return c
 
+    def _start_general(self, c, sdot, gravity, other):
+        """:meth:`_start`'s wings and body from Python (the compiled call's reference)."""
+        parts, terms = self._terms(c.y_n)
+        c.pi_n = terms[:6].copy()
+        c.mass, c.cg, c.j_n = self._mass_properties(terms)
+        c.s_a = self._to_ref(c.s_n, c.cg)
+        if self.coupled and self._s_end is not None:
+            # JSBSim moved the body a little off the last step's end: the loads that changed within it (the
+            # tail, a flexible fuselage's reaction) acted on its rigid body, wings included. The wings take
+            # that change rigidly, so they stay on the body and the momentum it took stays theirs too
+            ds_j = c.s_a - self._s_end
+            # (on copies: the wings' states change only when the step converges)
+            # a rigid-body field adds what JSBSim's rigid body gives those masses (the shape is the same)
+            c.y_n, pi = self._shift(c.y_n, parts, ds_j)
+            c.pi_n = c.pi_n + pi
+        c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, c.s_n, self.wrench, c.cg, self.ref, self.aero,
+                                        self.other, other, self.m0, c.s_a, c.pi_n, c.h, _norm(gravity), c.ds0,
+                                        c.f_fixed, c.t_n)
+
     def _start_compiled(self, c, sdot, gravity, other):
-        """:meth:`_start` for i-beam wings without a flexible fuselage: :func:`_start_kernel`."""
+        """:meth:`_start`'s wings and body for i-beam wings: :func:`_start_kernel`."""
         cws, ys = self._compiled, c.y_n
         two = len(cws) == 2
         k1 = 1 if two else 0
         c.ey_c = [np.empty(len(y)) for y in ys]
         c.cg, c.j_n, c.s_a, c.pi_n = np.empty(3), np.empty((3, 3)), np.empty(6), np.empty(6)
-        c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
         out = np.empty(2)
         shift = self.coupled and self._s_end is not None
         mm = self.mass
         _start_kernel(cws[0].start_args, cws[k1].start_args, two, ys[0], ys[k1], *cws[0].shape_buffers,
                       *cws[k1].shape_buffers, c.ey_c[0], c.ey_c[k1], self.mirrored, _MIRROR_TERMS, _MIRROR6_SIGNS,
-                      shift, self._s_end if shift else c.s_a, c.s_n, np.asarray(sdot, float), self.wrench, self.aero,
-                      self.other, other, mm.m0, mm.c0, mm.j0, self.m0, self.ref, c.h, _norm(gravity), c.cg, c.j_n,
-                      c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out)
+                      shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero, self.other, other,
+                      mm.m0, mm.c0, mm.j0, self.m0, self.ref, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0,
+                      c.f_fixed, c.t_n, out)
         c.mass, c.scale_b = float(out[0]), float(out[1])
-        return c
 
     def _drive_all(self, c, ds):
         """Drive every computed wing for the body velocity change ``ds`` (unless they are already): the root's

@@ -94,7 +94,6 @@ class CompiledWing:
         self._root = np.ascontiguousarray(wing.root, float)
         self._c0 = np.ascontiguousarray(beam.node_frame0[beam.root], float)
         self._ref = np.ascontiguousarray(ref, float)
-        self._delta = None  # (controls, the strips' flap deflections)
         #: :func:`_start_kernel`'s arguments of this wing, and the buffers it leaves the shape in
         self.start_args = (*self._e, *self._frame_args, self._c0, self._root, *self._terms_args)
         self.shape_buffers = (np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3)))
@@ -103,15 +102,6 @@ class CompiledWing:
     def applies(wing) -> bool:
         """Whether the compiled evaluation covers ``wing``: an i-beam aeroelastic wing with no gust or a 1-cos."""
         return type(wing.system) is AeroelasticSystem and _posed_gust(wing.system.gust) is not False
-
-    def _deflections(self):
-        st = self.wing.system.strip
-        controls = self.wing.system.controls
-        key = tuple(controls.items()) if controls else ()
-        if self._delta is None or self._delta[0] != key:
-            delta = st._delta(controls)
-            self._delta = (key, np.zeros(st.na) if delta is None else np.ascontiguousarray(delta, float))
-        return self._delta[1]
 
     def e_times(self, y):
         """E y."""
@@ -126,7 +116,7 @@ class CompiledWing:
         g_par = posed_gust_arguments(self.wing.system.gust, t)
         return ((y_n, ey_n, float(h)) + self._e + (np.asarray(s_a, float), self._ref, self._root, self._c0,
                 np.asarray(gravity, float), np.ascontiguousarray(wind, float)) + g_par + self._frame_args
-                + (self._deflections(),) + self._tail + (bool(terms),))
+                + (self.wing.system.strip.deflections(self.wing.system.controls),) + self._tail + (bool(terms),))
 
     def evaluate(self, x, ds, prepared):
         """The wing at the trial state ``x`` (yⁿ⁺¹) and body velocity change ``ds`` of the step ``prepared``
@@ -138,6 +128,31 @@ class CompiledWing:
         loads, terms = np.empty((na, 6)), np.empty(31)
         norm = _wing_eval_kernel(x, ds, *prepared, g, r, ym, frames, pos, loads, terms)
         return g, norm, r, ym, (frames[0], pos[0], loads), terms
+
+
+@njit(cache=True)
+def _wing_loads(y, vroot, c0, root, gravity, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                g_direction, g_lateral, g_wavelength, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order,
+                parent_node, parent_elem, series, strip_nodes, r_le, delta, root_node, slot, conn, rot_a, rot_b,
+                node_mass, follower, dead, with_follower, with_dead, need_gravity, geom, polar, width, model,
+                n_motion, consts, rho, n_s, frames, pos, r, loads):
+    """The wing's residual ``r`` at state ``y``, its root at ``root`` with frame ``c0`` moving at ``vroot`` (in
+    that frame), in ``gravity`` and ``wind`` (structural axes) and a 1-cos gust or none at the leading edges:
+    the node frames and positions (``frames`` (1, nn, 3, 3), ``pos`` (1, nn, 3)) and the strips' loads
+    ``loads`` (na, 6) on the way. What the general residual's pass does
+    (:meth:`~flexflight.aero.system.AeroelasticSystem._real_residual`), with the same kernels, in one call."""
+    na = strip_nodes.shape[0]
+    x_le = np.empty((na, 3))
+    _wing_frames(y, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
+                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+    gv = np.zeros((na, 3))
+    if gust_on:
+        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
+                          g_wavelength, gv)
+    with_gravity = need_gravity and (gravity[0] != 0.0 or gravity[1] != 0.0 or gravity[2] != 0.0)
+    _wing_residual(y, vroot, frames[0], gv, wind.reshape(1, 3), delta, 1.0, root_node, slot, conn, comp, k0, t0,
+                   dsl, rot_a, rot_b, node_mass, follower, dead, gravity, with_follower, with_dead, with_gravity,
+                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, r, loads)
 
 
 @njit(cache=True)
@@ -168,18 +183,11 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
         vroot[3 + k] = c0[0, k] * w[0] + c0[1, k] * w[1] + c0[2, k] * w[2]
     for i in range(n):
         ym[i] = 0.5 * (y_n[i] + x[i])
-    na = strip_nodes.shape[0]
-    x_le = np.empty((na, 3))
-    _wing_frames(ym, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
-    gv = np.zeros((na, 3))
-    if gust_on:
-        _one_minus_cosine(x_le, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral,
-                          g_wavelength, gv)
-    with_gravity = need_gravity and (g_mid[0] != 0.0 or g_mid[1] != 0.0 or g_mid[2] != 0.0)
-    _wing_residual(ym, vroot, frames[0], gv, wind.reshape(1, 3), delta, 1.0, root_node, slot, conn, comp, k0, t0,
-                   dsl, rot_a, rot_b, node_mass, follower, dead, g_mid, with_follower, with_dead, with_gravity,
-                   strip_nodes, geom, polar, width, model, n_motion, consts, rho, n_s, r, loads)
+    _wing_loads(ym, vroot, c0, root, g_mid, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                g_direction, g_lateral, g_wavelength, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order,
+                parent_node, parent_elem, series, strip_nodes, r_le, delta, root_node, slot, conn, rot_a, rot_b,
+                node_mass, follower, dead, with_follower, with_dead, need_gravity, geom, polar, width, model,
+                n_motion, consts, rho, n_s, frames, pos, r, loads)
     _csr_matvec(e_ptr, e_idx, e_val, x, g)
     g2 = 0.0
     for i in range(n):  # g = (E x - E y_n)/h - r
@@ -190,7 +198,8 @@ def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, 
         frames_e = np.empty((1, nn, 3, 3))
         pos_e = np.empty((1, nn, 3))
         _wing_frames(x, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                     c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames_e, pos_e, x_le[:0])
+                     c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames_e, pos_e,
+                     np.empty((0, 3)))  # (no leading edges)
         _wing_terms_kernel(x, y_n, nv, free_nodes, free_mass, free_added, frames_e[0], pos_e[0], masses, frames[0],
                            pos[0], strip_nodes, loads, ref, terms)
     return np.sqrt(g2)
@@ -574,9 +583,9 @@ def _wing_start(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, ro
     """One wing at the step's start (:func:`_start_kernel`): the node frames and positions of its state ``y``
     (``frames`` (1, nn, 3, 3), ``pos`` (1, nn, 3)) and its 31 terms without air loads (Π, the point masses'
     sums: :meth:`WingBodyStep._terms`)."""
-    x_le = np.empty((strip_nodes.shape[0], 3))
     _wing_frames(y, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos, x_le)
+                 c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos,
+                 np.empty((0, 3)))  # (no leading edges)
     _wing_terms_kernel(y, y, nv, free_nodes, free_mass, free_added, frames[0], pos[0], masses, np.zeros((0, 3, 3)),
                        np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 6)), ref, terms)
 
