@@ -287,11 +287,9 @@ class FlightSimulation:
         for w in self.wings:
             w.system.controls = controls
         s_n, sdot = st.struct_motion()
-        try:
-            cpl.prime(0.0, self.dt, s_n, sdot, wind, gravity, other=np.concatenate([fus_f, fus_m]),
-                      substeps=self.substeps, rest=(self.rigid_gust, controls))
-        except NotConvergedError:  # the run's first step will say so; the trim itself stands
-            cpl._lu, cpl._sens, cpl._h = [None] * len(cpl.wings), None, None
+        # (a first step that does not converge keeps no matrices: the run's first step says so, the trim stands)
+        cpl.prime(0.0, self.dt, s_n, sdot, wind, gravity, other=np.concatenate([fus_f, fus_m]), substeps=self.substeps,
+                  rest=(self.rigid_gust, controls))
 
     def _load_compiled(self):
         """Load the compiled code a run calls and the trim did not, on the trimmed state (nothing of it

@@ -376,19 +376,24 @@ class WingBodyStep:
         s_mid = c.s_a + 0.5 * ds
         return s_mid[:3], s_mid[3:], cg, it
 
-    def prime(self, *args, **kwargs):
+    def prime(self, *args, **kwargs) -> bool:
         """Build the iteration matrices of the step :meth:`step` (``args``, ``kwargs``) would take now, at set-up:
         the step is taken and undone but for its matrices (:meth:`_refresh`), so the next step, given the same
-        inputs, starts on them instead of building them. Nothing else of the step's or the wings' state changes."""
+        inputs, starts on them instead of building them. Nothing else of the step's or the wings' state changes.
+        A step that does not converge keeps no matrices (the next one reports it): returns whether it did."""
         kept = dict(self.__dict__)
+        matrices, converged = ([None] * len(self.wings), None, None), False
         with self._wings_kept():
             try:
                 self.step(*args, **kwargs)
+                matrices, converged = (self._lu, self._sens, self._h), True
+            except NotConvergedError:
+                pass
             finally:
-                matrices = self._lu, self._sens, self._h
                 self.__dict__.clear()
                 self.__dict__.update(kept)
                 self._lu, self._sens, self._h = matrices
+        return converged
 
     @contextmanager
     def _wings_kept(self):
