@@ -22,7 +22,7 @@ from flexflight.analysis.dynamics import ResidualMidpointStepper
 from flexflight.errors import InputError
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.run import is_symmetric, run_scenario
-from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep
+from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, SBeamWingBodyStep
 from flexflight.flight.scenario import load_scenario
 from flexflight.flight.simulation import FlightSimulation
 from flexflight.model_io import load_model
@@ -42,13 +42,14 @@ def meshed(aircraft, elements):
         wm, members=tuple(dataclasses.replace(m, elements=elements) for m in wm.members)))
 
 
-def flown(scenario, elements, *, duration=0.0, substeps=None, symmetric=True):
+def flown(scenario, elements, *, duration=0.0, substeps=None, symmetric=True, coupled=False):
     """The scenario's aircraft on ``elements`` per wing, trimmed flexibly and flown ``duration`` seconds with
-    mean-axes wings: (trim, history of load factor, tip and root moment, simulation)."""
+    mean-axes wings (``coupled``: stepped with the body): (trim, history of load factor, tip and root moment,
+    simulation)."""
     sc = load_scenario(scenario)
     aircraft = meshed(load_aircraft(sc.aircraft_path), elements)
     sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, substeps=substeps or sc.substeps,
-                           jsbsim_dt=sc.jsbsim_dt, inertial_coupling=False, symmetric=symmetric)
+                           jsbsim_dt=sc.jsbsim_dt, inertial_coupling=coupled, symmetric=symmetric)
     trim = sim.trim(sc.speed, x0=TRIM_GUESS)
     recs = []
     if duration:
@@ -162,6 +163,82 @@ def test_gust_converges_to_the_ibeam_hale_with_the_step():
     assert np.all(out[1] < 1.3 * np.array([3.5e-3, 6.1e-3, 2.5])), out
 
 
+def test_coupled_gust_agrees_with_the_ibeam_hale_to_the_mesh_difference():
+    """The default gust, 5 s, at the scenario's 50 ms, both aircraft with their wings stepped with the body
+    (i-beam: :class:`~flexflight.flight.wingbody.WingBodyStep`, s-beam: :class:`SBeamWingBodyStep`), on 8 and
+    16 elements: the s-beam HALE's load factor, tip and root-moment histories (the last two less their trim
+    difference) against the i-beam's.
+
+    Measured, 8 / 16 elements: load factor 2.09e-3 / 5.29e-4, tip 6.42 / 1.64 mm, root moment 4.33 / 0.89 N m.
+    All fall at second order in the mesh (observed 1.98, 1.97, 2.28; 1.7 to 2.6 accepted): what is left is
+    the formulations' discretisation difference (the clamped wing's static tip difference falls the same
+    way, docs/sbeam-aeroelastic.md), none of the step's. On 16 elements within 1.3 x the measured values;
+    the mean-axes pair differ by 1.76e-2 in load factor at this step (the slow test above), 33x more.
+    (The load factor's largest difference on 8 elements is the i-beam's first step, where its near-rigid axial
+    modes start ringing at the step rate; the s-beam's starts without it. That too falls at second order.)"""
+    out = {}
+    for ne in (8, 16):
+        _, hi, _ = flown(SCENARIO_I, ne, duration=5.0, coupled=True)
+        _, hs, sim = flown(SCENARIO_S, ne, duration=5.0, coupled=True)
+        assert isinstance(sim.coupler, SBeamWingBodyStep)
+        assert hs["load_factor"].max() > hs["load_factor"][0] + 0.1  # the gust was met
+        out[ne] = np.array(history_differences(hi, hs))
+    order = np.log2(out[8] / out[16])
+    assert np.all((1.7 < order) & (order < 2.6)), (out, order)
+    assert np.all(out[16] < 1.3 * np.array([5.29e-4, 1.64e-3, 0.89])), out
+
+
+def test_coupled_flexible_trim_stays_trimmed():
+    """Issue 7's trimmed-start check with s-beam wings stepped with the body (16 elements, JSBSim and the
+    wings at 60 Hz, as the i-beam's test in tests/test_flight.py): no gust, no input, 2 s. In the monolithic
+    step the only sources of drift are the trim's residual (1e-6 of g in the accelerations: 1e-6 rad of
+    alpha and 2e-5 m over 2 s) and the Newton tolerance. Measured: alpha 2.6e-7 rad, altitude 0.19 mm, tip
+    12 um (the i-beam's 4e-5 rad, 0.65 mm, 0.66 mm: its axial modes ring from the start); accepted 1e-5 rad,
+    1 cm and 1 mm, the i-beam test's limits / 100, 10 and 10."""
+    sim = FlightSimulation(load_aircraft(AIRCRAFT_S), altitude=20000.0, jsbsim_dt=1 / 60, substeps=1)
+    assert isinstance(sim.coupler, SBeamWingBodyStep)
+    tr = sim.trim(25.0, x0=[0.154, -0.107, 0.038])
+    assert tr.flexible and tr.residual < 1e-6
+    rec = []
+    sim.run(2.0, on_output=rec.append)
+    alpha, alt, tip = (np.array([r[k] for r in rec]) for k in ("alpha", "altitude", "tip"))
+    assert np.abs(alpha - tr.alpha).max() < 1e-5
+    assert np.abs(alt - 20000.0).max() < 0.01
+    assert np.abs(tip - tr.tip_displacement).max() < 1e-3
+
+
+def test_the_trims_priming_leaves_the_coupled_sbeam_step_as_it_was():
+    """As for i-beam wings (tests/test_wingbody_kernels.py), the trim takes the first step to build its
+    matrices (``WingBodyStep.prime``) and undoes the rest: the wings' states, the roots' drive (its
+    acceleration too) and the strips' last loads are those of a trim without the priming, and so is the run
+    from it, to the last bit. (From this trim the s-beam's first step converges on its predictor, without
+    matrices, so there are none to keep: the priming must leave no trace.)"""
+    runs = []
+    for primed in (True, False):
+        sc = load_scenario(SCENARIO_S)
+        sim = FlightSimulation(meshed(load_aircraft(AIRCRAFT_S), 8), altitude=sc.altitude, gust=sc.gust,
+                               symmetric=True, substeps=6)
+        cpl = sim.coupler
+        if not primed:
+            sim._prime = lambda: None
+        sim.trim(sc.speed, x0=TRIM_GUESS)
+        assert cpl._dy == [] and not cpl.wrench.any() and cpl.last_iterations == 0
+        w = cpl.wings[0]
+        kept = (w.y.copy(), w.beam.root_override, w.beam.root_acceleration, w.system.last_strip_loads,
+                w.system.last_evaluation)
+        recs = []
+        sim.run(0.6, on_output=recs.append)
+        runs.append((kept, recs))
+    (k_p, fast), (k_u, slow) = runs
+    np.testing.assert_array_equal(k_p[0], k_u[0])
+    assert k_p[2] is None and k_u[2] is None and k_p[4] is None and k_u[4] is None  # the trim's drive, held
+    for a, b in zip(k_p[1] + k_p[3], k_u[1] + k_u[3]):
+        np.testing.assert_array_equal(a, b)
+    assert [r["iterations"] for r in fast] == [r["iterations"] for r in slow]
+    for key in ("tip", "alpha", "load_factor", "root_moment"):
+        assert [r[key] for r in fast] == [r[key] for r in slow]
+
+
 def test_symmetric_run_equals_the_two_wing_run():
     """The mirrored s-beam wing (one computed) against both computed, 8 elements, through the gust's
     first 2.5 s: as the i-beam's test (tests/test_flight.py), to 1e-5 in load factor and 1e-4 m at the
@@ -180,36 +257,44 @@ def test_symmetric_run_equals_the_two_wing_run():
     assert out[True]["load_factor"].max() > out[True]["load_factor"][0] + 0.05  # the gust was met
 
 
-def test_coupling_is_mean_axes_by_default_and_an_error_when_forced(tmp_path):
-    """s-beam wings fly mean-axes wings: ``inertial_coupling=None`` gives them; ``True`` is one InputError,
-    naming the aircraft file and ``inertial_coupling`` (the Python keyword), or, from a scenario, the
-    scenario file and ``run.inertial_coupling``."""
+def test_coupling_by_default_mean_axes_on_request_and_an_error_with_a_flexible_fuselage(tmp_path):
+    """s-beam wings are stepped with the body by default (``inertial_coupling=None``, as i-beam wings), fly
+    mean-axes wings with ``False``; with a flexible fuselage as well, ``True`` is one InputError naming the
+    aircraft file and ``inertial_coupling`` (the Python keyword), or, from a scenario, the scenario file and
+    ``run.inertial_coupling`` (the wings, the fuselage and the body in one step is i-beam only)."""
     aircraft = meshed(load_aircraft(AIRCRAFT_S), 4)
     sim = FlightSimulation(aircraft, altitude=20000.0)
+    assert sim.inertial_coupling and isinstance(sim.coupler, SBeamWingBodyStep)
+    sim = FlightSimulation(aircraft, altitude=20000.0, inertial_coupling=False)
     assert not sim.inertial_coupling and isinstance(sim.coupler, SBeamMeanAxesStep)
+    # the T-tail HALE (flexible fuselage) with s-beam wings
+    ttail = tmp_path / "ttail_s"
+    ttail.mkdir()
+    (ttail / "aircraft.toml").write_text(f'extends = "{aircraft_file("ttail_hale", "aircraft.toml").parent}"\n'
+                                         '[wing]\nformulation = "s"\n')
     with pytest.raises(InputError) as err:
-        FlightSimulation(aircraft, altitude=20000.0, inertial_coupling=True)
-    assert "patil_hale_sbeam" in str(err.value) and "inertial_coupling" in str(err.value)
-    # a rigid run of the s-beam aircraft has no wings to couple
-    assert FlightSimulation(aircraft, altitude=20000.0, flexible=False, inertial_coupling=True).wings == []
-    text = SCENARIO_S.read_text()
-    assert "inertial_coupling = false" in text
+        FlightSimulation(load_aircraft(ttail / "aircraft.toml"), altitude=20000.0, inertial_coupling=True)
+    assert "ttail_s" in str(err.value) and "inertial_coupling" in str(err.value)
+    # a rigid run of it has no wings to couple
+    assert FlightSimulation(load_aircraft(ttail / "aircraft.toml"), altitude=20000.0, flexible=False,
+                            inertial_coupling=True).wings == []
+    text = (scenarios_dir() / "ttail_hale_gust.toml").read_text()
     bad = tmp_path / "coupled.toml"
-    bad.write_text(text.replace('aircraft = "patil_hale_sbeam"', f'aircraft = "{AIRCRAFT_S.parent}"')
-                   .replace("inertial_coupling = false", "inertial_coupling = true"))
+    bad.write_text(text.replace('aircraft = "ttail_hale"', f'aircraft = "{ttail}"')
+                   .replace("[run]", "[run]\ninertial_coupling = true"))
     with pytest.raises(InputError) as err:
         run_scenario(load_scenario(bad))
     assert "coupled.toml" in str(err.value) and "run.inertial_coupling" in str(err.value)
 
 
 def test_the_sbeam_scenario_runs(tmp_path):
-    """scenarios/hale_gust_sbeam.toml through run_scenario, its first 0.2 s: trimmed, mean axes, mirrored,
+    """scenarios/hale_gust_sbeam.toml through run_scenario, its first 0.2 s: trimmed, coupled, mirrored,
     the history written; the trimmed tip as the i-beam HALE's (8.085 m, docs/flight.md) within the
     formulations' 16-element difference (about 1 cm, test above)."""
     sc = dataclasses.replace(load_scenario(SCENARIO_S), duration=0.2)
     out = tmp_path / "h.csv"
     summary = run_scenario(sc, out=str(out))
-    assert summary["aircraft"] == "patil_hale_sbeam" and summary["inertial_coupling"] is False
+    assert summary["aircraft"] == "patil_hale_sbeam" and summary["inertial_coupling"] is True
     assert summary["symmetric"] is True
     assert abs(summary["trim"]["tip_displacement_m"] - 8.085) < 0.02
     assert len(out.read_text().splitlines()) == 1 + 4
@@ -254,11 +339,12 @@ def test_trimmed_sbeam_aircraft_has_the_rigid_body_momentum():
     aircraft's momentum (:meth:`FlightSimulation.momentum`: the rest moving with JSBSim's rigid body, the
     wings' free nodes with their absolute velocities from the root's drive) is the whole mass times the
     CG's velocity, and the angular momentum about the CG is zero -- to round-off of m |v| (and m |v| times
-    the 32 m span), both wings computed and mirrored."""
+    the 32 m span), both wings computed and mirrored, the wings stepped with the body
+    (:meth:`SBeamWingBodyStep.momentum`) or mean axes."""
     sc = load_scenario(SCENARIO_S)
     aircraft = meshed(load_aircraft(sc.aircraft_path), 4)
-    for symmetric in (True, False):
-        sim = FlightSimulation(aircraft, altitude=sc.altitude, inertial_coupling=False, symmetric=symmetric)
+    for symmetric, coupled in ((True, True), (False, True), (True, False), (False, False)):
+        sim = FlightSimulation(aircraft, altitude=sc.altitude, inertial_coupling=coupled, symmetric=symmetric)
         sim.trim(sc.speed, x0=TRIM_GUESS)
         p, h = sim.momentum()
         st = sim.jsb.state()

@@ -155,6 +155,27 @@ def test_free_fall_conserves_momentum(aircraft):
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
 
 
+def test_sbeam_free_fall_conserves_momentum():
+    """The same check with s-beam wings stepped with the body (:class:`SBeamWingBodyStep`): its Π comes from
+    the strains, their rates and the root's drive instead of states. Reference: exact conservation.
+
+    Measured over 2 s, against the wings' 74 N s relative momentum: momentum error 0.015 N s (2e-4); pitch
+    angular momentum drift 0.017 N m s at 25 ms and 0.0014 at 8.3 ms (x 1/12: second order, as the i-beam
+    step's, whose drift is 7x larger at 25 ms); JSBSim's pitch rate follows each step's end to 2e-10 rad/s.
+    The bounds are the i-beam test's. Mean axes, the s-beam misses most of the relative momentum too."""
+    sbeam = load_aircraft(aircraft_file("patil_hale_sbeam", "aircraft.toml"))
+    err, dh, rel, follow = _free_fall(sbeam, 0.025)
+    assert rel > 60.0
+    assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel
+    assert follow < 1e-8
+    h25 = np.abs(dh[:, 1]).max()
+    assert h25 < 0.3
+    _, dh8, _, _ = _free_fall(sbeam, 1 / 120)
+    assert np.abs(dh8[:, 1]).max() < 0.25 * h25
+    err_mean_axes, _, _, _ = _free_fall(sbeam, 0.025, coupled=False)
+    assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
+
+
 def test_two_wings_roll_with_the_body(aircraft):
     """Both wings computed, an aileron step: the light roll channel of the body less its wings (4.7 kg m²
     against 2000 kg m² with them) stays stable and the aircraft rolls. (Before the wings' share of

@@ -151,6 +151,7 @@ class SBeamAeroelasticSystem:
         #: include the inertial forces' strain and strain-rate derivatives in the step Jacobian
         self.inertia_jacobian = True
         self.last_strip_loads = None
+        self.last_evaluation = None
 
     # ------------------------------------------------------------------ set-up and layout
     def free_stream(self, speed: float) -> np.ndarray:
@@ -451,7 +452,8 @@ class SBeamAeroelasticSystem:
         Returns (g, dg/dy_new (dense, or None without ``jacobian``), scale): ``scale`` is the step's
         force level, max of the norms of the terms g balances (strain rates, elastic, applied and
         inertial generalised forces, aerodynamic state rates), for a relative convergence test.
-        The strips' frames, positions and loads at the mid-point are left in ``last_strip_loads``.
+        The strips' frames, positions and loads at the mid-point are left in ``last_strip_loads``, the whole
+        mid-point evaluation (:meth:`_evaluate`'s dict) in ``last_evaluation``.
         """
         y_n, y_new = np.asarray(y_n, float), np.asarray(y_new, float)
         ym = 0.5 * (y_n + y_new)
@@ -463,6 +465,7 @@ class SBeamAeroelasticSystem:
         ev = self._evaluate(q, v, a, z, tm, load_scale)
         st = self.strip
         self.last_strip_loads = (ev["frames"][st.nodes], ev["pos"][st.nodes], ev["loads"])
+        self.last_evaluation = ev  # (the wing-body step's balance reads its accelerations and loads)
         zrate = dy[2 * nq:].reshape(st.na, self.n_z) @ self._ez.T
         if ev["pacc"] is not None:
             zrate[:, : st.n_motion] += ev["pacc"]

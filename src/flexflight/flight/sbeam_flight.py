@@ -1,14 +1,27 @@
-r"""Strain-based (s-beam) wings in flight: the mean-axes exchange.
+r"""Strain-based (s-beam) wings in flight: stepped with the body, or the mean-axes exchange.
 
 An aircraft whose wing model's members are all formulation ``"s"`` (or whose ``[wing]`` table says
 ``formulation = "s"``) flies wings that are :class:`~flexflight.aero.sbeam_system.SBeamAeroelasticSystem`
 s: state y = [ε, ε̇, z], the free strains and curvatures of every element, their rates and the strips'
-aerodynamic states (docs/sbeam-aeroelastic.md). Two pieces stand in for the intrinsic wing's:
+aerodynamic states (docs/sbeam-aeroelastic.md). Three pieces stand in for the intrinsic wing's:
 
 - :class:`SBeamFlexibleWing`, the wing: the methods of
   :class:`~flexflight.flight.coupling.FlexibleWing` that trim and the mean-axes run call
   (``drive_root``, ``shape``, ``trim_state``, ``rigid_loads``, ``outputs``);
-- :class:`SBeamMeanAxesStep`, the structural step, in place of
+- :class:`SBeamWingBodyStep`, the wings stepped with the body (the default, as for i-beam wings):
+  :class:`~flexflight.flight.wingbody.WingBodyStep`'s monolithic step and bordered Newton with the
+  s-beam's own residual. The unknowns are each wing's [ε, ε̇, z] at the step's end and the body's
+  velocity change Δs at the reference point. Over the step the body's velocity grows linearly,
+  s(t) = sⁿ + (t − tₙ) Δs/h, and each root is driven by it (velocity at the mid-point, acceleration
+  Δs/h): the base acceleration loads the wing through its inertia, as in the mean-axes step, but it
+  is now the body's own, solved for. The balance is the i-beam step's,
+  Tⁿ⁺¹ − Tⁿ + h X(s½) T½ = h F½ with T = M₀ s + Π, where Π, the free nodes' absolute momentum, is
+  computed from the strains, their rates and the root's velocity (at the step's end, s_A + Δs), the
+  strips' apparent mass force is −M_a dW/dt at the mid-point (the s-beam carries it as inertia), and
+  the wings' air loads are the mid-point strips'. JSBSim gets the same wrench. Where the i-beam has to
+  shift its absolute velocities when JSBSim's body ends a little off the step's end, the s-beam's
+  velocities follow the root: Πⁿ is taken with the root at JSBSim's velocity.
+- :class:`SBeamMeanAxesStep`, the mean-axes step (``inertial_coupling = false``), in place of
   :class:`~flexflight.flight.wingbody.WingBodyStep` with ``coupled=False``, with its semantics:
   the step's body velocity at the reference point A is JSBSim's, extrapolated to the step's
   mid-point with JSBSim's rates,
@@ -26,14 +39,11 @@ aerodynamic states (docs/sbeam-aeroelastic.md). Two pieces stand in for the intr
   system's own residual), predicted by the last step's change. Nothing of the wings' relative
   motion goes back to the body; the run hands JSBSim the end state's flexible-minus-rigid air
   loads, one structural step late.
-
-The inertially coupled step (the wings' momentum solved with the body) is i-beam only: it carries the
-free nodes' absolute velocities as states, which the s-beam computes from the strain rates and the
-root's motion instead. An s-beam aircraft therefore flies mean-axes wings by default, and asking for
-the coupling is an error (:func:`check_coupling`).
 """
 
 from __future__ import annotations
+
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -44,7 +54,8 @@ from flexflight.beams.tree import NS
 from flexflight.errors import InputError
 from flexflight.flight.aircraft import Aircraft
 from flexflight.flight.coupling import FlexibleWing, _bending_kernel
-from flexflight.flight.wingbody import MIRROR6, MassModel, WingBodyStep, _momentum, rest_inertia
+from flexflight.flight.wingbody import (_MIRROR_TERMS, MIRROR6, MassModel, WingBodyStep, _fixed_loads_kernel,
+                                        _momentum, _norm, rest_inertia)
 from flexflight.rotations import cross
 
 _SYM = 0.5 * (np.eye(6) + MIRROR6)  # the projection on motions symmetric about the x-z plane
@@ -57,13 +68,14 @@ def is_sbeam(aircraft: Aircraft) -> bool:
 
 
 def check_coupling(aircraft: Aircraft, inertial_coupling, *, source=None, key="inertial_coupling") -> None:
-    """InputError if the wings' inertial coupling is asked for (``True``) on an aircraft with s-beam wings:
-    the wing-body step is i-beam only. ``source``/``key`` name where it was asked (a scenario's
-    ``run.inertial_coupling``; default the aircraft file and the keyword)."""
-    if inertial_coupling and is_sbeam(aircraft):
+    """InputError if the wings' inertial coupling is asked for (``True``) on an aircraft with s-beam wings and a
+    flexible fuselage: the wings and a flexible fuselage stepped with the body together is i-beam only.
+    ``source``/``key`` name where it was asked (a scenario's ``run.inertial_coupling``; default the aircraft
+    file and the keyword)."""
+    if inertial_coupling and is_sbeam(aircraft) and aircraft.fuselage is not None:
         raise InputError(source or aircraft.source, key, "false or absent for an aircraft with s-beam wings "
-                         "(formulation 's'): they fly mean-axes wings only, the wings stepped with the body is "
-                         "i-beam only (docs/flight.md, 's-beam wings')", inertial_coupling)
+                         "(formulation 's') and a flexible fuselage: the wings and the fuselage stepped with the "
+                         "body together is i-beam only (docs/flight.md, 's-beam wings')", inertial_coupling)
 
 
 class SBeamFlexibleWing(FlexibleWing):
@@ -215,3 +227,153 @@ class SBeamMeanAxesStep:
         self._dy, self._h, self._t = dys, h, t + h
         self.last_iterations = its
         return s_mid[:3], s_mid[3:], cg, its
+
+
+class _Solve:
+    """A factorised iteration matrix as the wing-body step uses one: ``solve(b)``."""
+
+    __slots__ = ("solve",)
+
+    def __init__(self, solve):
+        self.solve = solve
+
+
+class SBeamWingBodyStep(WingBodyStep):
+    """One structural step of the computed s-beam wings with the body (module docstring): the coupled
+    :class:`~flexflight.flight.wingbody.WingBodyStep` with the wings' parts of it for the s-beam's state.
+
+    ``wings``: the computed :class:`SBeamFlexibleWing` s; ``mirrored``: a second, mirror-image wing that is
+    not computed (symmetric flight). Coupled only (:class:`SBeamMeanAxesStep` is the mean-axes step)."""
+
+    def __init__(self, wings, aircraft, *, mirrored: bool = False, coupled: bool = True, tol: float = 1e-8,
+                 max_iterations: int = 20, contraction: float = 0.2):
+        if not coupled:
+            raise ValueError("SBeamWingBodyStep steps the wings with the body: SBeamMeanAxesStep is the mean-axes step")
+        super().__init__(wings, aircraft, mirrored=mirrored, coupled=True, tol=tol, max_iterations=max_iterations,
+                         contraction=contraction)
+        # the free nodes' apparent mass (local 6x6): the s-beam carries its force -M_a dW/dt as inertia
+        self._free_added = [np.ascontiguousarray(w.system._added[w.beam.free_nodes]) for w in self.wings]
+
+    @contextmanager
+    def _wings_kept(self):
+        """:meth:`WingBodyStep._wings_kept`, the roots' acceleration and the systems' last evaluation too."""
+        kept = [(w.beam.root_acceleration, w.system.last_strip_loads, w.system.last_evaluation) for w in self.wings]
+        try:
+            with WingBodyStep._wings_kept(self):
+                yield
+        finally:
+            for w, (acc, loads, ev) in zip(self.wings, kept):
+                w.beam.root_acceleration, w.system.last_strip_loads, w.system.last_evaluation = acc, loads, ev
+
+    def _wing_terms(self, k, y, pos, frames, t=None, ev=None, h=1.0):
+        """Wing ``k``'s terms of the body's balance (:func:`~flexflight.flight.wingbody_kernels._wing_terms_kernel`'s
+        layout) in state ``y`` of shape ``pos``, ``frames``: [0:6] Π, with the root's drive at time ``t`` (if
+        given); [6:12] h times the strips' apparent-mass force M_a dW/dt and [12:18] the strips' air loads, of the
+        mid-point evaluation ``ev`` (if given); [18:31] the point masses' sums."""
+        w, ref, out = self.wings[k], self.ref, np.zeros(31)
+        if t is not None:
+            out[0:6] = _momentum(w, w.system.free_node_velocities(y, t), w.free_mass, frames, pos, ref)
+        if ev is not None:
+            fn, nodes = w.beam.free_nodes, w.system.strip.nodes
+            frames_m, pos_m = np.ascontiguousarray(ev["frames"]), np.ascontiguousarray(ev["pos"])
+            out[6:12] = h * _momentum(w, ev["wdot"][fn], self._free_added[k], frames_m, pos_m, ref)
+            _, out[12:15], out[15:18] = resultant(frames_m[nodes], pos_m[nodes], ev["loads"], ref)
+        m = self._point_masses[k]
+        out[18] = m.sum()
+        out[19:22] = m @ pos
+        out[22:31] = (pos.T * m @ pos).ravel()
+        return out
+
+    def _mirrored(self, terms):
+        return terms + _MIRROR_TERMS * terms if self.mirrored else terms
+
+    def _start_general(self, c, sdot, gravity, other):
+        """The step's start (:meth:`WingBodyStep._start`): the mass properties of the starting shape, then Πⁿ
+        with the roots at JSBSim's velocity (where the step's drive starts, whatever Δs)."""
+        shapes = [w.shape(y) for w, y in zip(self.wings, c.y_n)]
+        terms = self._mirrored(sum(self._wing_terms(k, y, *shapes[k]) for k, y in enumerate(c.y_n)))
+        c.mass, c.cg, c.j_n = self._mass_properties(terms)
+        c.s_a = self._to_ref(c.s_n, c.cg)
+        self._drive_all(c, np.zeros(6))
+        pi = sum(self._wing_terms(k, y, *shapes[k], t=c.t) for k, y in enumerate(c.y_n))
+        c.pi_n = self._mirrored(pi)[:6].copy()
+        c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, c.s_n, self.wrench, c.cg, self.ref, self.aero,
+                                        self.other, other, self.m0, c.s_a, c.pi_n, c.h, _norm(gravity), c.ds0,
+                                        c.f_fixed, c.t_n)
+
+    def _drive_all(self, c, ds):
+        """Drive every computed wing for the body velocity change ``ds`` over the step (unless they are already):
+        the root's velocity and ω at the step's mid-point, growing at Δs/h through it (t_ref the mid-point), with
+        gravity (an earth vector) turned to the mid-point attitude."""
+        ds = np.asarray(ds, float)
+        key = ds.tobytes()
+        if c.driven == key:
+            return
+        s_mid, acc = c.s_a + 0.5 * ds, ds / c.h
+        g_mid = c.gravity - 0.5 * c.h * cross(s_mid[3:], c.gravity)
+        for w in self.wings:
+            arm = w.root - self.ref
+            w.drive_root(s_mid[:3] + cross(s_mid[3:], arm), s_mid[3:], c.wind, g_mid,
+                         acceleration=acc[:3] + cross(acc[3:], arm), angular_acceleration=acc[3:], t_ref=c.tm)
+        c.driven = key
+
+    def _wings(self, c, x_new, ds, jacobian):
+        """The wings' mid-point residuals with the drive of ``ds`` (:meth:`SBeamAeroelasticSystem.step_residual`):
+        (g, g, Jacobians or None, None, the largest relative residual); the scale of each wing's its first
+        trial's force level."""
+        self._drive_all(c, ds)
+        gs, jacs, rel = [], [], 0.0
+        for k, w in enumerate(self.wings):
+            g, jac, level = w.system.step_residual(c.y_n[k], x_new[k], c.t, c.h, jacobian=jacobian)
+            if c.scales[k] is None:
+                c.scales[k] = level
+            rel = max(rel, _norm(g) / c.scales[k])
+            gs.append(g)
+            jacs.append(jac)
+        return gs, gs, jacs, [None] * len(gs), rel
+
+    def _balance_terms(self, c, x_new, ds, fresh):
+        """The wings' summed terms of the balance: Π at the step's end (the roots then at s_A + Δs), the
+        apparent-mass force and the air loads of the mid-point evaluation (made unless ``fresh``)."""
+        if not fresh:
+            self._wings(c, x_new, ds, False)
+        t_end = c.t + c.h
+        terms = sum(self._wing_terms(k, y, *w.shape(y), t=t_end, ev=w.system.last_evaluation, h=c.h)
+                    for k, (w, y) in enumerate(zip(self.wings, x_new)))
+        return self._mirrored(terms)
+
+    def _iteration_matrices(self, c, jacs):
+        """Per wing its step Jacobian's solve (:meth:`SBeamAeroelasticSystem.step_solver`)."""
+        return [_Solve(w.system.step_solver(jac, c.h)) for w, jac in zip(self.wings, jacs)]
+
+    def _sensitivities(self, c, gs, yms, x_new, ds):
+        """Per wing U = (dg/dy)^-1 dg/dΔs: six finite differences of its residual ``gs`` with the roots' drive
+        moved (velocity and acceleration)."""
+        u_mats = []
+        for k, w in enumerate(self.wings):
+            u = np.zeros((len(gs[k]), 6))
+            for j in range(6):
+                e = np.zeros(6)
+                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
+                self._drive_all(c, ds + e)
+                c.driven = b""
+                g_p, _, _ = w.system.step_residual(c.y_n[k], x_new[k], c.t, c.h, jacobian=False)
+                u[:, j] = self._lu[k].solve((g_p - gs[k]) / e[j])
+            u_mats.append(u)
+        return u_mats
+
+    def momentum(self, s_cg, cg):
+        """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for JSBSim's
+        body velocity ``s_cg`` = (v_cg, ω): the rest of it moving with JSBSim's rigid body, the wings' free nodes
+        with their absolute velocities, the roots moving with it (the mirror image's the reflection)."""
+        s_a = self._to_ref(np.asarray(s_cg, float), cg)
+        pi = np.zeros(6)
+        with self._wings_kept():
+            for w in self.wings:
+                w.drive_root(s_a[:3] + cross(s_a[3:], w.root - self.ref), s_a[3:], w.system.wind, w.beam.gravity)
+                pos, frames = w.shape(w.y)
+                pi += _momentum(w, w.system.free_node_velocities(w.y), w.free_mass, frames, pos, self.ref)
+        if self.mirrored:
+            pi += MIRROR6 @ pi
+        t = self.m0 @ s_a + pi
+        return t[:3], t[3:] + cross(self.ref - cg, t[:3])

@@ -18,7 +18,8 @@ from flexflight.flight.aircraft import AERO_SCALE, WING_AERO_SCALE, Aircraft, Ri
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.flight.coupling import EarthGust, FlexibleWing, JSBSimModel, mirror_outputs
 from flexflight.flight.fuselage import ModalFuselage
-from flexflight.flight.sbeam_flight import SBeamFlexibleWing, SBeamMeanAxesStep, check_coupling, is_sbeam
+from flexflight.flight.sbeam_flight import (SBeamFlexibleWing, SBeamMeanAxesStep, SBeamWingBodyStep, check_coupling,
+                                            is_sbeam)
 from flexflight.flight.wingbody import WingBodyStep
 from flexflight.flight.wingbody_kernels import posed_gust_arguments
 from flexflight.rotations import cross
@@ -57,8 +58,9 @@ class FlightSimulation:
     relative-motion inertia back to JSBSim (-sum m (a_rel + 2 omega x v_rel), its moment, J-dot omega and
     the relative angular momentum), solved with the body inside the wing step
     (:mod:`flexflight.flight.wingbody`); ``False`` is the mean-axes approximation; ``None`` (default)
-    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits) or s-beam wings
-    (:mod:`flexflight.flight.sbeam_flight`: mean axes only; ``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
+    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits); s-beam wings are
+    stepped with the body by :class:`~flexflight.flight.sbeam_flight.SBeamWingBodyStep` (with a flexible
+    fuselage they fly mean axes only: ``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
     mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
     the left wing is then the mirror image of the right one and is not computed (the default
     gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
@@ -69,11 +71,11 @@ class FlightSimulation:
                  inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True):
         self.aircraft = aircraft
         has_fuselage = flexible and aircraft.fuselage is not None
-        sbeam = flexible and is_sbeam(aircraft)  # s-beam wings fly mean-axes wings only (docs/flight.md)
+        sbeam = flexible and is_sbeam(aircraft)
         if sbeam:
             check_coupling(aircraft, inertial_coupling)
         if inertial_coupling is None:
-            inertial_coupling = not has_fuselage and not sbeam
+            inertial_coupling = not has_fuselage
         elif inertial_coupling and has_fuselage:
             warnings.warn(f"{aircraft.source}: the wings and a flexible fuselage stepped with the body together is "
                           "experimental: its fast body-fuselage modes ring at the step rate after a sudden load "
@@ -102,7 +104,9 @@ class FlightSimulation:
         self.dt = self.substeps * jsbsim_dt
         self.gust = None if gust is None else EarthGust(gust)
         self._gust_posed = (None, None, None)  # see _pose_gust
-        wing_class, step_class = (SBeamFlexibleWing, SBeamMeanAxesStep) if sbeam else (FlexibleWing, WingBodyStep)
+        wing_class, step_class = FlexibleWing, WingBodyStep
+        if sbeam:
+            wing_class, step_class = SBeamFlexibleWing, (SBeamWingBodyStep if self.inertial_coupling else SBeamMeanAxesStep)
         self.wings = [wing_class(n, m, aircraft, density=self.density, gust=self.gust,
                                  stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
         # symmetric flight: the left wing is the right one's mirror image, not computed

@@ -632,16 +632,7 @@ class WingBodyStep:
         """The total momentum balance b(x_new, Δs) about the reference point (module docstring), with the
         wings' air loads at the mid-point state: ``fresh``, their last right-hand side was evaluated there
         (its strip loads are kept); otherwise it is evaluated (the compiled residual)."""
-        if c.fast and not fresh:
-            self._evaluate(c, x_new, ds)
-        elif not fresh:
-            self._drive_all(c, ds)
-            for w, y0, y1 in zip(self.wings, c.y_n, x_new):
-                w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
-        if c.fast and c.terms is not None:
-            terms = c.terms.copy()
-        else:
-            parts, terms = self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])
+        terms = self._balance_terms(c, x_new, ds, fresh)
         o = c.bodies.get(bool(fresh)) or c.bodies.setdefault(bool(fresh), _body_outputs())
         f_fixed = c.f_fixed
         if c.k_mid is not None:  # JSBSim's own loads at the mid-point, linearised in Δs
@@ -656,6 +647,19 @@ class WingBodyStep:
         _balance_kernel(terms, mm.m0, mm.c0, mm.j0, c.s_a, np.asarray(ds, float), c.t_n, f_fixed, c.cg, c.mass,
                         c.gravity, self.m0, self.ref, c.h, o.b, o.aero, o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid)
         return o
+
+    def _balance_terms(self, c, x_new, ds, fresh):
+        """The wings' summed terms of the body's balance (:func:`_wing_terms_kernel`) for ``x_new`` and ``Δs``,
+        their air loads at the mid-point state (evaluated there unless ``fresh``: :meth:`_body`)."""
+        if c.fast and not fresh:
+            self._evaluate(c, x_new, ds)
+        elif not fresh:
+            self._drive_all(c, ds)
+            for w, y0, y1 in zip(self.wings, c.y_n, x_new):
+                w.system.rhs(0.5 * (y0 + y1), c.tm, jacobian=False)
+        if c.fast and c.terms is not None:
+            return c.terms.copy()
+        return self._terms(x_new, c.y_n, [w.system.last_kinematics for w in self.wings])[1]
 
     # ------------------------------------------------------------------ a flexible fuselage in the step
     def _fus_kin(self, c, ds):
@@ -719,20 +723,10 @@ class WingBodyStep:
         the flight velocity, which a Jacobian with the frames held would miss."""
         h = c.h
         self._h = h
-        self._lu = [CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, h))) for w, jac in zip(self.wings, jacs)]
+        self._lu = self._iteration_matrices(c, jacs)
         if body is None:
             return
-        u_mats = []
-        for k, w in enumerate(self.wings):
-            dg = np.zeros((len(rs[k]), 6))
-            for j in range(6):
-                e = np.zeros(6)
-                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
-                self._drive_all(c, ds + e)
-                c.driven = b""
-                r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
-                dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
-            u_mats.append(self._lu[k].lu.solve(dg))  # (SciPy's, for the six columns at once)
+        u_mats = self._sensitivities(c, rs, yms, x_new, ds)
         self._drive_all(c, ds)
         fus = self.fus
         if fus is not None:  # its Newton matrix and its sensitivity to Δs (six differences of its residual)
@@ -759,6 +753,27 @@ class WingBodyStep:
         if self.mirrored:  # the antisymmetric motions are not solved for: keep their rows regular
             jac = _SYM @ jac @ _SYM + (np.eye(6) - _SYM) @ self.m0 @ (np.eye(6) - _SYM)
         self._sens = ([np.ascontiguousarray(u) for u in u_mats], np.linalg.inv(jac))
+
+
+    def _iteration_matrices(self, c, jacs):
+        """Per wing the factors of its mid-point iteration matrix E/h - J/2 (:class:`CompiledLU`)."""
+        return [CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, c.h))) for w, jac in zip(self.wings, jacs)]
+
+    def _sensitivities(self, c, rs, yms, x_new, ds):
+        """Per wing U = (E/h - J/2)^-1 dg/dΔs: six finite differences of its right-hand side ``rs`` at the
+        mid-point states ``yms``, the roots' drive moved (:meth:`_refresh`)."""
+        u_mats = []
+        for k, w in enumerate(self.wings):
+            dg = np.zeros((len(rs[k]), 6))
+            for j in range(6):
+                e = np.zeros(6)
+                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
+                self._drive_all(c, ds + e)
+                c.driven = b""
+                r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
+                dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
+            u_mats.append(self._lu[k].lu.solve(dg))  # (SciPy's, for the six columns at once)
+        return u_mats
 
 
 _MIRROR6_SIGNS = np.diag(MIRROR6).copy()  # MIRROR6 s = s * _MIRROR6_SIGNS
