@@ -1,13 +1,16 @@
-"""s-beam wings in flight (mean axes): the base acceleration, trim and the gust against the i-beam HALE,
-symmetric flight, the coupling choice, the aircraft file's ``extends`` and ``[wing] formulation``.
+"""s-beam wings in flight: stepped with the body (the default) and mean axes. The coupled step's checks (the
+stiff limit, the trimmed start, the gust against the i-beam HALE; its free fall is in tests/test_wingbody.py),
+the mean-axes exchange's (the base acceleration, trim and the gust against the i-beam HALE), symmetric flight,
+the coupling choice, the aircraft file's ``extends`` and ``[wing] formulation``.
 
-References: the i-beam HALE (aircraft/patil_hale, scenarios/hale_gust.toml) flown the same way, mean
-axes, on the same mesh and steps. The two wings share kinematics, lumped masses and strips and differ
-in how element equilibrium is discretised, an O(h^2) difference measured statically in
-docs/sbeam-aeroelastic.md (tip 30.9, 7.9, 2.0 mm on 8, 16, 32 elements). In time they also differ in
-how the mean-axes exchange gives the wings the body's acceleration (the i-beam's free-node velocities
-are states, and its drive jumps between steps; the s-beam's root is driven with JSBSim's acceleration
-over the step), a difference first order in the structural step, as the explicit exchange itself.
+References: the i-beam HALE (aircraft/patil_hale, scenarios/hale_gust.toml) flown the same way, on the same
+mesh and steps. The two wings share kinematics, lumped masses and strips and differ in how element
+equilibrium is discretised, an O(h^2) difference measured statically in docs/sbeam-aeroelastic.md (tip
+30.9, 7.9, 2.0 mm on 8, 16, 32 elements). Stepped with the body, that is all they differ by. With mean axes
+they also differ in how the exchange gives the wings the body's acceleration (the i-beam's free-node
+velocities are states, and its drive jumps between steps; the s-beam's root is driven with JSBSim's
+acceleration over the step), a difference first order in the structural step, as the explicit exchange
+itself.
 """
 
 from __future__ import annotations
@@ -205,6 +208,35 @@ def test_coupled_flexible_trim_stays_trimmed():
     assert np.abs(alpha - tr.alpha).max() < 1e-5
     assert np.abs(alt - 20000.0).max() < 0.01
     assert np.abs(tip - tr.tip_displacement).max() < 1e-3
+
+
+def test_stiff_sbeam_wings_fly_as_stiff_ibeam_wings():
+    """Issue 7's stiff-wing coupling check, carried to the s-beam: the wing stiffness x 1e3 and x 1e4, quasi-steady
+    strips, both formulations stepped with the body at 60 Hz through the elevator doublet of tests/test_flight.py
+    (whose i-beam run reproduces plain JSBSim there). In the limit both are the rigid aircraft, so their
+    difference is the two wings' (small) deflections' and must vanish with them: measured alpha 3.5e-10 ->
+    3.1e-11 rad, load factor 5.7e-9 -> 7.0e-10, tip 1.8e-10 -> 2.1e-12 m (the tips deflect 6.6 and 0.66 mm),
+    at least first order in 1/stiffness. Accepted: a fall of 5x or more per decade (first order is 10x), and at
+    x 1e4 below 1e-10 rad and 2e-9 (any error in the s-beam's coupled step that does not vanish with the
+    deflection, such as a wrong Π, apparent mass or drive, shows as a difference of the rigid motion itself)."""
+    doublet = lambda t: {"elevator": np.radians(2.0) if 0.5 <= t < 1.0 else (-np.radians(2.0) if 1.0 <= t < 1.5  # noqa: E731
+                                                                            else 0.0)}
+    out = {}
+    for path in (AIRCRAFT_I, AIRCRAFT_S):
+        aircraft = load_aircraft(path)
+        qs = dataclasses.replace(aircraft, unsteady="quasi_steady", wing_model=dataclasses.replace(
+            aircraft.wing_model, aero=dataclasses.replace(aircraft.wing_model.aero, unsteady="quasi_steady")))
+        for scale in (1e3, 1e4):
+            sim = FlightSimulation(qs, altitude=20000.0, stiffness_scale=scale, jsbsim_dt=1 / 60, substeps=1)
+            assert sim.inertial_coupling
+            sim.trim(25.0, flexible=False, x0=[0.127, -0.017, 0.089])
+            rec = []
+            sim.run(3.0, on_output=rec.append, control_input=doublet)
+            out[path, scale] = np.array([[r["alpha"], r["load_factor"]] for r in rec])
+    assert np.ptp(out[AIRCRAFT_S, 1e4][:, 0]) > 0.01  # the doublet moves the aircraft
+    d3, d4 = (np.abs(out[AIRCRAFT_S, k] - out[AIRCRAFT_I, k]).max(axis=0) for k in (1e3, 1e4))
+    assert np.all(d3 > 5.0 * d4), (d3, d4)
+    assert d4[0] < 1e-10 and d4[1] < 2e-9, d4
 
 
 def test_the_trims_priming_leaves_the_coupled_sbeam_step_as_it_was():
