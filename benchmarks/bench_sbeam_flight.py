@@ -7,8 +7,9 @@ merge base of HEAD and ``main``) checked out as a temporary detached ``git workt
 a fresh subprocess with that tree's or this tree's ``src`` on ``PYTHONPATH``, the two interleaved run by
 run, one untimed warm-up each (numba's cache), medians of ``--repeat``. Two cases:
 
-- ``flight``: ``scenarios/hale_gust_sbeam.toml`` (the Patil HALE with s-beam wings, 16 elements, mean
-  axes, 8 s of the default gust): trimmed (not timed), then ``FlightSimulation.run`` timed; the
+- ``flight``: ``scenarios/hale_gust_sbeam.toml`` (the Patil HALE with s-beam wings, 16 elements, 8 s of
+  the default gust; the wings stepped with the body, mean axes in the commits before ``SBeamWingBodyStep``,
+  so compare across it with care): trimmed (not timed), then ``FlightSimulation.run`` timed; the
   real-time factor and the process CPU time.
 - ``gust``: the clamped s-beam wing of ``aircraft/patil_hale/wing.toml`` on 16 elements (its 1-cos gust,
   25 m/s, 2 deg at the root), ``gust_response`` over 1.2 s at 10 ms (120 steps), built and timed; the

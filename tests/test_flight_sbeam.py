@@ -271,7 +271,8 @@ def test_the_trims_priming_leaves_the_coupled_sbeam_step_as_it_was():
         assert [r[key] for r in fast] == [r[key] for r in slow]
 
 
-def test_symmetric_run_equals_the_two_wing_run():
+@pytest.mark.parametrize("coupled", [True, False], ids=["with the body", "mean axes"])
+def test_symmetric_run_equals_the_two_wing_run(coupled):
     """The mirrored s-beam wing (one computed) against both computed, 8 elements, through the gust's
     first 2.5 s: as the i-beam's test (tests/test_flight.py), to 1e-5 in load factor and 1e-4 m at the
     tip, the two-wing run being symmetric only to its Newton tolerance; the mirrored one stays in the
@@ -280,7 +281,7 @@ def test_symmetric_run_equals_the_two_wing_run():
     assert is_symmetric(sc, load_aircraft(sc.aircraft_path))
     out = {}
     for sym in (False, True):
-        _, hist, sim = flown(SCENARIO_S, 8, duration=2.5, symmetric=sym)
+        _, hist, sim = flown(SCENARIO_S, 8, duration=2.5, symmetric=sym, coupled=coupled)
         assert sim.symmetric == sym and len(sim.coupler.wings) == (1 if sym else 2)
         out[sym] = hist
     assert np.abs(out[True]["phi"]).max() < 1e-6 and np.abs(out[True]["east"]).max() < 1e-4
