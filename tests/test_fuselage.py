@@ -160,6 +160,33 @@ def test_free_vibration_is_the_midpoint_rule_exactly(ttail):
             assert energy < e0
 
 
+def test_quasi_static_coordinates_settle_in_one_step(ttail):
+    """A coordinate too fast for the step (Omega h > 1) is quasi-static: started off its equilibrium, it is at
+    the equilibrium of the step's loads after one step and stays there, without alternating. (Taken at the
+    step's mid-point, it ended the step at 2 eta_1/2 - eta_0, as far off the other way, and alternated
+    undamped: in a free fall of the T-tail released from its sag at 8.3 ms its third mode swung +-0.013 from
+    step to step for the whole 2 s.) Reference: the static solution Omega^2 eta = Q, to the step's Newton
+    tolerance."""
+    h = 1.0 / 120.0  # JSBSim's step: the lowest modes keep their inertia, the others are quasi-static
+    fus = ModalFuselage(ttail, 0.0)
+    _kinematics(fus, [0.0, 0.0, 9.80665])  # 1 g, no air: a constant load on every mode
+    fus.set_body(*ttail.total_mass_properties())
+    dyn = fus.dynamic_mask(h)
+    qs = np.nonzero(~dyn)[0]
+    assert len(qs) >= 3 and dyn.any()
+    eq = np.linalg.solve(np.diag(fus.omega ** 2), fus.modal_force(np.zeros(fus.n_modes), np.zeros(fus.n_modes), 0.0))
+    assert np.abs(eq[qs]).max() > 1e-5
+    fus.eta = eq.copy()
+    fus.eta[qs] += 0.5 * np.abs(eq[qs]).max()  # off its equilibrium
+    ends = []
+    for k in range(3):
+        fus.step(k * h, h)
+        ends.append(fus.eta[qs].copy())
+    scale = np.abs(eq[qs]).max()
+    for end in ends:
+        np.testing.assert_allclose(end, eq[qs], rtol=0, atol=1e-6 * scale)
+
+
 def test_stiff_fuselage_converges_to_the_rigid_tail_run(ttail):
     """The coupling check for the fuselage, as for the wings: stiffened, the flexible fuselage flies the
     T-tail gust scenario like the rigid-tail aircraft (JSBSim's tables plus the rigid tail's

@@ -267,15 +267,25 @@ class ModalFuselage:
         self._dyn_cache = (dt, self.modal_mass, dyn)
         return dyn
 
+    def collocation(self, dt) -> np.ndarray:
+        """Per coordinate where in a step of ``dt`` its equation is taken, as a fraction of the step: the
+        mid-point (1/2) for those that keep their inertia, the end (1) for the quasi-static ones. A
+        quasi-static coordinate at the mid-point would end the step at 2 η½ − η₀: whatever it was off its
+        equilibrium at the start it would be off the other way at the end, alternating undamped from step
+        to step; at the end it is the equilibrium of the step's loads (backward Euler's for it: L-stable)."""
+        return np.where(self.dynamic_mask(dt), 0.5, 1.0)
+
     def _inertia(self, dt):
         """(the columns of the modal mass that carry inertia in a step of ``dt``, the dynamic mask)."""
         dyn = self.dynamic_mask(dt)
         return (np.eye(self.n_modes) if self.in_step else self.modal_mass) * dyn[None, :], dyn
 
     def _newton_matrix(self, dt, e0, v0, tm):
-        q, j_e, j_v = self._force_and_jacobians(e0 + 0.5 * dt * v0, v0, tm)
+        theta = self.collocation(dt)
+        q, j_e, j_v = self._force_and_jacobians(e0 + theta * dt * v0, v0, tm)
         mass, dyn = self._inertia(dt)
-        a = 2.0 * mass - dt * (0.5 * dt * j_e + j_v - np.diag(self.damping * dyn) - 0.5 * dt * np.diag(self.omega ** 2))
+        a = 2.0 * mass - dt * (dt * j_e * theta[None, :] + j_v - np.diag(self.damping * dyn)
+                               - dt * np.diag(theta * self.omega ** 2))
         self._newton = (np.linalg.inv(a), dt)
         return q
 
@@ -294,6 +304,7 @@ class ModalFuselage:
         tm = t + 0.5 * dt
         om2 = self.omega ** 2
         mass, dyn = self._inertia(dt)
+        theta = self.collocation(dt)
         damping = self.damping * dyn
         for attempt in range(2):
             vm = v0 + 0.5 * dt * self._accel  # predictor: the last step's modal acceleration
@@ -303,7 +314,7 @@ class ModalFuselage:
             a_inv = self._newton[0]
             prev = None
             for it in range(1, max_iterations + 1):
-                em = e0 + 0.5 * dt * vm
+                em = e0 + theta * dt * vm
                 if q is None:
                     q = self.modal_force(em, vm, tm)
                 res = 2.0 * mass @ (vm - v0) - dt * (q - damping * vm - om2 * em)
@@ -312,7 +323,7 @@ class ModalFuselage:
                 vm = vm + dv
                 size = np.linalg.norm(dv)
                 if size <= tol * max(1.0, np.linalg.norm(vm)):
-                    self._mid = (e0 + 0.5 * dt * vm, vm.copy())
+                    self._mid = (e0 + theta * dt * vm, vm.copy())
                     self.eta = e0 + dt * vm
                     self.eta_dot = np.where(dyn, 2.0 * vm - v0, vm)
                     self._accel = np.where(dyn, 2.0 * (vm - v0) / dt, 0.0)

@@ -361,7 +361,7 @@ class WingBodyStep:
         cg = c.cg
         if fus is not None:
             vm, dyn = c.fvm, c.fdyn
-            fus._mid = (c.fe0 + 0.5 * h * vm, vm.copy())
+            fus._mid = (c.fe0 + c.ftheta * h * vm, vm.copy())
             fus.eta = c.fe0 + h * vm
             fus.eta_dot = np.where(dyn, 2.0 * vm - c.fv0, vm)
             fus._accel = np.where(dyn, 2.0 * (vm - c.fv0) / h, 0.0)
@@ -514,6 +514,7 @@ class WingBodyStep:
             fus = self.fus
             c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
             c.fmass, c.fdyn = fus._inertia(h)
+            c.ftheta = fus.collocation(h)  # where each mode's equation is taken in the step
             c.fdamp, c.fom2 = fus.damping * c.fdyn, fus.omega ** 2
             c.t_n = c.t_n + self._fus_momentum(c.fv0, c.fdyn)
             c.fvm = c.fv0 + 0.5 * h * fus._accel  # the predictor: the last step's modal acceleration
@@ -683,7 +684,7 @@ class WingBodyStep:
         from Δs and no recoil term) for the mid-point modal rate ``vm``."""
         self._fus_kin(c, ds)
         h = c.h
-        em = c.fe0 + 0.5 * h * vm
+        em = c.fe0 + c.ftheta * h * vm
         q = self.fus.modal_force(em, vm, c.tm)
         r = 2.0 * c.fmass @ (vm - c.fv0) - h * (q - c.fdamp * vm - c.fom2 * em)
         if c.fscale is None:
@@ -697,7 +698,7 @@ class WingBodyStep:
         fus = self.fus
         v, w, wind = fus._kin[:3]
         f, m = fus.tail.tail_correction(v, fus._kin[5], w, wind, fus.controls, fus.gust, c.tm,
-                                        deformation=fus._deformation(c.fe0 + 0.5 * c.h * vm, vm))
+                                        deformation=fus._deformation(c.fe0 + c.ftheta * c.h * vm, vm))
         out = np.concatenate([f, m])
         return _SYM @ out if self.mirrored else out  # symmetric flight: its symmetric part
 
