@@ -187,6 +187,30 @@ def test_quasi_static_coordinates_settle_in_one_step(ttail):
         np.testing.assert_allclose(end, eq[qs], rtol=0, atol=1e-6 * scale)
 
 
+def test_in_the_step_the_modes_meet_the_light_body(ttail):
+    """Stepped inside the wings' and body's step, the fuselage's coordinates meet that step's body (everything
+    but the wings' free nodes: 55 of the aircraft's 78 kg), not the rigid aircraft, so the coupled modes are
+    stiffer: 12.1 and 34.0 Hz against 5.27 and 11.2 Hz (the free aircraft's, tested above). Which coordinates
+    keep their inertia follows: at 8.3 ms the second (34 Hz: Omega h = 1.8) is quasi-static in the step, kept
+    against the rigid aircraft (Omega h = 0.59). Reference: the generalized eigenproblem of Omega^2 and
+    I - L_b M^-1 L_b^T with M the step's rest inertia carried to the attach point."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = FlightSimulation(ttail, altitude=0.0, inertial_coupling=True, symmetric=True)
+    fus, cpl = sim.fuselage, sim.coupler
+    assert fus.in_step and cpl.m0[0, 0] < 0.8 * ttail.total_mass_properties()[0]
+    light = np.sqrt(sla.eigh(np.diag(fus.omega ** 2), fus.step_modal_mass, eigvals_only=True)) / (2 * np.pi)
+    heavy = fus.free_frequencies_hz
+    assert light[0] == pytest.approx(12.1, abs=0.1) and light[1] == pytest.approx(34.0, abs=0.1)
+    assert heavy[0] == pytest.approx(5.27, abs=0.01)
+    h = 1.0 / 120.0
+    in_step = fus.dynamic_mask(h)
+    fus.in_step = False
+    jsbsim_stepped = fus.dynamic_mask(h)
+    fus.in_step = True
+    assert in_step.tolist()[:3] == [True, False, False] and jsbsim_stepped.tolist()[:3] == [True, True, False]
+
+
 def test_stiff_fuselage_converges_to_the_rigid_tail_run(ttail):
     """The coupling check for the fuselage, as for the wings: stiffened, the flexible fuselage flies the
     T-tail gust scenario like the rigid-tail aircraft (JSBSim's tables plus the rigid tail's

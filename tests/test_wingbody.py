@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -94,13 +96,16 @@ def test_a_wing_moving_with_the_body_has_no_relative_momentum(aircraft):
     np.testing.assert_allclose(moving, _rigid_part(w, pos, ref) @ s, rtol=0, atol=1e-11)
 
 
-def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0):
+def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0, jsbsim_hz=120):
     """The HALE without air loads, released at 25 m/s from its wings' 1 g sag (2.9 m at the tip): the
     wings spring up and swing about the body. Returns the histories of the total momentum less its start
     and the weight's and Earth's Coriolis impulse, and of the angular momentum about the CG less its
-    start (earth axes), and the largest relative momentum of the wings."""
-    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
-                           substeps=int(round(structure_dt * 120)), inertial_coupling=coupled)
+    start (earth axes), and the largest relative momentum of the wings. JSBSim steps at ``jsbsim_hz``."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (a flexible fuselage stepped with the body warns: experimental)
+        sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
+                               substeps=int(round(structure_dt * jsbsim_hz)), jsbsim_dt=1.0 / jsbsim_hz,
+                               inertial_coupling=coupled)
     sim.jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.0)
     sim._apply_static_wings(25.0, 0.0, {}, [None, None])
     sim.jsb.fdm.run_ic()
@@ -174,6 +179,34 @@ def test_sbeam_free_fall_conserves_momentum():
     assert np.abs(dh8[:, 1]).max() < 0.25 * h25
     err_mean_axes, _, _, _ = _free_fall(sbeam, 0.025, coupled=False)
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
+
+
+def test_fuselage_in_the_step_free_fall_conserves_momentum():
+    """The T-tail HALE, its flexible fuselage's modes in the wings' and body's step, released into free fall
+    from its wings' and fuselage's 1 g sag (no air, 2 s). Reference: exact conservation, as above.
+
+    - At the scenario's 25 ms every fuselage coordinate is quasi-static (too fast for the step against the
+      step's own, light body: 12.1 Hz and up): measured 0.033 N s of momentum (the wings' relative
+      momentum: 61 N s) and 0.098 N m s of angular momentum; the bounds are the wings' test's.
+    - At 8.3 ms the first keeps its inertia, and the release swings it at 12 Hz, the body's pitch rate with
+      it (0.19 rad/s). JSBSim's rectangular Euler steps take the rotating axes' terms at each of their
+      starts, the step at its mid-point, so JSBSim's velocity ends 0.02 m/s off the step's in such a step:
+      0.47 N s and 0.20 N m s at 120 Hz, halving with JSBSim's step (0.235 and 0.100 at 240 Hz). That part
+      is JSBSim's first-order integration (ratio 1.6 to 2.4 accepted); what is left at a zero JSBSim step,
+      2 e(240 Hz) - e(120 Hz), is the step's: under 0.03 N s and 0.03 N m s.
+    Before the angular momentum was taken about the CG that the modes' deformation moves, the same run
+    showed 2.7 N m s lost in the release."""
+    ttail = load_aircraft(aircraft_file("ttail_hale", "aircraft.toml"))
+    err, dh, rel, follow = _free_fall(ttail, 0.025)
+    assert rel > 50.0 and follow < 1e-8
+    assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel and np.abs(dh[:, 1]).max() < 0.3
+    out = {}
+    for hz in (120, 240):
+        err, dh, _, _ = _free_fall(ttail, 1 / 120, jsbsim_hz=hz)
+        out[hz] = np.array([np.abs(err[:, [0, 2]]).max(), np.abs(dh[:, 1]).max()])
+    ratio = out[120] / out[240]
+    assert np.all((1.6 < ratio) & (ratio < 2.4)), out
+    assert np.all(np.abs(2.0 * out[240] - out[120]) < 0.03), out
 
 
 def test_two_wings_roll_with_the_body(aircraft):

@@ -146,6 +146,9 @@ class ModalFuselage:
         #: stepped inside the wings' and body's step (flexflight.flight.wingbody): the body's acceleration is
         #: an unknown there, so the modes keep their own (identity) mass and no recoil term
         self.in_step = False
+        #: stepped inside it, the modal mass that body's recoil leaves (:meth:`set_step_body`), for
+        #: :meth:`dynamic_mask`
+        self.step_modal_mass = None
 
     # ------------------------------------------------------------------ the pieces
     @property
@@ -181,6 +184,16 @@ class ModalFuselage:
         self.free_frequencies_hz = np.sqrt(np.clip(sla.eigh(np.diag(self.omega ** 2), self.modal_mass,
                                                             eigvals_only=True), 0.0, None)) / (2 * np.pi)
         self._newton = None
+
+    def set_step_body(self, body):
+        """The body the modes meet when stepped inside the wings' and body's step (:attr:`in_step`): its 6x6
+        mass matrix about the attach point, everything but the wings' free nodes and the fuselage's elastic
+        motion (:attr:`WingBodyStep.m0 <flexflight.flight.wingbody.WingBodyStep>`). Sets the modal mass its
+        recoil leaves, I - L_b M^-1 L_b^T, which decides there which coordinates keep their inertia: against
+        this light body the modes are far stiffer than against the rigid aircraft (T-tail: 12.1, 34.0 Hz
+        against 5.27, 11.2 Hz), since the flexible wings' masses do not follow them."""
+        mm = np.eye(self.n_modes) - self.coupling @ np.linalg.solve(np.asarray(body, float), self.coupling.T)
+        self.step_modal_mass = 0.5 * (mm + mm.T)
 
     def set_kinematics(self, v_ref, omega, wind, specific_force, alpha, *, v_ref_tables=None):
         """The body motion over the coming step (structural axes): the reference point's velocity, the
@@ -253,18 +266,21 @@ class ModalFuselage:
 
     def dynamic_mask(self, dt) -> np.ndarray:
         """The coordinates that keep their inertia in a step of ``dt``: the lowest ones whose free modes
-        (with the body's recoil, which raises them) all have Omega dt <= QUASI_STATIC_OMEGA_DT."""
+        (with the body's recoil, which raises them) all have Omega dt <= QUASI_STATIC_OMEGA_DT. The body is
+        the rigid aircraft (:meth:`set_body`), or inside the wings' and body's step the step's own
+        (:meth:`set_step_body`)."""
+        recoil = self.step_modal_mass if self.in_step and self.step_modal_mass is not None else self.modal_mass
         cached = getattr(self, "_dyn_cache", None)
-        if cached is not None and cached[0] == dt and cached[1] is self.modal_mass:
+        if cached is not None and cached[0] == dt and cached[1] is recoil:
             return cached[2]
         dyn = self.omega * dt <= self.QUASI_STATIC_OMEGA_DT
         while dyn.any():
             sel = np.nonzero(dyn)[0]
-            lam = sla.eigh(np.diag(self.omega[sel] ** 2), self.modal_mass[np.ix_(sel, sel)], eigvals_only=True)
+            lam = sla.eigh(np.diag(self.omega[sel] ** 2), recoil[np.ix_(sel, sel)], eigvals_only=True)
             if np.sqrt(max(lam.max(), 0.0)) * dt <= self.QUASI_STATIC_OMEGA_DT:
                 break
             dyn[sel[-1]] = False  # the highest goes quasi-static
-        self._dyn_cache = (dt, self.modal_mass, dyn)
+        self._dyn_cache = (dt, recoil, dyn)
         return dyn
 
     def collocation(self, dt) -> np.ndarray:

@@ -176,11 +176,11 @@ class SBeamMeanAxesStep:
     positions = WingBodyStep.positions
     _to_ref = WingBodyStep._to_ref
 
-    def momentum(self, s_cg, cg):
+    def momentum(self, s_cg, cg, dt=None):
         """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for
         JSBSim's body velocity ``s_cg`` = (v_cg, ω): the rest of it moving with JSBSim's rigid body, the
         wings' free nodes with their absolute velocities in the current drive (the mirror image's the
-        reflection)."""
+        reflection). ``dt`` is ignored (no flexible fuselage)."""
         pi = np.zeros(6)
         for w in self.wings:
             pos, frames = w.shape(w.y)
@@ -362,10 +362,11 @@ class SBeamWingBodyStep(WingBodyStep):
             u_mats.append(u)
         return u_mats
 
-    def momentum(self, s_cg, cg):
+    def momentum(self, s_cg, cg, dt=None):
         """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for JSBSim's
         body velocity ``s_cg`` = (v_cg, ω): the rest of it moving with JSBSim's rigid body, the wings' free nodes
-        with their absolute velocities, the roots moving with it (the mirror image's the reflection)."""
+        with their absolute velocities, the roots moving with it (the mirror image's the reflection). ``dt`` is
+        ignored (no flexible fuselage)."""
         s_a = self._to_ref(np.asarray(s_cg, float), cg)
         pi = np.zeros(6)
         with self._wings_kept():

@@ -212,7 +212,7 @@ class FlightSimulation:
         st = self.jsb.state()
         s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
         if self.coupler is not None:
-            p, h = self.coupler.momentum(s, st.cg_struct)
+            p, h = self.coupler.momentum(s, st.cg_struct, dt=self.dt)
         else:
             mass, _, inertia = self.aircraft.total_mass_properties()
             p, h = mass * s[:3], inertia @ s[3:]

@@ -175,6 +175,10 @@ class WingBodyStep:
             fus_rigid = move.T @ (self.fus.rigid_fields.T @ self.fus.mass_matrix @ self.fus.rigid_fields) @ move
             pts = aircraft.structure_points()
             self.m0 = self.m0 - sum(spatial_inertia(m, x, np.zeros((3, 3)), self.ref) for m, x in pts) + fus_rigid
+            # which modes keep their inertia in the step: those the step resolves against this body
+            to_ref = np.linalg.inv(move)  # the attach point's velocity to the reference point's
+            self.fus.set_step_body(to_ref.T @ self.m0 @ to_ref)
+            self._fus_first = self._fus_p[:3] / (self.mass.m0 + self.mass.masses.sum())  # CG shift per mode
         if self._compiled is not None and self.fus is None:
             self._load_compiled()
 
@@ -255,13 +259,19 @@ class WingBodyStep:
     def _to_ref(self, s_cg, cg):
         return np.concatenate([s_cg[:3] + cross(s_cg[3:], self.ref - cg), s_cg[3:]])
 
-    def momentum(self, s_cg, cg):
+    def momentum(self, s_cg, cg, dt=None):
         """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for
-        JSBSim's body velocity ``s_cg`` = (v_cg, ω) and the wings' current states."""
+        JSBSim's body velocity ``s_cg`` = (v_cg, ω) at its CG ``cg`` and the wings' current states. With a
+        flexible fuselage in the step, its modes that carry momentum in the last step (or, before the first,
+        in one of ``dt``) add theirs, and their deformation moves that CG."""
         _, _, pi = self._momenta([w.y for w in self.wings])
         t = self.m0 @ self._to_ref(np.asarray(s_cg, float), cg) + pi
         if self.fus is not None:
-            t = t + self._fus_momentum(self.fus.eta_dot, self.fus.dynamic_mask(self._h or 0.0))
+            dyn = self.fus.dynamic_mask(self._h or dt or 0.0)
+            t = t + self._fus_momentum(self.fus.eta_dot, dyn)
+            # about the CG of the deformed aircraft: the modes that carry momentum move it (JSBSim's has the
+            # fuselage undeformed)
+            cg = cg + self._fus_first @ (self.fus.eta * dyn)
         return t[:3], t[3:] + cross(self.ref - cg, t[:3])
 
     def _fus_momentum(self, eta_dot, dyn):
