@@ -318,7 +318,8 @@ def _stiffened(ttail, k):
 
 
 def _coupled_ttail_run(ac, duration, substeps=3):
-    """The T-tail gust scenario with the wings, the body and the fuselage's modes in one step (symmetric)."""
+    """The T-tail gust scenario (its gust, then its elevator doublet at 4 s) with the wings, the body and the
+    fuselage's modes in one step (symmetric)."""
     sc = load_scenario(ROOT / "scenarios" / "ttail_hale_gust.toml")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the experimental combination warns
@@ -326,7 +327,7 @@ def _coupled_ttail_run(ac, duration, substeps=3):
                                substeps=substeps)
     trim = sim.trim(sc.speed)
     recs = []
-    sim.run(duration, on_output=recs.append)
+    sim.run(duration, on_output=recs.append, control_input=sc.control_input)
     return trim, recs
 
 
@@ -350,17 +351,42 @@ def test_fuselage_in_the_step_stiff_limit(ttail):
     assert np.all(d4 < 2e-4) and np.all(np.abs(d3 / d4 - 1.0) < 0.2)
 
 
+def test_fuselage_in_the_step_flies_the_elevator_doublet(ttail):
+    """The T-tail scenario through its elevator doublet (2 deg at 4.0 s, -2 deg at 4.5 s), the fuselage's modes in
+    the wings' and body's step at 25 ms: its pitch rate and load factor stay as close to the rigid-fuselage
+    coupled run's as in the gust (reference: that run; measured in the gust 0.0040 rad/s and 0.0065, in the
+    doublet 0.0041 rad/s and 0.0070; accepted 0.006 rad/s and 0.01). Before the step's starting loads took the
+    new elevator (the run applied it to JSBSim only after the step, so the body's balance missed it and JSBSim's
+    body ended off the step's end), the flexible fuselage swung the body to -7.3 deg/s (the rigid one:
+    -1.8 deg/s), and at 8.3 ms the run diverged at 4.65 s."""
+    t_end = 5.5
+    _, flex = _coupled_ttail_run(ttail, t_end)
+    _, rigid = _coupled_ttail_run(dataclasses.replace(ttail, fuselage=None), t_end)
+    t = np.array([r["t"] for r in flex])
+    m = t > 3.9
+    q_f, q_r = (np.array([r["q"] for r in recs])[m] for recs in (flex, rigid))
+    n_f, n_r = (np.array([r["load_factor"] for r in recs])[m] for recs in (flex, rigid))
+    assert np.ptp(q_r) > 0.03  # the doublet pitches the aircraft
+    assert np.abs(q_f - q_r).max() < 0.006 and np.abs(n_f - n_r).max() < 0.01
+
+
 @pytest.mark.slow
 def test_fuselage_in_the_step_converges_with_the_step(ttail):
-    """The T-tail gust with its flexible fuselage in the wings' and body's step, at 25, 16.7 and 8.3 ms
-    (JSBSim at 120 Hz): it flies through (the fuselage's modes bounded) and its load-factor history
-    converges: the difference to the 8.3 ms run falls from 25 to 16.7 ms."""
+    """The whole T-tail scenario (gust, then the elevator doublet) with its flexible fuselage in the wings' and
+    body's step, at 25, 16.7 and 8.3 ms (JSBSim at 120 Hz): it flies through (the fuselage's modes bounded,
+    the tail heaving 9.5 mm) and converges. Measured against the 8.3 ms run: load factor through the gust
+    0.011 and 0.0055, pitch rate over the 8 s 0.015 and 0.0083 rad/s (first order, from the quasi-static
+    coordinates); the load factor's after the doublet's steps is its jump at each, sampled at other instants.
+    Accepted: the differences fall from 25 to 16.7 ms, below 0.02 and 0.03 rad/s."""
+    grid = np.arange(0.05, 8.0, 0.05)
     hist = {}
     for sub in (3, 2, 1):
-        _, recs = _coupled_ttail_run(ttail, 3.5, substeps=sub)
+        _, recs = _coupled_ttail_run(ttail, 8.0, substeps=sub)
         t = np.array([r["t"] for r in recs])
-        hist[sub] = np.interp(np.arange(0.05, 3.5, 0.05), t, [r["load_factor"] for r in recs])
+        hist[sub] = np.stack([np.interp(grid, t, [r[k] for r in recs]) for k in ("load_factor", "q")])
         assert max(abs(r["fus_htail_right_dz"]) for r in recs) < 0.05  # the tail heaves millimetres, not metres
-    assert np.ptp(hist[1]) > 0.2
-    d3, d2 = (np.abs(hist[k] - hist[1]).max() for k in (3, 2))
-    assert d2 < d3 < 0.02
+    gust = grid < 3.9
+    assert np.ptp(hist[1][0][gust]) > 0.2
+    (n3, q3), (n2, q2) = ((np.abs(hist[k][0] - hist[1][0])[gust].max(), np.abs(hist[k][1] - hist[1][1]).max())
+                          for k in (3, 2))
+    assert n2 < n3 < 0.02 and q2 < q3 < 0.03

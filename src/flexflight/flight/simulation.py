@@ -376,13 +376,8 @@ class FlightSimulation:
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
         coupled = self.coupler is not None and self.coupler.coupled
         last = None  # the last state read while nothing can have changed JSBSim since (no callbacks)
+        applied = self.controls  # the controls JSBSim has
         for k in range(n):
-            if coupled and k:
-                self.jsb.apply()  # JSBSim's accelerations at this instant: the body step's starting rates
-                last = None
-            st = self.jsb.state() if last is None else last
-            ahead = 0.5 * self.dt  # the step's mid-point
-            wind, gravity = st.struct_air_gravity()
             ctrl = dict(self.controls)
             if control_input is not None:
                 for name, dv in control_input(t).items():
@@ -390,6 +385,17 @@ class FlightSimulation:
             for name, lim in self.aircraft.control_limits.items():
                 if name in ctrl:
                     ctrl[name] = float(min(max(ctrl[name], -lim), lim))  # (np.clip's, NaN kept)
+            if coupled and (k or ctrl != applied):
+                # JSBSim's accelerations at this instant, with the step's controls: the body step's starting rates
+                # and loads (a control that changes acts in the step, not only in JSBSim's steps after it)
+                if ctrl != applied:
+                    self.jsb.set_controls(ctrl, self.throttle)
+                    applied = ctrl
+                self.jsb.apply()
+                last = None
+            st = self.jsb.state() if last is None else last
+            ahead = 0.5 * self.dt  # the step's mid-point
+            wind, gravity = st.struct_air_gravity()
             v_tab = self._table_velocity(st, ahead)  # the same instant as the wings' drive
             force, moment = np.zeros(3), np.zeros(3)
             positions, wing_out = [], []
