@@ -194,9 +194,7 @@ def test_in_the_step_the_modes_meet_the_light_body(ttail):
     keep their inertia follows: at 8.3 ms the second (34 Hz: Omega h = 1.8) is quasi-static in the step, kept
     against the rigid aircraft (Omega h = 0.59). Reference: the generalized eigenproblem of Omega^2 and
     I - L_b M^-1 L_b^T with M the step's rest inertia carried to the attach point."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        sim = FlightSimulation(ttail, altitude=0.0, inertial_coupling=True, symmetric=True)
+    sim = FlightSimulation(ttail, altitude=0.0, inertial_coupling=True, symmetric=True)
     fus, cpl = sim.fuselage, sim.coupler
     assert fus.in_step and cpl.m0[0, 0] < 0.8 * ttail.total_mass_properties()[0]
     light = np.sqrt(sla.eigh(np.diag(fus.omega ** 2), fus.step_modal_mass, eigvals_only=True)) / (2 * np.pi)
@@ -321,10 +319,8 @@ def _coupled_ttail_run(ac, duration, substeps=3):
     """The T-tail gust scenario (its gust, then its elevator doublet at 4 s) with the wings, the body and the
     fuselage's modes in one step (symmetric)."""
     sc = load_scenario(ROOT / "scenarios" / "ttail_hale_gust.toml")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the experimental combination warns
-        sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust, inertial_coupling=True, symmetric=True,
-                               substeps=substeps)
+    sim = FlightSimulation(ac, altitude=sc.altitude, gust=sc.gust, inertial_coupling=True, symmetric=True,
+                           substeps=substeps)
     trim = sim.trim(sc.speed)
     recs = []
     sim.run(duration, on_output=recs.append, control_input=sc.control_input)

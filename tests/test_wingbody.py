@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 
@@ -101,11 +99,9 @@ def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0, jsbsim_hz=120
     wings spring up and swing about the body. Returns the histories of the total momentum less its start
     and the weight's and Earth's Coriolis impulse, and of the angular momentum about the CG less its
     start (earth axes), and the largest relative momentum of the wings. JSBSim steps at ``jsbsim_hz``."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # (a flexible fuselage stepped with the body warns: experimental)
-        sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
-                               substeps=int(round(structure_dt * jsbsim_hz)), jsbsim_dt=1.0 / jsbsim_hz,
-                               inertial_coupling=coupled)
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
+                           substeps=int(round(structure_dt * jsbsim_hz)), jsbsim_dt=1.0 / jsbsim_hz,
+                           inertial_coupling=coupled)
     sim.jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.0)
     sim._apply_static_wings(25.0, 0.0, {}, [None, None])
     sim.jsb.fdm.run_ic()

@@ -1,7 +1,8 @@
 """Figure of docs/flight.md: the T-tail HALE's gust encounter with a flexible and a rigid fuselage.
 
 Run from the project root: ``python docs/figures/make_fuselage_figure.py`` (about 20 s).
-Writes ttail_fuselage_gust.png and prints the peaks.
+Writes ttail_fuselage_gust.png and prints the peaks. Both runs are the scenario's default: the wings, the body
+and (flexible) the fuselage's modes stepped together.
 """
 
 from __future__ import annotations

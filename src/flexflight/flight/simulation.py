@@ -57,10 +57,10 @@ class FlightSimulation:
     wing through the flexible path -- the coupling check). ``inertial_coupling`` feeds the wings'
     relative-motion inertia back to JSBSim (-sum m (a_rel + 2 omega x v_rel), its moment, J-dot omega and
     the relative angular momentum), solved with the body inside the wing step
-    (:mod:`flexflight.flight.wingbody`); ``False`` is the mean-axes approximation; ``None`` (default)
-    couples them unless the aircraft has a flexible fuselage (docs/flight.md, Limits); s-beam wings are
-    stepped with the body by :class:`~flexflight.flight.sbeam_flight.SBeamWingBodyStep` (with a flexible
-    fuselage they fly mean axes only: ``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
+    (:mod:`flexflight.flight.wingbody`; a flexible fuselage's modes with them); ``False`` is the mean-axes
+    approximation (a flexible fuselage then steps with JSBSim); ``None`` (default) couples them. s-beam wings
+    are stepped with the body by :class:`~flexflight.flight.sbeam_flight.SBeamWingBodyStep`; with a flexible
+    fuselage they fly mean axes only (``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
     mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
     the left wing is then the mirror image of the right one and is not computed (the default
     gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
@@ -75,11 +75,8 @@ class FlightSimulation:
         if sbeam:
             check_coupling(aircraft, inertial_coupling)
         if inertial_coupling is None:
-            inertial_coupling = not has_fuselage
-        elif inertial_coupling and has_fuselage:
-            warnings.warn(f"{aircraft.source}: the wings and a flexible fuselage stepped with the body together is "
-                          "experimental: its fast body-fuselage modes ring at the step rate after a sudden load "
-                          "(docs/flight.md, Limits)", stacklevel=2)
+            # (s-beam wings and a flexible fuselage are not stepped with the body together: check_coupling)
+            inertial_coupling = not (sbeam and has_fuselage)
         self.inertial_coupling = bool(inertial_coupling) and flexible
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
         self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)

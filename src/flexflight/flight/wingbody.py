@@ -40,7 +40,7 @@ the aircraft together, and JSBSim is then handed the wrench W that makes its own
 
 **To JSBSim.** The wrench about the new shape's CG that makes JSBSim's equations (Newton at its CG
 with the wings' new point masses, Euler with their inertia: JSBSim integrates the step with them)
-take the body to sⁿ + Δs. A flexible fuselage (experimental) adds its modes to the unknowns: their
+take the body to sⁿ + Δs. A flexible fuselage adds its modes to the unknowns: their
 mid-point equations with the body's acceleration from Δs, their momentum L_bᵀη̇ in T, the deformed
 tail's loads in F. The wings' air loads go with it whole: JSBSim's tables leave the wings'
 share out (``flexflight/wing-aero-scale`` = 0). Total linear and angular momentum then change by the
