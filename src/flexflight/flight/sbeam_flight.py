@@ -346,21 +346,15 @@ class SBeamWingBodyStep(WingBodyStep):
         """Per wing its step Jacobian's solve (:meth:`SBeamAeroelasticSystem.step_solver`)."""
         return [_Solve(w.system.step_solver(jac, c.h)) for w, jac in zip(self.wings, jacs)]
 
-    def _sensitivities(self, c, gs, yms, x_new, ds):
-        """Per wing U = (dg/dy)^-1 dg/dΔs: six finite differences of its residual ``gs`` with the roots' drive
-        moved (velocity and acceleration)."""
-        u_mats = []
-        for k, w in enumerate(self.wings):
-            u = np.zeros((len(gs[k]), 6))
-            for j in range(6):
-                e = np.zeros(6)
-                e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
-                self._drive_all(c, ds + e)
-                c.driven = b""
-                g_p, _, _ = w.system.step_residual(c.y_n[k], x_new[k], c.t, c.h, jacobian=False)
-                u[:, j] = self._lu[k].solve((g_p - gs[k]) / e[j])
-            u_mats.append(u)
-        return u_mats
+    def _residual_change(self, c, k, g, ym, x):
+        """Wing ``k``'s residual's change when the drive moved (its velocity and acceleration), from its residual
+        ``g`` at ``x``."""
+        g_p, _, _ = self.wings[k].system.step_residual(c.y_n[k], x, c.t, c.h, jacobian=False)
+        return g_p - g
+
+    def _solve_columns(self, k, b):
+        """Wing ``k``'s step Jacobian's solve of the columns of ``b``."""
+        return np.column_stack([self._lu[k].solve(b[:, j]) for j in range(b.shape[1])])
 
     def momentum(self, s_cg, cg, dt=None):
         """(linear momentum, angular momentum about ``cg``) of the whole aircraft, structural axes, for JSBSim's

@@ -771,20 +771,29 @@ class WingBodyStep:
         return [CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, c.h))) for w, jac in zip(self.wings, jacs)]
 
     def _sensitivities(self, c, rs, yms, x_new, ds):
-        """Per wing U = (E/h - J/2)^-1 dg/dΔs: six finite differences of its right-hand side ``rs`` at the
-        mid-point states ``yms``, the roots' drive moved (:meth:`_refresh`)."""
+        """Per wing U = (dg/dy)^-1 dg/dΔs, its iteration matrix's solve of six finite differences of its
+        residual (:meth:`_residual_change`), the roots' drive moved (:meth:`_refresh`)."""
         u_mats = []
-        for k, w in enumerate(self.wings):
+        for k in range(len(self.wings)):
             dg = np.zeros((len(rs[k]), 6))
             for j in range(6):
                 e = np.zeros(6)
                 e[j] = 1e-4 * max(1.0, abs(c.s_a[j] + ds[j]))
                 self._drive_all(c, ds + e)
                 c.driven = b""
-                r_p, _ = w.system.rhs(yms[k], c.tm, jacobian=False)
-                dg[:, j] = -(r_p - rs[k]) / e[j]  # g = E dy/h - r(drive(s_n + Δs))
-            u_mats.append(self._lu[k].lu.solve(dg))  # (SciPy's, for the six columns at once)
+                dg[:, j] = self._residual_change(c, k, rs[k], yms[k], x_new[k]) / e[j]
+            u_mats.append(self._solve_columns(k, dg))
         return u_mats
+
+    def _residual_change(self, c, k, r, ym, x):
+        """Wing ``k``'s residual's change when the drive moved, from its right-hand side ``r`` at the mid-point
+        state ``ym``: g = E dy/h - r(drive), so minus r's change."""
+        r_p, _ = self.wings[k].system.rhs(ym, c.tm, jacobian=False)
+        return -(r_p - r)
+
+    def _solve_columns(self, k, b):
+        """Wing ``k``'s iteration matrix's solve of the columns of ``b`` (SciPy's, for them all at once)."""
+        return self._lu[k].lu.solve(b)
 
 
 _MIRROR6_SIGNS = np.diag(MIRROR6).copy()  # MIRROR6 s = s * _MIRROR6_SIGNS
