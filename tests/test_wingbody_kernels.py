@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 import scipy.sparse.linalg as spla
 from scipy.spatial.transform import Rotation
 
@@ -15,7 +16,7 @@ from flexflight.aero.gusts import OneMinusCosine
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody_kernels import CompiledLU
+from flexflight.flight.wingbody_kernels import CompiledLU, Packed, _lu_solve_kernel
 from flexflight.paths import aircraft_file
 from flexflight.rotations import cross
 
@@ -53,6 +54,30 @@ def test_lu_solve_equals_superlu(aircraft):
         b = rng.normal(size=w.system.n_state)
         ref = lu.solve(b)
         np.testing.assert_allclose(fast.solve(b), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@njit
+def _solve_packed(b, lu, out):
+    _lu_solve_kernel(b, *lu.args, out)
+
+
+def test_packed_arguments_are_the_arrays_given(aircraft):
+    """A kernel's packed constant arguments (``Packed``) are the arrays given, not copies, and a kernel reading
+    them computes what it computes from them passed one by one (the compiled LU's solve)."""
+    a, b = np.arange(4.0), np.eye(3)
+    packed = Packed((a, (b, 3, True)))
+    got_a, (got_b, n, flag) = packed.args
+    assert (n, flag) == (3, True) and np.shares_memory(got_a, a) and np.shares_memory(got_b, b)
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True)
+    w = sim.wings[0]
+    rng = np.random.default_rng(3)
+    w.drive_root(np.array([25.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 9.8]))
+    _, jac = w.system.rhs(_random_state(w, rng), 0.0)
+    lu = CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, 0.05)))
+    rhs = rng.normal(size=w.system.n_state)
+    out = np.empty_like(rhs)
+    _solve_packed(rhs, lu.packed, out)
+    np.testing.assert_array_equal(out, lu.solve(rhs))
 
 
 def test_wing_evaluation_equals_the_general_path(aircraft):

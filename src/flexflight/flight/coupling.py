@@ -50,7 +50,7 @@ from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
-from flexflight.flight.wingbody_kernels import _wing_loads, posed_gust_arguments
+from flexflight.flight.wingbody_kernels import Packed, _wing_loads, posed_gust_arguments
 from flexflight.rotations import _SERIES, cross
 
 
@@ -597,40 +597,45 @@ class FlexibleWing:
         st = sysm.strip
         f, sums = np.empty((st.na, 3)), np.empty(10 + beam.n_elements)
         x0, c0, v0, w0 = (np.ascontiguousarray(a, float) for a in beam.root_motion(t))
-        # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with its
-        # strip's loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
-        sum_args = (st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root, beam.node_slot, beam.connectivity,
-                    beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
-                    beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
-                    beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
+        gravity = np.ascontiguousarray(beam.gravity, dtype=float)
         gust = posed_gust_arguments(sysm.gust, t)
         if gust is None or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
             sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
             frames, pos, loads = sysm.last_kinematics
-            _wing_sums_kernel(frames, pos, loads, *sum_args)
+            # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with
+            # its strip's loads, rotated to structural axes) and the elements' bending moments
+            _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root,
+                              beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a,
+                              beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load, gravity,
+                              beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
         else:  # no gust or a 1-cos: the end state's strip loads and the sums in one compiled pass
             frames, pos = np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3))
             loads = np.empty((st.na, 6))
-            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, np.ascontiguousarray(wind, dtype=float),
-                                 *gust, *self._outputs_arguments(), frames, pos, loads, *sum_args)
+            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, c0, v0, w0, gravity,
+                                 np.ascontiguousarray(wind, dtype=float), *gust, st.deflections(sysm.controls),
+                                 beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._outputs_packed(),
+                                 frames, pos, loads, f, sums)
             frames, pos = frames[0], pos[0]
             sysm.last_kinematics = (frames, pos, loads)  # as the residual's pass leaves them
         return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
                                    v_ref_tables, omega, wind)
 
-    def _outputs_arguments(self):
-        """:func:`_wing_outputs_kernel`'s arguments besides the sums': the constant ones (made once) around the
-        strips' flap deflections for the current controls."""
-        sysm = self.system
-        beam, st = self.beam, sysm.strip
-        args = self.__dict__.get("_kernel_args")
-        if args is None:
+    def _outputs_packed(self):
+        """:func:`_wing_outputs_kernel`'s constant arguments (made once, :class:`~flexflight.flight.wingbody_kernels.Packed`):
+        the frames', the strips' and the sums'."""
+        packed = self.__dict__.get("_packed")
+        if packed is None:
+            sysm = self.system
+            beam, st = self.beam, sysm.strip
             code, consts = st._model
-            args = self._kernel_args = (
+            packed = self._packed = Packed((
                 (beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
                  beam.parent_elem, _SERIES, st.r_le),
-                (st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
-        return args[0] + (st.deflections(sysm.controls),) + args[1]
+                (st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s),
+                (st.nodes, self._ref, beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0,
+                 beam.ds, beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load,
+                 self._root_strip)))
+        return packed
 
     def _output_record(self, frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -696,16 +701,21 @@ def _bending_kernel(c_root, m_root, elements, root_m, bending):
 
 
 @njit(cache=True)
-def _wing_outputs_kernel(y, x0, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction,
-                         g_lateral, g_wavelength, nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
-                         r_le, delta, geom, polar, width, model, n_motion, consts, rho, n_s, frames, pos, loads,
-                         strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass,
-                         follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+def _wing_outputs_kernel(y, x0, c0, v0, w0, gravity, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                         g_direction, g_lateral, g_wavelength, delta, with_follower, with_dead, need_frames, wing, frames,
+                         pos, loads, f, sums):
     """:meth:`FlexibleWing.outputs` at state ``y`` in the root's drive (position ``x0``, frame ``c0``, velocity
     ``v0``, angular velocity ``w0``) and a 1-cos gust or none, in one pass: what the general residual's pass
     computes of it (:meth:`~flexflight.aero.system.AeroelasticSystem._real_residual`: the node frames and
     positions ``frames``, ``pos``, the gust at the leading edges, the strips' loads ``loads``, with the same
-    kernels), then :func:`_wing_sums_kernel` (its arguments last)."""
+    kernels), then :func:`_wing_sums_kernel` (into ``f``, ``sums``). ``wing``: the constant arguments
+    (:meth:`FlexibleWing._outputs_packed`)."""
+    frame_args, strip_args, sum_args = wing.args
+    nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, r_le = frame_args
+    geom, polar, width, model, n_motion, consts, rho, n_s = strip_args
+    (strip_nodes, ref, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead,
+     root_strip) = sum_args
+    x = y[:n_s]
     vroot = np.empty(6)
     for k in range(3):  # (V, Omega) of the root in its frame: C0^T (v0, w0)
         vroot[k] = c0[0, k] * v0[0] + c0[1, k] * v0[1] + c0[2, k] * v0[2]

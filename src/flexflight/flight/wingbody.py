@@ -64,7 +64,7 @@ from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
 from flexflight.flight.aircraft import with_point_masses
-from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, _balance_kernel,
+from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, Packed, _balance_kernel,
                                                _fixed_loads_kernel, _iterate_kernel, _mass_kernel, _momentum_kernel,
                                                _rigid_field_kernel, _start_kernel, _wing_terms_kernel,
                                                _wrench_kernel)
@@ -175,8 +175,12 @@ class WingBodyStep:
             fus_rigid = move.T @ (self.fus.rigid_fields.T @ self.fus.mass_matrix @ self.fus.rigid_fields) @ move
             pts = aircraft.structure_points()
             self.m0 = self.m0 - sum(spatial_inertia(m, x, np.zeros((3, 3)), self.ref) for m, x in pts) + fus_rigid
-        if self._compiled is not None and self.fus is None:
-            self._load_compiled()
+        if self._compiled is not None:
+            mm = self.mass
+            # the compiled start's and iterations' constants (:func:`_start_kernel`, :func:`_iterate_kernel`)
+            self._packed = Packed((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS))
+            if self.fus is None:
+                self._load_compiled()
 
     def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim): no wrench in JSBSim's accelerations; ``aero``
@@ -457,20 +461,18 @@ class WingBodyStep:
         if self.coupled:
             u_mats, jac_inv = self._sens
             k_mid, k_jsb = (_ZERO66, _ZERO66) if c.k_mid is None else (c.k_mid, c.k_jsb)
-            mm = self.mass
-            body = (mm.m0, mm.c0, mm.j0, c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, self.m0,
-                    self.ref, c.h, c.scale_b, jac_inv)
-        else:
+            body = (c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, c.h, c.scale_b, jac_inv)
+        else:  # (unused)
             u_mats = [np.zeros((len(x), 6)) for x in x_new]
             z3, z6 = np.zeros(3), np.zeros(6)
-            body = (0.0, z3, np.zeros((3, 3)), z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, _ZERO66, z3, c.h, 1.0,
-                    _ZERO66)
+            body = (z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, c.h, 1.0, _ZERO66)
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         terms, ff = np.empty(31), np.empty(6)
-        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds,
-                                      self._lu[0]._args, self._lu[k1]._args, u_mats[0], u_mats[k1], scales,
-                                      self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
+        cws = self._compiled
+        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], cws[0].packed, cws[k1].packed, two, x_new[0],
+                                      x_new[k1], ds, self._lu[0].packed, self._lu[k1].packed, u_mats[0], u_mats[k1],
+                                      scales, self.coupled, self.mirrored, self._packed, *body,
                                       self.tol, self.contraction, it,
                                       self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])
@@ -548,12 +550,9 @@ class WingBodyStep:
         c.cg, c.j_n, c.s_a, c.pi_n = np.empty(3), np.empty((3, 3)), np.empty(6), np.empty(6)
         out = np.empty(2)
         shift = self.coupled and self._s_end is not None
-        mm = self.mass
-        _start_kernel(cws[0].start_args, cws[k1].start_args, two, ys[0], ys[k1], *cws[0].shape_buffers,
-                      *cws[k1].shape_buffers, c.ey_c[0], c.ey_c[k1], self.mirrored, _MIRROR_TERMS, _MIRROR6_SIGNS,
-                      shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero, self.other, other,
-                      mm.m0, mm.c0, mm.j0, self.m0, self.ref, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0,
-                      c.f_fixed, c.t_n, out)
+        _start_kernel(cws[0].packed, cws[k1].packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored,
+                      self._packed, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
+                      self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out)
         c.mass, c.scale_b = float(out[0]), float(out[1])
 
     def _drive_all(self, c, ds):

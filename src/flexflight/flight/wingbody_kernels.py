@@ -35,11 +35,37 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
 
 from flexflight.aero.gusts import _NO_AXIS, OneMinusCosine, _one_minus_cosine
 from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
 from flexflight.rotations import _SERIES
+
+
+@structref.register
+class _PackedType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Packed(structref.StructRefProxy):
+    """A tuple of a compiled kernel's constant arguments, held by numba: ``Packed(args)``; a kernel reads the
+    tuple as ``.args`` (its arrays are the ones given, not copies). It is passed and unboxed as one argument:
+    numba unboxes every argument (every member of a tuple) at every call, about 0.1 µs an array (25 µs for the
+    iterations' 200 arguments before)."""
+
+    @property
+    def args(self):
+        return _packed_args(self)
+
+
+structref.define_proxy(Packed, _PackedType, ["args"])
+
+
+@njit(cache=True)
+def _packed_args(packed):
+    return packed.args
 
 
 def _posed_gust(gust):
@@ -80,23 +106,22 @@ class CompiledWing:
         e = sp.csr_matrix(wing.system.E, copy=True)
         e.sum_duplicates()
         e.eliminate_zeros()  # (the blocks' explicit zeros: most of E's entries)
-        self._e = (e.indptr.astype(np.int64), e.indices.astype(np.int64), e.data.astype(float))
-        self._frame_args = (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par,
-                            beam.rot_chi, beam.bfs_order, beam.parent_node, beam.parent_elem, _SERIES, st.nodes,
-                            st.r_le)
+        e_csr = (e.indptr.astype(np.int64), e.indices.astype(np.int64), e.data.astype(float))
         code, consts = st._model
-        self._res_args = (beam.root, beam.node_slot, beam.connectivity, beam.rot_a, beam.rot_b, beam.node_mass,
-                          beam.follower_load, beam.dead_load, beam._has_follower, bool(beam.has_dead and beam._has_dead_load),
-                          bool(beam.has_dead), st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho,
-                          wing.system.n_s)
-        self._terms_args = (beam.free_nodes, wing.free_mass, wing.free_added, np.ascontiguousarray(masses, float))
-        self._tail = self._res_args + self._terms_args
-        self._root = np.ascontiguousarray(wing.root, float)
-        self._c0 = np.ascontiguousarray(beam.node_frame0[beam.root], float)
-        self._ref = np.ascontiguousarray(ref, float)
-        #: :func:`_start_kernel`'s arguments of this wing, and the buffers it leaves the shape in
-        self.start_args = (*self._e, *self._frame_args, self._c0, self._root, *self._terms_args)
-        self.shape_buffers = (np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3)))
+        #: the wing's constant arguments of :func:`_wing_eval_kernel`, :func:`_wing_start` and :func:`_wing_shift`:
+        #: (E in CSR, the reference point, the root's position and frame, the frames', the residual's and the
+        #: terms' arguments, the buffers the start leaves the shape in)
+        self.packed = Packed((
+            e_csr, np.ascontiguousarray(ref, float), np.ascontiguousarray(wing.root, float),
+            np.ascontiguousarray(beam.node_frame0[beam.root], float),
+            (beam.n_v, beam.compliance, beam.k0, beam.t0, beam.ds, beam.elem_sign, beam.rot_par, beam.rot_chi,
+             beam.bfs_order, beam.parent_node, beam.parent_elem, _SERIES, st.nodes, st.r_le),
+            (beam.root, beam.node_slot, beam.connectivity, beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load,
+             beam.dead_load, beam._has_follower, bool(beam.has_dead and beam._has_dead_load), bool(beam.has_dead),
+             st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, wing.system.n_s),
+            (beam.free_nodes, wing.free_mass, wing.free_added, np.ascontiguousarray(masses, float)),
+            (np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3)))))
+        self._e = e_csr
 
     @staticmethod
     def applies(wing) -> bool:
@@ -110,13 +135,14 @@ class CompiledWing:
         return out
 
     def prepare(self, y_n, ey_n, h, t, s_a, gravity, wind, terms: bool):
-        """The arguments of a step from ``y_n`` (``ey_n`` = E yⁿ) of length ``h``, evaluated at the mid-point
-        time ``t``, with ``s_a`` the body's velocity at the reference point at the step's start, ``gravity``
-        and ``wind`` (structural axes) there; ``terms``: with the wing's terms of the body's balance."""
-        g_par = posed_gust_arguments(self.wing.system.gust, t)
-        return ((y_n, ey_n, float(h)) + self._e + (np.asarray(s_a, float), self._ref, self._root, self._c0,
-                np.asarray(gravity, float), np.ascontiguousarray(wind, float)) + g_par + self._frame_args
-                + (self.wing.system.strip.deflections(self.wing.system.controls),) + self._tail + (bool(terms),))
+        """The step's arguments of :func:`_wing_eval_kernel` (its constant ones are :attr:`packed`) from ``y_n``
+        (``ey_n`` = E yⁿ) of length ``h``, evaluated at the mid-point time ``t``, with ``s_a`` the body's velocity
+        at the reference point at the step's start, ``gravity`` and ``wind`` (structural axes) there;
+        ``terms``: with the wing's terms of the body's balance."""
+        sysm = self.wing.system
+        return ((y_n, ey_n, float(h), np.asarray(s_a, float), np.asarray(gravity, float),
+                 np.ascontiguousarray(wind, float)) + posed_gust_arguments(sysm.gust, t)
+                + (sysm.strip.deflections(sysm.controls), bool(terms)))
 
     def evaluate(self, x, ds, prepared):
         """The wing at the trial state ``x`` (yⁿ⁺¹) and body velocity change ``ds`` of the step ``prepared``
@@ -126,7 +152,7 @@ class CompiledWing:
         g, r, ym = np.empty(n), np.empty(n), np.empty(n)
         frames, pos = np.empty((1, nn, 3, 3)), np.empty((1, nn, 3))
         loads, terms = np.empty((na, 6)), np.empty(31)
-        norm = _wing_eval_kernel(x, ds, *prepared, g, r, ym, frames, pos, loads, terms)
+        norm = _wing_eval_kernel(x, ds, prepared, self.packed, g, r, ym, frames, pos, loads, terms)
         return g, norm, r, ym, (frames[0], pos[0], loads), terms
 
 
@@ -156,14 +182,19 @@ def _wing_loads(y, vroot, c0, root, gravity, wind, gust_on, g_front, g_air, t, g
 
 
 @njit(cache=True)
-def _wing_eval_kernel(x, ds, y_n, ey_n, h, e_ptr, e_idx, e_val, s_a, ref, root, c0, gravity, wind, gust_on,
-                      g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction, g_lateral, g_wavelength,
-                      nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
-                      strip_nodes, r_le, delta, root_node, slot, conn, rot_a, rot_b, node_mass, follower, dead,
-                      with_follower, with_dead, need_gravity, geom, polar, width, model, n_motion, consts, rho, n_s,
-                      free_nodes, free_mass, free_added, masses, with_terms, g, r, ym, frames, pos, loads, terms):
-    """Module docstring. Writes g, r, ym (n,), the mid-point node frames and positions ``frames`` (1, nn, 3, 3),
-    ``pos`` (1, nn, 3), the strips' loads (na, 6) and, ``with_terms``, the 31 terms; returns ‖g‖."""
+def _wing_eval_kernel(x, ds, step, wing, g, r, ym, frames, pos, loads, terms):
+    """Module docstring. ``step``: the step's arguments (:meth:`CompiledWing.prepare`), ``wing`` the wing's
+    (:attr:`CompiledWing.packed`). Writes g, r, ym (n,), the mid-point node frames and positions ``frames``
+    (1, nn, 3, 3), ``pos`` (1, nn, 3), the strips' loads (na, 6) and, ``with_terms``, the 31 terms; returns ‖g‖."""
+    (y_n, ey_n, h, s_a, gravity, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction,
+     g_lateral, g_wavelength, delta, with_terms) = step
+    e_csr, ref, root, c0, frame_args, res_args, terms_args, _ = wing.args
+    e_ptr, e_idx, e_val = e_csr
+    (nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, strip_nodes,
+     r_le) = frame_args
+    (root_node, slot, conn, rot_a, rot_b, node_mass, follower, dead, with_follower, with_dead, need_gravity, geom,
+     polar, width, model, n_motion, consts, rho, n_s) = res_args
+    free_nodes, free_mass, free_added, masses = terms_args
     n = x.shape[0]
     # the drive: the rigid body at the step's mid-point, the weight turned to its attitude
     mid = np.empty(15)  # (one allocation)
@@ -368,6 +399,7 @@ class CompiledLU:
             _split_diagonal(f.indptr.astype(np.int64), f.indices.astype(np.int64), f.data, ptr, idx, val, inv)
             parts += [ptr, idx, val, inv]
         self._args = (np.asarray(lu.perm_r, np.int64), np.asarray(lu.perm_c, np.int64), *parts)
+        self.packed = Packed(self._args)  #: the same for :func:`_iterate_kernel`
 
     def solve(self, b):
         out = np.empty(len(b))
@@ -431,12 +463,13 @@ CONVERGED, REFRESH, FAILED = 0, 1, 2
 
 
 @njit(cache=True)
-def _one_wing(x, ds, w, g, frames, pos, loads, terms, scales, k, h):
-    """:func:`_wing_eval_kernel` of wing ``k`` (its :meth:`CompiledWing.prepare` tuple ``w``): its relative
-    residual, with its scale set from this trial if < 0: max(‖r‖, ‖E yⁿ‖/h)."""
+def _one_wing(x, ds, w, p, g, frames, pos, loads, terms, scales, k, h):
+    """:func:`_wing_eval_kernel` of wing ``k`` (its :meth:`CompiledWing.prepare` tuple ``w``, its
+    :attr:`CompiledWing.packed` ``p``): its relative residual, with its scale set from this trial if < 0:
+    max(‖r‖, ‖E yⁿ‖/h)."""
     n = x.shape[0]
     r = np.empty(n)
-    norm = _wing_eval_kernel(x, ds, *w, g, r, np.empty(n), frames, pos, loads, terms)
+    norm = _wing_eval_kernel(x, ds, w, p, g, r, np.empty(n), frames, pos, loads, terms)
     if scales[k] < 0.0:
         ey = w[1]
         scales[k] = max(np.sqrt(r @ r), np.sqrt(ey @ ey) / h, 1e-300)
@@ -444,15 +477,15 @@ def _one_wing(x, ds, w, g, frames, pos, loads, terms, scales, k, h):
 
 
 @njit(cache=True)
-def _evaluate_kernel(w0, w1, two, x0, x1, ds, scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n,
+def _evaluate_kernel(w0, w1, p0, p1, two, x0, x1, ds, scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n,
                      f_fixed, k_mid, cg_n, mass, gravity, m0, ref, h, g0, g1, terms0, terms1, terms, ff, b, aero, weight,
                      cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0, frames1, pos1, loads1):
     """The wings (:func:`_wing_eval_kernel`; g in ``g0``/``g1``) and, ``coupled``, the body's balance
     (:func:`_balance_kernel`, into ``b`` ... ``cg_mid``) at the trial (``x0``, ``x1``, ``ds``): returns the
     wings' largest relative residual. A wing's scale < 0 is set from this trial: max(‖r‖, ‖E yⁿ‖/h)."""
-    rel = _one_wing(x0, ds, w0, g0, frames0, pos0, loads0, terms0, scales, 0, h)
+    rel = _one_wing(x0, ds, w0, p0, g0, frames0, pos0, loads0, terms0, scales, 0, h)
     if two:
-        rel = max(rel, _one_wing(x1, ds, w1, g1, frames1, pos1, loads1, terms1, scales, 1, h))
+        rel = max(rel, _one_wing(x1, ds, w1, p1, g1, frames1, pos1, loads1, terms1, scales, 1, h))
     if coupled:
         for k in range(31):
             terms[k] = terms0[k] + (terms1[k] if two else 0.0)
@@ -470,15 +503,17 @@ def _evaluate_kernel(w0, w1, two, x0, x1, ds, scales, coupled, mirrored, mirror_
 
 
 @njit(cache=True)
-def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, sym, mirror_terms, m_r, c_r,
-                    j_r, s_a, t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, m0, ref, h, scale_b, jac_inv, tol,
-                    contraction, it, max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench,
-                    frames0, pos0, loads0, frames1, pos1, loads1):
+def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, body_consts, s_a,
+                    t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, h, scale_b, jac_inv, tol, contraction, it,
+                    max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench, frames0, pos0, loads0,
+                    frames1, pos1, loads1):
     """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
-    and sensitivities it has (``lu0``/``lu1``: :class:`CompiledLU` arguments, ``u0``/``u1`` the wings'
+    and sensitivities it has (``lu0``/``lu1``: :attr:`CompiledLU.packed`, ``u0``/``u1`` the wings'
     U, ``jac_inv`` the reduced balance's inverse Jacobian), on the one or ``two`` wings ``w0``/``w1``
-    (:meth:`CompiledWing.prepare` tuples, states ``x0``/``x1``) and, ``coupled``, the body's velocity change
-    ``ds``, all updated in place. ``info`` [the relative residual, the previous one (< 0: none)].
+    (:meth:`CompiledWing.prepare` tuples, :attr:`CompiledWing.packed` ``p0``/``p1``, states ``x0``/``x1``)
+    and, ``coupled``, the body's velocity change ``ds``, all updated in place. ``body_consts``: the step's
+    constants (rigid parts' mass, CG and inertia, M0, the reference point, the symmetric projection, the
+    terms' reflection), :attr:`WingBodyStep._packed`. ``info`` [the relative residual, the previous one (< 0: none)].
 
     Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``terms``, ``ff`` the
     fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`), coupled JSBSim's ``wrench``
@@ -489,7 +524,8 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
     g0, g1, t0, t1 = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31)
     u = np.empty(max(n0, n1))
     prev = info[1]
-    args = (w0, w1, two)
+    m_r, c_r, j_r, m0, ref, sym, mirror_terms, _ = body_consts.args
+    args = (w0, w1, p0, p1, two)
     body = (scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0,
             ref, h, g0, g1, t0, t1, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
             frames1, pos1, loads1)
@@ -509,11 +545,11 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
         if prev >= 0.0 and rel > contraction * prev:
             return REFRESH, it
         # block Gauss-Seidel-Newton: the wings' update at fixed Δs ...
-        _lu_solve_kernel(g0, *lu0, u[:n0])
+        _lu_solve_kernel(g0, *lu0.args, u[:n0])
         for i in range(n0):
             x0[i] -= u[i]
         if two:
-            _lu_solve_kernel(g1, *lu1, u[:n1])
+            _lu_solve_kernel(g1, *lu1.args, u[:n1])
             for i in range(n1):
                 x1[i] -= u[i]
         if coupled:  # ... then Δs from the balance there, the wings following linearly
@@ -578,11 +614,15 @@ def _wrench_kernel(h, mass, cg_end, j_end, s_a, ds, s_n, ref, given, w_g, cg_mid
 
 
 @njit(cache=True)
-def _wing_start(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                series, strip_nodes, r_le, c0, root, free_nodes, free_mass, free_added, masses, ref, frames, pos, terms):
-    """One wing at the step's start (:func:`_start_kernel`): the node frames and positions of its state ``y``
-    (``frames`` (1, nn, 3, 3), ``pos`` (1, nn, 3)) and its 31 terms without air loads (Π, the point masses'
-    sums: :meth:`WingBodyStep._terms`)."""
+def _wing_start(y, wing, ref, terms):
+    """One wing (:attr:`CompiledWing.packed` ``wing``) at the step's start (:func:`_start_kernel`): the node frames
+    and positions of its state ``y`` (left in the wing's buffers, (1, nn, 3, 3) and (1, nn, 3)) and its 31 terms
+    without air loads (Π, the point masses' sums: :meth:`WingBodyStep._terms`)."""
+    _, _, root, c0, frame_args, _, terms_args, shape = wing.args
+    (nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, strip_nodes,
+     r_le) = frame_args
+    free_nodes, free_mass, free_added, masses = terms_args
+    frames, pos = shape
     _wing_frames(y, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
                  c0.reshape(1, 3, 3), root.reshape(1, 3), series, strip_nodes, r_le, frames, pos,
                  np.empty((0, 3)))  # (no leading edges)
@@ -591,12 +631,13 @@ def _wing_start(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, ro
 
 
 @njit(cache=True)
-def _wing_shift(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
-                series, strip_nodes, r_le, c0, root, free_nodes, free_mass, free_added, masses, ref, frames, pos, s,
-                mirrored, mirror6, pi):
-    """:meth:`WingBodyStep._shift` of one wing (``frames``, ``pos`` of its shape): the rigid-body field ``s``
-    added to its free nodes' velocities in ``y``, in place, and the momentum it gives them added to ``pi``;
-    ``mirrored``, the mirror image's too: its reflection, as a mirrored step's motions are symmetric (S s = s)."""
+def _wing_shift(y, wing, ref, s, mirrored, mirror6, pi):
+    """:meth:`WingBodyStep._shift` of one wing (:attr:`CompiledWing.packed` ``wing``, its shape in its buffers,
+    :func:`_wing_start`): the rigid-body field ``s`` added to its free nodes' velocities in ``y``, in place, and
+    the momentum it gives them added to ``pi``; ``mirrored``, the mirror image's too: its reflection, as a
+    mirrored step's motions are symmetric (S s = s)."""
+    free_nodes, free_mass, _, _ = wing.args[6]
+    frames, pos = wing.args[7]
     f0, p0 = frames[0], pos[0]
     v6 = np.empty((free_nodes.shape[0], 6))
     _rigid_field_kernel(f0, p0, free_nodes, ref, s, v6)
@@ -613,21 +654,21 @@ def _wing_shift(y, e_ptr, e_idx, e_val, nv, comp, k0, t0, dsl, sign, rot_par, ro
 
 
 @njit(cache=True)
-def _start_kernel(w0, w1, two, y0, y1, frames0, pos0, frames1, pos1, ey0, ey1, mirrored, mirror_terms, mirror6, shift,
-                  s_end, s_n, sdot, wrench, aero, other_prev, other, m_r, c_r, j_r, m0, ref, h, g_norm, cg, j_n, s_a,
-                  pi_n, ds0, f_fixed, t_n, out):
+def _start_kernel(w0, w1, two, y0, y1, ey0, ey1, mirrored, consts, shift, s_end, s_n, sdot, wrench, aero, other_prev,
+                  other, h, g_norm, cg, j_n, s_a, pi_n, ds0, f_fixed, t_n, out):
     """:meth:`WingBodyStep._start`'s fixed data in one call for one or ``two`` wings (``w0``/``w1``:
-    :attr:`CompiledWing.start_args`, states ``y0``/``y1``, their frames and positions left in ``frames0``
-    ... ``pos1``): the wings' terms at the start (the mirror image's included), the mass properties
+    :attr:`CompiledWing.packed`, states ``y0``/``y1``, their frames and positions left in its buffers): the
+    wings' terms at the start (the mirror image's included), the mass properties
     (``cg``, ``j_n``; ``out[0]`` the mass), the reference point's velocity ``s_a``; ``shift``, the
     rigid-body field s_a - ``s_end`` added to the wings' velocities in place and its momentum to Π
     (``pi_n``); E y per wing (``ey0``/``ey1``) and :func:`_fixed_loads_kernel`'s ``ds0``, ``f_fixed``,
-    ``t_n`` (``out[1]`` the balance's scale)."""
+    ``t_n`` (``out[1]`` the balance's scale). ``consts``: :attr:`WingBodyStep._packed`."""
+    m_r, c_r, j_r, m0, ref, _, mirror_terms, mirror6 = consts.args
     terms, t1 = np.zeros(31), np.empty(31)
-    _wing_start(y0, *w0, ref, frames0, pos0, t1)
+    _wing_start(y0, w0, ref, t1)
     terms += t1
     if two:
-        _wing_start(y1, *w1, ref, frames1, pos1, t1)
+        _wing_start(y1, w1, ref, t1)
         terms += t1
     if mirrored:  # one computed wing: the mirror image's terms are their reflection
         terms += mirror_terms * terms
@@ -640,14 +681,14 @@ def _start_kernel(w0, w1, two, y0, y1, frames0, pos0, frames1, pos1, ey0, ey1, m
     if shift:
         # (``mirrored``: the mirror image of the one wing; with two computed wings each is its own)
         ds_j = s_a - s_end
-        _wing_shift(y0, *w0, ref, frames0, pos0, ds_j, mirrored, mirror6, shifted)
+        _wing_shift(y0, w0, ref, ds_j, mirrored, mirror6, shifted)
         if two:
-            _wing_shift(y1, *w1, ref, frames1, pos1, ds_j, False, mirror6, shifted)
+            _wing_shift(y1, w1, ref, ds_j, False, mirror6, shifted)
     for k in range(6):
         pi_n[k] = terms[k] + shifted[k]
-    _csr_matvec(w0[0], w0[1], w0[2], y0, ey0)
+    _csr_matvec(*w0.args[0], y0, ey0)
     if two:
-        _csr_matvec(w1[0], w1[1], w1[2], y1, ey1)
+        _csr_matvec(*w1.args[0], y1, ey1)
     out[0] = mass
     out[1] = _fixed_loads_kernel(mass, j_n, sdot, s_n, wrench, cg, ref, aero, other_prev, other, m0, s_a, pi_n, h,
                                  g_norm, ds0, f_fixed, t_n)
