@@ -360,19 +360,13 @@ class OneMinusCosine:
     def in_frame(self, rot, origin) -> "OneMinusCosine":
         """The same gust seen in a frame whose axes are the columns of ``rot`` (frame -> global) and
         whose origin is at global ``origin``: positions and velocities in that frame's components."""
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(rot, float).tolist()
-        o0, o1, o2 = np.asarray(origin, float).tolist()
-        vectors = self.__dict__.get("_vectors")  # direction, front, normal, air velocity, lateral axis as floats
+        vectors = self.__dict__.get("_vectors")  # direction, front, normal, air velocity, lateral axis: rows
         if vectors is None:
-            vectors = self.__dict__["_vectors"] = [
-                v.tolist() for v in (self.direction, self.front, self.normal, self.air_velocity)
-                + (() if self.lateral_axis is None else (self.lateral_axis,))]
-        turned = []  # rot^T v, in scalar arithmetic (the matrix product's operations), the front's from the origin
-        for k, (x, y, z) in enumerate(vectors):
-            if k == 1:
-                x, y, z = x - o0, y - o1, z - o2
-            turned += (r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z, r02 * x + r12 * y + r22 * z)
-        t = np.array(turned)
+            vectors = self.__dict__["_vectors"] = np.array(
+                [self.direction, self.front, self.normal, self.air_velocity]
+                + ([] if self.lateral_axis is None else [self.lateral_axis]), float)
+        t = np.empty(vectors.size)
+        _in_frame_kernel(np.ascontiguousarray(rot, float), np.ascontiguousarray(origin, float), vectors, t)
         out = object.__new__(OneMinusCosine)  # a rotation of a checked gust: no checks again (once per pose)
         out.__dict__.update(amplitude=self.amplitude, gradient=self.gradient, direction=t[0:3], front=t[3:6],
                             normal=t[6:9], air_velocity=t[9:12], lateral_axis=None if len(t) < 15 else t[12:15],
@@ -798,6 +792,18 @@ class VonKarmanTurbulence(ContinuousTurbulence):
 
 
 _NO_AXIS = np.zeros(3)
+
+
+@njit(cache=True)
+def _in_frame_kernel(rot, origin, vectors, out):
+    """:meth:`OneMinusCosine.in_frame`'s vectors (rows of ``vectors``) turned to the frame: out[3k:3k+3] =
+    rotᵀ v_k, in scalar arithmetic (the matrix product's operations), the front's (row 1) from ``origin``."""
+    for k in range(vectors.shape[0]):
+        x, y, z = vectors[k, 0], vectors[k, 1], vectors[k, 2]
+        if k == 1:
+            x, y, z = x - origin[0], y - origin[1], z - origin[2]
+        for c in range(3):
+            out[3 * k + c] = rot[0, c] * x + rot[1, c] * y + rot[2, c] * z
 
 
 @njit(cache=True)

@@ -36,6 +36,7 @@ theory needs :math:`u_t > 0` (no reversed flow); stall is a quasi-static blend
 from __future__ import annotations
 
 import math
+from itertools import repeat
 
 import numpy as np
 from numba import njit
@@ -374,25 +375,31 @@ class StripAero:
     def _delta(self, controls):
         """Flap deflection of every strip (None: no flap deflected), complex if the controls are; the last
         one's array again for the same deflections (callers do not write to it)."""
+        cached = self._delta_cached(controls)
+        return None if cached is None else cached[1]
+
+    def _delta_cached(self, controls):
+        """(key, :meth:`_delta`'s array, its real contiguous copy or None), None if no flap is deflected."""
         if controls and self.flap_names:
-            values = tuple(controls.get(name, 0.0) for name in self.flap_names)
-            key = (values, any(isinstance(v, complex) for v in values))  # (1 + 0j == 1: the dtype apart)
+            values = tuple([controls.get(name, 0.0) for name in self.flap_names])
+            key = (values, any(map(isinstance, values, repeat(complex))))  # (1 + 0j == 1: the dtype apart)
             cached = self.__dict__.get("_delta_cache")
             if cached is None or cached[0] != key:
-                cached = self._delta_cache = (key, np.array(values + (0.0,))[self.flap])
-            return cached[1]
+                delta = np.array(values + (0.0,))[self.flap]
+                cached = self._delta_cache = (key, delta, None if key[1] else np.ascontiguousarray(delta, float))
+            return cached
         return None
 
     def deflections(self, controls):
         """:meth:`_delta` as the compiled passes take it: a real array for every strip, zeros with no flap
         deflected (one array each, reused)."""
-        delta = self._delta(controls)
-        if delta is None:
+        cached = self._delta_cached(controls)
+        if cached is None:
             zeros = self.__dict__.get("_no_deflection")
             if zeros is None:
                 zeros = self._no_deflection = np.zeros(self.na)
             return zeros
-        return np.ascontiguousarray(delta, float)
+        return np.ascontiguousarray(cached[1], float) if cached[2] is None else cached[2]
 
     def root_load(self, loads):
         """The strip loads (na, 6) acting on the beam's root node (local frame; zero if it has no strip)."""

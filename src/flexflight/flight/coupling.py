@@ -330,11 +330,11 @@ class JSBSimModel:
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
         r = [g() for g in self._state_nodes]
         si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
-        return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
-                           cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
-                           density=np.float64(r[20] * units.SLUG / _FT3), alpha=r[21], airspeed=si[22],
-                           load_factor=r[23], omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30],
-                           latitude=r[31], radius=si[32])
+        # (the fields in their order: t, v_cg_body, omega_body, euler, wind_ned, cg_struct, v_ned, altitude, density,
+        # alpha, airspeed, load_factor, accel_body, omega_dot_body, gravity, latitude, radius)
+        return FlightState(r[18], si[0:3], si[3:6], si[6:9], si[9:12], si[12:15], si[15:18], si[19],
+                           np.float64(r[20] * units.SLUG / _FT3), r[21], si[22], r[23], si[27:30], si[24:27], si[30],
+                           r[31], si[32])
 
 
 #: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
@@ -358,8 +358,6 @@ _STATE_READS = (
 _STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
 _STATE_TO_SI = np.array([f for _, f in _STATE_READS])
 _FT3 = units.FT ** 3  # units.slugft3_to_kgm3: x SLUG / FT^3
-#: the half turn between body and structural axes on a (velocity; angular velocity) pair
-_HALF_TURN_6 = np.tile(units.STRUCT_TO_BODY.diagonal(), 2)
 
 
 @dataclass
@@ -399,14 +397,18 @@ class FlightState:
         latitude φ and radius r. It is what JSBSim's trim balances: in steady level flight its total
         force over its mass is exactly minus this (tests/test_flight.py); the structure uses it, with
         the Earth-relative accelerations JSBSim reports, so the two weigh the aircraft alike."""
+        return np.array(self._gravity_ned())
+
+    def _gravity_ned(self):
+        """:attr:`gravity_ned`'s three floats, computed once per radius, latitude and gravitation."""
         key = (self.radius, self.latitude, self.gravity)
-        cached = self.__dict__.get("_gravity_ned")
+        cached = self.__dict__.get("_gravity_ned_cache")
         if cached is None or cached[0] != key:
             w2r = units.EARTH_RATE ** 2 * self.radius
             c, s = math.cos(self.latitude), math.sin(self.latitude)
-            cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
-            self.__dict__["_gravity_ned"] = cached
-        return cached[1].copy()
+            cached = (key, (float(-w2r * c * s), 0.0, float(self.gravity - w2r * c * c)))
+            self.__dict__["_gravity_ned_cache"] = cached
+        return cached[1]
 
     def struct_specific_force(self, point):
         """(specific force at ``point``, angular acceleration), structural axes: the Earth-relative
@@ -450,19 +452,20 @@ class FlightState:
     def struct_motion(self):
         """(v_cg, ω) and its rate (u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) from JSBSim, (6,) each in
         structural axes."""
-        return (np.concatenate([self.v_cg_body, self.omega_body]) * _HALF_TURN_6,
-                np.concatenate([self.accel_body, self.omega_dot_body]) * _HALF_TURN_6)
+        # (the half turn (x, y, z) -> (-x, y, -z) on each: signs flipped)
+        (u0, u1, u2), (w0, w1, w2) = self.v_cg_body.tolist(), self.omega_body.tolist()
+        (a0, a1, a2), (d0, d1, d2) = self.accel_body.tolist(), self.omega_dot_body.tolist()
+        return np.array([-u0, u1, -u2, -w0, w1, -w2]), np.array([-a0, a1, -a2, -d0, d1, -d2])
 
     def _struct_air_gravity(self):
         """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
-        key = (tuple(np.asarray(self.euler).tolist()), tuple(np.asarray(self.wind_ned).tolist()), self.radius,
-               self.latitude, self.gravity)
+        wind = tuple(np.asarray(self.wind_ned, float).tolist())
+        key = (tuple(np.asarray(self.euler).tolist()), wind, self.radius, self.latitude, self.gravity)
         cached = self.__dict__.get("_air_gravity")
         if cached is None or cached[0] != key:
             (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rot_se.tolist()
             turned = []  # R^T v, in scalar arithmetic (the matrix product's operations)
-            for v in (self.wind_ned, self.gravity_ned):
-                x, y, z = np.asarray(v, float).tolist()
+            for x, y, z in (wind, self._gravity_ned()):
                 turned.append(np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z,
                                         r02 * x + r12 * y + r22 * z]))
             cached = (key, tuple(turned))

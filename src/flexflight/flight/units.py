@@ -82,17 +82,21 @@ body_to_struct = struct_to_body  # the same half turn
 
 def body_to_earth(phi: float, theta: float, psi: float) -> np.ndarray:
     """Rotation matrix taking body-axis components to NED earth components (3-2-1 Euler angles [rad])."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return np.array([
-        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-        [-st, sf * ct, cf * ct],
-    ])
+    return np.array(_body_to_earth_entries(phi, theta, psi)).reshape(3, 3)
 
 
 def struct_to_earth(phi: float, theta: float, psi: float) -> np.ndarray:
     """Rotation matrix taking structural-axis components to NED earth components: body_to_earth @ STRUCT_TO_BODY,
     its first and last columns negated."""
-    return body_to_earth(phi, theta, psi) * _HALF_TURN_Y
+    a, b, c, d, e, f, g, h, i = _body_to_earth_entries(phi, theta, psi)
+    return np.array([-a, b, -c, -d, e, -f, -g, h, -i]).reshape(3, 3)
+
+
+def _body_to_earth_entries(phi, theta, psi):
+    """:func:`body_to_earth`'s entries, row by row."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return (ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
+            ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
+            -st, sf * ct, cf * ct)

@@ -562,7 +562,8 @@ class WingBodyStep:
         key = ds.tobytes()
         if c.driven == key:
             return
-        v0, v1, v2, w0, w1, w2 = (c.s_a + 0.5 * ds).tolist()
+        (a0, a1, a2, a3, a4, a5), (d0, d1, d2, d3, d4, d5) = c.s_a.tolist(), ds.tolist()
+        v0, v1, v2, w0, w1, w2 = a0 + 0.5 * d0, a1 + 0.5 * d1, a2 + 0.5 * d2, a3 + 0.5 * d3, a4 + 0.5 * d4, a5 + 0.5 * d5
         g0, g1, g2 = c.gravity.tolist()
         hh = 0.5 * c.h
         g_mid = np.array([g0 - hh * (w1 * g2 - w2 * g1), g1 - hh * (w2 * g0 - w0 * g2), g2 - hh * (w0 * g1 - w1 * g0)])
