@@ -36,7 +36,9 @@ import dataclasses
 import math
 import os
 import tempfile
+from collections import deque
 from dataclasses import dataclass
+from operator import call
 
 import numpy as np
 
@@ -128,9 +130,10 @@ class JSBSimModel:
             + [self._node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
         self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
                                for name in ("elevator", "aileron", "rudder")]
-        # the thrust force of an aircraft without engines; an engine's throttle command otherwise
+        # the thrust force of an aircraft without engines; the engines' throttle commands otherwise
         self._thrust_node = (None if self.n_engines else
                              self._node("external_reactions/thrust/magnitude").set_double_value)
+        self._throttle_properties = [f"fcs/throttle-cmd-norm[{i}]" for i in range(self.n_engines)]
 
     def _node(self, prop):
         """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""
@@ -158,8 +161,8 @@ class JSBSimModel:
         for name, setter in self._control_nodes:
             setter(float(controls.get(name, 0.0)))
         if self.n_engines:
-            for i in range(self.n_engines):
-                self.set(f"fcs/throttle-cmd-norm[{i}]", throttle)
+            for prop in self._throttle_properties:
+                self.set(prop, throttle)
         else:
             self._thrust_node(float(units.n_to_lbf(throttle * self.aircraft.max_thrust)))
 
@@ -287,8 +290,7 @@ class JSBSimModel:
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)
-        for setter, v in zip(self._mass_nodes, pin.ravel().tolist()):
-            setter(v)
+        deque(map(call, self._mass_nodes, pin.ravel().tolist()), maxlen=0)  # every setter (the loop in C)
 
     def set_correction(self, force_struct, moment_struct):
         """The plugin's external force [N] and moment [N m] at the reference point, structural axes (in

@@ -135,6 +135,7 @@ class WingBodyStep:
         self.mirrored = bool(mirrored)
         self.coupled = bool(coupled)
         self.ref = np.asarray(aircraft.reference_point, float)
+        self._arms = [(w.root - self.ref).tolist() for w in self.wings]  # the roots from the reference point
         self.mass = MassModel(aircraft)
         self.tol, self.max_iterations, self.contraction = tol, max_iterations, contraction
         self._lu = [None] * len(self.wings)  # per wing its iteration matrix's factors (CompiledLU)
@@ -299,7 +300,7 @@ class WingBodyStep:
         ds = c.ds0
         # new matrices when the step length changed, else only when an iteration contracts the residual by less
         # than `contraction` (below): an iteration costs a fortieth of a refresh (docs/performance.md)
-        refresh = any(lu is None for lu in self._lu) or self._h != h
+        refresh = None in self._lu or self._h != h
         # the predictor from the last steps' changes (:func:`predicted`)
         if self._h != h:
             self._dy = []
@@ -568,8 +569,7 @@ class WingBodyStep:
         hh = 0.5 * c.h
         g_mid = np.array([g0 - hh * (w1 * g2 - w2 * g1), g1 - hh * (w2 * g0 - w0 * g2), g2 - hh * (w0 * g1 - w1 * g0)])
         omega = np.array([w0, w1, w2])
-        for w in self.wings:
-            r0, r1, r2 = (w.root - self.ref).tolist()
+        for w, (r0, r1, r2) in zip(self.wings, self._arms):
             w.drive_root(np.array([v0 + (w1 * r2 - w2 * r1), v1 + (w2 * r0 - w0 * r2), v2 + (w0 * r1 - w1 * r0)]),
                          omega, c.wind, g_mid)
         c.driven = key
