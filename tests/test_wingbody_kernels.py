@@ -16,7 +16,8 @@ from flexflight.aero.gusts import OneMinusCosine
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody_kernels import CompiledLU, Packed, _lu_solve_kernel
+from flexflight.flight.wingbody_kernels import CompiledLU, _lu_solve_kernel
+from flexflight.packed import Packed
 from flexflight.paths import aircraft_file
 from flexflight.rotations import cross
 
@@ -78,6 +79,30 @@ def test_packed_arguments_are_the_arrays_given(aircraft):
     out = np.empty_like(rhs)
     _solve_packed(rhs, lu.packed, out)
     np.testing.assert_array_equal(out, lu.solve(rhs))
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_compiled_start_takes_jsbsims_load_derivatives_as_the_general_path(aircraft, symmetric):
+    """The compiled start's JSBSim load derivatives (the rigid parts' strips, :func:`_start_kernel`) are those of
+    the general path (``WingBodyStep._derivatives``), to the last bit, with its other outputs unchanged."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, gust=GUST, symmetric=symmetric)
+    sim.trim(25.0)
+    cpl = sim.coupler
+    st = sim.jsb.state()
+    wind, gravity = st.struct_air_gravity()
+    s_n, sdot = st.struct_motion()
+    sdot = sdot + np.array([0.1, -0.02, 0.3, 0.01, 0.02, -0.03])  # (a body that accelerates)
+    rest = (sim.rigid_gust, {"elevator": 0.05, "elevator_left": 0.05})
+    args = (0.5, sim.dt, s_n, sdot, wind, gravity, np.zeros(6))
+    with cpl._wings_kept():
+        fast = cpl._start(*args, rest, sim.substeps)
+        plain = cpl._start(*args)
+    assert plain.k_mid is None and np.abs(fast.k_mid).max() > 0.0
+    cpl._derivatives(plain, rest, sim.substeps)
+    np.testing.assert_array_equal(fast.k_mid, plain.k_mid)
+    np.testing.assert_array_equal(fast.k_jsb, plain.k_jsb)
+    for key in ("s_a", "ds0", "f_fixed", "t_n", "cg", "j_n", "pi_n"):
+        np.testing.assert_array_equal(getattr(fast, key), getattr(plain, key))
 
 
 def test_wing_evaluation_equals_the_general_path(aircraft):

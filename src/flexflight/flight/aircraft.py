@@ -31,6 +31,7 @@ from flexflight.errors import InputError
 from flexflight.flight import units
 from flexflight.flight.propulsion import Engine, engine_files, engines_symmetric_about_xz, propulsion_xml, read_engines
 from flexflight.model import UNSTEADY_MODELS, AeroModel, AeroSurface, Member, Model, Section, Support
+from flexflight.packed import Packed
 from flexflight.model_io import TableReader, load_model, read_toml
 from flexflight.rotations import cross, exp_so3
 from flexflight.flight.wingbody_kernels import posed_gust_arguments
@@ -383,6 +384,19 @@ class RigidAero:
         for k, (st, frames, _) in enumerate(self.parts):
             out += st.rigid_motion_jacobian(frames, self._geometry(k)[1], v_ref, omega, wind, controls, columns)
         return out
+
+    def jacobian_packed(self):
+        """:meth:`load_jacobian`'s constant arguments of its one part (frames, offsets from ``ref``, the strips'
+        data) for a compiled pass (:class:`~flexflight.flight.wingbody_kernels.Packed`); None for several parts."""
+        packed = self.__dict__.get("_jacobian_packed", False)
+        if packed is False:
+            packed = None
+            if len(self.parts) == 1 and not self.parts[0][0].n_z:
+                st, frames, _ = self.parts[0]
+                packed = Packed((np.ascontiguousarray(frames, float), np.ascontiguousarray(self._geometry(0)[1], float),
+                                 st._geometry, st._polar, st._width, st.rho))
+            self._jacobian_packed = packed
+        return packed
 
     def _geometry(self, k):
         """Constant geometry of part ``k``: leading edges and offsets from ``ref`` (undeformed)."""

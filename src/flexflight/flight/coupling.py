@@ -52,7 +52,8 @@ from flexflight.errors import NotConvergedError
 from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
-from flexflight.flight.wingbody_kernels import Packed, _wing_loads, posed_gust_arguments
+from flexflight.flight.wingbody_kernels import _wing_loads, posed_gust_arguments
+from flexflight.packed import Packed
 from flexflight.rotations import _SERIES, cross
 
 

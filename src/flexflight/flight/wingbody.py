@@ -64,10 +64,11 @@ from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.errors import NotConvergedError
 from flexflight.flight.aircraft import with_point_masses
-from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, Packed, _balance_kernel,
+from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, CompiledWing, _balance_kernel,
                                                _fixed_loads_kernel, _iterate_kernel, _mass_kernel, _momentum_kernel,
                                                _rigid_field_kernel, _start_kernel, _wing_terms_kernel,
                                                _wrench_kernel)
+from flexflight.packed import Packed
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -81,6 +82,7 @@ _ZERO66 = np.zeros((6, 6))
 _SYM_COLUMNS = np.nonzero(_SYM_DIAG)[0]  # the components of the motions symmetric about the x-z plane
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
+_NO_STRIPS_F = np.zeros(0)
 
 
 class MassModel:
@@ -179,7 +181,8 @@ class WingBodyStep:
         if self._compiled is not None:
             mm = self.mass
             # the compiled start's and iterations' constants (:func:`_start_kernel`, :func:`_iterate_kernel`)
-            self._packed = Packed((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS))
+            self._packed = Packed((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS,
+                                   _SYM_OUTER))
             if self.fus is None:
                 self._load_compiled()
 
@@ -286,17 +289,9 @@ class WingBodyStep:
         instead of at its start; JSBSim integrates them over ``substeps`` steps (rectangular Euler)."""
         wings = self.wings
         other = np.zeros(6) if other is None else np.asarray(other, float)
-        c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
+        c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other, rest if self.coupled else None, substeps)
         c.fast = (self._compiled is not None and self.fus is None and len(wings) <= 2
                   and all(CompiledWing.applies(w) for w in wings))
-        c.k_mid, c.k_jsb = None, None
-        if self.coupled and rest is not None:
-            # (symmetric flight: only the symmetric motions' columns, and of them the symmetric rows)
-            k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind, _SYM_COLUMNS if self.mirrored else ALL_COLUMNS)
-            if self.mirrored:
-                k = k * _SYM_OUTER
-            # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
-            c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
         ds = c.ds0
         # new matrices when the step length changed, else only when an iteration contracts the residual by less
         # than `contraction` (below): an iteration costs a fortieth of a refresh (docs/performance.md)
@@ -485,9 +480,10 @@ class WingBodyStep:
                 w.system.last_kinematics = (frames[0], pos[0], loads)
         return outcome, it, float(info[0]), (None if info[1] < 0.0 else float(info[1]))
 
-    def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other):
+    def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other, rest=None, substeps=1):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench, the wings'
-        air loads and the other loads it was given, plus the step's ``other`` loads."""
+        air loads and the other loads it was given, plus the step's ``other`` loads; with ``rest`` (see
+        :meth:`step`), JSBSim's own loads' derivatives (:meth:`_derivatives`)."""
         c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=b"")
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
@@ -509,10 +505,13 @@ class WingBodyStep:
         # reference point's acceleration on the rigid body); coupled, JSBSim's loads less the wrench and the
         # wings' air loads, and the momentum at the start
         c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
-        if self._compiled is not None:  # in one compiled call
-            self._start_compiled(c, sdot, gravity, other)
+        c.k_mid, c.k_jsb = None, None
+        if self._compiled is not None:  # in one compiled call (JSBSim's loads' derivatives too, where it covers them)
+            self._start_compiled(c, sdot, gravity, other, rest, substeps)
         else:
             self._start_general(c, sdot, gravity, other)
+        if rest is not None and c.k_mid is None:
+            self._derivatives(c, rest, substeps)
         if self.coupled and self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
             fus = self.fus
             c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
@@ -542,8 +541,20 @@ class WingBodyStep:
                                         self.other, other, self.m0, c.s_a, c.pi_n, c.h, _norm(gravity), c.ds0,
                                         c.f_fixed, c.t_n)
 
-    def _start_compiled(self, c, sdot, gravity, other):
-        """:meth:`_start`'s wings and body for i-beam wings: :func:`_start_kernel`."""
+    def _derivatives(self, c, rest, substeps):
+        """JSBSim's own loads' derivatives in the step (``rest``: see :meth:`step`), taken at the step's
+        extrapolated mid-point, :func:`_load_derivatives`: the balance's ``c.k_mid`` and what JSBSim's Euler steps
+        apply of them, ``c.k_jsb``. (:func:`_start_kernel`'s in one compiled call.)"""
+        # (symmetric flight: only the symmetric motions' columns, and of them the symmetric rows)
+        k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind, _SYM_COLUMNS if self.mirrored else ALL_COLUMNS)
+        if self.mirrored:
+            k = k * _SYM_OUTER
+        # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
+        c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
+
+    def _start_compiled(self, c, sdot, gravity, other, rest=None, substeps=1):
+        """:meth:`_start`'s wings and body for i-beam wings: :func:`_start_kernel`, with :meth:`_derivatives` for
+        ``rest`` whose strips it covers (:meth:`~flexflight.flight.aircraft.RigidAero.jacobian_packed`)."""
         cws, ys = self._compiled, c.y_n
         two = len(cws) == 2
         k1 = 1 if two else 0
@@ -551,10 +562,19 @@ class WingBodyStep:
         c.cg, c.j_n, c.s_a, c.pi_n = np.empty(3), np.empty((3, 3)), np.empty(6), np.empty(6)
         out = np.empty(2)
         shift = self.coupled and self._s_end is not None
+        jac = None if rest is None else rest[0].jacobian_packed()
+        if jac is None:
+            k_args = (None, _NO_STRIPS_F, _SYM_COLUMNS, 0.0, _ZERO66, _ZERO66)
+        else:
+            k_args = (jac, rest[0].parts[0][0].deflections(rest[1]), _SYM_COLUMNS if self.mirrored else ALL_COLUMNS,
+                      (substeps - 1) / (2.0 * substeps), np.empty((6, 6)), np.empty((6, 6)))
         _start_kernel(cws[0].packed, cws[k1].packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored,
                       self._packed, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
-                      self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out)
+                      self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out,
+                      c.wind, *k_args)
         c.mass, c.scale_b = float(out[0]), float(out[1])
+        if jac is not None:
+            c.k_mid, c.k_jsb = k_args[4], k_args[5]
 
     def _drive_all(self, c, ds):
         """Drive every computed wing for the body velocity change ``ds`` (unless they are already): the root's

@@ -35,37 +35,13 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit, types
-from numba.experimental import structref
+from numba import njit
 
 from flexflight.aero.gusts import _NO_AXIS, OneMinusCosine, _one_minus_cosine
+from flexflight.aero.strip import _rigid_jacobian_kernel
 from flexflight.aero.system import AeroelasticSystem, _wing_frames, _wing_residual
+from flexflight.packed import Packed
 from flexflight.rotations import _SERIES
-
-
-@structref.register
-class _PackedType(types.StructRef):
-    def preprocess_fields(self, fields):
-        return tuple((name, types.unliteral(typ)) for name, typ in fields)
-
-
-class Packed(structref.StructRefProxy):
-    """A tuple of a compiled kernel's constant arguments, held by numba: ``Packed(args)``; a kernel reads the
-    tuple as ``.args`` (its arrays are the ones given, not copies). It is passed and unboxed as one argument:
-    numba unboxes every argument (every member of a tuple) at every call, about 0.1 µs an array (25 µs for the
-    iterations' 200 arguments before)."""
-
-    @property
-    def args(self):
-        return _packed_args(self)
-
-
-structref.define_proxy(Packed, _PackedType, ["args"])
-
-
-@njit(cache=True)
-def _packed_args(packed):
-    return packed.args
 
 
 def _posed_gust(gust):
@@ -524,7 +500,7 @@ def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, c
     g0, g1, t0, t1 = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31)
     u = np.empty(max(n0, n1))
     prev = info[1]
-    m_r, c_r, j_r, m0, ref, sym, mirror_terms, _ = body_consts.args
+    m_r, c_r, j_r, m0, ref, sym, mirror_terms, _, _ = body_consts.args
     args = (w0, w1, p0, p1, two)
     body = (scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0,
             ref, h, g0, g1, t0, t1, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
@@ -655,15 +631,20 @@ def _wing_shift(y, wing, ref, s, mirrored, mirror6, pi):
 
 @njit(cache=True)
 def _start_kernel(w0, w1, two, y0, y1, ey0, ey1, mirrored, consts, shift, s_end, s_n, sdot, wrench, aero, other_prev,
-                  other, h, g_norm, cg, j_n, s_a, pi_n, ds0, f_fixed, t_n, out):
+                  other, h, g_norm, cg, j_n, s_a, pi_n, ds0, f_fixed, t_n, out, wind, rest, delta, columns, factor, k_mid,
+                  k_jsb):
     """:meth:`WingBodyStep._start`'s fixed data in one call for one or ``two`` wings (``w0``/``w1``:
     :attr:`CompiledWing.packed`, states ``y0``/``y1``, their frames and positions left in its buffers): the
     wings' terms at the start (the mirror image's included), the mass properties
     (``cg``, ``j_n``; ``out[0]`` the mass), the reference point's velocity ``s_a``; ``shift``, the
     rigid-body field s_a - ``s_end`` added to the wings' velocities in place and its momentum to Π
     (``pi_n``); E y per wing (``ey0``/``ey1``) and :func:`_fixed_loads_kernel`'s ``ds0``, ``f_fixed``,
-    ``t_n`` (``out[1]`` the balance's scale). ``consts``: :attr:`WingBodyStep._packed`."""
-    m_r, c_r, j_r, m0, ref, _, mirror_terms, mirror6 = consts.args
+    ``t_n`` (``out[1]`` the balance's scale). ``consts``: :attr:`WingBodyStep._packed`.
+
+    ``rest`` (not None: :meth:`~flexflight.flight.aircraft.RigidAero.jacobian_packed`): JSBSim's own loads'
+    derivatives at s_a + ds0/2 in ``wind``, the strips' flap deflections ``delta``, the ``columns`` of the
+    motions (:meth:`WingBodyStep._derivatives`): ``k_mid`` half of them, ``k_jsb`` ``factor`` times them."""
+    m_r, c_r, j_r, m0, ref, _, mirror_terms, mirror6, sym_outer = consts.args
     terms, t1 = np.zeros(31), np.empty(31)
     _wing_start(y0, w0, ref, t1)
     terms += t1
@@ -692,3 +673,17 @@ def _start_kernel(w0, w1, two, y0, y1, ey0, ey1, mirrored, consts, shift, s_end,
     out[0] = mass
     out[1] = _fixed_loads_kernel(mass, j_n, sdot, s_n, wrench, cg, ref, aero, other_prev, other, m0, s_a, pi_n, h,
                                  g_norm, ds0, f_fixed, t_n)
+    if rest is not None:  # (RigidAero.load_jacobian's sum over its one part, the same operations)
+        frames, r, geom, polar, width, rho = rest.args
+        s = np.empty(6)
+        for q in range(6):
+            s[q] = s_a[q] + 0.5 * ds0[q]
+        jac = np.zeros((6, 6))
+        _rigid_jacobian_kernel(frames, r, s[:3], s[3:], wind, delta, geom, polar, width, rho, columns, jac)
+        for i in range(6):
+            for j in range(6):
+                k = 0.0 + jac[i, j]
+                if mirrored:
+                    k = k * sym_outer[i, j]
+                k_mid[i, j] = 0.5 * k
+                k_jsb[i, j] = factor * k
