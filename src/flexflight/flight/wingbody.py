@@ -464,15 +464,15 @@ class WingBodyStep:
             body = (z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, c.h, 1.0, _ZERO66)
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
-        terms, ff = np.empty(31), np.empty(6)
+        ff = np.empty(6)
         cws = self._compiled
         outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], cws[0].packed, cws[k1].packed, two, x_new[0],
                                       x_new[k1], ds, self._lu[0].packed, self._lu[k1].packed, u_mats[0], u_mats[k1],
                                       scales, self.coupled, self.mirrored, self._packed, *body,
                                       self.tol, self.contraction, it,
-                                      self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
+                                      self.max_iterations if max_it is None else max_it, info, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])
-        c.scales = [float(sc) for sc in scales]
+        c.scales = scales.tolist()
         if outcome == CONVERGED:
             o.f_fixed = ff
             c.wrench_done = self.coupled

@@ -481,7 +481,7 @@ def _evaluate_kernel(w0, w1, p0, p1, two, x0, x1, ds, scales, coupled, mirrored,
 @njit(cache=True)
 def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, body_consts, s_a,
                     t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, h, scale_b, jac_inv, tol, contraction, it,
-                    max_it, info, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench, frames0, pos0, loads0,
+                    max_it, info, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench, frames0, pos0, loads0,
                     frames1, pos1, loads1):
     """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
     and sensitivities it has (``lu0``/``lu1``: :attr:`CompiledLU.packed`, ``u0``/``u1`` the wings'
@@ -491,13 +491,13 @@ def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, c
     constants (rigid parts' mass, CG and inertia, M0, the reference point, the symmetric projection, the
     terms' reflection), :attr:`WingBodyStep._packed`. ``info`` [the relative residual, the previous one (< 0: none)].
 
-    Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``terms``, ``ff`` the
+    Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``ff`` the
     fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`), coupled JSBSim's ``wrench``
     (:meth:`WingBodyStep._wrench`, ``k_jsb`` what its Euler steps apply of its loads' derivatives, ``s_n``
     its body velocity at the start) and the wings' mid-point frames, positions and strip loads in the buffers; REFRESH when the residual fell by less than ``contraction`` (new
     matrices needed, from the state left); FAILED at ``max_it`` or on a non-finite residual."""
     n0, n1 = x0.shape[0], x1.shape[0]
-    g0, g1, t0, t1 = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31)
+    g0, g1, t0, t1, terms = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31), np.empty(31)
     u = np.empty(max(n0, n1))
     prev = info[1]
     m_r, c_r, j_r, m0, ref, sym, mirror_terms, _, _ = body_consts.args
