@@ -487,6 +487,13 @@ def test_jsbsim_exchange_helpers_equal_the_unit_conversions(aircraft):
     want = np.concatenate([units.n_to_lbf(units.struct_to_body(force)), units.nm_to_lbfft(units.struct_to_body(moment))])
     assert np.array_equal(got, want)
     st = jsb.state()
+    g = jsb.get  # (the state's fields are JSBSim's properties, in SI)
+    assert (st.t, st.alpha, st.load_factor, st.latitude) == (g("simulation/sim-time-sec"), g("aero/alpha-rad"),
+                                                             g("accelerations/Nz"), g("position/lat-gc-rad"))
+    assert st.accel_body[2] == g("accelerations/wdot-ft_sec2") * units.FT and st.omega_dot_body[1] == g(
+        "accelerations/qdot-rad_sec2") and st.v_ned[0] == g("velocities/v-north-fps") * units.FT
+    assert st.gravity == g("accelerations/gravity-ft_sec2") * units.FT and st.radius == g(
+        "position/radius-to-vehicle-ft") * units.FT and st.airspeed == g("velocities/vt-fps") * units.FT
     s, sdot = st.struct_motion()
     assert np.array_equal(s, np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)]))
     assert np.array_equal(sdot, np.concatenate([units.body_to_struct(st.accel_body),

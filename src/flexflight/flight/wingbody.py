@@ -82,7 +82,7 @@ _ZERO66 = np.zeros((6, 6))
 _SYM_COLUMNS = np.nonzero(_SYM_DIAG)[0]  # the components of the motions symmetric about the x-z plane
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
-_NO_STRIPS_F = np.zeros(0)
+_NO_DEFLECTIONS = np.zeros(0)  # (no strips: no derivatives to take)
 
 
 class MassModel:
@@ -564,7 +564,7 @@ class WingBodyStep:
         shift = self.coupled and self._s_end is not None
         jac = None if rest is None else rest[0].jacobian_packed()
         if jac is None:
-            k_args = (None, _NO_STRIPS_F, _SYM_COLUMNS, 0.0, _ZERO66, _ZERO66)
+            k_args = (None, _NO_DEFLECTIONS, _SYM_COLUMNS, 0.0, _ZERO66, _ZERO66)
         else:
             k_args = (jac, rest[0].parts[0][0].deflections(rest[1]), _SYM_COLUMNS if self.mirrored else ALL_COLUMNS,
                       (substeps - 1) / (2.0 * substeps), np.empty((6, 6)), np.empty((6, 6)))
