@@ -180,9 +180,11 @@ class WingBodyStep:
             self.m0 = self.m0 - sum(spatial_inertia(m, x, np.zeros((3, 3)), self.ref) for m, x in pts) + fus_rigid
         if self._compiled is not None:
             mm = self.mass
-            # the compiled start's and iterations' constants (:func:`_start_kernel`, :func:`_iterate_kernel`)
-            self._packed = Packed((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS,
-                                   _SYM_OUTER))
+            # the compiled start's and iterations' constants (:func:`_start_kernel`, :func:`_iterate_kernel`): the
+            # body's, the (one or two) wings'
+            cws = self._compiled
+            self._packed = Packed(((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS,
+                                    _SYM_OUTER), cws[0].packed, cws[1 if len(cws) == 2 else 0].packed))
             if self.fus is None:
                 self._load_compiled()
 
@@ -465,10 +467,9 @@ class WingBodyStep:
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         ff = np.empty(6)
-        cws = self._compiled
-        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], cws[0].packed, cws[k1].packed, two, x_new[0],
-                                      x_new[k1], ds, self._lu[0].packed, self._lu[k1].packed, u_mats[0], u_mats[k1],
-                                      scales, self.coupled, self.mirrored, self._packed, *body,
+        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds, self._lu[0].packed,
+                                      self._lu[k1].packed, u_mats[0], u_mats[k1], scales, self.coupled, self.mirrored,
+                                      self._packed, *body,
                                       self.tol, self.contraction, it,
                                       self.max_iterations if max_it is None else max_it, info, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])
@@ -568,8 +569,7 @@ class WingBodyStep:
         else:
             k_args = (jac, rest[0].parts[0][0].deflections(rest[1]), _SYM_COLUMNS if self.mirrored else ALL_COLUMNS,
                       (substeps - 1) / (2.0 * substeps), np.empty((6, 6)), np.empty((6, 6)))
-        _start_kernel(cws[0].packed, cws[k1].packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored,
-                      self._packed, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
+        _start_kernel(self._packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
                       self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out,
                       c.wind, *k_args)
         c.mass, c.scale_b = float(out[0]), float(out[1])

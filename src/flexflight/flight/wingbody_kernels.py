@@ -479,17 +479,17 @@ def _evaluate_kernel(w0, w1, p0, p1, two, x0, x1, ds, scales, coupled, mirrored,
 
 
 @njit(cache=True)
-def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, body_consts, s_a,
+def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, consts, s_a,
                     t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, h, scale_b, jac_inv, tol, contraction, it,
                     max_it, info, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench, frames0, pos0, loads0,
                     frames1, pos1, loads1):
     """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
     and sensitivities it has (``lu0``/``lu1``: :attr:`CompiledLU.packed`, ``u0``/``u1`` the wings'
     U, ``jac_inv`` the reduced balance's inverse Jacobian), on the one or ``two`` wings ``w0``/``w1``
-    (:meth:`CompiledWing.prepare` tuples, :attr:`CompiledWing.packed` ``p0``/``p1``, states ``x0``/``x1``)
-    and, ``coupled``, the body's velocity change ``ds``, all updated in place. ``body_consts``: the step's
-    constants (rigid parts' mass, CG and inertia, M0, the reference point, the symmetric projection, the
-    terms' reflection), :attr:`WingBodyStep._packed`. ``info`` [the relative residual, the previous one (< 0: none)].
+    (:meth:`CompiledWing.prepare` tuples, states ``x0``/``x1``) and, ``coupled``, the body's velocity change
+    ``ds``, all updated in place. ``consts``: :attr:`WingBodyStep._packed`, the step's constants (the rigid parts'
+    mass, CG and inertia, M0, the reference point, the symmetric projection, the terms' reflection, ...) and the
+    wings' (:attr:`CompiledWing.packed`). ``info`` [the relative residual, the previous one (< 0: none)].
 
     Returns (outcome, iteration): CONVERGED, with the last evaluation's body outputs (``ff`` the
     fixed loads, ``b`` ... ``cg_mid``, :func:`_balance_kernel`), coupled JSBSim's ``wrench``
@@ -500,7 +500,8 @@ def _iterate_kernel(w0, w1, p0, p1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, c
     g0, g1, t0, t1, terms = np.empty(n0), np.empty(n1), np.empty(31), np.empty(31), np.empty(31)
     u = np.empty(max(n0, n1))
     prev = info[1]
-    m_r, c_r, j_r, m0, ref, sym, mirror_terms, _, _ = body_consts.args
+    body, p0, p1 = consts.args
+    m_r, c_r, j_r, m0, ref, sym, mirror_terms, _, _ = body
     args = (w0, w1, p0, p1, two)
     body = (scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0,
             ref, h, g0, g1, t0, t1, terms, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, frames0, pos0, loads0,
@@ -630,21 +631,23 @@ def _wing_shift(y, wing, ref, s, mirrored, mirror6, pi):
 
 
 @njit(cache=True)
-def _start_kernel(w0, w1, two, y0, y1, ey0, ey1, mirrored, consts, shift, s_end, s_n, sdot, wrench, aero, other_prev,
+def _start_kernel(consts, two, y0, y1, ey0, ey1, mirrored, shift, s_end, s_n, sdot, wrench, aero, other_prev,
                   other, h, g_norm, cg, j_n, s_a, pi_n, ds0, f_fixed, t_n, out, wind, rest, delta, columns, factor, k_mid,
                   k_jsb):
-    """:meth:`WingBodyStep._start`'s fixed data in one call for one or ``two`` wings (``w0``/``w1``:
-    :attr:`CompiledWing.packed`, states ``y0``/``y1``, their frames and positions left in its buffers): the
+    """:meth:`WingBodyStep._start`'s fixed data in one call for one or ``two`` wings (their
+    :attr:`CompiledWing.packed` in ``consts``, :attr:`WingBodyStep._packed`; states ``y0``/``y1``, their frames and
+    positions left in the wings' buffers): the
     wings' terms at the start (the mirror image's included), the mass properties
     (``cg``, ``j_n``; ``out[0]`` the mass), the reference point's velocity ``s_a``; ``shift``, the
     rigid-body field s_a - ``s_end`` added to the wings' velocities in place and its momentum to Π
     (``pi_n``); E y per wing (``ey0``/``ey1``) and :func:`_fixed_loads_kernel`'s ``ds0``, ``f_fixed``,
-    ``t_n`` (``out[1]`` the balance's scale). ``consts``: :attr:`WingBodyStep._packed`.
+    ``t_n`` (``out[1]`` the balance's scale).
 
     ``rest`` (not None: :meth:`~flexflight.flight.aircraft.RigidAero.jacobian_packed`): JSBSim's own loads'
     derivatives at s_a + ds0/2 in ``wind``, the strips' flap deflections ``delta``, the ``columns`` of the
     motions (:meth:`WingBodyStep._derivatives`): ``k_mid`` half of them, ``k_jsb`` ``factor`` times them."""
-    m_r, c_r, j_r, m0, ref, _, mirror_terms, mirror6, sym_outer = consts.args
+    body, w0, w1 = consts.args
+    m_r, c_r, j_r, m0, ref, _, mirror_terms, mirror6, sym_outer = body
     terms, t1 = np.zeros(31), np.empty(31)
     _wing_start(y0, w0, ref, t1)
     terms += t1
