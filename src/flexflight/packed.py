@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from numba import njit, types
 from numba.experimental import structref
+from numba.extending import overload
 
 
 @structref.register
@@ -18,12 +19,38 @@ class Packed(structref.StructRefProxy):
     numba unboxes every argument (every member of a tuple) at every call, about 0.1 µs an array (25 µs for the
     iterations' 200 arguments before)."""
 
+    def __new__(cls, args):
+        # (built by a cached compiled function: structref's own constructor compiles anew in every process, 0.2 to
+        # 0.5 s a tuple type)
+        return _new_packed(tuple(args))
+
     @property
     def args(self):
         return _packed_args(self)
 
 
 structref.define_proxy(Packed, _PackedType, ["args"])
+
+
+def _make_packed(args):
+    """:func:`_new_packed`'s body (typed at compile time by its overload)."""
+
+
+@overload(_make_packed)
+def _make_packed_overload(args):
+    packed_type = _PackedType([("args", args)])
+
+    def impl(args):
+        packed = structref.new(packed_type)
+        packed.args = args
+        return packed
+
+    return impl
+
+
+@njit(cache=True)
+def _new_packed(args):
+    return _make_packed(args)
 
 
 @njit(cache=True)

@@ -467,9 +467,11 @@ class WingBodyStep:
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         ff = np.empty(6)
-        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds, self._lu[0].packed,
-                                      self._lu[k1].packed, u_mats[0], u_mats[k1], scales, self.coupled, self.mirrored,
-                                      self._packed, *body,
+        lus = self.__dict__.get("_lu_packed")  # the wings' factors in one packed argument, once per refresh
+        if lus is None or lus[0] is not self._lu:
+            lus = self._lu_packed = (self._lu, Packed((self._lu[0].packed, self._lu[k1].packed)))
+        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds, lus[1], u_mats[0],
+                                      u_mats[k1], scales, self.coupled, self.mirrored, self._packed, *body,
                                       self.tol, self.contraction, it,
                                       self.max_iterations if max_it is None else max_it, info, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])

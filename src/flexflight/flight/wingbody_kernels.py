@@ -479,12 +479,12 @@ def _evaluate_kernel(w0, w1, p0, p1, two, x0, x1, ds, scales, coupled, mirrored,
 
 
 @njit(cache=True)
-def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, mirrored, consts, s_a,
+def _iterate_kernel(w0, w1, two, x0, x1, ds, lus, u0, u1, scales, coupled, mirrored, consts, s_a,
                     t_n, f_fixed, k_mid, k_jsb, s_n, cg_n, mass, gravity, h, scale_b, jac_inv, tol, contraction, it,
                     max_it, info, ff, b, aero, weight, cg_end, j_end, w_g, cg_mid, wrench, frames0, pos0, loads0,
                     frames1, pos1, loads1):
     """The Newton iterations of :meth:`WingBodyStep.step` from iteration ``it`` with the iteration matrices
-    and sensitivities it has (``lu0``/``lu1``: :attr:`CompiledLU.packed`, ``u0``/``u1`` the wings'
+    and sensitivities it has (``lus``: the wings' :attr:`CompiledLU.packed`, packed, ``u0``/``u1`` the wings'
     U, ``jac_inv`` the reduced balance's inverse Jacobian), on the one or ``two`` wings ``w0``/``w1``
     (:meth:`CompiledWing.prepare` tuples, states ``x0``/``x1``) and, ``coupled``, the body's velocity change
     ``ds``, all updated in place. ``consts``: :attr:`WingBodyStep._packed`, the step's constants (the rigid parts'
@@ -501,6 +501,7 @@ def _iterate_kernel(w0, w1, two, x0, x1, ds, lu0, lu1, u0, u1, scales, coupled, 
     u = np.empty(max(n0, n1))
     prev = info[1]
     body, p0, p1 = consts.args
+    lu0, lu1 = lus.args
     m_r, c_r, j_r, m0, ref, sym, mirror_terms, _, _ = body
     args = (w0, w1, p0, p1, two)
     body = (scales, coupled, mirrored, mirror_terms, m_r, c_r, j_r, s_a, t_n, f_fixed, k_mid, cg_n, mass, gravity, m0,
