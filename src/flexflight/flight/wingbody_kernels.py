@@ -23,8 +23,12 @@ compiled triangular sweeps; it hands back to Python for a refresh. ``tests/test_
 checks every piece against the general path, and whole runs, to round-off.
 
 **The step's start in one call.** :func:`_start_kernel` takes the wings' shape and terms at the start,
-the mass properties, the rigid shift with its momentum, E yⁿ and the fixed loads; the iterations compute
-JSBSim's wrench when they converge.
+the mass properties, the rigid shift with its momentum, E yⁿ, the fixed loads and JSBSim's load derivatives;
+the iterations compute JSBSim's wrench when they converge.
+
+**Their constant arguments packed.** Each wing's constants (E, the frames', the residual's and the terms'
+arguments), the LU factors and the step's are :class:`~flexflight.packed.Packed` once: numba unboxes every
+argument at every call, about 0.1 µs an array, and a packed one as one.
 
 Also here: the momentum sums, the mass properties from them, the rigid-body field, the step's fixed
 loads and JSBSim's wrench, and the 1-cos gust's arguments of the compiled passes
