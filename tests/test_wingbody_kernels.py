@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 import scipy.sparse.linalg as spla
 from scipy.spatial.transform import Rotation
 
@@ -15,7 +16,8 @@ from flexflight.aero.gusts import OneMinusCosine
 from flexflight.analysis.dynamics import _iteration_matrix
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.simulation import FlightSimulation
-from flexflight.flight.wingbody_kernels import CompiledLU
+from flexflight.flight.wingbody_kernels import CompiledLU, _lu_solve_kernel
+from flexflight.packed import Packed
 from flexflight.paths import aircraft_file
 from flexflight.rotations import cross
 
@@ -53,6 +55,54 @@ def test_lu_solve_equals_superlu(aircraft):
         b = rng.normal(size=w.system.n_state)
         ref = lu.solve(b)
         np.testing.assert_allclose(fast.solve(b), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+
+
+@njit
+def _solve_packed(b, lu, out):
+    _lu_solve_kernel(b, *lu.args, out)
+
+
+def test_packed_arguments_are_the_arrays_given(aircraft):
+    """A kernel's packed constant arguments (``Packed``) are the arrays given, not copies, and a kernel reading
+    them computes what it computes from them passed one by one (the compiled LU's solve)."""
+    a, b = np.arange(4.0), np.eye(3)
+    packed = Packed((a, (b, 3, True)))
+    got_a, (got_b, n, flag) = packed.args
+    assert (n, flag) == (3, True) and np.shares_memory(got_a, a) and np.shares_memory(got_b, b)
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True)
+    w = sim.wings[0]
+    rng = np.random.default_rng(3)
+    w.drive_root(np.array([25.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 9.8]))
+    _, jac = w.system.rhs(_random_state(w, rng), 0.0)
+    lu = CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, 0.05)))
+    rhs = rng.normal(size=w.system.n_state)
+    out = np.empty_like(rhs)
+    _solve_packed(rhs, lu.packed, out)
+    np.testing.assert_array_equal(out, lu.solve(rhs))
+
+
+@pytest.mark.parametrize("symmetric", [True, False])
+def test_compiled_start_takes_jsbsims_load_derivatives_as_the_general_path(aircraft, symmetric):
+    """The compiled start's JSBSim load derivatives (the rigid parts' strips, :func:`_start_kernel`) are those of
+    the general path (``WingBodyStep._derivatives``), to the last bit, with its other outputs unchanged."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, gust=GUST, symmetric=symmetric)
+    sim.trim(25.0)
+    cpl = sim.coupler
+    st = sim.jsb.state()
+    wind, gravity = st.struct_air_gravity()
+    s_n, sdot = st.struct_motion()
+    sdot = sdot + np.array([0.1, -0.02, 0.3, 0.01, 0.02, -0.03])  # (a body that accelerates)
+    rest = (sim.rigid_gust, {"elevator": 0.05, "elevator_left": 0.05})
+    args = (0.5, sim.dt, s_n, sdot, wind, gravity, np.zeros(6))
+    with cpl._wings_kept():
+        fast = cpl._start(*args, rest, sim.substeps)
+        plain = cpl._start(*args)
+    assert plain.k_mid is None and np.abs(fast.k_mid).max() > 0.0
+    cpl._derivatives(plain, rest, sim.substeps)
+    np.testing.assert_array_equal(fast.k_mid, plain.k_mid)
+    np.testing.assert_array_equal(fast.k_jsb, plain.k_jsb)
+    for key in ("s_a", "ds0", "f_fixed", "t_n", "cg", "j_n", "pi_n"):
+        np.testing.assert_array_equal(getattr(fast, key), getattr(plain, key))
 
 
 def test_wing_evaluation_equals_the_general_path(aircraft):

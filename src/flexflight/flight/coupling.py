@@ -36,7 +36,9 @@ import dataclasses
 import math
 import os
 import tempfile
+from collections import deque
 from dataclasses import dataclass
+from operator import call
 
 import numpy as np
 
@@ -51,6 +53,7 @@ from flexflight.flight import units
 from flexflight.flight.aircraft import (AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, Aircraft, RigidAero,
                                        write_jsbsim_root)
 from flexflight.flight.wingbody_kernels import _wing_loads, posed_gust_arguments
+from flexflight.packed import Packed
 from flexflight.rotations import _SERIES, cross
 
 
@@ -128,9 +131,10 @@ class JSBSimModel:
             + [self._node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
         self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
                                for name in ("elevator", "aileron", "rudder")]
-        # the thrust force of an aircraft without engines; an engine's throttle command otherwise
+        # the thrust force of an aircraft without engines; the engines' throttle commands otherwise
         self._thrust_node = (None if self.n_engines else
                              self._node("external_reactions/thrust/magnitude").set_double_value)
+        self._throttle_properties = [f"fcs/throttle-cmd-norm[{i}]" for i in range(self.n_engines)]
 
     def _node(self, prop):
         """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""
@@ -158,8 +162,8 @@ class JSBSimModel:
         for name, setter in self._control_nodes:
             setter(float(controls.get(name, 0.0)))
         if self.n_engines:
-            for i in range(self.n_engines):
-                self.set(f"fcs/throttle-cmd-norm[{i}]", throttle)
+            for prop in self._throttle_properties:
+                self.set(prop, throttle)
         else:
             self._thrust_node(float(units.n_to_lbf(throttle * self.aircraft.max_thrust)))
 
@@ -287,8 +291,7 @@ class JSBSimModel:
 
     def set_point_masses(self, positions_struct):
         pin = units.m_to_in(positions_struct)
-        for setter, v in zip(self._mass_nodes, pin.ravel().tolist()):
-            setter(v)
+        deque(map(call, self._mass_nodes, pin.ravel().tolist()), maxlen=0)  # every setter (the loop in C)
 
     def set_correction(self, force_struct, moment_struct):
         """The plugin's external force [N] and moment [N m] at the reference point, structural axes (in
@@ -330,11 +333,11 @@ class JSBSimModel:
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""
         r = [g() for g in self._state_nodes]
         si = np.array(r) * _STATE_TO_SI  # ft -> m, in -> m, the others times 1
-        return FlightState(t=r[18], v_cg_body=si[0:3], omega_body=si[3:6], euler=si[6:9], wind_ned=si[9:12],
-                           cg_struct=si[12:15], v_ned=si[15:18], altitude=si[19],
-                           density=np.float64(r[20] * units.SLUG / _FT3), alpha=r[21], airspeed=si[22],
-                           load_factor=r[23], omega_dot_body=si[24:27], accel_body=si[27:30], gravity=si[30],
-                           latitude=r[31], radius=si[32])
+        # (the fields in their order: t, v_cg_body, omega_body, euler, wind_ned, cg_struct, v_ned, altitude, density,
+        # alpha, airspeed, load_factor, accel_body, omega_dot_body, gravity, latitude, radius)
+        return FlightState(r[18], si[0:3], si[3:6], si[6:9], si[9:12], si[12:15], si[15:18], si[19],
+                           np.float64(r[20] * units.SLUG / _FT3), r[21], si[22], r[23], si[27:30], si[24:27], si[30],
+                           r[31], si[32])
 
 
 #: the JSBSim properties :meth:`JSBSimModel.state` reads, in the order it unpacks them, with the factor
@@ -358,8 +361,6 @@ _STATE_READS = (
 _STATE_PROPERTIES = tuple(p for p, _ in _STATE_READS)
 _STATE_TO_SI = np.array([f for _, f in _STATE_READS])
 _FT3 = units.FT ** 3  # units.slugft3_to_kgm3: x SLUG / FT^3
-#: the half turn between body and structural axes on a (velocity; angular velocity) pair
-_HALF_TURN_6 = np.tile(units.STRUCT_TO_BODY.diagonal(), 2)
 
 
 @dataclass
@@ -399,14 +400,18 @@ class FlightState:
         latitude φ and radius r. It is what JSBSim's trim balances: in steady level flight its total
         force over its mass is exactly minus this (tests/test_flight.py); the structure uses it, with
         the Earth-relative accelerations JSBSim reports, so the two weigh the aircraft alike."""
+        return np.array(self._gravity_ned())
+
+    def _gravity_ned(self):
+        """:attr:`gravity_ned`'s three floats, computed once per radius, latitude and gravitation."""
         key = (self.radius, self.latitude, self.gravity)
-        cached = self.__dict__.get("_gravity_ned")
+        cached = self.__dict__.get("_gravity_ned_cache")
         if cached is None or cached[0] != key:
             w2r = units.EARTH_RATE ** 2 * self.radius
             c, s = math.cos(self.latitude), math.sin(self.latitude)
-            cached = (key, np.array([-w2r * c * s, 0.0, self.gravity - w2r * c * c]))
-            self.__dict__["_gravity_ned"] = cached
-        return cached[1].copy()
+            cached = (key, (float(-w2r * c * s), 0.0, float(self.gravity - w2r * c * c)))
+            self.__dict__["_gravity_ned_cache"] = cached
+        return cached[1]
 
     def struct_specific_force(self, point):
         """(specific force at ``point``, angular acceleration), structural axes: the Earth-relative
@@ -450,19 +455,20 @@ class FlightState:
     def struct_motion(self):
         """(v_cg, ω) and its rate (u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) from JSBSim, (6,) each in
         structural axes."""
-        return (np.concatenate([self.v_cg_body, self.omega_body]) * _HALF_TURN_6,
-                np.concatenate([self.accel_body, self.omega_dot_body]) * _HALF_TURN_6)
+        # (the half turn (x, y, z) -> (-x, y, -z) on each: signs flipped)
+        (u0, u1, u2), (w0, w1, w2) = self.v_cg_body.tolist(), self.omega_body.tolist()
+        (a0, a1, a2), (d0, d1, d2) = self.accel_body.tolist(), self.omega_dot_body.tolist()
+        return np.array([-u0, u1, -u2, -w0, w1, -w2]), np.array([-a0, a1, -a2, -d0, d1, -d2])
 
     def _struct_air_gravity(self):
         """(wind, apparent gravity) in structural axes, computed once per attitude, wind and gravity."""
-        key = (tuple(np.asarray(self.euler).tolist()), tuple(np.asarray(self.wind_ned).tolist()), self.radius,
-               self.latitude, self.gravity)
+        wind = tuple(np.asarray(self.wind_ned, float).tolist())
+        key = (tuple(np.asarray(self.euler).tolist()), wind, self.radius, self.latitude, self.gravity)
         cached = self.__dict__.get("_air_gravity")
         if cached is None or cached[0] != key:
             (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.rot_se.tolist()
             turned = []  # R^T v, in scalar arithmetic (the matrix product's operations)
-            for v in (self.wind_ned, self.gravity_ned):
-                x, y, z = np.asarray(v, float).tolist()
+            for x, y, z in (wind, self._gravity_ned()):
                 turned.append(np.array([r00 * x + r10 * y + r20 * z, r01 * x + r11 * y + r21 * z,
                                         r02 * x + r12 * y + r22 * z]))
             cached = (key, tuple(turned))
@@ -597,40 +603,45 @@ class FlexibleWing:
         st = sysm.strip
         f, sums = np.empty((st.na, 3)), np.empty(10 + beam.n_elements)
         x0, c0, v0, w0 = (np.ascontiguousarray(a, float) for a in beam.root_motion(t))
-        # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with its
-        # strip's loads, rotated to structural axes) and the elements' bending moments (_wing_sums_kernel's arguments)
-        sum_args = (st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root, beam.node_slot, beam.connectivity,
-                    beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a, beam.rot_b, beam.node_mass,
-                    beam.follower_load, beam.dead_load, np.ascontiguousarray(beam.gravity, dtype=float),
-                    beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
+        gravity = np.ascontiguousarray(beam.gravity, dtype=float)
         gust = posed_gust_arguments(sysm.gust, t)
         if gust is None or st.gust_in_air_mass or self.y.dtype != np.float64:  # the general residual's pass
             sysm.rhs(self.y, t, jacobian=False)  # the compiled residual: the strips' loads in the current drive
             frames, pos, loads = sysm.last_kinematics
-            _wing_sums_kernel(frames, pos, loads, *sum_args)
+            # the strips' resultant, the bending moment the wing puts on its root (its root node's balance with
+            # its strip's loads, rotated to structural axes) and the elements' bending moments
+            _wing_sums_kernel(frames, pos, loads, st.nodes, self._ref, self.y[: sysm.n_s], c0, v0, w0, beam.root,
+                              beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds, beam.rot_a,
+                              beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load, gravity,
+                              beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._root_strip, f, sums)
         else:  # no gust or a 1-cos: the end state's strip loads and the sums in one compiled pass
             frames, pos = np.empty((1, beam.n_nodes, 3, 3)), np.empty((1, beam.n_nodes, 3))
             loads = np.empty((st.na, 6))
-            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, np.ascontiguousarray(wind, dtype=float),
-                                 *gust, *self._outputs_arguments(), frames, pos, loads, *sum_args)
+            _wing_outputs_kernel(np.ascontiguousarray(self.y), x0, c0, v0, w0, gravity,
+                                 np.ascontiguousarray(wind, dtype=float), *gust, st.deflections(sysm.controls),
+                                 beam._has_follower, beam._has_dead_load, bool(beam.has_dead), self._outputs_packed(),
+                                 frames, pos, loads, f, sums)
             frames, pos = frames[0], pos[0]
             sysm.last_kinematics = (frames, pos, loads)  # as the residual's pass leaves them
         return self._output_record(frames, pos, f, sums[0:3], sums[3:6], sums[6:9], sums[9:], correction, v_ref,
                                    v_ref_tables, omega, wind)
 
-    def _outputs_arguments(self):
-        """:func:`_wing_outputs_kernel`'s arguments besides the sums': the constant ones (made once) around the
-        strips' flap deflections for the current controls."""
-        sysm = self.system
-        beam, st = self.beam, sysm.strip
-        args = self.__dict__.get("_kernel_args")
-        if args is None:
+    def _outputs_packed(self):
+        """:func:`_wing_outputs_kernel`'s constant arguments (made once, :class:`~flexflight.flight.wingbody_kernels.Packed`):
+        the frames', the strips' and the sums'."""
+        packed = self.__dict__.get("_packed")
+        if packed is None:
+            sysm = self.system
+            beam, st = self.beam, sysm.strip
             code, consts = st._model
-            args = self._kernel_args = (
+            packed = self._packed = Packed((
                 (beam.n_v, beam.elem_sign, beam.rot_par, beam.rot_chi, beam.bfs_order, beam.parent_node,
                  beam.parent_elem, _SERIES, st.r_le),
-                (st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s))
-        return args[0] + (st.deflections(sysm.controls),) + args[1]
+                (st._geometry, st._polar, st._width, code, st.n_motion, consts, st.rho, sysm.n_s),
+                (st.nodes, self._ref, beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0,
+                 beam.ds, beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load,
+                 self._root_strip)))
+        return packed
 
     def _output_record(self, frames, pos, f, force, moment, root_m, bending, correction, v_ref, v_ref_tables, omega,
                        wind):
@@ -696,16 +707,21 @@ def _bending_kernel(c_root, m_root, elements, root_m, bending):
 
 
 @njit(cache=True)
-def _wing_outputs_kernel(y, x0, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude, g_direction,
-                         g_lateral, g_wavelength, nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series,
-                         r_le, delta, geom, polar, width, model, n_motion, consts, rho, n_s, frames, pos, loads,
-                         strip_nodes, ref, x, c0, v0, w0, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass,
-                         follower, dead, gravity, with_follower, with_dead, need_frames, root_strip, f, sums):
+def _wing_outputs_kernel(y, x0, c0, v0, w0, gravity, wind, gust_on, g_front, g_air, t, g_normal, g_gradient, g_amplitude,
+                         g_direction, g_lateral, g_wavelength, delta, with_follower, with_dead, need_frames, wing, frames,
+                         pos, loads, f, sums):
     """:meth:`FlexibleWing.outputs` at state ``y`` in the root's drive (position ``x0``, frame ``c0``, velocity
     ``v0``, angular velocity ``w0``) and a 1-cos gust or none, in one pass: what the general residual's pass
     computes of it (:meth:`~flexflight.aero.system.AeroelasticSystem._real_residual`: the node frames and
     positions ``frames``, ``pos``, the gust at the leading edges, the strips' loads ``loads``, with the same
-    kernels), then :func:`_wing_sums_kernel` (its arguments last)."""
+    kernels), then :func:`_wing_sums_kernel` (into ``f``, ``sums``). ``wing``: the constant arguments
+    (:meth:`FlexibleWing._outputs_packed`)."""
+    frame_args, strip_args, sum_args = wing.args
+    nv, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, r_le = frame_args
+    geom, polar, width, model, n_motion, consts, rho, n_s = strip_args
+    (strip_nodes, ref, root, slot, conn, comp, k0, t0, ds, rot_a, rot_b, mass, follower, dead,
+     root_strip) = sum_args
+    x = y[:n_s]
     vroot = np.empty(6)
     for k in range(3):  # (V, Omega) of the root in its frame: C0^T (v0, w0)
         vroot[k] = c0[0, k] * v0[0] + c0[1, k] * v0[1] + c0[2, k] * v0[2]

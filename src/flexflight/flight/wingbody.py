@@ -68,6 +68,7 @@ from flexflight.flight.wingbody_kernels import (CONVERGED, FAILED, CompiledLU, C
                                                _fixed_loads_kernel, _iterate_kernel, _mass_kernel, _momentum_kernel,
                                                _rigid_field_kernel, _start_kernel, _wing_terms_kernel,
                                                _wrench_kernel)
+from flexflight.packed import Packed
 from flexflight.rotations import cross, skew
 
 _S = np.diag([1.0, -1.0, 1.0])
@@ -81,6 +82,7 @@ _ZERO66 = np.zeros((6, 6))
 _SYM_COLUMNS = np.nonzero(_SYM_DIAG)[0]  # the components of the motions symmetric about the x-z plane
 _NO_AIR = (np.zeros((0, 3, 3)), np.zeros((0, 3)), np.zeros((0, 6)))  # no strips' loads
 _NO_STRIPS = np.zeros(0, dtype=np.int64)
+_NO_DEFLECTIONS = np.zeros(0)  # (no strips: no derivatives to take)
 
 
 class MassModel:
@@ -135,6 +137,7 @@ class WingBodyStep:
         self.mirrored = bool(mirrored)
         self.coupled = bool(coupled)
         self.ref = np.asarray(aircraft.reference_point, float)
+        self._arms = [(w.root - self.ref).tolist() for w in self.wings]  # the roots from the reference point
         self.mass = MassModel(aircraft)
         self.tol, self.max_iterations, self.contraction = tol, max_iterations, contraction
         self._lu = [None] * len(self.wings)  # per wing its iteration matrix's factors (CompiledLU)
@@ -179,8 +182,15 @@ class WingBodyStep:
             to_ref = np.linalg.inv(move)  # the attach point's velocity to the reference point's
             self.fus.set_step_body(to_ref.T @ self.m0 @ to_ref)
             self._fus_first = self._fus_p[:3] / (self.mass.m0 + self.mass.masses.sum())  # CG shift per mode
-        if self._compiled is not None and self.fus is None:
-            self._load_compiled()
+        if self._compiled is not None:
+            mm = self.mass
+            # the compiled start's and iterations' constants (:func:`_start_kernel`, :func:`_iterate_kernel`): the
+            # body's, the (one or two) wings'
+            cws = self._compiled
+            self._packed = Packed(((mm.m0, mm.c0, mm.j0, self.m0, self.ref, _SYM, _MIRROR_TERMS, _MIRROR6_SIGNS,
+                                    _SYM_OUTER), cws[0].packed, cws[1 if len(cws) == 2 else 0].packed))
+            if self.fus is None:
+                self._load_compiled()
 
     def reset(self, aero, other=None):
         """The wings were put at rest in the body (trim): no wrench in JSBSim's accelerations; ``aero``
@@ -291,21 +301,13 @@ class WingBodyStep:
         instead of at its start; JSBSim integrates them over ``substeps`` steps (rectangular Euler)."""
         wings = self.wings
         other = np.zeros(6) if other is None else np.asarray(other, float)
-        c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other)
+        c = self._start(t, h, s_n, sdot_jsb, wind, gravity, other, rest if self.coupled else None, substeps)
         c.fast = (self._compiled is not None and self.fus is None and len(wings) <= 2
                   and all(CompiledWing.applies(w) for w in wings))
-        c.k_mid, c.k_jsb = None, None
-        if self.coupled and rest is not None:
-            # (symmetric flight: only the symmetric motions' columns, and of them the symmetric rows)
-            k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind, _SYM_COLUMNS if self.mirrored else ALL_COLUMNS)
-            if self.mirrored:
-                k = k * _SYM_OUTER
-            # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
-            c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
         ds = c.ds0
         # new matrices when the step length changed, else only when an iteration contracts the residual by less
         # than `contraction` (below): an iteration costs a fortieth of a refresh (docs/performance.md)
-        refresh = any(lu is None for lu in self._lu) or self._h != h
+        refresh = None in self._lu or self._h != h
         # the predictor from the last steps' changes (:func:`predicted`)
         if self._h != h:
             self._dy = []
@@ -467,24 +469,23 @@ class WingBodyStep:
         if self.coupled:
             u_mats, jac_inv = self._sens
             k_mid, k_jsb = (_ZERO66, _ZERO66) if c.k_mid is None else (c.k_mid, c.k_jsb)
-            mm = self.mass
-            body = (mm.m0, mm.c0, mm.j0, c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, self.m0,
-                    self.ref, c.h, c.scale_b, jac_inv)
-        else:
+            body = (c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, c.h, c.scale_b, jac_inv)
+        else:  # (unused)
             u_mats = [np.zeros((len(x), 6)) for x in x_new]
             z3, z6 = np.zeros(3), np.zeros(6)
-            body = (0.0, z3, np.zeros((3, 3)), z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, _ZERO66, z3, c.h, 1.0,
-                    _ZERO66)
+            body = (z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, c.h, 1.0, _ZERO66)
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
-        terms, ff = np.empty(31), np.empty(6)
-        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds,
-                                      self._lu[0]._args, self._lu[k1]._args, u_mats[0], u_mats[k1], scales,
-                                      self.coupled, self.mirrored, _SYM, _MIRROR_TERMS, *body,
+        ff = np.empty(6)
+        lus = self.__dict__.get("_lu_packed")  # the wings' factors in one packed argument, once per refresh
+        if lus is None or lus[0] is not self._lu:
+            lus = self._lu_packed = (self._lu, Packed((self._lu[0].packed, self._lu[k1].packed)))
+        outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds, lus[1], u_mats[0],
+                                      u_mats[k1], scales, self.coupled, self.mirrored, self._packed, *body,
                                       self.tol, self.contraction, it,
-                                      self.max_iterations if max_it is None else max_it, info, terms, ff, o.b, o.aero,
+                                      self.max_iterations if max_it is None else max_it, info, ff, o.b, o.aero,
                                       o.weight, o.cg_end, o.j_end, o.w_g, o.cg_mid, c.wrench, *kin[0], *kin[k1])
-        c.scales = [float(sc) for sc in scales]
+        c.scales = scales.tolist()
         if outcome == CONVERGED:
             o.f_fixed = ff
             c.wrench_done = self.coupled
@@ -492,9 +493,10 @@ class WingBodyStep:
                 w.system.last_kinematics = (frames[0], pos[0], loads)
         return outcome, it, float(info[0]), (None if info[1] < 0.0 else float(info[1]))
 
-    def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other):
+    def _start(self, t, h, s_n, sdot_jsb, wind, gravity, other, rest=None, substeps=1):
         """The step's fixed data: start state, JSBSim's mass matrix and loads less the wrench, the wings'
-        air loads and the other loads it was given, plus the step's ``other`` loads."""
+        air loads and the other loads it was given, plus the step's ``other`` loads; with ``rest`` (see
+        :meth:`step`), JSBSim's own loads' derivatives (:meth:`_derivatives`)."""
         c = SimpleNamespace(t=t, h=h, tm=t + 0.5 * h, wind=wind, gravity=gravity, driven=b"")
         s_n, sdot = np.asarray(s_n, float), np.asarray(sdot_jsb, float)
         if self.mirrored:  # the mirror image follows the computed wing: the body moves in the plane of symmetry
@@ -516,10 +518,13 @@ class WingBodyStep:
         # reference point's acceleration on the rigid body); coupled, JSBSim's loads less the wrench and the
         # wings' air loads, and the momentum at the start
         c.ds0, c.f_fixed, c.t_n = np.empty(6), np.empty(6), np.empty(6)
-        if self._compiled is not None:  # in one compiled call
-            self._start_compiled(c, sdot, gravity, other)
+        c.k_mid, c.k_jsb = None, None
+        if self._compiled is not None:  # in one compiled call (JSBSim's loads' derivatives too, where it covers them)
+            self._start_compiled(c, sdot, gravity, other, rest, substeps)
         else:
             self._start_general(c, sdot, gravity, other)
+        if rest is not None and c.k_mid is None:
+            self._derivatives(c, rest, substeps)
         if self.coupled and self.fus is not None:  # the fuselage's modes: start state, inertia, their momentum
             fus = self.fus
             c.fe0, c.fv0 = fus.eta.copy(), fus.eta_dot.copy()
@@ -550,8 +555,20 @@ class WingBodyStep:
                                         self.other, other, self.m0, c.s_a, c.pi_n, c.h, _norm(gravity), c.ds0,
                                         c.f_fixed, c.t_n)
 
-    def _start_compiled(self, c, sdot, gravity, other):
-        """:meth:`_start`'s wings and body for i-beam wings: :func:`_start_kernel`."""
+    def _derivatives(self, c, rest, substeps):
+        """JSBSim's own loads' derivatives in the step (``rest``: see :meth:`step`), taken at the step's
+        extrapolated mid-point, :func:`_load_derivatives`: the balance's ``c.k_mid`` and what JSBSim's Euler steps
+        apply of them, ``c.k_jsb``. (:func:`_start_kernel`'s in one compiled call.)"""
+        # (symmetric flight: only the symmetric motions' columns, and of them the symmetric rows)
+        k = _load_derivatives(*rest, c.s_a + 0.5 * c.ds0, c.wind, _SYM_COLUMNS if self.mirrored else ALL_COLUMNS)
+        if self.mirrored:
+            k = k * _SYM_OUTER
+        # the balance takes them at the mid-point; JSBSim's Euler steps average them at (N - 1)/(2N)
+        c.k_mid, c.k_jsb = 0.5 * k, (substeps - 1) / (2.0 * substeps) * k
+
+    def _start_compiled(self, c, sdot, gravity, other, rest=None, substeps=1):
+        """:meth:`_start`'s wings and body for i-beam wings: :func:`_start_kernel`, with :meth:`_derivatives` for
+        ``rest`` whose strips it covers (:meth:`~flexflight.flight.aircraft.RigidAero.jacobian_packed`)."""
         cws, ys = self._compiled, c.y_n
         two = len(cws) == 2
         k1 = 1 if two else 0
@@ -559,13 +576,18 @@ class WingBodyStep:
         c.cg, c.j_n, c.s_a, c.pi_n = np.empty(3), np.empty((3, 3)), np.empty(6), np.empty(6)
         out = np.empty(2)
         shift = self.coupled and self._s_end is not None
-        mm = self.mass
-        _start_kernel(cws[0].start_args, cws[k1].start_args, two, ys[0], ys[k1], *cws[0].shape_buffers,
-                      *cws[k1].shape_buffers, c.ey_c[0], c.ey_c[k1], self.mirrored, _MIRROR_TERMS, _MIRROR6_SIGNS,
-                      shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero, self.other, other,
-                      mm.m0, mm.c0, mm.j0, self.m0, self.ref, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0,
-                      c.f_fixed, c.t_n, out)
+        jac = None if rest is None else rest[0].jacobian_packed()
+        if jac is None:
+            k_args = (None, _NO_DEFLECTIONS, _SYM_COLUMNS, 0.0, _ZERO66, _ZERO66)
+        else:
+            k_args = (jac, rest[0].parts[0][0].deflections(rest[1]), _SYM_COLUMNS if self.mirrored else ALL_COLUMNS,
+                      (substeps - 1) / (2.0 * substeps), np.empty((6, 6)), np.empty((6, 6)))
+        _start_kernel(self._packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
+                      self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out,
+                      c.wind, *k_args)
         c.mass, c.scale_b = float(out[0]), float(out[1])
+        if jac is not None:
+            c.k_mid, c.k_jsb = k_args[4], k_args[5]
 
     def _drive_all(self, c, ds):
         """Drive every computed wing for the body velocity change ``ds`` (unless they are already): the root's
@@ -574,13 +596,13 @@ class WingBodyStep:
         key = ds.tobytes()
         if c.driven == key:
             return
-        v0, v1, v2, w0, w1, w2 = (c.s_a + 0.5 * ds).tolist()
+        (a0, a1, a2, a3, a4, a5), (d0, d1, d2, d3, d4, d5) = c.s_a.tolist(), ds.tolist()
+        v0, v1, v2, w0, w1, w2 = a0 + 0.5 * d0, a1 + 0.5 * d1, a2 + 0.5 * d2, a3 + 0.5 * d3, a4 + 0.5 * d4, a5 + 0.5 * d5
         g0, g1, g2 = c.gravity.tolist()
         hh = 0.5 * c.h
         g_mid = np.array([g0 - hh * (w1 * g2 - w2 * g1), g1 - hh * (w2 * g0 - w0 * g2), g2 - hh * (w0 * g1 - w1 * g0)])
         omega = np.array([w0, w1, w2])
-        for w in self.wings:
-            r0, r1, r2 = (w.root - self.ref).tolist()
+        for w, (r0, r1, r2) in zip(self.wings, self._arms):
             w.drive_root(np.array([v0 + (w1 * r2 - w2 * r1), v1 + (w2 * r0 - w0 * r2), v2 + (w0 * r1 - w1 * r0)]),
                          omega, c.wind, g_mid)
         c.driven = key
