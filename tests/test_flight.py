@@ -124,6 +124,26 @@ def test_stiff_wings_reproduce_plain_jsbsim(aircraft):
     assert 2.0 * d_alpha[120] - d_alpha[60] < 2e-4
 
 
+def test_the_trimmed_wing_is_at_its_equations_steady_state(aircraft):
+    """The flexible trim leaves each i-beam wing at the steady state of its first-order equations, r(y) = 0 in
+    the trimmed drive, not only at its static equilibrium with the uniform translation's velocities (those
+    satisfy the equations to the discretisation of the velocity-strain compatibility: 5.4e-7 of the step's
+    residual scale, 0.27 N of internal force, 0.94 mm at the tip on 16 elements, second order in the mesh).
+    Measured: 3.5e-16. From it the main job's calm flight before the gust is steady: the load factor's
+    second difference over the first 1.5 s is 3.4e-6, where the remainder set the near-rigid axial modes
+    ringing at the step rate, 1e-3 from step to step, undamped by the mid-point rule."""
+    sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, substeps=6)
+    sim.trim(25.0)
+    w = sim.wings[0]
+    r, _ = w.system.rhs(w.y, 0.0, jacobian=False)
+    scale = np.linalg.norm(w.system.E @ w.y) / sim.dt
+    assert np.linalg.norm(r) < 1e-12 * scale
+    rec = []
+    sim.run(1.5, on_output=rec.append)
+    n = np.array([r["load_factor"] for r in rec])
+    assert np.abs(np.diff(n, 2)).max() < 2e-5
+
+
 def test_flexible_trim_stays_trimmed(aircraft):
     """No gust, no input: from the flexible trim the aircraft keeps its angle of attack, altitude and
     wing deflection (drift limits: 1e-3 rad, 0.1 m, 1 cm over 2 s -- the explicit parts of the exchange

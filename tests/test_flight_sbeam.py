@@ -128,14 +128,16 @@ def test_gust_agrees_with_the_ibeam_hale_and_converges_with_the_step():
     steps of 50 and 25 ms: the s-beam HALE's load factor, tip and root-moment histories (the last two less
     their trim difference) against the i-beam's.
 
-    Measured at 50 / 25 ms: load factor 6.1e-3 / 3.5e-3, tip 6.2 / 3.1 mm, root moment 9.6 / 6.6 N m,
+    Measured at 50 / 25 ms: load factor 6.0e-3 / 3.3e-3, tip 9.2 / 5.0 mm, root moment 8.7 / 4.8 N m,
     against a load-factor excursion of 0.24, a tip swing of 0.3 m and a root-moment swing of 130 N m
     over these 3 s. The load factor's and tip's differences are the exchange's (first order in the step:
     the two wings feel the body's acceleration differently in an explicit exchange), not the
     formulations': they must halve with the step (ratio above 1.6 accepted). The root moment's also
     holds the mesh's share (its static difference is 6.7 N m on 8 elements, docs/sbeam-aeroelastic.md),
     which the step does not change: ratio above 1.3 accepted. At 25 ms all stay within 1.3 x the
-    measured values. On 16 elements over 5 s, at 8.3 ms, they are 3.5e-3, 6 mm and 2.5 N m (the slow
+    measured values. (With the i-beam started at its equations' steady state rather than its static
+    equilibrium, 3.6 mm lower at the tip on 8 elements, the tip's difference grew from 6.2 / 3.1 mm: part of
+    it is that static-dynamic difference of the i-beam, which grows with the load.) On 16 elements over 5 s, at 8.3 ms, they are 3.5e-3, 6 mm and 2.5 N m (the slow
     test below, whose histories include the ringing after the gust)."""
     out = {}
     for substeps in (6, 3):
@@ -145,7 +147,7 @@ def test_gust_agrees_with_the_ibeam_hale_and_converges_with_the_step():
         out[substeps] = np.array(history_differences(hi, hs))
     ratio = out[6] / out[3]
     assert np.all(ratio > [1.6, 1.6, 1.3]), (out, ratio)
-    assert np.all(out[3] < 1.3 * np.array([3.5e-3, 3.1e-3, 6.6])), out
+    assert np.all(out[3] < 1.3 * np.array([3.3e-3, 5.0e-3, 4.8])), out
 
 
 @pytest.mark.slow
@@ -172,13 +174,13 @@ def test_coupled_gust_agrees_with_the_ibeam_hale_to_the_mesh_difference():
     16 elements: the s-beam HALE's load factor, tip and root-moment histories (the last two less their trim
     difference) against the i-beam's.
 
-    Measured, 8 / 16 elements: load factor 2.09e-3 / 5.29e-4, tip 6.42 / 1.64 mm, root moment 4.33 / 0.89 N m.
-    All fall at second order in the mesh (observed 1.98, 1.97, 2.28; 1.7 to 2.6 accepted): what is left is
+    Measured, 8 / 16 elements: load factor 1.64e-3 / 4.26e-4, tip 5.88 / 1.54 mm, root moment 2.05 / 0.535 N m.
+    All fall at second order in the mesh (observed 1.94, 1.93, 1.94; 1.7 to 2.6 accepted): what is left is
     the formulations' discretisation difference (the clamped wing's static tip difference falls the same
     way, docs/sbeam-aeroelastic.md), none of the step's. On 16 elements within 1.3 x the measured values;
-    the mean-axes pair differ by 1.76e-2 in load factor at this step (the slow test above), 33x more.
-    (The load factor's largest difference on 8 elements is the i-beam's first step, where its near-rigid axial
-    modes start ringing at the step rate; the s-beam's starts without it. That too falls at second order.)"""
+    the mean-axes pair differ by 1.76e-2 in load factor at this step (the slow test above), 40x more.
+    (Before the trimmed i-beam wing started at its equations' steady state, its near-rigid axial modes rang
+    at the step rate from the first step: 2.09e-3 in load factor on 8 elements.)"""
     out = {}
     for ne in (8, 16):
         _, hi, _ = flown(SCENARIO_I, ne, duration=5.0, coupled=True)
@@ -188,7 +190,7 @@ def test_coupled_gust_agrees_with_the_ibeam_hale_to_the_mesh_difference():
         out[ne] = np.array(history_differences(hi, hs))
     order = np.log2(out[8] / out[16])
     assert np.all((1.7 < order) & (order < 2.6)), (out, order)
-    assert np.all(out[16] < 1.3 * np.array([5.29e-4, 1.64e-3, 0.89])), out
+    assert np.all(out[16] < 1.3 * np.array([4.26e-4, 1.54e-3, 0.535])), out
 
 
 def test_coupled_flexible_trim_stays_trimmed():
