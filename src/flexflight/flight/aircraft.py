@@ -387,7 +387,7 @@ class RigidAero:
 
     def jacobian_packed(self):
         """:meth:`load_jacobian`'s constant arguments of its one part (frames, offsets from ``ref``, the strips'
-        data) for a compiled pass (:class:`~flexflight.flight.wingbody_kernels.Packed`); None for several parts."""
+        data) for a compiled pass (:class:`~flexflight.packed.Packed`); None for several parts."""
         packed = self.__dict__.get("_jacobian_packed", False)
         if packed is False:
             packed = None

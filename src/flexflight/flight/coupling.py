@@ -646,7 +646,7 @@ class FlexibleWing:
                                    v_ref_tables, omega, wind)
 
     def _outputs_packed(self):
-        """:func:`_wing_outputs_kernel`'s constant arguments (made once, :class:`~flexflight.flight.wingbody_kernels.Packed`):
+        """:func:`_wing_outputs_kernel`'s constant arguments (made once, :class:`~flexflight.packed.Packed`):
         the frames', the strips' and the sums'."""
         packed = self.__dict__.get("_packed")
         if packed is None:

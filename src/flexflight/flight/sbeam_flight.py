@@ -183,9 +183,7 @@ class SBeamMeanAxesStep:
         reflection). ``dt`` is ignored (no flexible fuselage)."""
         pi = np.zeros(6)
         for w in self.wings:
-            pos, frames = w.shape(w.y)
-            v6 = w.system.free_node_velocities(w.y, self._t)
-            pi += _momentum(w, v6, w.free_mass, frames, pos, self.ref)
+            pi += _free_momentum(w, w.y, *w.shape(w.y), self.ref, self._t)
         if self.mirrored:
             pi += MIRROR6 @ pi
         t = self.m0 @ self._to_ref(np.asarray(s_cg, float), cg) + pi
@@ -227,6 +225,12 @@ class SBeamMeanAxesStep:
         self._dy, self._h, self._t = dys, h, t + h
         self.last_iterations = its
         return s_mid[:3], s_mid[3:], cg, its
+
+
+def _free_momentum(wing, y, pos, frames, point, t=0.0):
+    """(6,): an s-beam wing's free nodes' absolute momentum about ``point`` in state ``y`` (shape ``pos``, ``frames``),
+    their velocities from the strain rates and the root's drive at time ``t``."""
+    return _momentum(wing, wing.system.free_node_velocities(y, t), wing.free_mass, frames, pos, point)
 
 
 class _Solve:
@@ -272,7 +276,7 @@ class SBeamWingBodyStep(WingBodyStep):
         mid-point evaluation ``ev`` (if given); [18:31] the point masses' sums."""
         w, ref, out = self.wings[k], self.ref, np.zeros(31)
         if t is not None:
-            out[0:6] = _momentum(w, w.system.free_node_velocities(y, t), w.free_mass, frames, pos, ref)
+            out[0:6] = _free_momentum(w, y, pos, frames, ref, t)
         if ev is not None:
             fn, nodes = w.beam.free_nodes, w.system.strip.nodes
             frames_m, pos_m = np.ascontiguousarray(ev["frames"]), np.ascontiguousarray(ev["pos"])
@@ -295,8 +299,8 @@ class SBeamWingBodyStep(WingBodyStep):
         c.mass, c.cg, c.j_n = self._mass_properties(terms)
         c.s_a = self._to_ref(c.s_n, c.cg)
         self._drive_all(c, np.zeros(6))
-        pi = sum(self._wing_terms(k, y, *shapes[k], t=c.t) for k, y in enumerate(c.y_n))
-        c.pi_n = self._mirrored(pi)[:6].copy()
+        pi = sum(_free_momentum(w, y, *shapes[k], self.ref, c.t) for k, (w, y) in enumerate(zip(self.wings, c.y_n)))
+        c.pi_n = pi + MIRROR6 @ pi if self.mirrored else pi
         c.scale_b = _fixed_loads_kernel(c.mass, c.j_n, sdot, c.s_n, self.wrench, c.cg, self.ref, self.aero,
                                         self.other, other, self.m0, c.s_a, c.pi_n, c.h, _norm(gravity), c.ds0,
                                         c.f_fixed, c.t_n)
@@ -366,8 +370,7 @@ class SBeamWingBodyStep(WingBodyStep):
         with self._wings_kept():
             for w in self.wings:
                 w.drive_root(s_a[:3] + cross(s_a[3:], w.root - self.ref), s_a[3:], w.system.wind, w.beam.gravity)
-                pos, frames = w.shape(w.y)
-                pi += _momentum(w, w.system.free_node_velocities(w.y), w.free_mass, frames, pos, self.ref)
+                pi += _free_momentum(w, w.y, *w.shape(w.y), self.ref)
         if self.mirrored:
             pi += MIRROR6 @ pi
         t = self.m0 @ s_a + pi

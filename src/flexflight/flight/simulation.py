@@ -60,9 +60,9 @@ class FlightSimulation:
     (:mod:`flexflight.flight.wingbody`; a flexible fuselage's modes with them); ``False`` is the mean-axes
     approximation (a flexible fuselage then steps with JSBSim); ``None`` (default) couples them. s-beam wings
     are stepped with the body by :class:`~flexflight.flight.sbeam_flight.SBeamWingBodyStep`; with a flexible
-    fuselage they fly mean axes only (``True`` is then an InputError). ``symmetric``: the flight stays in the aircraft's plane of symmetry (a
-    mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron or rudder input):
-    the left wing is then the mirror image of the right one and is not computed (the default
+    fuselage they fly mean axes only (``True`` is then an InputError). ``symmetric``: the flight stays in the
+    aircraft's plane of symmetry (a mirrored wing pair, a gust symmetric about the earth x-z plane, no aileron
+    or rudder input): the left wing is then the mirror image of the right one and is not computed (the default
     gust runs 1.7x faster; :func:`flexflight.flight.run.is_symmetric` decides it for a scenario).
     """
 
@@ -103,7 +103,8 @@ class FlightSimulation:
         self._gust_posed = (None, None, None)  # see _pose_gust
         wing_class, step_class = FlexibleWing, WingBodyStep
         if sbeam:
-            wing_class, step_class = SBeamFlexibleWing, (SBeamWingBodyStep if self.inertial_coupling else SBeamMeanAxesStep)
+            wing_class = SBeamFlexibleWing
+            step_class = SBeamWingBodyStep if self.inertial_coupling else SBeamMeanAxesStep
         self.wings = [wing_class(n, m, aircraft, density=self.density, gust=self.gust,
                                  stiffness_scale=stiffness_scale) for n, m in aircraft.wing_models()] if flexible else []
         # symmetric flight: the left wing is the right one's mirror image, not computed
@@ -373,7 +374,8 @@ class FlightSimulation:
         peaks = {"tip": 0.0, "root_moment": 0.0, "load_factor_max": -np.inf, "load_factor_min": np.inf}
         coupled = self.coupler is not None and self.coupler.coupled
         last = None  # the last state read while nothing can have changed JSBSim since (no callbacks)
-        applied = self.controls  # the controls JSBSim has
+        self.jsb.set_controls(self.controls, self.throttle)
+        applied = self.controls  # the controls JSBSim has: set again only when they change
         for k in range(n):
             ctrl = dict(self.controls)
             if control_input is not None:
@@ -448,7 +450,9 @@ class FlightSimulation:
             self.last_wing_outputs = wing_out
             if positions:
                 self.jsb.set_point_masses(np.concatenate(positions))
-            self.jsb.set_controls(ctrl, self.throttle)
+            if ctrl != applied:  # (coupled, already set before the step's start)
+                self.jsb.set_controls(ctrl, self.throttle)
+                applied = ctrl
             if not every_step:
                 corr = (force + fus_f, moment + fus_m)  # JSBSim's correction over the step
                 self.jsb.set_correction(*corr)

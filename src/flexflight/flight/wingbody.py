@@ -141,6 +141,7 @@ class WingBodyStep:
         self.mass = MassModel(aircraft)
         self.tol, self.max_iterations, self.contraction = tol, max_iterations, contraction
         self._lu = [None] * len(self.wings)  # per wing its iteration matrix's factors (CompiledLU)
+        self._lu_packed = None  # (those factors, the compiled iterations' packed argument of them)
         self._h = None
         self._sens = None  # (U per wing, inverse reduced Jacobian) of the last refresh
         self.last_iterations = 0
@@ -470,14 +471,14 @@ class WingBodyStep:
             u_mats, jac_inv = self._sens
             k_mid, k_jsb = (_ZERO66, _ZERO66) if c.k_mid is None else (c.k_mid, c.k_jsb)
             body = (c.s_a, c.t_n, c.f_fixed, k_mid, k_jsb, c.s_n, c.cg, c.mass, c.gravity, c.h, c.scale_b, jac_inv)
-        else:  # (unused)
+        else:  # mean axes: the body's arguments are not read
             u_mats = [np.zeros((len(x), 6)) for x in x_new]
             z3, z6 = np.zeros(3), np.zeros(6)
             body = (z6, z6, z6, _ZERO66, _ZERO66, z6, z3, 0.0, z3, c.h, 1.0, _ZERO66)
         info = np.array([0.0, -1.0 if prev is None else prev])
         scales = np.array([-1.0 if sc is None else sc for sc in c.scales], float)
         ff = np.empty(6)
-        lus = self.__dict__.get("_lu_packed")  # the wings' factors in one packed argument, once per refresh
+        lus = self._lu_packed  # the wings' factors in one packed argument, once per refresh
         if lus is None or lus[0] is not self._lu:
             lus = self._lu_packed = (self._lu, Packed((self._lu[0].packed, self._lu[k1].packed)))
         outcome, it = _iterate_kernel(c.prepared[0], c.prepared[k1], two, x_new[0], x_new[k1], ds, lus[1], u_mats[0],
@@ -582,9 +583,9 @@ class WingBodyStep:
         else:
             k_args = (jac, rest[0].parts[0][0].deflections(rest[1]), _SYM_COLUMNS if self.mirrored else ALL_COLUMNS,
                       (substeps - 1) / (2.0 * substeps), np.empty((6, 6)), np.empty((6, 6)))
-        _start_kernel(self._packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored, shift, self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero,
-                      self.other, other, c.h, _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out,
-                      c.wind, *k_args)
+        _start_kernel(self._packed, two, ys[0], ys[k1], c.ey_c[0], c.ey_c[k1], self.mirrored, shift,
+                      self._s_end if shift else c.s_a, c.s_n, sdot, self.wrench, self.aero, self.other, other, c.h,
+                      _norm(gravity), c.cg, c.j_n, c.s_a, c.pi_n, c.ds0, c.f_fixed, c.t_n, out, c.wind, *k_args)
         c.mass, c.scale_b = float(out[0]), float(out[1])
         if jac is not None:
             c.k_mid, c.k_jsb = k_args[4], k_args[5]
@@ -734,6 +735,7 @@ class WingBodyStep:
         out = np.concatenate([f, m])
         return _SYM @ out if self.mirrored else out  # symmetric flight: its symmetric part
 
+    # ------------------------------------------------------------------ JSBSim's wrench; the Newton matrices
     def _wrench(self, c, body, ds):
         """The wrench about the new shape's CG (force; moment) that takes JSBSim's body to the step's end:
         JSBSim integrates the step with the wings' new point masses, so about their CG, with their inertia;
@@ -787,7 +789,9 @@ class WingBodyStep:
             jac = _SYM @ jac @ _SYM + (np.eye(6) - _SYM) @ self.m0 @ (np.eye(6) - _SYM)
         self._sens = ([np.ascontiguousarray(u) for u in u_mats], np.linalg.inv(jac))
 
-
+    # ------------------------------------------------------------------ the wing formulation's parts of the refresh
+    # (flexflight.flight.sbeam_flight.SBeamWingBodyStep gives its own, with _start_general, _drive_all, _wings and
+    # _balance_terms)
     def _iteration_matrices(self, c, jacs):
         """Per wing the factors of its mid-point iteration matrix E/h - J/2 (:class:`CompiledLU`)."""
         return [CompiledLU(spla.splu(_iteration_matrix(w.system.E, jac, c.h))) for w, jac in zip(self.wings, jacs)]
