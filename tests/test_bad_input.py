@@ -191,7 +191,8 @@ def _(tmp):
 
 options("run --out a folder", ["run", "{scenario}", "--out", "{tmp}"], "--out")
 options("run --out in a missing folder", ["run", "{scenario}", "--out", "{tmp}/no/such/h.csv"], "--out")
-options("run --out a special file, even with --force", ["run", "{scenario}", "--out", "/dev/null", "--force"], "--out")
+options("run --out a special file other than the null device, even with --force",
+        ["run", "{scenario}", "--out", "/dev/zero", "--force"], "--out")
 
 
 @case("run --out under a file")

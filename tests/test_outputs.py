@@ -148,6 +148,20 @@ def test_file_output_stays_in_its_folder(tmp_path):
 
 
 # ---------------------------------------------------------------------------- through the CLI
+def test_the_null_device_discards(tmp_path, capsys):
+    with OutputFile(os.devnull) as out:  # no temporary file beside /dev/null, nothing renamed onto it
+        out.fh.write("a row\n")
+    assert str(out.final) == os.devnull and out.state == "committed"
+    with pytest.raises(ValueError), OutputFile(os.devnull) as out:
+        out.fh.write("a row\n")
+        raise ValueError("mid-run")
+    assert out.state == "discarded"
+    sc = _scenario(tmp_path, output="h.csv")
+    assert main(["run", str(sc), "--json", "--out", os.devnull]) == 0
+    assert json.loads(capsys.readouterr().out)["output"] == os.devnull
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
 def test_run_refuses_then_force_replaces(tmp_path, capsys):
     sc = _scenario(tmp_path, output="h.csv")
     (tmp_path / "h.csv").write_text("keep me\n")

@@ -62,9 +62,12 @@ def file_output(value, *, source: str, key: str, base_dir) -> Path:
 
 def check_output(path, *, source: str = "command line", key: str = "--out", force: bool = False) -> Path:
     """``path`` as an output file, checked before any work: its folder exists and is writable, it is no folder
-    or special file, and it does not exist unless ``force``. Returns it as an absolute path."""
+    or special file, and it does not exist unless ``force``. The null device (``/dev/null``) is always accepted:
+    it asks for the output to be discarded. Returns it as an absolute path."""
     path = Path(os.path.abspath(os.fspath(path)))
     got = str(path)
+    if is_null(path):
+        return path
     if path.is_dir():
         raise InputError(source, key, "a file name, not a folder", got)
     folder = path.parent
@@ -83,6 +86,11 @@ def check_output(path, *, source: str = "command line", key: str = "--out", forc
         if path.exists() and not path.is_file():
             raise InputError(source, key, "a regular file to replace (not a device, pipe or socket)", got)
     return path
+
+
+def is_null(path) -> bool:
+    """Whether ``path`` is the null device: an output that is discarded."""
+    return os.fspath(path) == os.devnull
 
 
 def partial_name(path, tag: str = "partial") -> Path:
@@ -180,7 +188,16 @@ class OutputFile:
                  key: str = "--out"):
         self.path = check_output(path, source=source, key=key, force=force)
         self.force, self.source, self.key = force, source, key
-        self.text = self.path.suffix.lower() in TEXT_SUFFIXES if text is None else text
+        if text is None:  # by the suffix; the null device takes what a history is written as: text
+            text = is_null(self.path) or self.path.suffix.lower() in TEXT_SUFFIXES
+        self.text = text
+        self.state = "open"  # then "committed", "partial" or "discarded" (nothing was written)
+        self.final = None  # where the output ended: path, a partial, or None
+        self._mode = None
+        if is_null(self.path):  # discarded: written straight to the device, nothing renamed or kept
+            self.recovered, self.temp = [], self.path
+            self.fh = open(self.path, "w", newline="", encoding="utf-8") if self.text else open(self.path, "wb")
+            return
         self.recovered = recover_stale(self.path.parent)
         name = f".{self.path.name}.flexflight-{os.getpid()}-{secrets.token_hex(4)}.part"
         self.temp = self.path.with_name(name)
@@ -189,12 +206,9 @@ class OutputFile:
         except OSError as exc:
             raise InputError(source, key, f"a file that can be created ({exc.strerror})", str(self.path)) from None
         _lock(fd)
-        self._mode = None
         if self.path.is_file():  # a replaced file keeps its permissions
             self._mode = self.path.stat().st_mode & 0o7777
         self.fh = os.fdopen(fd, "w", newline="", encoding="utf-8") if self.text else os.fdopen(fd, "wb")
-        self.state = "open"  # then "committed", "partial" or "discarded" (nothing was written)
-        self.final = None  # where the output ended: path, a partial, or None
 
     def __enter__(self):
         return self
@@ -241,6 +255,10 @@ class OutputFile:
         """The finished output onto its name: atomically, and only over an existing file with ``force``."""
         if self.state != "open":
             return self.final
+        if is_null(self.path):
+            self.fh.close()
+            self.state, self.final = "committed", self.path
+            return self.path
         with deferred():
             self._close()
             placed = self._place()
@@ -258,6 +276,10 @@ class OutputFile:
         """Keep what was written as a partial marked with ``reason``; None (and no file) when nothing was."""
         if self.state != "open":
             return self.final if self.state == "partial" else None
+        if is_null(self.path):
+            self.fh.close()
+            self.state = "discarded"
+            return None
         with deferred():
             size = self._close()
             if size == 0:
