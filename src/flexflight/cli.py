@@ -208,7 +208,7 @@ def _aero_kw(args, model) -> dict:
     """Keyword arguments of AeroelasticSystem from the common aeroelastic options."""
     import math
 
-    from flexflight.model import UNSTEADY_MODELS
+    from flexflight.model import AERO_MODELS, UNSTEADY_MODELS
 
     if model.aero is None:
         raise InputError(model.source, "aero", "an [aero] table with at least one lifting surface")
@@ -221,6 +221,10 @@ def _aero_kw(args, model) -> dict:
         kw["density"] = args.density
     if args.root_angle_deg is not None:
         kw["root_angle"] = math.radians(args.root_angle_deg)
+    if args.aero is not None:
+        if args.aero not in AERO_MODELS:
+            raise InputError("command line", "--aero", f"one of {', '.join(AERO_MODELS)}", args.aero)
+        kw["aero_model"] = args.aero
     return kw
 
 
@@ -243,6 +247,11 @@ def _cmd_flutter(args) -> int:
         check_output(args.plot, key="--plot", force=args.force)
     model = _load(args.file, None)
     kw = _aero_kw(args, model)
+    if kw.get("aero_model", model.aero.model) != "strip":
+        raise InputError("command line" if "aero_model" in kw else model.source,
+                         "--aero" if "aero_model" in kw else "aero.model",
+                         "'strip' for flutter (the vortex lattice's correction is steady and not linearised: frozen, "
+                         "it would leave the perturbations' induced wash out)", kw.get("aero_model", model.aero.model))
     speeds = None
     if args.speeds is not None:
         a, b, n = args.speeds
@@ -325,8 +334,10 @@ def _cmd_aerostatic(args) -> int:
         "converged": True,
         "speed_m_s": system.speed,
         "density_kg_m3": system.density,
+        "aero_model": system.aero_model,
         "iterations": eq.iterations,
         "load_steps": eq.load_steps,
+        "lattice_passes": eq.lattice_passes,
         "points": {k: [float(x) for x in v] for k, v in system.point_positions(eq.y).items()},
         "root_force_n": [float(x) for x in root[:3]],
         "root_moment_nm": [float(x) for x in root[3:]],
@@ -338,7 +349,8 @@ def _cmd_aerostatic(args) -> int:
         print(json.dumps(out))
     else:
         print(f"static aeroelastic equilibrium at {system.speed:g} m/s, rho = {system.density:g} kg/m^3: "
-              f"{eq.iterations} Newton iterations, {eq.load_steps} step(s)")
+              f"{eq.iterations} Newton iterations, {eq.load_steps} step(s)"
+              + (f", {eq.lattice_passes} vortex-lattice passes" if eq.lattice_passes else ""))
         for name, p in out["points"].items():
             print(f"  {name:>12s}  {p[0]:12.6f} {p[1]:12.6f} {p[2]:12.6f}  m")
         print(f"  root force  {root[0]:12.4f} {root[1]:12.4f} {root[2]:12.4f}  N")
@@ -519,6 +531,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     def aero_opts(q):
         q.add_argument("--unsteady", help="circulatory lift model: quasi_steady, wagner or peters (default: the file's)")
+        q.add_argument("--aero", help="aerodynamic model: strip, or vlm (strips corrected by a vortex lattice on the "
+                       "deformed wing; default: the file's aero.model)")
         q.add_argument("--density", type=float, help="air density in kg/m^3 (default: the file's aero.density)")
         q.add_argument("--root-angle-deg", type=float, help="free-stream angle of attack at the root in degrees")
         q.add_argument("--json", action="store_true", help="print one JSON object")

@@ -239,6 +239,8 @@ class StaticOptions:
 
 #: unsteady models of the circulatory lift (see :mod:`flexflight.aero.strip`)
 UNSTEADY_MODELS = ("quasi_steady", "wagner", "peters")
+#: the aerodynamic models of a wing's [aero] table (``model``) and ``--aero``
+AERO_MODELS = ("strip", "vlm")
 #: section axes a surface's chord and lift directions may name
 SECTION_DIRECTIONS = ("+x2", "-x2", "+x3", "-x3")
 
@@ -300,7 +302,10 @@ class AeroModel:
     angle of attack at the root section) are the defaults of the static, flutter and gust
     analyses of a clamped wing; ``flutter_speeds`` = (first, last, count) of the sweep;
     ``gust`` a gust field (see :mod:`flexflight.aero.gusts`) or None; ``controls`` the
-    flap deflections [rad] by name.
+    flap deflections [rad] by name. ``model``: "strip" (every strip on its own) or "vlm" (the strips with
+    the 3D induced velocity of a vortex lattice on the deformed surfaces, :mod:`flexflight.aero.strip_lattice`:
+    ``vlm_chord_panels`` chordwise panels per strip, the lattice mirrored in the plane y = ``vlm_mirror_y``
+    of the model's frame, or not if None).
     """
 
     surfaces: tuple[AeroSurface, ...]
@@ -312,6 +317,9 @@ class AeroModel:
     flutter_speeds: tuple[float, float, int] | None = None
     gust: object = None
     controls: Mapping[str, float] = field(default_factory=dict)
+    model: str = "strip"
+    vlm_chord_panels: int = 4
+    vlm_mirror_y: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "surfaces", tuple(self.surfaces))

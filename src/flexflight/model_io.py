@@ -26,6 +26,7 @@ from flexflight.model import (
     DEFAULT_FORMULATION,
     SECTION_DIRECTIONS,
     STATIC_SOLVERS,
+    AERO_MODELS,
     UNSTEADY_MODELS,
     AeroModel,
     AeroSurface,
@@ -57,7 +58,8 @@ MAX_ELEMENTS = 2000
 _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
              "substructure", "static", "aero")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
-              "controls_deg", "surfaces")
+              "controls_deg", "surfaces", "model", "vlm")
+_VLM_KEYS = ("chord_panels", "mirror_y")
 _SURFACE_KEYS = ("members", "chord", "elastic_axis", "aerodynamic_centre", "chord_direction", "lift_direction",
                  "cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg", "flap", "flap_hinge", "cl_delta",
                  "cm_delta")
@@ -262,6 +264,23 @@ class _Reader(Checks):
             opts["unsteady"] = self.string(t["unsteady"], "aero.unsteady", expected)
             if opts["unsteady"] not in UNSTEADY_MODELS:
                 self.fail("aero.unsteady", expected, t["unsteady"], has_got=True)
+        if "model" in t:
+            expected = f"one of {', '.join(map(repr, AERO_MODELS))}"
+            opts["model"] = self.string(t["model"], "aero.model", expected)
+            if opts["model"] not in AERO_MODELS:
+                self.fail("aero.model", expected, t["model"], has_got=True)
+        if "vlm" in t:
+            v = self.table(t["vlm"], "aero.vlm", "a table [aero.vlm]")
+            self.check_keys(v, "aero.vlm", _VLM_KEYS)
+            if "chord_panels" in v:
+                expected = "a whole number of chordwise panels from 1 to 20"
+                n = self.integer(v["chord_panels"], "aero.vlm.chord_panels", expected)
+                if not 1 <= n <= 20:
+                    self.fail("aero.vlm.chord_panels", expected, n, has_got=True)
+                opts["vlm_chord_panels"] = n
+            if "mirror_y" in v:
+                opts["vlm_mirror_y"] = self.number(v["mirror_y"], "aero.vlm.mirror_y",
+                                                   "a finite number: the y [m] of the symmetry plane")
         if "peters_states" in t:
             expected = "a whole number of inflow states from 2 to 10 (the expansion loses accuracy beyond)"
             n = self.integer(t["peters_states"], "aero.peters_states", expected)

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from numba import njit
 
 from flexflight.aero.strip import StripAero, leading_edges_kernel, strip_kernel, to_local_kernel
+from flexflight.aero.strip_lattice import StripLattice
 from flexflight.beams.ibeam import IBeamSystem, ibeam_residual_kernel
 from flexflight.beams.tree import NS, kinematics_kernel
 from flexflight.errors import InputError
@@ -37,14 +38,21 @@ class StripAir:
     """The air an aeroelastic wing's strips fly in — ``wind`` (the global air velocity), ``gust`` (a field or None),
     ``controls`` (flap name -> deflection, rad) — and the one way to set it."""
 
-    def set_air(self, *, wind=None, gust=KEEP, controls=None):
-        """Set the air; an argument left out (None, or :data:`KEEP` for the gust) keeps its value."""
+    #: the vortex lattice's induced velocity at every strip (na, 3), global axes, or None (strip theory)
+    induced = None
+
+    def set_air(self, *, wind=None, gust=KEEP, controls=None, induced=KEEP):
+        """Set the air; an argument left out (None, or :data:`KEEP` for the gust and the induced velocity)
+        keeps its value. ``induced``: the lattice's induced velocity at every strip (na, 3), held until set
+        again (:meth:`AeroelasticSystem.induced_velocity`), or None."""
         if wind is not None:
             self.wind = np.array(wind, float)
         if gust is not KEEP:
             self.gust = gust
         if controls is not None:
             self.controls = dict(controls)
+        if induced is not KEEP:
+            self.induced = None if induced is None else np.array(induced, float)
 
 
 class AeroelasticSystem(StripAir):
@@ -53,13 +61,15 @@ class AeroelasticSystem(StripAir):
     Parameters default to the model's ``[aero]`` table: ``speed`` [m/s] of the free
     stream, ``density``, ``root_angle`` [rad] (the stream's angle of attack at the first
     strip, about its span axis), ``gust`` (a field with ``velocity(t, points)``),
-    ``controls`` (flap deflections [rad]), ``unsteady`` model.
+    ``controls`` (flap deflections [rad]), ``unsteady`` model, ``aero_model`` ("strip", or "vlm": the strips
+    corrected by a vortex lattice on the deformed wing, :mod:`flexflight.aero.strip_lattice`, its induced
+    velocity held as a value of the air, :meth:`induced_velocity`).
     """
 
     order = 1
 
     def __init__(self, model, *, speed=None, density=None, root_angle=None, gust="model", controls=None,
-                 unsteady=None, beam=None):
+                 unsteady=None, beam=None, aero_model=None):
         aero = model.aero
         if aero is None:
             raise InputError(model.source, "aero", "an [aero] table with at least one lifting surface")
@@ -79,6 +89,13 @@ class AeroelasticSystem(StripAir):
         self.root_angle = aero.root_angle if root_angle is None else float(root_angle)
         self.gust = aero.gust if isinstance(gust, str) and gust == "model" else gust
         self.controls = dict(aero.controls if controls is None else controls)
+        self.aero_model = aero.model if aero_model is None else aero_model
+        if self.aero_model == "vlm":
+            self.lattice = StripLattice(self.strip, chord_panels=aero.vlm_chord_panels, mirror_y=aero.vlm_mirror_y)
+        elif self.aero_model == "strip":
+            self.lattice = None
+        else:
+            raise ValueError(f"aero_model is 'strip' or 'vlm', not {self.aero_model!r}")
         beam, st = self.beam, self.strip
         self.n_s = beam.n_state
         self.n_z = st.n_z
@@ -209,7 +226,25 @@ class AeroelasticSystem(StripAir):
         vn[beam.root] = vroot
         nodes = st.nodes
         a_loc, g_loc, g_glob = st.local_flow(frames[nodes], pos[nodes], self.wind, self.gust, t)
+        if self.induced is not None:
+            a_loc = a_loc + np.einsum("nji,nj->ni", frames[nodes], self.induced)
         return eps, frames, pos, vn, a_loc, g_loc, g_glob
+
+    def strip_air(self):
+        """The air velocity each strip's free-stream input carries, (1, 3) or (na, 3) global: the free stream,
+        plus the lattice's induced velocity if one is set."""
+        wind = np.asarray(self.wind).reshape(1, 3)
+        return wind if self.induced is None else wind + self.induced
+
+    def induced_velocity(self, y, t: float = 0.0):
+        """The vortex lattice's induced velocity at every strip (na, 3) in the state ``y``: the deformed shape,
+        the strips' motion and the gust (:meth:`StripLattice.induced_velocity`); None for strip theory."""
+        if self.lattice is None:
+            return None
+        x, _ = self.split(np.asarray(y, float))
+        _, frames, pos, vn, _, _, g_glob = self._flow(x, t)
+        nodes = self.strip.nodes
+        return self.lattice.induced_velocity(frames[nodes], pos[nodes], vn[nodes], self.wind, g_glob)
 
     def strip_outputs(self, y, t: float = 0.0) -> dict:
         """Per strip: angle of attack, cl, lift per unit length, spanwise position (deformed, global)."""
@@ -257,7 +292,8 @@ class AeroelasticSystem(StripAir):
         if frame_jacobian and self._pair_nodes:
             pn, pe, ci_t, at, dpsi = beam.frame_sensitivity(self._pair_nodes, frames, eps)
             k = self._strip_of_node[pn]
-            dvec = ci_t @ skew(np.broadcast_to(self.wind, (len(pn), 3))) @ at @ dpsi  # d(C^T w)/d(F, M): (np, 3, 6)
+            air = np.broadcast_to(self.strip_air(), (st.na, 3))[k]
+            dvec = ci_t @ skew(air) @ at @ dpsi  # d(C^T w)/d(F, M): (np, 3, 6)
             blocks = da[k] @ dvec
             if g_glob is not None:
                 blocks = blocks + dg[k] @ (ci_t @ skew(g_glob[k]) @ at @ dpsi)
@@ -310,7 +346,7 @@ class AeroelasticSystem(StripAir):
         out = np.empty(self.n_state, dtype)
         loads = np.empty((na, 6), dtype)
         wing_residual_kernel(y, np.ascontiguousarray(vroot, dtype=dtype), frames[0], np.ascontiguousarray(g, dtype=dtype),
-                       np.ascontiguousarray(wind, dtype=dtype).reshape(1, 3), delta, dtype.type(load_scale),
+                       np.ascontiguousarray(self.strip_air(), dtype=dtype), delta, dtype.type(load_scale),
                        beam.root, beam.node_slot, beam.connectivity, beam.compliance, beam.k0, beam.t0, beam.ds,
                        beam.exact, beam.rot_a, beam.rot_b, beam.node_mass, beam.follower_load, beam.dead_load,
                        np.asarray(beam.gravity, float), beam._has_follower, need_frames and beam._has_dead_load,
@@ -350,7 +386,7 @@ class AeroelasticSystem(StripAir):
         g = _NO_GUST if self.gust is None else np.ascontiguousarray(st.gust_at(self.gust, x_le, wind, t), dtype=float)
         out = np.empty(self.n_state)
         loads = np.empty((na, 6))
-        wing_residual_kernel(y, np.ascontiguousarray(vroot), frames[0], g, np.ascontiguousarray(wind).reshape(1, 3), args[4],
+        wing_residual_kernel(y, np.ascontiguousarray(vroot), frames[0], g, np.ascontiguousarray(self.strip_air()), args[4],
                        1.0, *args[3], gravity, *args[1], with_gravity, *args[5], out, loads)
         self.last_kinematics = (frames[0], pos[0], loads)
         return out

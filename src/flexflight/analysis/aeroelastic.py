@@ -45,6 +45,13 @@ class Equilibrium:
     iterations: int
     load_steps: int
     system: AeroelasticSystem
+    #: passes of the vortex lattice's correction (0: strip theory)
+    lattice_passes: int = 0
+
+#: the lattice's correction has converged when its induced velocity changes by less than this x the speed
+LATTICE_TOL = 1e-9
+#: at most this many lattice passes
+LATTICE_PASSES = 60
 
 
 def equilibrium(system: AeroelasticSystem, *, y0=None, load_scale: float = 1.0, tol: float = 1e-10,
@@ -79,7 +86,33 @@ def equilibrium(system: AeroelasticSystem, *, y0=None, load_scale: float = 1.0, 
                 dlam *= 0.5
     finally:
         system.set_air(wind=target_wind)
-    return Equilibrium(y=y, iterations=total_it, load_steps=steps, system=system)
+    passes = 0
+    if getattr(system, "lattice", None) is not None:
+        y, passes, total_it = _lattice_fixed_point(system, newton, y, load_scale, target_speed, total_it)
+    return Equilibrium(y=y, iterations=total_it, load_steps=steps, system=system, lattice_passes=passes)
+
+
+def _lattice_fixed_point(system, newton, y, load_scale, speed, total_it):
+    """The equilibrium with the vortex lattice's induced velocity of its own deformed shape: the lattice on the
+    equilibrium's shape, its induced velocity set as the strips' air, the equilibrium again (Newton from the
+    last), until the induced velocity changes by less than :data:`LATTICE_TOL` x the speed (a fixed point: the
+    correction is a small part of the load, so it contracts fast). Returns (y, passes, Newton iterations)."""
+    system.set_air(induced=None)
+    previous = np.zeros((system.strip.na, 3))
+    for passes in range(1, LATTICE_PASSES + 1):
+        induced = system.induced_velocity(y)
+        change = np.abs(induced - previous).max()
+        system.set_air(induced=induced)
+        if change <= LATTICE_TOL * max(speed, 1e-12):
+            return y, passes, total_it
+        res = newton.solve(EquilibriumProblem(system, load_scale), y, raise_on_failure=False)
+        total_it += res.iterations
+        if not res.converged:
+            raise NotConvergedError(f"static aeroelastic equilibrium at {speed:.6g} m/s with the vortex lattice "
+                                    f"not found (pass {passes})", iterations=total_it)
+        y, previous = res.x, induced
+    raise NotConvergedError(f"the vortex lattice's correction at {speed:.6g} m/s did not settle in "
+                            f"{LATTICE_PASSES} passes (last change {change:.3g} m/s)", iterations=total_it)
 
 
 class EquilibriumProblem:
@@ -357,9 +390,22 @@ def gust_response(system: AeroelasticSystem, *, t_end: float, dt: float, tol: fl
                   max_iterations: int = 30, output_every: int = 1, on_step=None) -> GustResponse:
     """Time response of the wing from its static equilibrium (without the gust) through ``system.gust``.
 
-    ``on_step(t, y)`` is called at every output time (results written as they come).
+    ``on_step(t, y)`` is called at every output time (results written as they come). With the vortex lattice
+    (``system.lattice``) its induced velocity is recomputed after every step from the state just reached and
+    held through the next: the steady lattice's correction one step behind (every step is an output step).
     """
     from flexflight.analysis.dynamics import implicit_midpoint
+
+    lattice = getattr(system, "lattice", None) is not None
+    if lattice and output_every != 1:
+        raise ValueError("a gust response with the vortex lattice updates it at every step: output_every = 1")
+    user_step = on_step
+
+    def on_step(t, y):
+        if lattice:
+            system.set_air(induced=system.induced_velocity(y, t))
+        if user_step is not None:
+            user_step(t, y)
 
     t0 = time.perf_counter()
     gust = system.gust
@@ -368,6 +414,8 @@ def gust_response(system: AeroelasticSystem, *, t_end: float, dt: float, tol: fl
         eq = equilibrium(system)
     finally:
         system.set_air(gust=gust)
+    if lattice:
+        system.set_air(induced=system.induced_velocity(eq.y, 0.0))  # the gust at t = 0 included
     hist = implicit_midpoint(system.model, system, t_end=t_end, dt=dt, x0=eq.y, tol=tol,
                               max_iterations=max_iterations, load_factor=None, output_every=output_every,
                               t_start=t0, on_step=on_step)

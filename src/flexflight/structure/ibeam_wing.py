@@ -32,7 +32,8 @@ from flexflight.numerics import SimplifiedNewton, factorise, norm, sparse_factor
 from flexflight.packed import Packed
 from flexflight.structure.body import (loads_and_masses_kernel, momentum_kernel, rigid_field_kernel)
 from flexflight.structure.motion import Drive
-from flexflight.structure.wing import WingLayout, WingOutputs, bending_kernel, predicted, scaled_stiffness
+from flexflight.structure.wing import (WingLayout, WingOutputs, bending_kernel, predicted, scaled_stiffness,
+                                      strip_aero_only)
 
 #: entries of the step's iteration matrix at or below this fraction of their row's largest are round-off of
 #: structural zeros (about half the Jacobian's entries at 1e-16 and below, none between 1e-16 and 1e-12 on
@@ -55,6 +56,7 @@ class IBeamWing:
     the strips' ``unsteady`` model, the sections' stiffness times ``stiffness_scale``."""
 
     def __init__(self, name, model, *, root, ref, density, unsteady=None, stiffness_scale: float = 1.0):
+        strip_aero_only(model)
         system = AeroelasticSystem(scaled_stiffness(model, stiffness_scale), speed=0.0, density=density, gust=None,
                                    unsteady=unsteady)
         system.strip.gust_in_air_mass = False  # the gust is posed in the body's axes

@@ -24,7 +24,8 @@ from flexflight.beams.tree import NS
 from flexflight.numerics import norm
 from flexflight.structure.body import loads_and_masses_kernel, momentum_kernel
 from flexflight.structure.motion import Drive
-from flexflight.structure.wing import WingLayout, WingOutputs, bending_kernel, predicted, scaled_stiffness
+from flexflight.structure.wing import (WingLayout, WingOutputs, bending_kernel, predicted, scaled_stiffness,
+                                      strip_aero_only)
 
 
 class SBeamStep:
@@ -40,6 +41,7 @@ class SBeamWing:
     """A flexible s-beam wing (module docstring); the arguments as :class:`~flexflight.structure.ibeam_wing.IBeamWing`."""
 
     def __init__(self, name, model, *, root, ref, density, unsteady=None, stiffness_scale: float = 1.0):
+        strip_aero_only(model)
         system = SBeamAeroelasticSystem(scaled_stiffness(model, stiffness_scale), speed=0.0, density=density,
                                         gust=None, unsteady=unsteady)
         system.strip.gust_in_air_mass = False

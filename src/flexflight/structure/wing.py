@@ -15,11 +15,20 @@ from numba import njit
 
 from flexflight.aero.rigid import RigidAero
 from flexflight.aero.strip import StripAero
+from flexflight.errors import InputError
 from flexflight.structure.body import point_inertia
 
 _S = np.array([1.0, -1.0, 1.0])  # the reflection y -> -y of a polar vector
 _AXIAL = -_S  # of an axial vector (a moment)
 _FRAME_SIGNS = np.outer(_S, [1.0, 1.0, -1.0])  # S C diag(1, 1, -1) = C * _FRAME_SIGNS (the mirrored wing's frames)
+
+
+def strip_aero_only(model):
+    """A wing in flight flies strip theory: a model whose [aero] asks for another model is refused (the vortex
+    lattice's correction runs in the clamped-wing analyses, ``flexflight aerostatic`` and ``gust``)."""
+    if model.aero is not None and model.aero.model != "strip":
+        raise InputError(model.source, "aero.model", "'strip' for a wing in flight (the vortex lattice corrects "
+                         "the clamped-wing analyses, aerostatic and gust, only)", model.aero.model)
 
 
 def scaled_stiffness(model, scale: float):
