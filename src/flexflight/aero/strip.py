@@ -529,7 +529,7 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
                 loads[bi, i, 3 + k] = cn * g[15 + k] + cc * g[18 + k] + lnc * g[21 + k] + cp * g[6 + k]
             extra[bi, i, 0] = alpha
             extra[bi, i, 1] = cl
-            extra[bi, i, 2] = pl[10] / width[i] * umag * cl
+            extra[bi, i, 2] = pl[10] / width[i] * umag * umag * cl  # (1/2) rho c U^2 cl
             extra[bi, i, 3] = ut
             extra[bi, i, 4] = weff
 
