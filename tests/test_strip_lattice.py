@@ -90,3 +90,18 @@ def test_flight_refuses_a_lattice_wing():
     strip_aero_only(model)  # the shipped wing flies strips
     with pytest.raises(InputError, match="aero.model"):
         strip_aero_only(dataclasses.replace(model, aero=dataclasses.replace(model.aero, model="vlm")))
+
+
+def test_flexible_hale_wing_strip_against_lattice():
+    # docs/validation/patil_hale_vlm.md at 2 deg: regression values (our own output, labelled as such, 1e-4), and
+    # the page's explanation as checks: the tip loss lowers the rigid wing's root moment by 11.8 %, the flexible
+    # wing's by more (its elastic twist, at 25 of 37 m/s divergence, amplifies the difference)
+    model = load_model(WING)
+    out = {}
+    for aero_model in ("strip", "vlm"):
+        system = AeroelasticSystem(model, speed=SPEED, root_angle=ALPHA, gust=None, aero_model=aero_model)
+        eq = equilibrium(system)
+        out[aero_model] = (system.point_positions(eq.y)["tip"][2], system.root_load(eq.y)[3])
+    assert out["strip"] == pytest.approx((3.9748, 1220.22), rel=1e-4)
+    assert out["vlm"] == pytest.approx((3.2912, 1035.39), rel=1e-4)
+    assert out["vlm"][1] / out["strip"][1] < 1 - 0.118
