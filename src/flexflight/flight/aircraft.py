@@ -314,27 +314,7 @@ def load_aircraft(path) -> Aircraft:
     r.keys(ref, "reference", _REF)
     wing = r.section(data, "wing")
     r.keys(wing, "wing", _WING)
-    wfile, wm = _part_model(r, wing, "wing", path)
-    if wm.aero is None:
-        raise InputError(str(wfile), "aero", "a wing model with an [aero] surface")
-    if "formulation" in wing:
-        wm = wm.with_formulation(r.text(wing, "wing", "formulation", choices=WING_FORMULATIONS))
-    codes = [m.formulation for m in wm.members]
-    for m in wm.members:
-        if m.formulation not in WING_FORMULATIONS or m.formulation != codes[0]:
-            raise InputError(str(wfile), f"members.{m.name}.formulation", "'i' or 's' for every member of a flight "
-                             f"wing (one formulation for the whole wing; the first member is '{codes[0]}'), or "
-                             "[wing] formulation in the aircraft file", m.formulation)
-    if "elements" in wing:
-        ne = r.int_at_least(wing, "wing", "elements", 1)
-        wm = dataclasses.replace(wm, members=tuple(dataclasses.replace(m, elements=ne) for m in wm.members))
-    polar = {k: r.num(wing, "wing", k, 0.0) for k in ("cd0", "cd2") if k in wing}
-    if polar:
-        wm = dataclasses.replace(wm, aero=dataclasses.replace(
-            wm.aero, surfaces=tuple(dataclasses.replace(s, **polar) for s in wm.aero.surfaces)))
-    unsteady = r.text(wing, "wing", "unsteady", wm.aero.unsteady, choices=UNSTEADY_MODELS)
-    wm = dataclasses.replace(wm, aero=dataclasses.replace(wm.aero, unsteady=unsteady, gust=None), gravity=np.zeros(3),
-                             loads=())
+    wm, unsteady = read_wing_model(r, wing, "wing", path)
     surfaces = []
     for name, t in r.section(data, "surfaces", required=False).items():
         key = f"surfaces.{name}"
@@ -415,6 +395,34 @@ def load_aircraft(path) -> Aircraft:
         bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage,
         engines=engines)
 
+
+
+def read_wing_model(r: TableReader, wing: dict, key: str, path: Path):
+    """(model, unsteady) of a flight wing from its table ``wing`` (at ``key``) in the file ``path``: its ``model``
+    file (an i- or s-beam wing with an [aero] surface, next to ``path``) with the table's ``formulation``,
+    ``elements``, ``cd0``, ``cd2`` and ``unsteady``; no gravity, loads or gust of its own (the flight gives them)."""
+    wfile, wm = _part_model(r, wing, key, path)
+    if wm.aero is None:
+        raise InputError(str(wfile), "aero", "a wing model with an [aero] surface")
+    if "formulation" in wing:
+        wm = wm.with_formulation(r.text(wing, key, "formulation", choices=WING_FORMULATIONS))
+    codes = [m.formulation for m in wm.members]
+    for m in wm.members:
+        if m.formulation not in WING_FORMULATIONS or m.formulation != codes[0]:
+            raise InputError(str(wfile), f"members.{m.name}.formulation", "'i' or 's' for every member of a flight "
+                             f"wing (one formulation for the whole wing; the first member is '{codes[0]}'), or "
+                             f"[{key}] formulation in the file that names it", m.formulation)
+    if "elements" in wing:
+        ne = r.int_at_least(wing, key, "elements", 1)
+        wm = dataclasses.replace(wm, members=tuple(dataclasses.replace(m, elements=ne) for m in wm.members))
+    polar = {k: r.num(wing, key, k, 0.0) for k in ("cd0", "cd2") if k in wing}
+    if polar:
+        wm = dataclasses.replace(wm, aero=dataclasses.replace(
+            wm.aero, surfaces=tuple(dataclasses.replace(s, **polar) for s in wm.aero.surfaces)))
+    unsteady = r.text(wing, key, "unsteady", wm.aero.unsteady, choices=UNSTEADY_MODELS)
+    wm = dataclasses.replace(wm, aero=dataclasses.replace(wm.aero, unsteady=unsteady, gust=None), gravity=np.zeros(3),
+                             loads=())
+    return wm, unsteady
 
 def _read_extended(path: Path, _seen: tuple = ()) -> dict:
     """The aircraft file's tables, on top of those of the aircraft its ``extends`` names (a folder with an

@@ -57,12 +57,8 @@ class JSBSimModel:
             for i in range(self.n_engines):
                 self.set(f"propulsion/engine[{i}]/set-running", 1)
         # the property nodes read and written at every step, looked up once
-        self._state_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES]
-        self._v_ned_nodes = [self._node(p).get_double_value for p in _STATE_PROPERTIES[15:18]]
-        self._mass_nodes = [self._node(f"inertia/pointmass-location-{c}-inches[{i}]").set_double_value
-                            for i in range(self.n_points) for c in "XYZ"]
-        self._correction_nodes = [self._node(f"external_reactions/{n}/magnitude").set_double_value for n in FORCE_NAMES] \
-            + [self._node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
+        self.exchange = Exchange(fdm, points=range(self.n_points))
+        self._v_ned_nodes = self.exchange.v_ned_nodes
         self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
                                for name in ("elevator", "aileron", "rudder")]
         # the thrust force of an aircraft without engines; the engines' throttle commands otherwise
@@ -232,6 +228,63 @@ class JSBSimModel:
         return out
 
     def set_point_masses(self, positions_struct):
+        self.exchange.set_point_masses(positions_struct)
+
+    def set_correction(self, force_struct, moment_struct):
+        """The plugin's external force [N] and moment [N m] at the reference point, structural axes
+        (:meth:`Exchange.set_correction`)."""
+        self.exchange.set_correction(force_struct, moment_struct)
+
+    def apply(self):
+        """Make what was just set act in the coming ``run()`` (:meth:`Exchange.apply`)."""
+        self.exchange.apply()
+
+    def v_ned(self) -> np.ndarray:
+        """The CG's velocity over the ground, NED axes [m/s]."""
+        return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
+
+    def step(self, position_ned, n: int = 1) -> np.ndarray:
+        """``n`` JSBSim steps (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over
+        each with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
+        dt, ft, run = self.dt, units.FT, self.fdm.run
+        g0, g1, g2 = self._v_ned_nodes
+        x0, x1, x2 = np.asarray(position_ned, float).tolist()
+        for _ in range(n):
+            v0, v1, v2 = g0() * ft, g1() * ft, g2() * ft
+            run()
+            x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
+        return np.array([x0, x1, x2])
+
+    def state(self) -> "FlightState":
+        """The current state in SI units (:meth:`Exchange.state`)."""
+        return self.exchange.state()
+
+
+class Exchange:
+    """The plugin's exchange with a loaded JSBSim model ``fdm`` (the generated one or a user's aircraft with what
+    the coupling adds): its state read in SI units and structural axes, the point masses ``points`` (JSBSim's
+    point-mass indices the plugin moves) placed, the plugin's force and moment (the external reactions
+    :data:`FORCE_NAMES`, :data:`MOMENT_NAMES`) set. Every property node is looked up once."""
+
+    def __init__(self, fdm, *, points=()):
+        self.fdm = fdm
+        pm = fdm.get_property_manager()
+
+        def node(prop):
+            n = pm.get_node(prop)
+            if n is None:
+                raise RuntimeError(f"the loaded JSBSim model has no property {prop}")
+            return n
+
+        self._state_nodes = [node(p).get_double_value for p in _STATE_PROPERTIES]
+        self.v_ned_nodes = [node(p).get_double_value for p in _STATE_PROPERTIES[15:18]]
+        self._mass_nodes = [node(f"inertia/pointmass-location-{c}-inches[{i}]").set_double_value
+                            for i in points for c in "XYZ"]
+        self._correction_nodes = [node(f"external_reactions/{n}/magnitude").set_double_value for n in FORCE_NAMES] \
+            + [node(f"external_reactions/{n}/magnitude-lbsft").set_double_value for n in MOMENT_NAMES]
+
+    def set_point_masses(self, positions_struct):
+        """The point masses at ``positions_struct`` (n, 3) [m], structural axes."""
         pin = units.m_to_in(positions_struct)
         deque(map(call, self._mass_nodes, pin.ravel().tolist()), maxlen=0)  # every setter (the loop in C)
 
@@ -254,22 +307,6 @@ class JSBSimModel:
         self.fdm.suspend_integration()
         self.fdm.run()
         self.fdm.resume_integration()
-
-    def v_ned(self) -> np.ndarray:
-        """The CG's velocity over the ground, NED axes [m/s]."""
-        return units.ft_to_m(np.array([g() for g in self._v_ned_nodes]))
-
-    def step(self, position_ned, n: int = 1) -> np.ndarray:
-        """``n`` JSBSim steps (``fdm.run``); returns the earth position ``position_ned`` [m] (NED) advanced over
-        each with the CG's velocity over the ground at its start, x + v dt (in scalar arithmetic)."""
-        dt, ft, run = self.dt, units.FT, self.fdm.run
-        g0, g1, g2 = self._v_ned_nodes
-        x0, x1, x2 = np.asarray(position_ned, float).tolist()
-        for _ in range(n):
-            v0, v1, v2 = g0() * ft, g1() * ft, g2() * ft
-            run()
-            x0, x1, x2 = x0 + v0 * dt, x1 + v1 * dt, x2 + v2 * dt
-        return np.array([x0, x1, x2])
 
     def state(self) -> "FlightState":
         """The current state in SI units: every property of :data:`_STATE_PROPERTIES` read once."""

@@ -75,9 +75,11 @@ def aero_coefficients(aircraft: Aircraft, *, density: float = 1.0, speed: float 
     return out
 
 
-def _vec_xml(tag, v_in, unit="IN", name=None):
+def vector_xml(tag, v_in, unit="IN", name=None, digits=None):
+    """``<tag name=... unit=...><x>..</x><y>..</y><z>..</z></tag>``: six decimals, or ``digits`` significant ones."""
     nm = f' name="{name}"' if name else ""
-    return (f'<{tag}{nm} unit="{unit}"><x>{v_in[0]:.6f}</x><y>{v_in[1]:.6f}</y><z>{v_in[2]:.6f}</z></{tag}>')
+    f = ".6f" if digits is None else f".{digits}g"
+    return (f'<{tag}{nm} unit="{unit}"><x>{v_in[0]:{f}}</x><y>{v_in[1]:{f}}</y><z>{v_in[2]:{f}}</z></{tag}>')
 
 
 #: properties the plugin writes (its flexible corrections and thrust) and the control positions
@@ -104,9 +106,9 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
              f'    <wingarea unit="FT2">{aircraft.area * ft2:.6f}</wingarea>',
              f'    <wingspan unit="FT">{units.m_to_ft(aircraft.span):.6f}</wingspan>',
              f'    <chord unit="FT">{units.m_to_ft(aircraft.chord):.6f}</chord>',
-             "    " + _vec_xml("location", ref_in, name="AERORP"),
-             "    " + _vec_xml("location", ref_in, name="EYEPOINT"),
-             "    " + _vec_xml("location", ref_in, name="VRP"),
+             "    " + vector_xml("location", ref_in, name="AERORP"),
+             "    " + vector_xml("location", ref_in, name="EYEPOINT"),
+             "    " + vector_xml("location", ref_in, name="VRP"),
              "  </metrics>",
              "  <mass_balance>"]
     jb = units.kgm2_to_slugft2(units.STRUCT_TO_BODY @ j0 @ units.STRUCT_TO_BODY)  # body-axis inertia tensor
@@ -116,10 +118,10 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
                      ("iyz", -jb[1, 2])):
         lines.append(f'    <{tag} unit="SLUG*FT2">{val:.9g}</{tag}>')
     lines.append(f'    <emptywt unit="LBS">{units.kg_to_lbm(m0):.9g}</emptywt>')
-    lines.append("    " + _vec_xml("location", units.m_to_in(c0), name="CG"))
+    lines.append("    " + vector_xml("location", units.m_to_in(c0), name="CG"))
     for name, m, x in aircraft.wing_point_masses():
         lines.append(f'    <pointmass name="{name}"><weight unit="LBS">{units.kg_to_lbm(m):.9g}</weight>'
-                     + _vec_xml("location", units.m_to_in(x)) + "</pointmass>")
+                     + vector_xml("location", units.m_to_in(x)) + "</pointmass>")
     lines += ["  </mass_balance>", "  <ground_reactions/>"]
     lines += propulsion_xml(aircraft.engines) if aircraft.engines else ["  <propulsion/>"]
     lines.append("  <external_reactions>")
@@ -127,7 +129,7 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
     thrust = () if aircraft.engines else ("thrust",)
     for name, axis in zip(FORCE_NAMES + thrust, ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0))):
         loc = units.m_to_in(aircraft.thrust_location if name == "thrust" else aircraft.reference_point)
-        lines.append(f'    <force name="{name}" frame="BODY">' + _vec_xml("location", loc)
+        lines.append(f'    <force name="{name}" frame="BODY">' + vector_xml("location", loc)
                      + f"<direction><x>{axis[0]}</x><y>{axis[1]}</y><z>{axis[2]}</z></direction></force>")
     for name, axis in zip(MOMENT_NAMES, ((1, 0, 0), (0, 1, 0), (0, 0, 1))):
         lines.append(f'    <moment name="{name}" frame="BODY"><direction><x>{axis[0]}</x><y>{axis[1]}</y>'

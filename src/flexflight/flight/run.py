@@ -29,6 +29,24 @@ BASE_COLUMNS = ("t", "north", "east", "altitude", "phi", "theta", "psi", "alpha"
                 "elevator", "throttle", "q", "tip", "root_moment")
 
 
+class HistoryWriter:
+    """Writes history records to the text stream ``fh`` (None: nowhere) as CSV rows, flushed one by one: the header
+    from the first record (:data:`BASE_COLUMNS`, then its other keys in their order), every value to 9 digits."""
+
+    def __init__(self, fh):
+        self.fh, self.columns, self._writer = fh, None, None
+
+    def __call__(self, rec: dict):
+        if self.fh is None:
+            return
+        if self._writer is None:
+            self.columns = list(BASE_COLUMNS) + [k for k in rec if k not in BASE_COLUMNS]
+            self._writer = csv.writer(self.fh)
+            self._writer.writerow(self.columns)
+        self._writer.writerow([f"{rec.get(c, float('nan')):.9g}" for c in self.columns])  # one write: a row is whole
+        self.fh.flush()
+
+
 def is_symmetric(sc: Scenario, aircraft) -> bool:
     """Whether the scenario's flight stays in the aircraft's plane of symmetry: a symmetric aircraft
     (:meth:`~flexflight.flight.aircraft.Aircraft.symmetric_about_xz`), a gust
@@ -122,21 +140,12 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
                     x0=None if guess is None else [guess.alpha, guess.elevator, guess.throttle])
     for prop, value in sc.jsbsim_properties:  # JSBSim's own gust, turbulence, ... from the trimmed state on
         sim.jsb.set(prop, value)
-    fh = None if hist is None else hist.fh
-    writer = None
-    columns = None
+    write_row = HistoryWriter(None if hist is None else hist.fh)
     n_total = max(1, int(round(sc.duration / sim.dt)))
     done = [0]
 
     def on_output(rec):
-        nonlocal writer, columns
-        if fh is not None:
-            if writer is None:
-                columns = list(BASE_COLUMNS) + [k for k in rec if k not in BASE_COLUMNS]
-                writer = csv.writer(fh)
-                writer.writerow(columns)
-            writer.writerow([f"{rec.get(c, float('nan')):.9g}" for c in columns])  # one write: a row is whole
-            fh.flush()
+        write_row(rec)
         done[0] += 1
         for o in list(active):
             try:

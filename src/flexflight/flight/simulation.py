@@ -68,6 +68,24 @@ def wing_parts(aircraft: Aircraft, density: float, *, stiffness_scale: float = 1
                 unsteady=aircraft.unsteady, stiffness_scale=stiffness_scale) for name, model in aircraft.wing_models()]
 
 
+def wing_increment(wings, outs, v_ref, omega, wind, controls, *, mirrored: bool = False):
+    """(force, moment about the reference point): the flexible wings' air loads in ``outs`` less the rigid strip
+    loads of the same undeformed wings (``part.rigid_loads``) in the rigid motion (``v_ref`` of the reference point,
+    ``omega``) and ``wind`` with the flaps at ``controls``: what a rigid aircraft's aerodynamics (JSBSim's tables)
+    miss of the deformed wings. ``mirrored``: the one wing stands for itself and its mirror image (its increment's
+    reflection added)."""
+    force, moment = np.zeros(3), np.zeros(3)
+    own = []
+    for part, out in zip(wings, outs):
+        fr, mr = part.rigid_loads(v_ref, omega, wind, controls)
+        own.append((out.force - fr, out.moment - mr))
+    if mirrored:
+        own.append((own[0][0] * [1.0, -1.0, 1.0], own[0][1] * [-1.0, 1.0, -1.0]))
+    for df, dm in own:
+        force, moment = force + df, moment + dm
+    return force, moment
+
+
 def fuselage_part(aircraft: Aircraft, density: float, *, symmetric: bool = False) -> ModalFuselage:
     """The aircraft's flexible fuselage and tail as a part of the structural step, carrying the tail surfaces."""
     spec = aircraft.fuselage
@@ -329,17 +347,8 @@ class FlightSimulation:
 
     def _wing_correction(self, outs, v_tab, omega, wind, controls):
         """(force, moment): the wings' air loads in ``outs`` less the undeformed wings' at the tables' velocity
-        ``v_tab`` (what JSBSim's tables apply for them); a mirror image's is the reflection of its wing's."""
-        force, moment = np.zeros(3), np.zeros(3)
-        own = []
-        for part, out in zip(self.wings, outs):
-            fr, mr = part.rigid_loads(v_tab, omega, wind, controls)
-            own.append((out.force - fr, out.moment - mr))
-        if self.symmetric:
-            own.append((own[0][0] * [1.0, -1.0, 1.0], own[0][1] * [-1.0, 1.0, -1.0]))
-        for df, dm in own:
-            force, moment = force + df, moment + dm
-        return force, moment
+        ``v_tab`` (what JSBSim's tables apply for them): :func:`wing_increment`."""
+        return wing_increment(self.wings, outs, v_tab, omega, wind, controls, mirrored=self.symmetric)
 
     def _inputs(self, st, t, controls, gust, other=None) -> StepInputs:
         """The step's inputs from JSBSim's state ``st`` at ``t`` (``gust``: our field posed at the mid-point)."""
