@@ -40,6 +40,7 @@ NUMERIC_OPTIONS = {
     "mavlink_sysid": ("integer", 1, None, 255, "a MAVLink system id"),
     "workers": ("integer", 1, None, 1024, "a number of worker processes"),
     "repeat": ("integer", 1, None, 1000, "a number of repetitions"),
+    "stiffness_scale": ("number", None, 0.0, 1e8, "a stiffness multiplier"),
 }
 #: most steps of a gust response (``--t-end`` / ``--dt``)
 MAX_GUST_STEPS = 1_000_000
@@ -414,6 +415,55 @@ def _cmd_gust(args) -> int:
     return 0
 
 
+def _cmd_run_script(args) -> int:
+    """``flexflight run --jsbsim-script SCRIPT --overlay OVERLAY``: a JSBSim script with the overlay's flexible wings."""
+    from flexflight.flight.native import run_jsbsim_script
+    from flexflight.outputs import check_output
+
+    if args.scenario is not None:
+        raise InputError("flexflight run", "scenario", "either a scenario or --jsbsim-script, not both", args.scenario)
+    if args.overlay is None:
+        raise InputError("flexflight run", "--overlay", "an overlay file naming the JSBSim aircraft's flexible wings "
+                         "with --jsbsim-script (docs/model-format.md, \"Overlay files\")")
+    out = None if args.out is None else check_output(args.out, key="--out", force=args.force)
+    summary = run_jsbsim_script(args.jsbsim_script, args.overlay, out=out, force=args.force, flexible=not args.rigid,
+                                stiffness_scale=args.stiffness_scale, progress=args.progress)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{summary['script']} with {summary['overlay']} ({'rigid' if args.rigid else 'flexible'} wings)")
+        print(f"  {summary['sim_time_s']:.2f} s simulated in {summary['wall_s']:.2f} s "
+              f"({summary['jsbsim_steps']} JSBSim steps, {len(summary['trims'])} trims with the wings at equilibrium)")
+        print(f"  max tip deflection {summary['tip']:.4f} m, max root bending moment {summary['root_moment']:.1f} N m, "
+              f"load factor {summary['load_factor_min']:.3f} .. {summary['load_factor_max']:.3f}")
+        if summary["output"]:
+            print(f"  history: {summary['output']}")
+    return 0
+
+
+def _cmd_export_jsbsim(args) -> int:
+    from flexflight.flight.aircraft import load_aircraft
+    from flexflight.flight.export import export_jsbsim
+    from flexflight.paths import aircraft_dir
+
+    path = args.aircraft
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        p = p / "aircraft.toml"
+    elif not p.exists() and (aircraft_dir() / path / "aircraft.toml").is_file():
+        p = aircraft_dir() / path / "aircraft.toml"
+    if not p.is_file():
+        raise InputError(str(path), "aircraft", "an aircraft folder with an aircraft.toml, or the file itself")
+    root = export_jsbsim(load_aircraft(p), args.out, force=args.force)
+    if args.json:
+        print(json.dumps({"root": str(root)}))
+    else:
+        print(f"JSBSim root written: {root} (aircraft/{load_aircraft(p).name}/, engine/, systems/)")
+    return 0
+
+
 def _cmd_run(args) -> int:
     from flexflight.flight.run import run_scenario
     from flexflight.flight.scenario import load_scenario
@@ -421,6 +471,13 @@ def _cmd_run(args) -> int:
 
     from flexflight.outputs import check_output
 
+    if args.jsbsim_script is not None:
+        return _cmd_run_script(args)
+    if args.scenario is None:
+        raise InputError("flexflight run", "scenario", "a scenario file, or --jsbsim-script SCRIPT --overlay OVERLAY")
+    if args.overlay is not None or args.stiffness_scale is not None:
+        raise InputError("flexflight run", "--overlay" if args.overlay is not None else "--stiffness-scale",
+                         "no --overlay or --stiffness-scale with a scenario (they go with --jsbsim-script)")
     sc = load_scenario(args.scenario)
     out = None
     if args.out is not None:
@@ -551,8 +608,15 @@ def build_parser() -> argparse.ArgumentParser:
     aero_opts(g)
     g.set_defaults(func=_cmd_gust)
 
-    r = command("run", help="trim the aircraft and fly a scenario (JSBSim + flexible wings)")
-    r.add_argument("scenario")
+    r = command("run", help="trim the aircraft and fly a scenario (JSBSim + flexible wings), or run a JSBSim script "
+                "with a JSBSim aircraft's flexible wings (--jsbsim-script, --overlay)")
+    r.add_argument("scenario", nargs="?")
+    r.add_argument("--jsbsim-script", metavar="SCRIPT", help="a JSBSim script (<runscript>) to run instead of a "
+                   "scenario, with the flexible wings of --overlay")
+    r.add_argument("--overlay", metavar="FILE", help="overlay file: a JSBSim aircraft's flexible wings "
+                   "(docs/model-format.md)")
+    r.add_argument("--stiffness-scale", type=float, metavar="X", help="multiply the overlay wings' stiffness "
+                   "(with --jsbsim-script; 1e3: the stiff limit)")
     r.add_argument("--out", help="CSV time history, written as the run goes (default: the scenario's run.output)")
     force_opt(r)
     r.add_argument("--rigid", action="store_true", help="rigid wings: JSBSim alone (plus the gust increment)")
@@ -580,6 +644,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "station drive elevator, aileron and rudder (needs udpout:HOST:PORT or a signing key)")
     t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     r.set_defaults(func=_cmd_run)
+
+    e = command("export-jsbsim", help="write a flexflight aircraft as an ordinary JSBSim root that plain JSBSim "
+                "flies rigidly")
+    e.add_argument("aircraft", help="aircraft folder (or its aircraft.toml)")
+    e.add_argument("out", help="the JSBSim root folder to write (aircraft/<name>/, engine/, systems/)")
+    force_opt(e)
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(func=_cmd_export_jsbsim)
 
     rp = sub.add_parser("replay", help="open a Rerun recording (flexflight run --rrd FILE) in the viewer")
     rp.add_argument("file")

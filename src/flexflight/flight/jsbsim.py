@@ -17,7 +17,8 @@ import numpy as np
 
 from flexflight.errors import NotConvergedError
 from flexflight.flight import units
-from flexflight.flight.jsbsim_xml import AERO_SCALE, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, write_jsbsim_root
+from flexflight.flight.jsbsim_xml import (AERO_SCALE, CONTROLS, FORCE_NAMES, MOMENT_NAMES, WING_AERO_SCALE, control_gain,
+                                          write_jsbsim_root)
 from flexflight.rotations import cross
 from flexflight.scratch import scratch_dir
 
@@ -39,8 +40,6 @@ class JSBSimModel:
                 raise RuntimeError(f"JSBSim could not load the aircraft generated from {aircraft.source}")
         fdm.set_dt(dt)
         self.fdm = fdm
-        for name in ("elevator", "aileron", "rudder"):  # the aero tables read them: create them now
-            fdm.set_property_value(f"fcs/{name}-pos-rad", 0.0)
         fdm.set_property_value(AERO_SCALE, 1.0)
         fdm.set_property_value(WING_AERO_SCALE, 1.0)
         self.dt = dt
@@ -59,8 +58,10 @@ class JSBSimModel:
         # the property nodes read and written at every step, looked up once
         self.exchange = Exchange(fdm, points=range(self.n_points))
         self._v_ned_nodes = self.exchange.v_ned_nodes
-        self._control_nodes = [(name, self._node(f"fcs/{name}-pos-rad").set_double_value)
-                               for name in ("elevator", "aileron", "rudder")]
+        # the controls are JSBSim's commands; its flight control system (jsbsim_xml.flight_control_xml) moves the
+        # surfaces by each control's gain
+        self._control_nodes = [(name, self._node(f"fcs/{name}-cmd-norm").set_double_value, control_gain(aircraft, name))
+                               for name in CONTROLS]
         # the thrust force of an aircraft without engines; the engines' throttle commands otherwise
         self._thrust_node = (None if self.n_engines else
                              self._node("external_reactions/thrust/magnitude").set_double_value)
@@ -95,10 +96,11 @@ class JSBSimModel:
             node.set_double_value(float(value))
 
     def set_controls(self, controls: dict, throttle: float):
-        """The control surfaces [rad] and the throttle (0..1): every engine's ``fcs/throttle-cmd-norm[i]``,
+        """The control surfaces [rad], as JSBSim's commands ``fcs/<name>-cmd-norm`` (the deflection over the FCS's
+        gain), and the throttle (0..1): every engine's ``fcs/throttle-cmd-norm[i]``,
         or, without engines, the thrust force throttle x max_thrust."""
-        for name, setter in self._control_nodes:
-            setter(float(controls.get(name, 0.0)))
+        for name, setter, gain in self._control_nodes:
+            setter(float(controls.get(name, 0.0)) / gain)
         if self.n_engines:
             for prop in self._throttle_properties:
                 self.set(prop, throttle)

@@ -134,7 +134,14 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
     for name, axis in zip(MOMENT_NAMES, ((1, 0, 0), (0, 1, 0), (0, 0, 1))):
         lines.append(f'    <moment name="{name}" frame="BODY"><direction><x>{axis[0]}</x><y>{axis[1]}</y>'
                      f"<z>{axis[2]}</z></direction></moment>")
-    lines += ["  </external_reactions>", "  <aerodynamics>"]
+    lines += ["  </external_reactions>",
+              # the plugin's scales of the aerodynamics, 1 unless it sets them (plain JSBSim flies the whole model)
+              '  <system name="flexflight">',
+              f'    <property value="1">{AERO_SCALE}</property>',
+              f'    <property value="1">{WING_AERO_SCALE}</property>',
+              "  </system>"]
+    lines += flight_control_xml(aircraft)
+    lines += ["  <aerodynamics>"]
     alpha_rows = "\n".join(f"            {a:.8f} {{}}" for a in coef["alpha_rad"])
 
     def table(values):
@@ -174,6 +181,31 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
         lines.append("    </axis>")
     lines += ["  </aerodynamics>", "</fdm_config>", ""]
     return "\n".join(lines)
+
+
+#: the pilot controls, each a channel of the generated flight control system
+CONTROLS = ("elevator", "aileron", "rudder")
+
+
+def control_gain(aircraft: Aircraft, name: str) -> float:
+    """The FCS's gain of a control [rad per unit command]: its deflection limit (``[controls]``), else 1."""
+    return float(aircraft.control_limits.get(name, 1.0))
+
+
+def flight_control_xml(aircraft: Aircraft) -> list[str]:
+    """The generated ``<flight_control>``: per control a channel taking JSBSim's command ``fcs/<name>-cmd-norm``
+    (-1 .. 1) times the control's limit to its position ``fcs/<name>-pos-rad``, clipped to the limit (a control
+    without a limit: 1 rad per unit command, unclipped)."""
+    out = ['  <flight_control name="flexflight">']
+    for name in CONTROLS:
+        gain = control_gain(aircraft, name)
+        clip = (f"<clipto><min>{-gain:.17g}</min><max>{gain:.17g}</max></clipto>"
+                if name in aircraft.control_limits else "")
+        out += [f'    <channel name="{name}">',
+                f'      <pure_gain name="fcs/{name}-position"><input>fcs/{name}-cmd-norm</input>'
+                f"<gain>{gain:.17g}</gain>{clip}<output>fcs/{name}-pos-rad</output></pure_gain>",
+                "    </channel>"]
+    return out + ["  </flight_control>"]
 
 
 def write_jsbsim_root(aircraft: Aircraft, directory) -> Path:

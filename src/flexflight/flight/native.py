@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import os
+from contextlib import nullcontext
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -272,3 +273,31 @@ class NativeFlight:
 
 
 __all__ = ["NativeFlight", "script_trim_modes", "script_aircraft", "TRIM_TOLERANCE"]
+
+
+def run_jsbsim_script(script, overlay, *, out=None, force: bool = False, flexible: bool = True,
+                      stiffness_scale: float | None = None, progress=None) -> dict:
+    """Run the JSBSim ``script`` with the flexible wings of the ``overlay`` file; the history (one row per JSBSim
+    step, :class:`~flexflight.flight.run.HistoryWriter`) to ``out`` (a path: an
+    :class:`~flexflight.outputs.OutputFile`). The generated copy of the aircraft is removed when the run ends,
+    however it ends. Returns the summary."""
+    from flexflight.flight.overlay import load_overlay
+    from flexflight.flight.run import HistoryWriter
+    from flexflight.outputs import OutputFile
+    from flexflight.progress import Progress
+    from flexflight.scratch import scratch_dir
+
+    progress = progress or Progress(None)
+    ov = load_overlay(overlay)
+    progress.say(f"loading {ov.aircraft.name} from {ov.aircraft.folder} with {ov.source}")
+    with scratch_dir("jsbsim") as d:
+        flight = NativeFlight(ov, script, scratch=d, flexible=flexible,
+                              stiffness_scale=1.0 if stiffness_scale is None else stiffness_scale)
+        hist = OutputFile(out, force=force) if out is not None else None
+        with (hist if hist is not None else nullcontext(None)) as h:
+            write = HistoryWriter(None if h is None else h.fh)
+            progress.say(f"running {script}")
+            res = flight.run(write)
+    return {"script": str(script), "overlay": ov.source, "aircraft": ov.aircraft.name, "flexible": bool(flexible),
+            **res, "output": None if out is None else str(out)}
+
