@@ -136,7 +136,7 @@ class NativeFlight:
         mass = fdm.get_mass_balance()
         total = fdm["inertia/mass-slugs"] * units.SLUG
         cg = st.cg_struct
-        j_body = np.asarray(mass.get_J()) * units.SLUG * units.FT ** 2
+        j_body = np.array(np.asarray(mass.get_J()).tolist()) * units.SLUG * units.FT ** 2
         j = units.STRUCT_TO_BODY @ j_body @ units.STRUCT_TO_BODY
         pts = self.ov.wing_point_masses()
         m = np.array([p[1] for p in pts])
