@@ -12,8 +12,8 @@ SRC = Path(flexflight.__file__).parent
 #: lowest first: modules, and packages (ending in ".": the package and everything in it); a module is in the first
 #: layer that names it
 LAYERS = (
-    ("flexflight.errors", "flexflight.rotations", "flexflight.packed", "flexflight.tables", "flexflight.numerics",
-     "flexflight.interrupts", "flexflight.outputs", "flexflight.scratch", "flexflight.progress"),
+    ("flexflight.errors", "flexflight.fingerprint", "flexflight.rotations", "flexflight.packed", "flexflight.tables",
+     "flexflight.numerics", "flexflight.interrupts", "flexflight.outputs", "flexflight.scratch", "flexflight.progress"),
     ("flexflight.aero.atmosphere", "flexflight.aero.gusts", "flexflight.aero.gust_io"),
     ("flexflight.model", "flexflight.model_io", "flexflight.fe_io", "flexflight.paths"),
     ("flexflight.beams.",),

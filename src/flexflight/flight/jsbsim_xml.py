@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexflight.fingerprint import fingerprint
 from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, rigid_aero, surface_controls
 from flexflight.flight.propulsion import engine_files, propulsion_xml
@@ -174,15 +175,35 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
     return "\n".join(lines)
 
 
+#: the generated files of the last few aircraft (by content): every run of a sweep's case loads the same one
+_FILES: dict = {}
+_FILES_KEPT = 8
+
+
+def jsbsim_files(aircraft: Aircraft) -> dict[str, str]:
+    """The generated JSBSim root's files, path (relative to the root) -> text; remembered per aircraft content
+    (:func:`flexflight.fingerprint.fingerprint`: the aerodynamic tables take 60 ms to compute)."""
+    try:
+        key = fingerprint(aircraft)
+    except TypeError:
+        key = None
+    files = _FILES.get(key)
+    if files is None:
+        files = {f"aircraft/{aircraft.name}/{aircraft.name}.xml": jsbsim_xml(aircraft)}
+        files.update({f"engine/{name}.xml": text for name, text in engine_files(aircraft.engines).items()})
+        if key is not None:
+            while len(_FILES) >= _FILES_KEPT:
+                _FILES.pop(next(iter(_FILES)))
+            _FILES[key] = files
+    return files
+
+
 def write_jsbsim_root(aircraft: Aircraft, directory) -> Path:
     """Write ``directory/aircraft/<name>/<name>.xml`` and the engine and propeller files of its engines
     (``directory/engine/``), and return ``directory`` (the JSBSim root)."""
     root = Path(directory)
-    d = root / "aircraft" / aircraft.name
-    d.mkdir(parents=True, exist_ok=True)
-    (d / f"{aircraft.name}.xml").write_text(jsbsim_xml(aircraft))
-    for sub in ("engine", "systems"):
-        (root / sub).mkdir(exist_ok=True)
-    for name, text in engine_files(aircraft.engines).items():
-        (root / "engine" / f"{name}.xml").write_text(text)
+    for sub in (f"aircraft/{aircraft.name}", "engine", "systems"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    for rel, text in jsbsim_files(aircraft).items():
+        (root / rel).write_text(text)
     return root

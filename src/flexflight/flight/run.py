@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import sys
 import time
+from collections import OrderedDict
 from contextlib import nullcontext
 from typing import Protocol
 
@@ -17,6 +18,7 @@ import numpy as np
 
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.errors import InputError
+from flexflight.fingerprint import fingerprint
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.scenario import Scenario
 from flexflight.flight.simulation import FlightSimulation
@@ -76,6 +78,22 @@ def check_jsbsim_properties(sc: Scenario, jsb) -> None:
         raise InputError(sc.source, f"jsbsim.{problem[0]}", problem[1])
 
 
+#: how many trims a process keeps (:func:`_trim_key`), the least recently used dropped first
+TRIM_MEMO_SIZE = 64
+_TRIMS: OrderedDict = OrderedDict()
+
+
+def _trim_key(aircraft, options: dict, sc: Scenario) -> str | None:
+    """What a run's trim depends on, fingerprinted: the aircraft's content, the simulation's options (everything
+    but the gust, which comes after the trim) and the trim's speed and kind. Runs of one process with the same
+    key (the cases of a sweep on one worker) share the trim: the first one searches, the others start where it
+    ended (:meth:`FlightSimulation.trim` ``start``). None (no memo) for what cannot be fingerprinted."""
+    try:
+        return fingerprint((aircraft, sorted(options.items()), float(sc.speed), sc.trim))
+    except TypeError:
+        return None
+
+
 def _history(out, force):
     """The context the history is written in: an OutputFile (a path), an OutputStream (a text stream) or none."""
     if out is None:
@@ -106,20 +124,35 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
     if flex and aircraft.fuselage is not None and sc.inertial_coupling is False:
         raise InputError(sc.source, "run.inertial_coupling", "true or absent for an aircraft with a flexible fuselage "
                          "(its modes step with the body and the wings)", False)
-    sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
-                           jsbsim_dt=sc.jsbsim_dt,
-                           stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
-                           inertial_coupling=sc.inertial_coupling,
-                           # a pilot in the loop may move the ailerons or the rudder: both wings then
-                           symmetric=is_symmetric(sc, aircraft) and not any(hasattr(o, "control_input")
-                                                                           for o in observers))
+    options = dict(altitude=sc.altitude, flexible=flex, substeps=sc.substeps, jsbsim_dt=sc.jsbsim_dt,
+                   stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
+                   inertial_coupling=sc.inertial_coupling,
+                   # a pilot in the loop may move the ailerons or the rudder: both wings then
+                   symmetric=is_symmetric(sc, aircraft) and not any(hasattr(o, "control_input") for o in observers))
+    sim = FlightSimulation(aircraft, gust=sc.gust, **options)
     check_jsbsim_properties(sc, sim.jsb)
-    rigid = FlightSimulation(aircraft, altitude=sc.altitude, flexible=False) if flex and sc.trim == "flexible" else None
-    progress.say(f"trimming the {'flexible' if flex and sc.trim == 'flexible' else 'rigid'} aircraft in level flight "
+    flex_trim = flex and sc.trim == "flexible"
+    progress.say(f"trimming the {'flexible' if flex_trim else 'rigid'} aircraft in level flight "
                  f"at {sc.speed:g} m/s, {sc.altitude:g} m")
-    guess = rigid.trim(sc.speed) if rigid is not None else None
-    trim = sim.trim(sc.speed, flexible=(sc.trim == "flexible" and flex),
-                    x0=None if guess is None else [guess.alpha, guess.elevator, guess.throttle])
+    key = _trim_key(aircraft, options, sc)
+    known = _TRIMS.get(key)
+    if known is None:
+        # the search runs on a simulation of its own (JSBSim's propellers start each evaluation from the last
+        # one's speeds): the run's own then starts from the search's end exactly as a memo's later runs do, so
+        # that a case flown alone and in a sweep give the same history to the bit. The rigid aircraft's trim is
+        # the flexible one's first guess.
+        guess = FlightSimulation(aircraft, altitude=sc.altitude, flexible=False).trim(sc.speed) if flex_trim else None
+        search = FlightSimulation(aircraft, **options).trim(
+            sc.speed, flexible=flex_trim, x0=None if guess is None else [guess.alpha, guess.elevator, guess.throttle])
+        known = (guess, search.point)
+        if key is not None:
+            _TRIMS[key] = known
+            while len(_TRIMS) > TRIM_MEMO_SIZE:
+                _TRIMS.popitem(last=False)
+    else:
+        _TRIMS.move_to_end(key)
+    guess, point = known
+    trim = sim.trim(sc.speed, flexible=flex_trim, start=point)
     for prop, value in sc.jsbsim_properties:  # JSBSim's own gust, turbulence, ... from the trimmed state on
         sim.jsb.set(prop, value)
     fh = None if hist is None else hist.fh

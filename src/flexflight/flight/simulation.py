@@ -24,7 +24,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.errors import InputError, NotConvergedError, StructuralFailureError
@@ -32,6 +31,7 @@ from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, rigid_aero, surface_controls
 from flexflight.flight.jsbsim import JSBSimModel
 from flexflight.flight.jsbsim_xml import AERO_SCALE, WING_AERO_SCALE
+from flexflight.numerics import SimplifiedNewton
 from flexflight.rotations import cross
 from flexflight.structure.body import MassModel, MeanAxes, MomentumBalance
 from flexflight.structure.ibeam_wing import IBeamWing
@@ -47,6 +47,17 @@ _MIRROR = np.array([1.0, -1.0, 1.0])
 WING_PARTS = {"i": IBeamWing, "s": SBeamWing}
 
 
+@dataclass(frozen=True)
+class TrimPoint:
+    """Where a trim's search ended, enough to put an identical simulation back there without searching
+    (:meth:`FlightSimulation.trim` ``start``): the controls (α, elevator, throttle), the residual and the
+    evaluations it took, and the flexible parts' static states its last evaluation started from."""
+    x: tuple
+    residual: float
+    evaluations: int
+    static_guess: tuple
+
+
 @dataclass
 class Trim:
     speed: float
@@ -59,6 +70,7 @@ class Trim:
     evaluations: int
     tip_displacement: float  # right wing, vertical [m]
     propeller_rpm: tuple = ()  # every engine's propeller speed at its steady state (none: a thrust force)
+    point: TrimPoint | None = None  # the search's end (a memo's value: ``trim(start=...)``)
 
 
 def wing_parts(aircraft: Aircraft, density: float, *, stiffness_scale: float = 1.0) -> list:
@@ -76,6 +88,55 @@ def fuselage_part(aircraft: Aircraft, density: float, *, symmetric: bool = False
                          damping_ratio=spec.damping_ratio, tail=rigid_aero(aircraft, density, include_wings=False),
                          ref=aircraft.reference_point, jsbsim_points=aircraft.structure_points(), cg0=cg0,
                          total_mass=mass, symmetric=symmetric)
+
+
+#: the trim's unknowns (α [rad], elevator [rad], throttle) stay within these bounds
+TRIM_BOUNDS = (np.array([-0.3, -0.35, 0.0]), np.array([0.35, 0.35, 1.0]))
+#: a trim has converged when its residual (u̇/g, ẇ/g, q̇ [rad/s²]) is at or below TRIM_TOL; one that stops
+#: decreasing (the round-off floor of its static solves) is accepted at or below TRIM_ACCEPT
+TRIM_TOL, TRIM_ACCEPT = 1e-13, 1e-6
+#: the forward-difference step of the trim's first Jacobian
+TRIM_FD_STEP = 1e-6
+
+
+class _TrimProblem:
+    """Level-flight trim as a root of ``residual(u)`` (3 unknowns) for :class:`~flexflight.numerics.SimplifiedNewton`:
+    the iteration matrix is a forward-difference Jacobian (3 evaluations), kept and improved after every
+    iteration by Broyden's rank-one update (no further evaluation: each iteration costs one, the flexible trim's
+    being a static aeroelastic solve); the updates stay within :data:`TRIM_BOUNDS`."""
+
+    def __init__(self, residual):
+        self.evaluate = residual
+        self.last = None  # (u, r) of the previous update: Broyden's secant
+        self.previous = None  # the previous residual's size (the round-off floor's test)
+
+    def residual(self, u):
+        r = self.evaluate(u)
+        return r, float(np.abs(r).max())
+
+    def converged(self, u, r, rel):
+        floor = self.previous is not None and rel <= TRIM_ACCEPT and rel > 0.5 * self.previous
+        self.previous = rel
+        return floor
+
+    def factorise(self, u, r):
+        jac = np.empty((3, 3))
+        for i in range(3):
+            du = np.zeros(3)
+            du[i] = TRIM_FD_STEP * (1.0 if u[i] + TRIM_FD_STEP <= TRIM_BOUNDS[1][i] else -1.0)
+            jac[:, i] = (self.evaluate(u + du) - r) / du[i]
+        self.last = None
+        return jac
+
+    def solve(self, jac, u, r):
+        if self.last is not None:  # Broyden: the matrix now maps the last update onto the residual's change
+            du = u - self.last[0]
+            jac += np.outer(r - self.last[1] - jac @ du, du) / (du @ du)
+        self.last = (u.copy(), r.copy())
+        return np.linalg.solve(jac, r)
+
+    def limit(self, u, du):
+        return u - np.clip(u - du, *TRIM_BOUNDS)
 
 
 class FlightSimulation:
@@ -137,6 +198,7 @@ class FlightSimulation:
         self.throttle = 0.0
         self.trim_result = None
         self._wing_out = []  # the computed wings' outputs of the last structural step
+        self._static_guess = [None] * len(self.wings)  # the wings' last static equilibria (settle_static)
 
     @property
     def last_wing_outputs(self) -> list:
@@ -248,13 +310,21 @@ class FlightSimulation:
         return (le, te), values
 
     # ------------------------------------------------------------------ trim
-    def trim(self, speed: float, *, flexible: bool | None = None, x0=None) -> Trim:
+    def trim(self, speed: float, *, flexible: bool | None = None, x0=None, start: TrimPoint | None = None) -> Trim:
         """Level flight at ``speed``: angle of attack, elevator and throttle with u̇ = ẇ = q̇ = 0.
 
         Flexible trim puts the flexible parts in their static aeroelastic equilibrium at each trial (their air
         loads — whole when coupled, flexible minus rigid otherwise — and their deformed masses go to JSBSim);
         rigid trim does not. Engines' propellers are at their steady state for each trial's throttle and airspeed
-        (:meth:`JSBSimModel.settle_propellers`)."""
+        (:meth:`JSBSimModel.settle_propellers`).
+
+        ``start``: the :attr:`Trim.point` of the same trim of an identical simulation (same aircraft, condition
+        and options; a memo's value): no search, one evaluation at its controls from its parts' states. Every
+        new simulation started from one point ends in the same state to the bit; the search's own simulation
+        ends within round-off of it (JSBSim's propellers start each evaluation from the last one's speed).
+
+        The search is Newton's method with a forward-difference Jacobian at ``x0`` improved by Broyden's update
+        after every iteration (:class:`_TrimProblem`): one evaluation an iteration."""
         flex = self.flexible if flexible is None else flexible
         count = [0]
         alt = self.altitude0
@@ -270,16 +340,25 @@ class FlightSimulation:
             st = self.jsb.state()
             return np.array([st.accel_body[0] / units.G0, st.accel_body[2] / units.G0, st.omega_dot_body[1]])
 
-        u0 = np.array(x0 if x0 is not None else [0.1, -0.05, 0.3])
-        sol = least_squares(residual, u0, bounds=([-0.3, -0.35, 0.0], [0.35, 0.35, 1.0]), xtol=1e-12, ftol=1e-12,
-                            gtol=1e-12, max_nfev=200)
-        res = float(np.abs(sol.fun).max())
-        if res > 1e-6:
-            raise NotConvergedError(f"trim at {speed:g} m/s not found (residual {res:.3e}; "
-                                    f"alpha {np.degrees(sol.x[0]):.2f} deg, elevator {np.degrees(sol.x[1]):.2f} deg, "
-                                    f"throttle {sol.x[2]:.3f})", iterations=count[0], residual=res)
-        residual(sol.x)  # leave JSBSim and the parts at the solution
-        alpha, elev, thr = sol.x
+        if start is None:
+            u0 = np.clip(np.array(x0 if x0 is not None else [0.1, -0.05, 0.3], float), *TRIM_BOUNDS)
+            sol = SimplifiedNewton(tol=TRIM_TOL, max_iterations=40, contraction=0.5).solve(
+                _TrimProblem(residual), u0, raise_on_failure=False)
+            res = sol.history[-1]
+            if not sol.converged or res > TRIM_ACCEPT:
+                a, e, t = sol.x
+                raise NotConvergedError(f"trim at {speed:g} m/s not found (residual {res:.3e} after {count[0]} "
+                                        f"evaluations; alpha {np.degrees(a):.2f} deg, elevator {np.degrees(e):.2f} "
+                                        f"deg, throttle {t:.3f})", iterations=count[0], residual=res)
+            guesses = self._static_guess
+            point = TrimPoint(x=tuple(float(v) for v in sol.x), residual=res, evaluations=count[0],
+                              static_guess=tuple(None if y is None else np.array(y) for y in guesses))
+        else:
+            point, res = start, start.residual
+            self._static_guess = [None if y is None else np.array(y) for y in start.static_guess]
+        residual(np.array(point.x))  # leave JSBSim and the parts at the solution
+        count[0] = point.evaluations
+        alpha, elev, thr = point.x
         if self.step is not None and not flex:
             # rigid trim of a flexible aircraft: its parts start at rest in that state
             self.jsb.set(WING_AERO_SCALE, 0.0 if self.inertial_coupling else 1.0)
@@ -291,7 +370,8 @@ class FlightSimulation:
         self.trim_result = Trim(speed=speed, altitude=alt, alpha=float(alpha), elevator=float(elev),
                                 throttle=float(thr), flexible=flex, residual=res, evaluations=count[0],
                                 tip_displacement=tip,
-                                propeller_rpm=tuple(float(e["rpm"]) for e in self.jsb.engine_states()))
+                                propeller_rpm=tuple(float(e["rpm"]) for e in self.jsb.engine_states()),
+                                point=point)
         self._prime()
         return self.trim_result
 
@@ -299,7 +379,7 @@ class FlightSimulation:
         """Every flexible part at rest in the body in its static aeroelastic equilibrium in JSBSim's current
         state (steady straight flight, no rates) with the ``controls``; their deformed masses and loads to JSBSim
         (what the flexible trim does at each trial). The last equilibria are the next call's first guesses."""
-        ys = self.__dict__.setdefault("_static_guess", [None] * len(self.wings))
+        ys = self._static_guess
         st = self.jsb.state()
         v_ref, omega, wind, gravity = st.struct_kinematics(self.aircraft.reference_point)
         v_tab = self._table_velocity(st)
