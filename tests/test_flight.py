@@ -446,10 +446,11 @@ def test_concatenated_strips_equal_their_parts():
 
 @pytest.mark.parametrize("include_wings", [False, True])
 def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wings):
-    """RigidAero.load_jacobian (six complex steps in one compiled pass, what the wing-body step linearises
-    JSBSim's loads with) equals six complex-step calls of ``loads`` to round-off, and central differences
-    to their truncation error, at a seeded random motion with the flaps deflected; some columns only
-    (symmetric flight's) are those columns of it exactly, the others zero."""
+    """RigidAero.load_jacobian (central differences in one compiled pass, what the wing-body step linearises
+    JSBSim's loads with) equals six complex-step calls of ``loads`` (exact to round-off) within the central
+    differences' error: O(h²) truncation and O(ε/h) round-off for the relative step h = 1e-6 of its kernel, 1e-10 of
+    the largest derivative with a margin; the same differences taken in NumPy with another step agree to their
+    truncation error; some columns only (symmetric flight's) are those columns of it exactly, the others zero."""
     from flexflight.aero.strip import ALL_COLUMNS
 
     ra = rigid_aero(aircraft, 0.0889, include_wings=include_wings)
@@ -475,7 +476,7 @@ def test_load_jacobian_equals_complex_steps_and_differences(aircraft, include_wi
         fd[:, j] = np.concatenate([fp - fm, mp - mm]) / 2e-5
     scale = np.abs(cs).max()
     assert scale > 1.0
-    assert np.abs(k - cs).max() <= 1e-12 * scale
+    assert np.abs(k - cs).max() <= 1e-10 * scale
     assert np.abs(k - fd).max() <= 1e-6 * scale
 
 

@@ -23,8 +23,8 @@ LAYERS = (
     ("flexflight.structure.",),
     ("flexflight.flight.",),
     ("flexflight.telemetry.",),
-    ("flexflight.sweep", "flexflight.validation", "flexflight.bench", "flexflight.cli", "flexflight.__main__",
-     "flexflight"),
+    ("flexflight.sweep", "flexflight.validation", "flexflight.bench", "flexflight.warmup", "flexflight.cli",
+     "flexflight.__main__", "flexflight"),
 )
 
 

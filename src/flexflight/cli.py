@@ -19,6 +19,7 @@ import json
 import math
 import sys
 import time
+from contextlib import nullcontext
 
 from flexflight.errors import FlexflightError, InputError, Interrupted
 from flexflight.progress import Progress
@@ -361,7 +362,6 @@ def _cmd_gust(args) -> int:
     if args.dt > args.t_end or args.t_end / args.dt > MAX_GUST_STEPS:
         raise InputError("command line", "--dt", f"a time step <= --t-end and at least --t-end / {MAX_GUST_STEPS:,}",
                          args.dt)
-    from contextlib import nullcontext
 
     from flexflight.analysis.aeroelastic import tip_point
     from flexflight.outputs import OutputFile
@@ -418,6 +418,7 @@ def _cmd_run(args) -> int:
     from flexflight.flight.run import run_scenario
     from flexflight.flight.scenario import load_scenario
     from flexflight.telemetry import build_observers
+    from flexflight.warmup import ahead
 
     from flexflight.outputs import check_output
 
@@ -436,14 +437,36 @@ def _cmd_run(args) -> int:
                                 realtime=args.realtime, mavlink_key_file=args.mavlink_key_file,
                                 mavlink_remote=args.mavlink_remote, force=args.force, progress=args.progress)
     try:
-        summary = run_scenario(sc, out=out, force=args.force, flexible=flexible, progress=args.progress,
-                               observers=observers)
+        # a first run compiles the coupled step's kernels in a second process while it trims (flexflight.warmup)
+        with ahead(args.scenario) if (sc.flexible and not args.rigid) else nullcontext():
+            summary = run_scenario(sc, out=out, force=args.force, flexible=flexible, progress=args.progress,
+                                   observers=observers)
         _print_run(args, sc, summary)
     finally:
         for o in observers:  # a MAVLink link's heartbeat lasts until here (the ground station keeps its link)
             shutdown = getattr(o, "shutdown", None)
             if shutdown is not None:
                 shutdown()
+    return 0
+
+
+def _cmd_warmup(args) -> int:
+    import dataclasses
+
+    from flexflight.flight.run import run_scenario
+    from flexflight.flight.scenario import load_scenario
+    from flexflight.paths import scenarios_dir
+    from flexflight.warmup import ahead
+
+    names = args.scenarios or [str(scenarios_dir() / "hale_gust.toml")]
+    for name in names:
+        sc = load_scenario(name)
+        args.progress.say(f"compiling the kernels of {sc.source} (trim and one structural step)")
+        one = dataclasses.replace(sc, duration=sc.substeps * sc.jsbsim_dt)
+        with ahead(name) if sc.flexible else nullcontext():
+            run_scenario(one, progress=args.progress)
+    if not args.quiet:
+        print(f"kernels compiled and cached for {len(names)} scenario{'s' if len(names) != 1 else ''}")
     return 0
 
 
@@ -597,6 +620,11 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, help="worker processes of the LocalCluster (default: one per core)")
     w.add_argument("--json", action="store_true", help="print one JSON summary")
     w.set_defaults(func=_cmd_sweep)
+
+    w = command("warmup", help="compile and cache the numerical kernels a run needs, ahead of the first run")
+    w.add_argument("scenarios", nargs="*", metavar="SCENARIO", help="scenarios to compile for (default: the shipped "
+                   "main job, scenarios/hale_gust.toml)")
+    w.set_defaults(func=_cmd_warmup)
 
     b = command("bench", help="run the benchmark suite (docs/performance.md): one table")
     b.add_argument("--quick", action="store_true", help="1 repetition, small meshes, short runs (well under a minute)")

@@ -91,8 +91,8 @@ class RigidAero:
         return fm[0] - fm[1], mm[0] - mm[1]
 
     def load_jacobian(self, v_ref, omega, wind, controls=None, columns=ALL_COLUMNS):
-        """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`loads` at a real motion: a complex step per component
-        in ``columns`` (the others' columns zero), one compiled pass
+        """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`loads` at a real motion: central differences per
+        component in ``columns`` (the others' columns zero), one compiled pass
         (:func:`~flexflight.aero.strip.rigid_jacobian_kernel`)."""
         st = self.strips
         geometry, polar, width, _, _, _, rho = st.kernel_data()

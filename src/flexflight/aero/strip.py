@@ -366,9 +366,9 @@ class StripAero:
 
     def rigid_motion_jacobian(self, frames, r, v_ref, omega, wind, controls=None, columns=ALL_COLUMNS):
         """d(force; moment)/d(v_ref, omega) (6, 6) of :meth:`rigid_motion_totals` (one column, no velocity
-        offset, no gust) at real ``v_ref``, ``omega``, ``wind`` and controls: a complex step per component
-        of (v_ref, omega) in ``columns`` (the others' columns zero), one batched pass of
-        :func:`rigid_jacobian_kernel` (the same arithmetic as one complex-step call each)."""
+        offset, no gust) at real ``v_ref``, ``omega``, ``wind`` and controls: central differences per
+        component of (v_ref, omega) in ``columns`` (the others' columns zero), one batched pass of
+        :func:`rigid_jacobian_kernel`."""
         if self.n_z:
             raise ValueError("rigid_motion_jacobian is for quasi-steady strips (no aerodynamic states)")
         out = np.zeros((6, 6))
@@ -640,33 +640,44 @@ def rigid_difference_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, p
         out[k] = tot[0, k] - tot[1, k]
 
 
-#: the complex step of :func:`rigid_jacobian_kernel` (exact to round-off: no difference is taken)
-COMPLEX_STEP = 1e-30
+#: the relative step of :func:`rigid_jacobian_kernel`'s central differences
+JACOBIAN_STEP = 1e-6
 
 
 @njit(cache=True)
 def rigid_jacobian_kernel(frames, r, v_ref, omega, wind, delta, geom, polar, width, rho, columns, out):
-    """:meth:`StripAero.rigid_motion_jacobian`: :func:`_rigid_totals_kernel` on one complex column per
-    component j of (v_ref, omega) in ``columns``, the motion with component j stepped by i h (the velocity's
-    as the offset dv_j, the angular velocity's in omega_j), and ``out[:, j]`` the imaginary parts over h: the
-    derivative of (force; moment) with respect to component j (the other columns of ``out`` untouched)."""
-    h = COMPLEX_STEP
+    """:meth:`StripAero.rigid_motion_jacobian`: :func:`_rigid_totals_kernel` on two real columns per component j of
+    (v_ref, omega) in ``columns``, the motion with component j stepped by ±h (the velocity's as the offset dv_j, the
+    angular velocity's in omega_j), and ``out[:, j]`` their central difference over 2h: the derivative of (force;
+    moment) with respect to component j (the other columns of ``out`` untouched). h is JACOBIAN_STEP of the speed
+    (at least 1 m/s) for a velocity, and the angular velocity that moves the farthest strip by as much: an error of
+    O(h²) from truncation and O(ε/h) ≈ 1e-10 of the loads from round-off. (A complex step would be exact, at the
+    price of a complex specialisation of the strips' kernels, seconds of compiling at a first run.)"""
     na, nb = r.shape[0], columns.shape[0]
-    dv = np.zeros((nb, 3), np.complex128)
-    om = np.empty((nb, 3), np.complex128)
+    speed = np.sqrt(v_ref[0] * v_ref[0] + v_ref[1] * v_ref[1] + v_ref[2] * v_ref[2])
+    h_v = JACOBIAN_STEP * max(speed, 1.0)
+    reach = 1e-3
+    for i in range(na):
+        reach = max(reach, np.sqrt(r[i, 0] * r[i, 0] + r[i, 1] * r[i, 1] + r[i, 2] * r[i, 2]))
+    h_w = h_v / reach
+    dv = np.zeros((2 * nb, 3))
+    om = np.empty((2 * nb, 3))
+    steps = np.empty(nb)
     for b in range(nb):
-        for k in range(3):
-            om[b, k] = omega[k]
+        for c in range(2):
+            for k in range(3):
+                om[2 * b + c, k] = omega[k]
         j = columns[b]
-        if j < 3:
-            dv[b, j] = 1j * h
-        else:
-            om[b, j - 3] = omega[j - 3] + 1j * h
-    tot = np.empty((nb, 6), np.complex128)
-    _rigid_totals_kernel(frames.astype(np.complex128), r.astype(np.complex128),
-                         v_ref.astype(np.complex128), dv, om, wind.astype(np.complex128),
-                         np.zeros((1, na, 3), np.complex128), delta.astype(np.complex128), geom, polar, width, rho,
-                         tot)
+        sign = 1.0
+        for c in range(2):
+            if j < 3:
+                dv[2 * b + c, j] = sign * h_v
+            else:
+                om[2 * b + c, j - 3] = omega[j - 3] + sign * h_w
+            sign = -1.0
+        steps[b] = h_v if j < 3 else h_w
+    tot = np.empty((2 * nb, 6))
+    _rigid_totals_kernel(frames, r, v_ref, dv, om, wind, np.zeros((1, na, 3)), delta, geom, polar, width, rho, tot)
     for b in range(nb):
         for k in range(6):
-            out[k, columns[b]] = tot[b, k].imag / h
+            out[k, columns[b]] = (tot[2 * b, k] - tot[2 * b + 1, k]) / (2.0 * steps[b])

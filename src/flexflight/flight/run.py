@@ -78,6 +78,17 @@ def check_jsbsim_properties(sc: Scenario, jsb) -> None:
         raise InputError(sc.source, f"jsbsim.{problem[0]}", problem[1])
 
 
+def simulation_options(sc: Scenario, aircraft, *, flexible: bool | None = None, stiffness_scale=None,
+                       pilot: bool = False) -> dict:
+    """The keyword arguments of the :class:`FlightSimulation` that flies ``sc`` (but its gust): ``flexible`` and
+    ``stiffness_scale`` override the scenario's; a ``pilot`` in the loop may move the ailerons or the rudder (both
+    wings are computed then)."""
+    return {"altitude": sc.altitude, "flexible": sc.flexible if flexible is None else flexible,
+            "substeps": sc.substeps, "jsbsim_dt": sc.jsbsim_dt,
+            "stiffness_scale": sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
+            "inertial_coupling": sc.inertial_coupling, "symmetric": is_symmetric(sc, aircraft) and not pilot}
+
+
 #: how many trims a process keeps (:func:`_trim_key`), the least recently used dropped first
 TRIM_MEMO_SIZE = 64
 _TRIMS: OrderedDict = OrderedDict()
@@ -124,11 +135,8 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
     if flex and aircraft.fuselage is not None and sc.inertial_coupling is False:
         raise InputError(sc.source, "run.inertial_coupling", "true or absent for an aircraft with a flexible fuselage "
                          "(its modes step with the body and the wings)", False)
-    options = dict(altitude=sc.altitude, flexible=flex, substeps=sc.substeps, jsbsim_dt=sc.jsbsim_dt,
-                   stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
-                   inertial_coupling=sc.inertial_coupling,
-                   # a pilot in the loop may move the ailerons or the rudder: both wings then
-                   symmetric=is_symmetric(sc, aircraft) and not any(hasattr(o, "control_input") for o in observers))
+    options = simulation_options(sc, aircraft, flexible=flex, stiffness_scale=stiffness_scale,
+                                 pilot=any(hasattr(o, "control_input") for o in observers))
     sim = FlightSimulation(aircraft, gust=sc.gust, **options)
     check_jsbsim_properties(sc, sim.jsb)
     flex_trim = flex and sc.trim == "flexible"

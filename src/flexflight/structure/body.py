@@ -368,7 +368,7 @@ def body_fixed_kernel(consts, start, sdot, s_n, wrench, given, other, pi_n, h, g
     """The balance's per-step vector ``step`` (:data:`STEP_VECTOR`) from the body at the start (``start``,
     :func:`body_start_kernel`): :func:`fixed_loads_kernel`'s fixed loads and Tⁿ, and, ``with_rest``, JSBSim's own
     loads' derivatives — the quasi-steady strips ``rest`` (frames, offsets, geometry, polar, width, density) with the
-    flap deflections ``delta``, by complex steps in ``columns`` (:func:`~flexflight.aero.strip.rigid_jacobian_kernel`)
+    flap deflections ``delta``, by central differences in ``columns`` (:func:`~flexflight.aero.strip.rigid_jacobian_kernel`)
     at the extrapolated mid-point s_a + ds0/2 in ``wind`` — half of them for the mid-point, (N − 1)/(2N) of them what
     JSBSim's ``n_sub`` Euler steps apply (``k_jsb``); ``symmetric``: their symmetric motions' part. Writes ``ds0``;
     returns the balance's scale."""
