@@ -465,8 +465,7 @@ def _cmd_warmup(args) -> int:
         one = dataclasses.replace(sc, duration=sc.substeps * sc.jsbsim_dt)
         with ahead(name) if sc.flexible else nullcontext():
             run_scenario(one, progress=args.progress)
-    if not args.quiet:
-        print(f"kernels compiled and cached for {len(names)} scenario{'s' if len(names) != 1 else ''}")
+    print(f"kernels compiled and cached for {len(names)} scenario{'s' if len(names) != 1 else ''}")
     return 0
 
 
