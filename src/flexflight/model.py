@@ -209,6 +209,41 @@ class Load:
 
 
 @dataclass(frozen=True, kw_only=True)
+class PointMass:
+    """A rigid point mass attached to a beam point, riding with that point's section.
+
+    ``mass`` [kg] at ``offset`` [m] from the point ``point`` (global axes of the undeformed model), ``inertia``
+    (3, 3) [kg m^2] about its own centre in the same axes. It is rigidly fixed to the point's section frame: it
+    translates and rotates with it, so an offset mass swings as the beam turns (a pod hung below a wing).
+    """
+
+    name: str
+    point: str
+    mass: float
+    offset: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+    inertia: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros((3, 3))))
+
+    def __post_init__(self):
+        object.__setattr__(self, "offset", _frozen_array(self.offset, (3,)))
+        object.__setattr__(self, "inertia", _frozen_array(self.inertia, (3, 3)))
+
+    def mass_matrix(self, frame: np.ndarray) -> np.ndarray:
+        """6x6 rigid-body mass about the point, in the section axes ``frame`` (columns: local axes, global
+        components): [[m I, -m r~], [m r~, J_c - m r~ r~]], r the offset in those axes (the form of
+        :attr:`Section.mass_matrix`, a point's instead of a length's)."""
+        from flexflight.rotations import skew
+
+        r = frame.T @ self.offset
+        rs = skew(r)
+        out = np.zeros((6, 6))
+        out[:3, :3] = self.mass * np.eye(3)
+        out[:3, 3:] = -self.mass * rs
+        out[3:, :3] = self.mass * rs
+        out[3:, 3:] = frame.T @ self.inertia @ frame - self.mass * rs @ rs
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
 class SubstructureOptions:
     """How members with formulation ``modal`` are reduced (Craig–Bampton).
 
@@ -323,7 +358,8 @@ class Model:
     """A structural model: the input of every analysis.
 
     ``points`` maps names to undeformed positions [m]. Every named point is an
-    output point. ``source`` is the file the model was read from (for messages).
+    output point. ``masses``: rigid point masses on beam points (:class:`PointMass`), in every
+    analysis's inertia and weight. ``source`` is the file the model was read from (for messages).
     """
 
     points: Mapping[str, np.ndarray]
@@ -331,6 +367,7 @@ class Model:
     members: tuple[Member, ...]
     supports: tuple[Support, ...] = ()
     loads: tuple[Load, ...] = ()
+    masses: tuple[PointMass, ...] = ()
     gravity: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
     substructure: SubstructureOptions = field(default_factory=SubstructureOptions)
     static: StaticOptions = field(default_factory=StaticOptions)
@@ -344,6 +381,7 @@ class Model:
         object.__setattr__(self, "members", tuple(self.members))
         object.__setattr__(self, "supports", tuple(self.supports))
         object.__setattr__(self, "loads", tuple(self.loads))
+        object.__setattr__(self, "masses", tuple(self.masses))
         object.__setattr__(self, "gravity", _frozen_array(self.gravity, (3,)))
 
     def with_formulation(self, code: str) -> "Model":

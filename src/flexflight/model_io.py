@@ -36,6 +36,7 @@ from flexflight.model import (
     Load,
     Member,
     Model,
+    PointMass,
     Section,
     StaticOptions,
     SubstructureOptions,
@@ -55,7 +56,7 @@ RADIUS_TOLERANCE = 1e-6
 MAX_ELEMENTS = 2000
 
 _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
-             "substructure", "static", "aero")
+             "substructure", "static", "aero", "masses")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
               "controls_deg", "surfaces")
 _SURFACE_KEYS = ("members", "chord", "elastic_axis", "aerodynamic_centre", "chord_direction", "lift_direction",
@@ -73,6 +74,7 @@ _SUPPORT_KEYS = ("point", "type", "displacement", "rotation", "motion")
 _PRESCRIBED_ONLY_KEYS = ("displacement", "rotation", "motion")
 _MOTION_KEYS = ("frequency_hz", "translation_amplitude", "rotation_amplitude", "phase_deg")
 _LOAD_KEYS = ("type", "point", "member", "value", "follower")
+_MASS_KEYS = ("point", "mass", "offset", "inertia")
 _POINT_LOADS = ("point_force", "point_moment")
 _DISTRIBUTED_LOADS = ("distributed_force", "distributed_moment")
 _LOAD_UNITS = {
@@ -191,6 +193,10 @@ class _Reader(Checks):
         targets = [m.name for m in members] + (list(fe.structure.lines) if fe is not None else [])
         loads = self.loads(data.get("loads", {}), points, targets) if "loads" in data else ()
 
+        masses = self.masses(data["masses"], points) if "masses" in data else ()
+        if masses and fe is not None:
+            self.fail("masses", "no [masses] with substructure.structure (the linear structure's own mass matrix "
+                      "holds its masses)")
         static = self.static(data["static"]) if "static" in data else StaticOptions()
         aero = self.aero(data["aero"], members) if "aero" in data else None
 
@@ -200,6 +206,7 @@ class _Reader(Checks):
             members=tuple(members),
             supports=tuple(supports),
             loads=tuple(loads),
+            masses=tuple(masses),
             gravity=gravity,
             substructure=substructure,
             static=static,
@@ -441,25 +448,25 @@ class _Reader(Checks):
 
         return Section(name=name, stiffness=stiffness, mass_per_length=mass, inertia=inertia, cg_offset=cg)
 
-    def inertia(self, value, key: str) -> np.ndarray:
-        expected = ("3 numbers >= 0 (diagonal) or a 3x3 symmetric positive semi-definite array, in kg m")
+    def inertia(self, value, key: str, unit: str = "kg m") -> np.ndarray:
+        expected = f"3 numbers >= 0 (diagonal) or a 3x3 symmetric positive semi-definite array, in {unit}"
         if isinstance(value, np.ndarray):
             value = value.tolist()
         if isinstance(value, (list, tuple)) and len(value) == 3 and all(
             not isinstance(v, (list, tuple)) for v in value
         ):
-            d = self.vector(value, key, "kg m")
+            d = self.vector(value, key, unit)
             if np.any(d < 0.0):
                 self.fail(key, expected, value, has_got=True)
             return np.diag(d)
         if not (isinstance(value, (list, tuple)) and len(value) == 3):
             self.fail(key, expected, value, has_got=True)
-        m = self.matrix(value, key, 3, "kg m")
+        m = self.matrix(value, key, 3, unit)
         m = self.symmetric(m, key, "3x3 inertia matrix")
         eig = np.linalg.eigvalsh(m)
         scale = float(np.max(np.abs(m)))
         if eig.min() < -1e-12 * scale:
-            self.fail(key, f"a positive semi-definite 3x3 inertia matrix in kg m (its smallest eigenvalue "
+            self.fail(key, f"a positive semi-definite 3x3 inertia matrix in {unit} (its smallest eigenvalue "
                            f"is {eig.min():.6g})")
         return m
 
@@ -658,6 +665,26 @@ class _Reader(Checks):
                           join(key, "value"), _LOAD_UNITS.get(kind, ""))
         follower = self.boolean(t["follower"], join(key, "follower")) if "follower" in t else False
         return Load(name=name, kind=kind, target=target, value=val, follower=follower)
+
+
+    # ----------------------------------------------------------------- point masses
+
+    def masses(self, value, points: dict) -> list[PointMass]:
+        table = self.table(value, "masses", "a table of point masses, [masses.NAME]")
+        return [self.mass(name, v, points) for name, v in self.names(table, "masses")]
+
+    def mass(self, name: str, value, points: dict) -> PointMass:
+        key = join("masses", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _MASS_KEYS)
+        point = self.point_ref(t, key, "point", points)
+        kk = join(key, "mass")
+        m = self.number(self.require(t, key, "mass", "a mass > 0 in kg"), kk, "a mass > 0 in kg")
+        if not m > 0.0:
+            self.fail(kk, "a mass > 0 in kg", m, has_got=True)
+        offset = self.vector(t["offset"], join(key, "offset"), "m") if "offset" in t else np.zeros(3)
+        inertia = self.inertia(t["inertia"], join(key, "inertia"), "kg m^2") if "inertia" in t else np.zeros((3, 3))
+        return PointMass(name=name, point=point, mass=m, offset=offset, inertia=inertia)
 
 
 # --------------------------------------------------------------------------- helpers

@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from flexflight.analysis.modes import modes
 from flexflight.analysis.static import solve_static
@@ -165,6 +166,55 @@ def cantilever_modes(formulation: str = "d") -> list[Check]:
     src = "analytic Euler-Bernoulli, beta_n L = 1.8751, 4.6941, 7.8548, 10.9955"
     return [Check(f"cantilever_modes/{formulation}", f"f{i + 1}", float(f[i]), float(ref[i]), 1e-4 * float(ref[i]),
                   src, "Hz") for i in range(4)]
+
+
+def tip_mass_frequencies(ei: float, m: float, length: float, tip_mass: float, tip_inertia: float,
+                         count: int = 2) -> np.ndarray:
+    """The lowest ``count`` bending frequencies [Hz] of an Euler-Bernoulli cantilever (EI, m per length, L) with a
+    point mass M and rotary inertia J at its free end.
+
+    The classical boundary-value problem (Blevins, *Formulas for Natural Frequency and Mode Shape*, 1979, table
+    8-8; Laura, Pombo & Susemihl, J. Sound Vib. 37, 1974): w = a (cos bx - cosh bx) + c (sin bx - sinh bx),
+    clamped at x = 0; at x = L the tip's rotary inertia and mass give EI w'' = J om^2 w' and EI w''' = -M om^2 w,
+    om^2 = b^4 EI / m; the frequencies are the roots in bL of the 2x2 determinant. With J = 0 and M / m L = 1 the
+    first root is bL = 1.24792 (Blevins' table; tested)."""
+    def det(lam):
+        b = lam / length
+        kr, kt = tip_inertia * b**4 / m, tip_mass * b**4 / m
+        c, s, ch, sh = np.cos(lam), np.sin(lam), np.cosh(lam), np.sinh(lam)
+        w0 = np.array([c - ch, s - sh])
+        w1 = b * np.array([-s - sh, c - ch])
+        w2 = b**2 * np.array([-c - ch, -s - sh])
+        w3 = b**3 * np.array([s - sh, -c - ch])
+        a = np.array([w2 - kr * w1, w3 + kt * w0])
+        return float(np.linalg.det(a / np.abs(a).max()))
+
+    grid = np.linspace(1e-3, 4.0 * (count + 1), 400 * (count + 1))
+    vals = np.array([det(x) for x in grid])
+    roots = [brentq(det, grid[i], grid[i + 1]) for i in range(len(grid) - 1) if vals[i] * vals[i + 1] < 0.0]
+    return np.array([(r / length) ** 2 * np.sqrt(ei / m) / (2 * np.pi) for r in roots[:count]])
+
+
+def cantilever_tip_mass(formulation: str = "i") -> list[Check]:
+    """A cantilever carrying a point mass with rotary inertia at its tip (``cantilever_tip_mass.toml``): the tip's
+    static deflection under gravity, q L^4 / 8 EI + M g L^3 / 3 EI, and the first two bending frequencies against
+    :func:`tip_mass_frequencies`. Tolerance 0.5 % (the issue's figure: a point mass lumped at a node is exact in
+    the limit of the mesh, and on the shipped 40 elements the discretisation error is about 3e-4 on the second
+    frequency and 1e-4 on the deflection)."""
+    model = load_model(validation_file("cantilever_tip_mass.toml")).with_formulation(formulation)
+    sec = next(iter(model.sections.values()))
+    ei, m = sec.stiffness[4, 4], sec.mass_per_length
+    length = float(np.linalg.norm(model.points["tip"] - model.points["root"]))
+    tip = model.masses[0]
+    g = -float(model.gravity[2])
+    ref_w = m * g * length**4 / (8 * ei) + tip.mass * g * length**3 / (3 * ei)
+    w = -float(solve_static(model).points["tip"][2] - model.points["tip"][2])
+    ref_f = tip_mass_frequencies(ei, m, length, tip.mass, float(tip.inertia[0, 0]), 2)
+    f = bending_frequencies(dataclasses.replace(model, gravity=np.zeros(3)), 2, plane_axis=2)
+    case = f"cantilever_tip_mass/{formulation}"
+    src = "analytic: Euler-Bernoulli cantilever with tip mass and rotary inertia (Blevins 1979, table 8-8)"
+    return [Check(case, "static tip deflection", w, ref_w, 5e-3 * ref_w, src, "m")] + [
+        Check(case, f"f{i + 1}", float(f[i]), float(ref_f[i]), 5e-3 * float(ref_f[i]), src, "Hz") for i in range(2)]
 
 
 def bend45_follower(formulation: str = "i") -> list[Check]:
@@ -530,6 +580,7 @@ CASES = (
     (elastica, ("d", "i", "s")),
     (tip_moment_circle, ("d", "i", "s")),
     (cantilever_modes, ("d",)),
+    (cantilever_tip_mass, ("i", "s")),
     (pai_horizontal, ("d", "i", "s")),
     (pai_upright, ("d", "i", "s")),
     (wing_body_tail, ("mixed",)),

@@ -132,7 +132,7 @@ class SBeamSystem(BeamTree):
             smass = np.array([s.mass_matrix for s in secs])
             node_mass = np.zeros_like(self.node_mass)
             np.add.at(node_mass, mid, ds_strain[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
-            self.node_mass = node_mass
+            self.node_mass = node_mass + self.attached_mass
         # first mass moment of each node (local frame) from the lumped mass
         nm = self.node_mass
         self._s_loc = np.stack([nm[:, 5, 1], nm[:, 3, 2], nm[:, 4, 0]], axis=1)

@@ -34,7 +34,9 @@ class BeamTree:
     root, parent_elem, parent_node, elem_child, elem_sign : the tree from the support
     node_frame0 : (n_nodes, 3, 3) master frame of each node in the reference state
     rot_a, rot_b : constant rotations element-end frame -> node master frame
-    node_mass : (n_nodes, 6, 6) lumped sectional mass of each node's dual cell (local frame)
+    node_mass : (n_nodes, 6, 6) lumped sectional mass of each node's dual cell plus the point masses on the node
+        (local frame)
+    attached_mass : (n_nodes, 6, 6) the model's point masses (``[masses]``) about their nodes (local frame)
     follower_load, dead_load : (n_nodes, 6) loads per node (local, global)
     """
 
@@ -151,7 +153,8 @@ class BeamTree:
             r6[:, :3, :3] = rot
             r6[:, 3:, 3:] = rot
             np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
-        self.node_mass = node_mass
+        self.attached_mass = attached_masses(model, mesh.point_nodes, node_frame)
+        self.node_mass = node_mass + self.attached_mass
         self._pairs = {}
         #: (x0, C0, v0, w0) imposed on the root by a host structure (coupled models); None: the support's
         self.root_override = None
@@ -265,6 +268,18 @@ class BeamTree:
                     k = self.parent_node[k]
             self._pairs[loaded] = (np.array(pairs_node, dtype=int), np.array(pairs_elem, dtype=int))
         return self._pairs[loaded]
+
+
+def attached_masses(model: Model, point_nodes, node_frames) -> np.ndarray:
+    """(n_nodes, 6, 6): the model's point masses as rigid-body masses about their nodes, in each node's frame
+    ``node_frames`` (n_nodes, 3, 3) (:meth:`flexflight.model.PointMass.mass_matrix`); ``point_nodes`` maps point
+    names to nodes. Being a part of the node's lumped mass, a point mass enters the inertia, the weight and the
+    momentum of every formulation that lumps its mass at the nodes."""
+    out = np.zeros((len(node_frames), 6, 6))
+    for pm in model.masses:
+        n = point_nodes[pm.point]
+        out[n] += pm.mass_matrix(node_frames[n])
+    return out
 
 
 @njit(cache=True)
