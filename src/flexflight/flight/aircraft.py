@@ -214,8 +214,8 @@ def surface_controls(controls: dict | None) -> dict:
 
 def mirror_wing(model: Model) -> Model:
     """The wing reflected in the x-z plane (y -> -y): points mirrored, the section frame keeps x2, so
-    x3 = x1 x x2 flips and so does the surface's lift direction; its flap becomes ``<flap>_left``.
-    Sections must be symmetric."""
+    x3 = x1 x x2 flips and so does the surface's lift direction; its flap becomes ``<flap>_left``; its point
+    masses are reflected (offset and inertia). Sections must be symmetric."""
     for name, sec in model.sections.items():
         c = sec.stiffness
         coupled = [(i, j) for i in range(6) for j in range(6) if i != j and abs(c[i, j]) > 1e-12 * max(c[i, i], c[j, j])]
@@ -233,7 +233,10 @@ def mirror_wing(model: Model) -> Model:
     if model.loads:
         raise InputError(model.source, "loads", "no applied loads on a wing that is mirrored (its loads come from "
                          "the aerodynamics and gravity)")
-    return dataclasses.replace(model, points=pts, members=members,
+    flip_y = np.diag([1.0, -1.0, 1.0])
+    masses = tuple(dataclasses.replace(pm, offset=flip_y @ pm.offset, inertia=flip_y @ pm.inertia @ flip_y)
+                   for pm in model.masses)
+    return dataclasses.replace(model, points=pts, members=members, masses=masses,
                                aero=dataclasses.replace(model.aero, surfaces=surfaces))
 
 

@@ -50,6 +50,8 @@ def aero_coefficients(aircraft: Aircraft, *, density: float = 1.0, speed: float 
         vb = speed * np.array([np.cos(alpha) * np.cos(beta), np.sin(beta), np.sin(alpha) * np.cos(beta)])
         omega = units.body_to_struct(np.array([p, qr, r]))
         v_ref = units.body_to_struct(vb) + np.cross(omega, aircraft.reference_point - cg0)
+        if ra is None:  # nothing but the wings (a flying wing's share without them): no loads
+            return np.zeros(6, dtype=np.result_type(v_ref, omega))
         f, m = ra.loads(v_ref, omega, np.zeros(3), surface_controls(controls))
         fb, mb = units.struct_to_body(f), units.struct_to_body(m)
         return np.concatenate([fb / (q * S), mb / (q * S * np.array([b, c, b]))])
