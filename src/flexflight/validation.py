@@ -28,7 +28,8 @@ class Check:
     tolerance: float
     source: str
     unit: str = ""
-    #: "within": |value - reference| <= tolerance; "at_most": value <= reference + tolerance
+    #: "within": |value - reference| <= tolerance; "at_most": value <= reference + tolerance; "at_least":
+    #: value >= reference - tolerance
     comparison: str = "within"
 
     @property
@@ -37,6 +38,8 @@ class Check:
             return False
         if self.comparison == "at_most":
             return bool(self.value <= self.reference + self.tolerance)
+        if self.comparison == "at_least":
+            return bool(self.value >= self.reference - self.tolerance)
         return bool(abs(self.value - self.reference) <= self.tolerance)
 
     def as_dict(self) -> dict:
@@ -573,6 +576,67 @@ def hale_trim(model_name: str = "flexible") -> list[Check]:
     return checks
 
 
+#: Helios-like flying wing, trim root angle of attack [deg] against payload [lb] at 40 ft/s, sea level: Patil &
+#: Hodges 2006, their figure digitised (AeroBeams.jl's test data, test/referenceData/Helios), flexible and rigid
+HELIOS_TRIM_FLEXIBLE = (
+    (3.6665, 45.837, 82.299, 116.56, 167.04, 224.23, 291.55, 335.32, 375.88, 414.65, 432.57, 450.40, 474.74, 497.97),
+    (3.0715, 3.1784, 3.2762, 3.3818, 3.5343, 3.7012, 3.9150, 4.0728, 4.2357, 4.4078, 4.5003, 4.5968, 4.7532, 4.9174))
+HELIOS_TRIM_RIGID = (
+    (4.7229, 21.011, 36.608, 52.107, 67.802, 83.103, 98.897, 114.99, 130.58, 146.08, 161.78, 177.67, 193.66, 208.77,
+     225.15, 240.26, 256.05, 271.65, 288.04, 303.04, 318.64, 335.02, 352.10, 366.71, 381.81, 397.31, 413.21, 429.10,
+     444.40, 460.29, 476.09, 491.59),
+    (3.1194, 3.1606, 3.2081, 3.2441, 3.2916, 3.3404, 3.3867, 3.4342, 3.4818, 3.5255, 3.5730, 3.6167, 3.6552, 3.7002,
+     3.7452, 3.7953, 3.8403, 3.8840, 3.9315, 3.9739, 4.0214, 4.0754, 4.1319, 4.1808, 4.2321, 4.2771, 4.3298, 4.3748,
+     4.4197, 4.4737, 4.5200, 4.5611))
+#: lb -> kg (exact)
+LB_KG = 0.45359237
+
+
+def helios_trims(payloads_lb, *, flexible: bool):
+    """Level-flight trims of ``aircraft/helios`` at 40 ft/s at sea level with each payload [lb] in its centre pod
+    (3 ft below the spar, as ``aircraft/helios_payload``): a list of (payload, trim, the trimmed right wing's
+    outputs or None)."""
+    from flexflight.flight.aircraft import load_aircraft
+    from flexflight.flight.simulation import FlightSimulation
+    from flexflight.paths import aircraft_file
+
+    base = load_aircraft(aircraft_file("helios", "aircraft.toml"))
+    pod = dict((name, x) for name, _, x in base.masses)["centre_pod"]
+    out, guess = [], None
+    for p in payloads_lb:
+        ac = dataclasses.replace(base, masses=base.masses + (("payload", p * LB_KG, pod),)) if p > 0 else base
+        if guess is None and flexible:  # start from the rigid trim
+            rig = FlightSimulation(ac, altitude=0.0, flexible=False).trim(40 * 0.3048)
+            guess = [rig.alpha, rig.elevator, rig.throttle]
+        sim = FlightSimulation(ac, altitude=0.0, flexible=flexible)
+        tr = sim.trim(40 * 0.3048, x0=guess)
+        guess = [tr.alpha, tr.elevator, tr.throttle]
+        out.append((p, tr, sim.last_wing_outputs[0] if flexible else None))
+    return out
+
+
+def helios_trim(model_name: str = "flexible") -> list[Check]:
+    """Trim of the Helios-like flying wing (``aircraft/helios``) at 40 ft/s at sea level over its payload, 0, 250
+    and 500 lb, flexible and rigid, against Patil & Hodges' curves (:data:`HELIOS_TRIM_FLEXIBLE`,
+    :data:`HELIOS_TRIM_RIGID`): within 0.3 deg, the allowance for the digitised figure (the issue's), and the
+    trimmed wing's dihedral growing with payload (docs/validation/helios_trim.md)."""
+    src = "Patil & Hodges 2006 (digitised figure, AeroBeams.jl test data)"
+    checks = []
+    payloads = (0.0, 250.0, 500.0)
+    for p, tr, _ in helios_trims(payloads, flexible=False):
+        checks.append(Check("helios_trim/rigid", f"alpha at {p:g} lb", float(np.degrees(tr.alpha)),
+                            float(np.interp(p, *HELIOS_TRIM_RIGID)), 0.3, src, "deg"))
+    tips = []
+    for p, tr, wing in helios_trims(payloads, flexible=True):
+        checks.append(Check(f"helios_trim/{model_name}", f"alpha at {p:g} lb", float(np.degrees(tr.alpha)),
+                            float(np.interp(p, *HELIOS_TRIM_FLEXIBLE)), 0.3, src, "deg"))
+        tips.append(float(wing.tip_displacement[2]))
+    checks.append(Check(f"helios_trim/{model_name}", "tip rise 500 lb less 250 lb, 250 less 0 (smaller)",
+                        min(tips[2] - tips[1], tips[1] - tips[0]), 0.0, 0.0, "the published trend: dihedral grows "
+                        "with payload", "m", comparison="at_least"))
+    return checks
+
+
 #: every validation case and the formulations it is run with, in the order reported
 CASES = (
     (bend45_dead, ("d", "i", "s")),
@@ -587,6 +651,7 @@ CASES = (
     (unsteady_aerofoil, ("wagner", "peters")),
     (patil_hale_wing, ("peters",)),
     (hale_trim, ("flexible",)),
+    (helios_trim, ("flexible",)),
 )
 
 
