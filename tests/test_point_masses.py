@@ -21,7 +21,7 @@ def test_frequency_equation_against_blevins_table():
     assert np.sqrt(2 * np.pi * f0) == pytest.approx([1.8751040687, 4.6940911330], abs=1e-8)
 
 
-@pytest.mark.parametrize("formulation", ["i", "s"])
+@pytest.mark.parametrize("formulation", ["d", "i", "s"])
 def test_cantilever_tip_mass(formulation):
     # the static tip deflection and the first two bending frequencies within 0.5 % of the analytic values
     checks = cantilever_tip_mass(formulation)
@@ -30,7 +30,7 @@ def test_cantilever_tip_mass(formulation):
         assert c.passed, c
 
 
-@pytest.mark.parametrize("formulation", ["i", "s"])
+@pytest.mark.parametrize("formulation", ["d", "i", "s"])
 def test_offset_mass_swings_with_the_section(formulation):
     # a mass hung below the tip of a cantilever that a tip moment turns by theta: its weight's moment about the
     # root is what a mass carried rigidly at the deformed offset gives (the root's reaction carries it)

@@ -202,8 +202,8 @@ def cantilever_tip_mass(formulation: str = "i") -> list[Check]:
     """A cantilever carrying a point mass with rotary inertia at its tip (``cantilever_tip_mass.toml``): the tip's
     static deflection under gravity, q L^4 / 8 EI + M g L^3 / 3 EI, and the first two bending frequencies against
     :func:`tip_mass_frequencies`. Tolerance 0.5 % (the issue's figure: a point mass lumped at a node is exact in
-    the limit of the mesh, and on the shipped 40 elements the discretisation error is about 3e-4 on the second
-    frequency and 1e-4 on the deflection)."""
+    the limit of the mesh; on the shipped 40 two-noded elements the discretisation error on the second frequency is
+    3e-4 for i- and s-beams and 8e-4 for d-beams, 1e-4 on the deflection)."""
     model = load_model(validation_file("cantilever_tip_mass.toml")).with_formulation(formulation)
     sec = next(iter(model.sections.values()))
     ei, m = sec.stiffness[4, 4], sec.mass_per_length
@@ -644,7 +644,7 @@ CASES = (
     (elastica, ("d", "i", "s")),
     (tip_moment_circle, ("d", "i", "s")),
     (cantilever_modes, ("d",)),
-    (cantilever_tip_mass, ("i", "s")),
+    (cantilever_tip_mass, ("d", "i", "s")),
     (pai_horizontal, ("d", "i", "s")),
     (pai_upright, ("d", "i", "s")),
     (wing_body_tail, ("mixed",)),

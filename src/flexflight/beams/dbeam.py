@@ -107,6 +107,39 @@ class _Quadrature:
         self.frame = frames  # Lambda_0 at Gauss points (ne, ng, 3, 3)
 
 
+class _InertiaPoints:
+    """Every carrier of inertia and weight, as rows of element-like data: each element's full-quadrature points
+    with its section's mass, then each point mass (``[masses]``) as a row of its own on an element holding its
+    node, whose first point sits on that node with weight 1, global reference axes and the point's 6x6 mass (its
+    other points weigh nothing). One set of inertia, mass-matrix and weight routines serves both."""
+
+    def __init__(self, model: Model, mesh: Mesh, qm: _Quadrature, secs, edofs: np.ndarray):
+        ne, ng = qm.wl.shape
+        nn = mesh.nodes_per_element
+        rows = []  # (element, local node, PointMass)
+        for pm in model.masses:
+            node = mesh.point_nodes[pm.point]
+            e, a = map(int, np.argwhere(mesh.connectivity == node)[0])
+            rows.append((e, a, pm))
+        npm = len(rows)
+        self.n = np.concatenate([np.broadcast_to(qm.n, (ne, ng, nn)), np.zeros((npm, ng, nn))])
+        self.wl = np.concatenate([qm.wl, np.zeros((npm, ng))])
+        self.frame = np.concatenate([qm.frame, np.broadcast_to(np.eye(3), (npm, ng, 3, 3))])
+        self.mass6 = np.concatenate([np.array([s.mass_matrix for s in secs]).reshape(ne, 6, 6),
+                                     np.array([pm.mass_matrix(np.eye(3)) for _, _, pm in rows]).reshape(npm, 6, 6)])
+        self.mass = np.concatenate([[s.mass_per_length for s in secs], [pm.mass for _, _, pm in rows]])
+        self.cg = np.concatenate([np.array([s.cg_offset for s in secs]).reshape(ne, 3),
+                                  np.array([pm.offset for _, _, pm in rows]).reshape(npm, 3)])
+        for k, (e, a, _) in enumerate(rows):
+            self.n[ne + k, 0, a] = 1.0
+            self.wl[ne + k, 0] = 1.0
+        self.edofs = np.concatenate([edofs, edofs[[e for e, _, _ in rows]].reshape(npm, edofs.shape[1])])
+        nd = self.edofs.shape[1]
+        self.rows = np.repeat(self.edofs, nd, axis=1).ravel()
+        self.cols = np.tile(self.edofs, (1, nd)).ravel()
+        self.count = ne + npm
+
+
 class DBeamSystem:
     """A discretised d-beam model: the workspace that analyses operate on.
 
@@ -134,12 +167,10 @@ class DBeamSystem:
 
         secs = [model.sections[model.members[im].section] for im in mesh.element_member]
         self.stiffness = np.array([s.stiffness for s in secs])  # (ne, 6, 6)
-        self.section_mass = np.array([s.mass_matrix for s in secs])  # (ne, 6, 6)
-        self.mass_per_length = np.array([s.mass_per_length for s in secs])
-        self.cg_offset = np.array([s.cg_offset for s in secs])
 
         self.qk = _Quadrature(mesh, nn - 1)  # stiffness (reduced)
         self.qm = _Quadrature(mesh, nn)  # mass and loads (full)
+        self.inertia_points = _InertiaPoints(model, mesh, self.qm, secs, self.edofs)
         x0e = self.x0[conn]  # (ne, nn, 3)
         self.x0p = np.einsum("egi,eik->egk", self.qk.dn, x0e)  # reference x' at stiffness points
 
@@ -151,13 +182,20 @@ class DBeamSystem:
         qe = q[self.edofs].reshape(self.n_elements, -1, NDOF_NODE)
         return qe[..., :3], qe[..., 3:]
 
-    def _assemble_vector(self, fe: np.ndarray) -> np.ndarray:
+    def _assemble_vector(self, fe: np.ndarray, edofs=None) -> np.ndarray:
         out = np.zeros(self.n_dof)
-        np.add.at(out, self.edofs.ravel(), fe.ravel())
+        np.add.at(out, (self.edofs if edofs is None else edofs).ravel(), fe.ravel())
         return out
 
-    def _assemble_matrix(self, ke: np.ndarray) -> sp.csr_matrix:
-        return sp.csr_matrix((ke.ravel(), (self._rows, self._cols)), shape=(self.n_dof, self.n_dof))
+    def _assemble_matrix(self, ke: np.ndarray, rows_cols=None) -> sp.csr_matrix:
+        rows, cols = (self._rows, self._cols) if rows_cols is None else rows_cols
+        return sp.csr_matrix((ke.ravel(), (rows, cols)), shape=(self.n_dof, self.n_dof))
+
+    def _gather_inertia(self, q: np.ndarray):
+        """(u, psi) on the rows of :attr:`inertia_points`, each (rows, nn, 3)."""
+        ip = self.inertia_points
+        qe = q[ip.edofs].reshape(ip.count, -1, NDOF_NODE)
+        return qe[..., :3], qe[..., 3:]
 
     def _expand(self, n: np.ndarray, dn: np.ndarray) -> np.ndarray:
         """D matrix (ne, ng, 9, 6 nn) mapping element dofs to z = (x', psi, psi')."""
@@ -231,49 +269,51 @@ class DBeamSystem:
 
     # ------------------------------------------------------------------ inertia
     def _mass_point_kinematics(self, q):
-        u, psi = self._gather(q)
-        pg = np.einsum("gi,eik->egk", self.qm.n, psi)
+        ip = self.inertia_points
+        _, psi = self._gather_inertia(q)
+        pg = np.einsum("egi,eik->egk", ip.n, psi)
         cf = coefficients(np.einsum("egk,egk->eg", pg, pg))
-        lam = form_matrix(FORM_Q, pg, cf) @ self.qm.frame
-        er = np.swapaxes(self.qm.frame, -1, -2) @ form_matrix(FORM_TT, pg, cf)  # Lambda0^T T^T
+        lam = form_matrix(FORM_Q, pg, cf) @ ip.frame
+        er = np.swapaxes(ip.frame, -1, -2) @ form_matrix(FORM_TT, pg, cf)  # Lambda0^T T^T
         return pg, lam, er, cf
 
     def mass_matrix(self, q: np.ndarray) -> sp.csr_matrix:
-        """Consistent mass matrix E^T M_s E at configuration ``q`` (symmetric)."""
+        """Consistent mass matrix E^T M_s E at configuration ``q`` (symmetric), the point masses' included."""
+        ip = self.inertia_points
         pg, lam, er, cf = self._mass_point_kinematics(q)
         ne, ng = pg.shape[:2]
         e6 = np.zeros((ne, ng, 6, 6))
         e6[..., :3, :3] = np.swapaxes(lam, -1, -2)
         e6[..., 3:, 3:] = er
-        mp = np.einsum("egki,ekl,eglj->egij", e6, self.section_mass, e6)
+        mp = np.einsum("egki,ekl,eglj->egij", e6, ip.mass6, e6)
         nn = self.mesh.nodes_per_element
-        n = self.qm.n
-        me = np.einsum("eg,ga,gb,egij->eaibj", self.qm.wl, n, n, mp).reshape(ne, 6 * nn, 6 * nn)
-        return self._assemble_matrix(me)
+        me = np.einsum("eg,ega,egb,egij->eaibj", ip.wl, ip.n, ip.n, mp).reshape(ne, 6 * nn, 6 * nn)
+        return self._assemble_matrix(me, (ip.rows, ip.cols))
 
     def _inertial_elements(self, u, psi, ud, pd, uacc, pacc, elems):
         """Element inertial forces (len(elems), 6 nn) from element-gathered kinematics.
 
-        ``elems`` selects the element data (frames, section mass, weights) of each row,
-        so rows may repeat an element (used by the complex-step tangent).
+        ``elems`` selects the rows of :attr:`inertia_points` (frames, mass, weights) of each row,
+        so rows may repeat one (used by the complex-step tangent).
         """
-        n = self.qm.n
-        lam0 = self.qm.frame[elems]
-        pg = np.einsum("gi,eik->egk", n, psi)
+        ip = self.inertia_points
+        n = ip.n[elems]
+        lam0 = ip.frame[elems]
+        pg = np.einsum("egi,eik->egk", n, psi)
         cf = coefficients(np.einsum("egk,egk->eg", pg, pg))
         lam = form_matrix(FORM_Q, pg, cf) @ lam0
         er = np.swapaxes(lam0, -1, -2) @ form_matrix(FORM_TT, pg, cf)
-        xd = np.einsum("gi,eik->egk", n, ud)
-        xdd = np.einsum("gi,eik->egk", n, uacc)
-        psd = np.einsum("gi,eik->egk", n, pd)
-        psdd = np.einsum("gi,eik->egk", n, pacc)
+        xd = np.einsum("egi,eik->egk", n, ud)
+        xdd = np.einsum("egi,eik->egk", n, uacc)
+        psd = np.einsum("egi,eik->egk", n, pd)
+        psdd = np.einsum("egi,eik->egk", n, pacc)
         lamt = np.swapaxes(lam, -1, -2)
         vel = np.einsum("egij,egj->egi", lamt, xd)
         om = np.einsum("egij,egj->egi", er, psd)
         omd = np.einsum("egji,egj->egi", lam0, form_apply(FORM_TT, pg, psdd, cf)
                         + np.einsum("egij,egj->egi", form_jacobian(FORM_TT, pg, psd, cf), psd))
         veld = np.einsum("egij,egj->egi", lamt, xdd) - cross(om, vel)
-        ms = self.section_mass[elems][:, None]
+        ms = ip.mass6[elems][:, None]
         w6 = np.concatenate([vel, om], axis=-1)
         w6d = np.concatenate([veld, omd], axis=-1)
         ph = np.einsum("egij,egj->egi", ms, w6)  # (P, H)
@@ -282,16 +322,17 @@ class DBeamSystem:
         fu = np.einsum("egij,egj->egi", lam, phd[..., :3] + cross(om, mom))
         hr = phd[..., 3:] + cross(om, ang) + cross(vel, mom)
         fpsi = form_apply(FORM_T, pg, np.einsum("egij,egj->egi", lam0, hr), cf)
-        fe = np.einsum("eg,ga,egk->eak", self.qm.wl[elems], n, np.concatenate([fu, fpsi], axis=-1))
+        fe = np.einsum("eg,ega,egk->eak", ip.wl[elems], n, np.concatenate([fu, fpsi], axis=-1))
         return fe.reshape(len(elems), -1)
 
     def inertial_force(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Generalised inertial forces at displacement q, velocity v, acceleration a."""
-        u, psi = self._gather(q)
-        ud, pd = self._gather(v)
-        uacc, pacc = self._gather(a)
-        fe = self._inertial_elements(u, psi, ud, pd, uacc, pacc, np.arange(self.n_elements))
-        return self._assemble_vector(fe)
+        u, psi = self._gather_inertia(q)
+        ud, pd = self._gather_inertia(v)
+        uacc, pacc = self._gather_inertia(a)
+        ip = self.inertia_points
+        fe = self._inertial_elements(u, psi, ud, pd, uacc, pacc, np.arange(ip.count))
+        return self._assemble_vector(fe, ip.edofs)
 
     def inertial(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
         """Inertial forces and their exact derivatives with respect to q and v (sparse).
@@ -300,9 +341,10 @@ class DBeamSystem:
         differentiation of the analytic inertial forces (exact to round-off; every
         operation in the chain is complex-analytic), in one vectorised evaluation.
         """
-        ne = self.n_elements
-        nd = self.edofs.shape[1]
-        qe, ve, ae = (x[self.edofs] for x in (q, v, a))
+        ip = self.inertia_points
+        ne = ip.count
+        nd = ip.edofs.shape[1]
+        qe, ve, ae = (x[ip.edofs] for x in (q, v, a))
         h = 1e-30
         # rows: (element, which in {q, v}, dof); perturb one dof of q or v per row
         elems = np.repeat(np.arange(ne), 2 * nd)
@@ -319,19 +361,19 @@ class DBeamSystem:
         fe = self._inertial_elements(qc[..., :3], qc[..., 3:], vc[..., :3], vc[..., 3:], ac[..., :3], ac[..., 3:],
                                      elems)
         d = (fe.imag / h).reshape(ne, 2, nd, nd)  # [e, which, perturbed dof, force dof]
-        f = self._assemble_vector(fe.real.reshape(ne, 2 * nd, nd)[:, 0])
-        kq = self._assemble_matrix(np.swapaxes(d[:, 0], 1, 2))
-        cv = self._assemble_matrix(np.swapaxes(d[:, 1], 1, 2))
+        f = self._assemble_vector(fe.real.reshape(ne, 2 * nd, nd)[:, 0], ip.edofs)
+        kq = self._assemble_matrix(np.swapaxes(d[:, 0], 1, 2), (ip.rows, ip.cols))
+        cv = self._assemble_matrix(np.swapaxes(d[:, 1], 1, 2), (ip.rows, ip.cols))
         return f, kq, cv
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        ip = self.inertia_points
         pg, lam, er, cf = self._mass_point_kinematics(q)
-        n = self.qm.n
-        ud, pd = self._gather(v)
-        vel = np.einsum("egji,egj->egi", lam, np.einsum("gi,eik->egk", n, ud))
-        om = np.einsum("egij,egj->egi", er, np.einsum("gi,eik->egk", n, pd))
+        ud, pd = self._gather_inertia(v)
+        vel = np.einsum("egji,egj->egi", lam, np.einsum("egi,eik->egk", ip.n, ud))
+        om = np.einsum("egij,egj->egi", er, np.einsum("egi,eik->egk", ip.n, pd))
         w6 = np.concatenate([vel, om], axis=-1)
-        return 0.5 * float(np.einsum("eg,egi,eij,egj->", self.qm.wl, w6, self.section_mass, w6))
+        return 0.5 * float(np.einsum("eg,egi,eij,egj->", ip.wl, w6, ip.mass6, w6))
 
     # ------------------------------------------------------------------ loads
     def _setup_loads(self):
@@ -396,13 +438,12 @@ class DBeamSystem:
                 kmat = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                      shape=(self.n_dof, self.n_dof)) if rows else sp.csr_matrix((self.n_dof,) * 2)
             return f, kmat
-        n = self.qm.n
-        nn = self.mesh.nodes_per_element
+        kmat = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(self.n_dof, self.n_dof)) if (rows and tangent) else None
         _, psi = self._gather(q)
-        pg = np.einsum("gi,eik->egk", n, psi)
-        ne, ng = pg.shape[:2]
-        fg = np.zeros((ne, ng, 6))
-        kg = np.zeros((ne, ng, 6, 3))  # derivative wrt psi at the point
+        pg = np.einsum("gi,eik->egk", self.qm.n, psi)
+        fg = np.zeros(pg.shape[:2] + (6,))
+        kg = np.zeros(pg.shape[:2] + (6, 3))  # derivative wrt psi at the point
         for key, (elems, vec) in self._dist_loads.items():
             if not len(elems):
                 continue
@@ -419,29 +460,44 @@ class DBeamSystem:
             else:
                 np.add.at(fg, (elems, slice(None), slice(3, 6)), form_apply(FORM_T, p, v))
                 np.add.at(kg, (elems, slice(None), slice(3, 6)), form_jacobian(FORM_T, p, v))
-        if np.any(self.gravity):
-            wgt = self.mass_per_length[:, None, None] * self.gravity  # (ne, 1, 3)
+        if any(len(e) for e, _ in self._dist_loads.values()):
+            n = np.broadcast_to(self.qm.n, pg.shape[:2] + self.qm.n.shape[1:])
+            f, kmat = self._add_point_loads(f, kmat, n, self.qm.wl, fg, kg, self.edofs, None, tangent)
+        if np.any(self.gravity):  # the weight of the sections and the point masses
+            ip = self.inertia_points
+            _, psi = self._gather_inertia(q)
+            pg = np.einsum("egi,eik->egk", ip.n, psi)
+            fg = np.zeros(pg.shape[:2] + (6,))
+            kg = np.zeros(pg.shape[:2] + (6, 3))
+            wgt = ip.mass[:, None, None] * self.gravity  # (rows, 1, 3)
             fg[..., 0:3] += wgt
-            if np.any(self.cg_offset):
+            if np.any(ip.cg):
                 # moment of the weight about the reference line: (Q Lambda0 xi) x m g, generalised by T^T
-                b = np.einsum("egij,ej->egi", self.qm.frame, self.cg_offset)
+                b = np.einsum("egij,ej->egi", ip.frame, ip.cg)
                 rb = form_apply(FORM_Q, pg, b)
                 mom = cross(rb, np.broadcast_to(wgt, rb.shape))
                 fg[..., 3:6] += form_apply(FORM_TT, pg, mom)
                 dmom = -skew(np.broadcast_to(wgt, rb.shape)) @ form_jacobian(FORM_Q, pg, b)
                 kg[..., 3:6, :] += form_jacobian(FORM_TT, pg, mom) + form_matrix(FORM_TT, pg) @ dmom
-        fe = np.einsum("eg,ga,egk->eak", self.qm.wl, n, fg).reshape(ne, -1)
-        f += self._assemble_vector(fe)
+            f, kmat = self._add_point_loads(f, kmat, ip.n, ip.wl, fg, kg, ip.edofs, (ip.rows, ip.cols), tangent)
+        if tangent and kmat is None:
+            kmat = sp.csr_matrix((self.n_dof,) * 2)
+        return f, kmat
+
+    def _add_point_loads(self, f, kmat, n, wl, fg, kg, edofs, rows_cols, tangent):
+        """``f`` and ``kmat`` plus the loads ``fg`` (rows, ng, 6) at quadrature points of shape functions ``n``
+        (rows, ng, nn) and weights ``wl``, with their derivatives ``kg`` (rows, ng, 6, 3) in the points' rotation
+        vectors, assembled on ``edofs``."""
+        rows_n, _, nn = n.shape
+        fe = np.einsum("eg,ega,egk->eak", wl, n, fg).reshape(rows_n, -1)
+        f = f + self._assemble_vector(fe, edofs)
         if not tangent:
             return f, None
         # element block: d fe[a, k] / d psi_b = sum_g wl N_a N_b kg[k, :]
-        ke = np.zeros((ne, nn, 6, nn, 6))
-        ke[:, :, :, :, 3:6] = np.einsum("eg,ga,gb,egkj->eakbj", self.qm.wl, n, n, kg)
-        kmat = self._assemble_matrix(ke.reshape(ne, 6 * nn, 6 * nn))
-        if rows:
-            kmat = kmat + sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                        shape=(self.n_dof, self.n_dof))
-        return f, kmat
+        ke = np.zeros((rows_n, nn, 6, nn, 6))
+        ke[:, :, :, :, 3:6] = np.einsum("eg,ega,egb,egkj->eakbj", wl, n, n, kg)
+        km = self._assemble_matrix(ke.reshape(rows_n, 6 * nn, 6 * nn), rows_cols)
+        return f, km if kmat is None else kmat + km
 
     def static_residual(self, q: np.ndarray, lam: float):
         """Static residual f_int - lam f_ext on the free dofs, its Jacobian, d r / d lam and round-off floor."""
