@@ -172,6 +172,34 @@ def test_free_fall_conserves_momentum(name):
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
 
 
+def test_free_fall_with_point_masses_conserves_momentum():
+    """The Helios flying wing with its 500 lb payload (aircraft/helios_payload): kinked wings carrying pods hung
+    0.91 m below their joints ([masses]), released into free fall from their 1 g sag (no air, 2 s): the wings
+    spring up hard (6960 N s of relative momentum). Reference: exact conservation.
+
+    Linear momentum: measured 1.57 N s at a 25 ms step, 0.67 at 8.3 ms with JSBSim at 120 Hz, halving with
+    JSBSim's step (0.35 at 240 Hz: its rectangular Euler, docs/flight.md "Limits"); bound 1e-3 of the relative
+    momentum, the wings' test's. Pitch angular momentum: the pods' weight and momentum act at their offset mass
+    centres (JSBSim holds each node's mass there): with the pods hung the drift is that of the same pods at their
+    nodes (20.8 against 21.2 N m s; with JSBSim holding them at the nodes it was 215). The part of it that
+    neither the structural nor JSBSim's step removes, 17.3 N m s at 8.3 ms and 120 to 480 Hz, is 2.5e-3 of the
+    relative momentum times the 1 m chord-scale arm; bound 5e-3 of that. The mean-axes run misses most of the
+    relative momentum."""
+    import dataclasses
+
+    ac = load_aircraft(aircraft_file("helios_payload", "aircraft.toml"))
+    err, dh, rel, follow = _free_fall(ac, 0.025)
+    assert rel > 5000.0 and follow < 1e-8
+    assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel
+    assert np.abs(dh[:, 1]).max() < 5e-3 * rel * 1.0
+    at_nodes = dataclasses.replace(ac, wing_model=dataclasses.replace(
+        ac.wing_model, masses=tuple(dataclasses.replace(p, offset=np.zeros(3)) for p in ac.wing_model.masses)))
+    _, dh0, _, _ = _free_fall(at_nodes, 0.025)
+    assert np.abs(dh[:, 1]).max() < 1.2 * np.abs(dh0[:, 1]).max()
+    err_mean_axes, _, _, _ = _free_fall(ac, 0.025, coupled=False)
+    assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
+
+
 def test_fuselage_in_the_step_free_fall_conserves_momentum():
     """The T-tail HALE, its Craig–Bampton fuselage's modes in the step, released into free fall from its wings' and
     fuselage's 1 g sag (no air, 2 s). Reference: exact conservation.

@@ -270,6 +270,19 @@ class BeamTree:
         return self._pairs[loaded]
 
 
+def mass_centres(node_mass):
+    """(masses (n,), local offsets of their centres from the nodes (n, 3), rotary inertias about those centres
+    (n, 3, 3), local) of lumped nodal masses (n, 6, 6) [[m I, -m r~], [m r~, J]]: r from the first moment
+    m r = (M[5, 1], M[3, 2], M[4, 0]), J_c = J + m r~ r~ (zero offset where m = 0)."""
+    from flexflight.rotations import skew
+
+    m = node_mass[:, 0, 0]
+    first = np.stack([node_mass[:, 5, 1], node_mass[:, 3, 2], node_mass[:, 4, 0]], axis=1)
+    r = np.divide(first, m[:, None], out=np.zeros_like(first), where=m[:, None] > 0)
+    rs = skew(r)
+    return m, r, node_mass[:, 3:, 3:] + m[:, None, None] * rs @ rs
+
+
 def attached_masses(model: Model, point_nodes, node_frames) -> np.ndarray:
     """(n_nodes, 6, 6): the model's point masses as rigid-body masses about their nodes, in each node's frame
     ``node_frames`` (n_nodes, 3, 3) (:meth:`flexflight.model.PointMass.mass_matrix`); ``point_nodes`` maps point

@@ -21,6 +21,7 @@ from flexflight.aero.rigid import RigidAero
 from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.beams.substructure import beam_structure
+from flexflight.beams.tree import mass_centres
 from flexflight.errors import InputError
 from flexflight.flight.propulsion import Engine, engines_symmetric_about_xz, read_engines
 from flexflight.model import (UNSTEADY_MODELS, AeroModel, AeroSurface, LinearStructure, Member, Model, Section, Support,
@@ -117,15 +118,15 @@ class Aircraft:
 
     def rigid_mass_properties(self):
         """Mass [kg], CG [m] and inertia about that CG [kg m^2] (structural axes) of the rigid parts:
-        point masses, bodies, rigid surfaces, and the wings' sectional rotary inertia."""
+        point masses, bodies, rigid surfaces, and the wings' nodes' rotary inertia about their mass centres."""
         items = [(m, x) for _, m, x in self.masses] + self.structure_points()  # (mass, position)
         extra = np.zeros((3, 3))
         for _, wm in self.wing_models():
             beam = IBeamSystem(wm)
             frames = beam.node_frame0
+            rotary = mass_centres(beam.node_mass)[2]
             for k in range(beam.n_nodes):
-                j = beam.node_mass[k, 3:, 3:]
-                extra += frames[k] @ j @ frames[k].T
+                extra += frames[k] @ rotary[k] @ frames[k].T
         mass = sum(m for m, _ in items)
         cg = sum(m * x for m, x in items) / mass
         inertia = extra.copy()
@@ -140,13 +141,15 @@ class Aircraft:
         return structure_points(self.bodies, self.surfaces)
 
     def wing_point_masses(self):
-        """(name, mass [kg], undeformed position [m]) of every wing node (structural frame)."""
+        """(name, mass [kg], undeformed position [m]) of every wing node's mass (structural frame), at its mass centre
+        (a section's CG offset or a point mass's from the node, :func:`~flexflight.beams.tree.mass_centres`)."""
         out = []
         for wname, wm in self.wing_models():
             beam = IBeamSystem(wm)
+            m, offsets, _ = mass_centres(beam.node_mass)
             for k in range(beam.n_nodes):
-                out.append((f"{wname}_{k}", float(beam.node_mass[k, 0, 0]), self.wing_root + beam.x0[k]
-                            - beam.x0[beam.root]))
+                out.append((f"{wname}_{k}", float(m[k]), self.wing_root + beam.x0[k] - beam.x0[beam.root]
+                            + beam.node_frame0[k] @ offsets[k]))
         return out
 
     def symmetric_about_xz(self) -> bool:

@@ -146,8 +146,8 @@ class FlightSimulation:
         return out + [out[0].mirror()] if self.symmetric and out else list(out)
 
     def _point_masses(self, outs):
-        """The wings' nodes' positions for JSBSim's point masses from the computed wings' outputs ``outs``."""
-        pos = [o.positions for o in outs]
+        """The wings' nodes' mass centres for JSBSim's point masses from the computed wings' outputs ``outs``."""
+        pos = [p.layout.mass_centres(o.frames, o.positions) for p, o in zip(self.wings, outs)]
         if self.symmetric:
             pos.append(pos[0] * _MIRROR)
         return np.concatenate(pos)

@@ -179,10 +179,11 @@ def momentum_kernel(v6, mass, frames, pos, nodes, point, out):
 
 
 @njit(cache=True)
-def loads_and_masses_kernel(frames, pos, loads, strip_nodes, masses, mass_pos, point, out):
+def loads_and_masses_kernel(frames, pos, loads, strip_nodes, masses, mass_frames, mass_pos, mass_offsets, point, out):
     """A wing's terms [12:31] (module docstring): the strips' local ``loads`` (na, 6) on nodes ``strip_nodes`` of
-    ``frames``/``pos`` turned to structural axes and summed about ``point``; the point ``masses`` at
-    ``mass_pos`` (n, 3): Σ m, Σ m x, Σ m x xᵀ."""
+    ``frames``/``pos`` turned to structural axes and summed about ``point``; the point ``masses`` at their nodes'
+    mass centres, ``mass_pos`` (n, 3) plus ``mass_frames`` (n, 3, 3) times the local ``mass_offsets`` (n, 3):
+    Σ m, Σ m x, Σ m x xᵀ."""
     for k in range(12, 31):
         out[k] = 0.0
     f = np.empty(3)
@@ -199,13 +200,17 @@ def loads_and_masses_kernel(frames, pos, loads, strip_nodes, masses, mass_pos, p
         out[15] += ry * f[2] - rz * f[1] + m[0]
         out[16] += rz * f[0] - rx * f[2] + m[1]
         out[17] += rx * f[1] - ry * f[0] + m[2]
+    x = np.empty(3)
     for n in range(masses.shape[0]):
         mn = masses[n]
         out[18] += mn
         for r in range(3):
-            out[19 + r] += mn * mass_pos[n, r]
+            x[r] = mass_pos[n, r] + (mass_frames[n, r, 0] * mass_offsets[n, 0] + mass_frames[n, r, 1] * mass_offsets[n, 1]
+                                     + mass_frames[n, r, 2] * mass_offsets[n, 2])
+        for r in range(3):
+            out[19 + r] += mn * x[r]
             for q in range(3):
-                out[22 + 3 * r + q] += mn * mass_pos[n, r] * mass_pos[n, q]
+                out[22 + 3 * r + q] += mn * x[r] * x[q]
 
 
 @njit(cache=True)

@@ -78,7 +78,7 @@ class IBeamWing:
         frame_args, res_args = system.kernel_arguments()
         #: the compiled passes' constants
         self.packed = Packed((e_csr, lay.ref, lay.root, lay.root_frame, frame_args, res_args,
-                              (lay.free_nodes, lay.free_mass, free_added, lay.point_masses),
+                              (lay.free_nodes, lay.free_mass, free_added, lay.point_masses, lay.mass_offsets),
                               (int(root_strip[0]) if len(root_strip) else -1,)))
         self._no_residual = np.empty(self.n)  # (the residual's buffer when it is not wanted)
         self._steady_solver = SimplifiedNewton(tol=0.0, max_iterations=5, contraction=None, step_tol=1e-12)
@@ -271,7 +271,7 @@ def ibeam_step_kernel(x, ds, step, wing, with_terms, with_residual, g, terms):
     e_ptr, e_idx, e_val = e_csr
     nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, strip_nodes, r_le = \
         frame_args
-    free_nodes, free_mass, free_added, masses = terms_args
+    free_nodes, free_mass, free_added, masses, offsets = terms_args
     n = x.shape[0]
     # the drive: the rigid body at the step's mid-point, the weight turned to its attitude
     mid = np.empty(15)
@@ -317,7 +317,8 @@ def ibeam_step_kernel(x, ds, step, wing, with_terms, with_residual, g, terms):
                 dv6[j, k] = x[6 * j + k] - y_n[6 * j + k]
         momentum_kernel(x[:6 * nf].reshape((nf, 6)), free_mass, frames_e[0], pos_e[0], free_nodes, ref, terms[0:6])
         momentum_kernel(dv6, free_added, frames_e[0], pos_e[0], free_nodes, ref, terms[6:12])
-        loads_and_masses_kernel(frames[0], pos[0], loads, strip_nodes, masses, pos_e[0], ref, terms)
+        loads_and_masses_kernel(frames[0], pos[0], loads, strip_nodes, masses, frames_e[0], pos_e[0], offsets, ref,
+                                terms)
     return np.sqrt(g2), np.sqrt(r2), status
 
 
@@ -329,7 +330,7 @@ def ibeam_begin_kernel(y, wing, shift, ds_j, ey, terms):
     e_csr, ref, root, c0, frame_args, _, terms_args, _ = wing.args
     nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, strip_nodes, r_le = \
         frame_args
-    free_nodes, free_mass, _, masses = terms_args
+    free_nodes, free_mass, _, masses, offsets = terms_args
     nn = masses.shape[0]
     frames, pos = np.empty((1, nn, 3, 3)), np.empty((1, nn, 3))
     wing_frames_kernel(y, nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem,
@@ -344,7 +345,8 @@ def ibeam_begin_kernel(y, wing, shift, ds_j, ey, terms):
     momentum_kernel(y[:6 * nf].reshape((nf, 6)), free_mass, frames[0], pos[0], free_nodes, ref, terms[0:6])
     for k in range(6, 12):
         terms[k] = 0.0
-    loads_and_masses_kernel(frames[0], pos[0], np.zeros((0, 6)), strip_nodes[:0], masses, pos[0], ref, terms)
+    loads_and_masses_kernel(frames[0], pos[0], np.zeros((0, 6)), strip_nodes[:0], masses, frames[0], pos[0], offsets,
+                            ref, terms)
     e_ptr, e_idx, e_val = e_csr
     _csr_matvec(e_ptr, e_idx, e_val, y, ey)
 

@@ -94,15 +94,16 @@ class SBeamWing:
                             lay.free_nodes, lay.ref, out[6:12])
             out[6:12] *= h
             loads, nodes = np.ascontiguousarray(ev["loads"]), lay.strip_nodes
-        loads_and_masses_kernel(frames_m, pos_m, loads, nodes, lay.point_masses, np.ascontiguousarray(pos), lay.ref,
-                                out)
+        loads_and_masses_kernel(frames_m, pos_m, loads, nodes, lay.point_masses, np.ascontiguousarray(frames),
+                                np.ascontiguousarray(pos), lay.mass_offsets, lay.ref, out)
         return out
 
     def mass_terms(self, y):
         frames, pos = self.system.kinematics(y)
         out = np.zeros(31)
         loads_and_masses_kernel(frames, pos, np.zeros((0, 6)), self.layout.strip_nodes[:0], self.layout.point_masses,
-                                np.ascontiguousarray(pos), self.layout.ref, out)
+                                np.ascontiguousarray(frames), np.ascontiguousarray(pos), self.layout.mass_offsets,
+                                self.layout.ref, out)
         return out
 
     def momentum(self, y, s, h=None):

@@ -15,6 +15,7 @@ from numba import njit
 
 from flexflight.aero.rigid import RigidAero
 from flexflight.aero.strip import StripAero
+from flexflight.beams.tree import mass_centres
 from flexflight.structure.body import point_inertia
 
 _S = np.array([1.0, -1.0, 1.0])  # the reflection y -> -y of a polar vector
@@ -79,11 +80,16 @@ class WingLayout:
         rel = beam.x0 - beam.x0[beam.root]
         self.positions0 = self.root + rel
         self.root_frame = np.ascontiguousarray(beam.node_frame0[beam.root], float)
-        self.point_masses = np.ascontiguousarray(beam.node_mass[:, 0, 0], float)
+        m, offsets, rotary = mass_centres(beam.node_mass)
+        self.point_masses = np.ascontiguousarray(m, float)
+        #: each node's mass centre in its frame (a section's CG offset, a point mass's): JSBSim holds the node's
+        #: mass there
+        self.mass_offsets = np.ascontiguousarray(offsets, float)
         fn = self.free_nodes = np.asarray(beam.free_nodes, np.int64)
         self.free_mass = np.ascontiguousarray(beam.node_mass[fn])
         c0 = beam.node_frame0[fn]
-        self.free_rotary0 = np.einsum("nij,njk,nlk->il", c0, self.free_mass[:, 3:, 3:], c0)
+        self.mass_positions0 = self.positions0 + np.einsum("nij,nj->ni", beam.node_frame0, offsets)
+        self.free_rotary0 = np.einsum("nij,njk,nlk->il", c0, rotary[fn], c0)  # about the mass centres
         self.tip = int(np.argmax(np.linalg.norm(rel, axis=1)))
         self.tip0 = self.positions0[self.tip]
         self.strip_nodes = np.asarray(strip.nodes, np.int64)
@@ -96,8 +102,12 @@ class WingLayout:
         at their undeformed positions plus their undeformed rotary inertia —, the inertia the part adds back to
         the body: none, the part carries its free nodes' whole momentum)."""
         fn = self.free_nodes
-        removed = point_inertia(self.point_masses[fn], self.positions0[fn], self.ref, self.free_rotary0)
+        removed = point_inertia(self.point_masses[fn], self.mass_positions0[fn], self.ref, self.free_rotary0)
         return removed, np.zeros((6, 6))
+
+    def mass_centres(self, frames, positions):
+        """Where JSBSim holds the nodes' masses: their mass centres at the nodes' ``frames`` and ``positions``."""
+        return positions + np.einsum("nij,nj->ni", frames, self.mass_offsets)
 
     def record(self, frames, pos, lift, force, moment, root_m, bending) -> WingOutputs:
         """:class:`WingOutputs` from the deformed ``frames``, ``pos``, the strips' global forces, the air loads'
