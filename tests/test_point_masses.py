@@ -51,3 +51,23 @@ def test_offset_mass_swings_with_the_section(formulation):
     moment = 0.5 * 9.81 * 20.0
     w = res.points["tip"][2]  # M L^2 / 2 EI, upwards: the mass below the tip pulls its section's lower side out
     assert w == pytest.approx(moment * 10.0**2 / (2 * ei), rel=1e-3)
+
+
+@pytest.mark.parametrize("change, key", [({"point": "nowhere"}, "masses.tip.point"), ({"mass": -1.0}, "masses.tip.mass"),
+                                         ({"offset": [0.0, 1.0]}, "masses.tip.offset"),
+                                         ({"colour": "red"}, "masses.tip"),
+                                         ({"inertia": [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]]},
+                                          "masses.tip.inertia")])
+def test_bad_point_mass_is_one_error_naming_the_key(change, key):
+    import tomllib
+
+    from flexflight.errors import InputError
+    from flexflight.model_io import model_from_dict
+    from flexflight.paths import validation_file
+
+    path = validation_file("cantilever_tip_mass.toml")
+    data = tomllib.loads(path.read_text())
+    data["masses"]["tip"].update(change)
+    with pytest.raises(InputError) as err:
+        model_from_dict(data, str(path))
+    assert key in str(err.value) and str(path) in str(err.value)
