@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from flexflight.analysis.modes import modes
 from flexflight.analysis.static import solve_static
@@ -27,7 +28,8 @@ class Check:
     tolerance: float
     source: str
     unit: str = ""
-    #: "within": |value - reference| <= tolerance; "at_most": value <= reference + tolerance
+    #: "within": |value - reference| <= tolerance; "at_most": value <= reference + tolerance; "at_least":
+    #: value >= reference - tolerance
     comparison: str = "within"
 
     @property
@@ -36,6 +38,8 @@ class Check:
             return False
         if self.comparison == "at_most":
             return bool(self.value <= self.reference + self.tolerance)
+        if self.comparison == "at_least":
+            return bool(self.value >= self.reference - self.tolerance)
         return bool(abs(self.value - self.reference) <= self.tolerance)
 
     def as_dict(self) -> dict:
@@ -165,6 +169,55 @@ def cantilever_modes(formulation: str = "d") -> list[Check]:
     src = "analytic Euler-Bernoulli, beta_n L = 1.8751, 4.6941, 7.8548, 10.9955"
     return [Check(f"cantilever_modes/{formulation}", f"f{i + 1}", float(f[i]), float(ref[i]), 1e-4 * float(ref[i]),
                   src, "Hz") for i in range(4)]
+
+
+def tip_mass_frequencies(ei: float, m: float, length: float, tip_mass: float, tip_inertia: float,
+                         count: int = 2) -> np.ndarray:
+    """The lowest ``count`` bending frequencies [Hz] of an Euler-Bernoulli cantilever (EI, m per length, L) with a
+    point mass M and rotary inertia J at its free end.
+
+    The classical boundary-value problem (Blevins, *Formulas for Natural Frequency and Mode Shape*, 1979, table
+    8-8; Laura, Pombo & Susemihl, J. Sound Vib. 37, 1974): w = a (cos bx - cosh bx) + c (sin bx - sinh bx),
+    clamped at x = 0; at x = L the tip's rotary inertia and mass give EI w'' = J om^2 w' and EI w''' = -M om^2 w,
+    om^2 = b^4 EI / m; the frequencies are the roots in bL of the 2x2 determinant. With J = 0 and M / m L = 1 the
+    first root is bL = 1.24792 (Blevins' table; tested)."""
+    def det(lam):
+        b = lam / length
+        kr, kt = tip_inertia * b**4 / m, tip_mass * b**4 / m
+        c, s, ch, sh = np.cos(lam), np.sin(lam), np.cosh(lam), np.sinh(lam)
+        w0 = np.array([c - ch, s - sh])
+        w1 = b * np.array([-s - sh, c - ch])
+        w2 = b**2 * np.array([-c - ch, -s - sh])
+        w3 = b**3 * np.array([s - sh, -c - ch])
+        a = np.array([w2 - kr * w1, w3 + kt * w0])
+        return float(np.linalg.det(a / np.abs(a).max()))
+
+    grid = np.linspace(1e-3, 4.0 * (count + 1), 400 * (count + 1))
+    vals = np.array([det(x) for x in grid])
+    roots = [brentq(det, grid[i], grid[i + 1]) for i in range(len(grid) - 1) if vals[i] * vals[i + 1] < 0.0]
+    return np.array([(r / length) ** 2 * np.sqrt(ei / m) / (2 * np.pi) for r in roots[:count]])
+
+
+def cantilever_tip_mass(formulation: str = "i") -> list[Check]:
+    """A cantilever carrying a point mass with rotary inertia at its tip (``cantilever_tip_mass.toml``): the tip's
+    static deflection under gravity, q L^4 / 8 EI + M g L^3 / 3 EI, and the first two bending frequencies against
+    :func:`tip_mass_frequencies`. Tolerance 0.5 % (the issue's figure: a point mass lumped at a node is exact in
+    the limit of the mesh; on the shipped 40 two-noded elements the discretisation error on the second frequency is
+    3e-4 for i- and s-beams and 8e-4 for d-beams, 1e-4 on the deflection)."""
+    model = load_model(validation_file("cantilever_tip_mass.toml")).with_formulation(formulation)
+    sec = next(iter(model.sections.values()))
+    ei, m = sec.stiffness[4, 4], sec.mass_per_length
+    length = float(np.linalg.norm(model.points["tip"] - model.points["root"]))
+    tip = model.masses[0]
+    g = -float(model.gravity[2])
+    ref_w = m * g * length**4 / (8 * ei) + tip.mass * g * length**3 / (3 * ei)
+    w = -float(solve_static(model).points["tip"][2] - model.points["tip"][2])
+    ref_f = tip_mass_frequencies(ei, m, length, tip.mass, float(tip.inertia[0, 0]), 2)
+    f = bending_frequencies(dataclasses.replace(model, gravity=np.zeros(3)), 2, plane_axis=2)
+    case = f"cantilever_tip_mass/{formulation}"
+    src = "analytic: Euler-Bernoulli cantilever with tip mass and rotary inertia (Blevins 1979, table 8-8)"
+    return [Check(case, "static tip deflection", w, ref_w, 5e-3 * ref_w, src, "m")] + [
+        Check(case, f"f{i + 1}", float(f[i]), float(ref_f[i]), 5e-3 * float(ref_f[i]), src, "Hz") for i in range(2)]
 
 
 def bend45_follower(formulation: str = "i") -> list[Check]:
@@ -523,6 +576,67 @@ def hale_trim(model_name: str = "flexible") -> list[Check]:
     return checks
 
 
+#: Helios-like flying wing, trim root angle of attack [deg] against payload [lb] at 40 ft/s, sea level: Patil &
+#: Hodges 2006, their figure digitised (AeroBeams.jl's test data, test/referenceData/Helios), flexible and rigid
+HELIOS_TRIM_FLEXIBLE = (
+    (3.6665, 45.837, 82.299, 116.56, 167.04, 224.23, 291.55, 335.32, 375.88, 414.65, 432.57, 450.40, 474.74, 497.97),
+    (3.0715, 3.1784, 3.2762, 3.3818, 3.5343, 3.7012, 3.9150, 4.0728, 4.2357, 4.4078, 4.5003, 4.5968, 4.7532, 4.9174))
+HELIOS_TRIM_RIGID = (
+    (4.7229, 21.011, 36.608, 52.107, 67.802, 83.103, 98.897, 114.99, 130.58, 146.08, 161.78, 177.67, 193.66, 208.77,
+     225.15, 240.26, 256.05, 271.65, 288.04, 303.04, 318.64, 335.02, 352.10, 366.71, 381.81, 397.31, 413.21, 429.10,
+     444.40, 460.29, 476.09, 491.59),
+    (3.1194, 3.1606, 3.2081, 3.2441, 3.2916, 3.3404, 3.3867, 3.4342, 3.4818, 3.5255, 3.5730, 3.6167, 3.6552, 3.7002,
+     3.7452, 3.7953, 3.8403, 3.8840, 3.9315, 3.9739, 4.0214, 4.0754, 4.1319, 4.1808, 4.2321, 4.2771, 4.3298, 4.3748,
+     4.4197, 4.4737, 4.5200, 4.5611))
+#: lb -> kg (exact)
+LB_KG = 0.45359237
+
+
+def helios_trims(payloads_lb, *, flexible: bool):
+    """Level-flight trims of ``aircraft/helios`` at 40 ft/s at sea level with each payload [lb] in its centre pod
+    (3 ft below the spar, as ``aircraft/helios_payload``): a list of (payload, trim, the trimmed right wing's
+    outputs or None)."""
+    from flexflight.flight.aircraft import load_aircraft
+    from flexflight.flight.simulation import FlightSimulation
+    from flexflight.paths import aircraft_file
+
+    base = load_aircraft(aircraft_file("helios", "aircraft.toml"))
+    pod = dict((name, x) for name, _, x in base.masses)["centre_pod"]
+    out, guess = [], None
+    for p in payloads_lb:
+        ac = dataclasses.replace(base, masses=base.masses + (("payload", p * LB_KG, pod),)) if p > 0 else base
+        if guess is None and flexible:  # start from the rigid trim
+            rig = FlightSimulation(ac, altitude=0.0, flexible=False).trim(40 * 0.3048)
+            guess = [rig.alpha, rig.elevator, rig.throttle]
+        sim = FlightSimulation(ac, altitude=0.0, flexible=flexible)
+        tr = sim.trim(40 * 0.3048, x0=guess)
+        guess = [tr.alpha, tr.elevator, tr.throttle]
+        out.append((p, tr, sim.last_wing_outputs[0] if flexible else None))
+    return out
+
+
+def helios_trim(model_name: str = "flexible") -> list[Check]:
+    """Trim of the Helios-like flying wing (``aircraft/helios``) at 40 ft/s at sea level over its payload, 0, 250
+    and 500 lb, flexible and rigid, against Patil & Hodges' curves (:data:`HELIOS_TRIM_FLEXIBLE`,
+    :data:`HELIOS_TRIM_RIGID`): within 0.3 deg, the allowance for the digitised figure (the issue's), and the
+    trimmed wing's dihedral growing with payload (docs/validation/helios_trim.md)."""
+    src = "Patil & Hodges 2006 (digitised figure, AeroBeams.jl test data)"
+    checks = []
+    payloads = (0.0, 250.0, 500.0)
+    for p, tr, _ in helios_trims(payloads, flexible=False):
+        checks.append(Check("helios_trim/rigid", f"alpha at {p:g} lb", float(np.degrees(tr.alpha)),
+                            float(np.interp(p, *HELIOS_TRIM_RIGID)), 0.3, src, "deg"))
+    tips = []
+    for p, tr, wing in helios_trims(payloads, flexible=True):
+        checks.append(Check(f"helios_trim/{model_name}", f"alpha at {p:g} lb", float(np.degrees(tr.alpha)),
+                            float(np.interp(p, *HELIOS_TRIM_FLEXIBLE)), 0.3, src, "deg"))
+        tips.append(float(wing.tip_displacement[2]))
+    checks.append(Check(f"helios_trim/{model_name}", "tip rise 500 lb less 250 lb, 250 less 0 (smaller)",
+                        min(tips[2] - tips[1], tips[1] - tips[0]), 0.0, 0.0, "the published trend: dihedral grows "
+                        "with payload", "m", comparison="at_least"))
+    return checks
+
+
 #: every validation case and the formulations it is run with, in the order reported
 CASES = (
     (bend45_dead, ("d", "i", "s")),
@@ -530,12 +644,14 @@ CASES = (
     (elastica, ("d", "i", "s")),
     (tip_moment_circle, ("d", "i", "s")),
     (cantilever_modes, ("d",)),
+    (cantilever_tip_mass, ("d", "i", "s")),
     (pai_horizontal, ("d", "i", "s")),
     (pai_upright, ("d", "i", "s")),
     (wing_body_tail, ("mixed",)),
     (unsteady_aerofoil, ("wagner", "peters")),
     (patil_hale_wing, ("peters",)),
     (hale_trim, ("flexible",)),
+    (helios_trim, ("flexible",)),
 )
 
 
