@@ -23,6 +23,7 @@ from flexflight.beams.ibeam import IBeamSystem
 from flexflight.beams.substructure import beam_structure
 from flexflight.beams.tree import mass_centres
 from flexflight.errors import InputError
+from flexflight.fingerprint import fingerprint
 from flexflight.flight.propulsion import Engine, engines_symmetric_about_xz, read_engines
 from flexflight.model import (UNSTEADY_MODELS, AeroModel, AeroSurface, LinearStructure, Member, Model, Section, Support,
                               rigid_body_fields)
@@ -122,7 +123,7 @@ class Aircraft:
         items = [(m, x) for _, m, x in self.masses] + self.structure_points()  # (mass, position)
         extra = np.zeros((3, 3))
         for _, wm in self.wing_models():
-            beam = IBeamSystem(wm)
+            beam = undeformed_beam(wm)
             frames = beam.node_frame0
             rotary = mass_centres(beam.node_mass)[2]
             for k in range(beam.n_nodes):
@@ -145,7 +146,7 @@ class Aircraft:
         (a section's CG offset or a point mass's from the node, :func:`~flexflight.beams.tree.mass_centres`)."""
         out = []
         for wname, wm in self.wing_models():
-            beam = IBeamSystem(wm)
+            beam = undeformed_beam(wm)
             m, offsets, _ = mass_centres(beam.node_mass)
             for k in range(beam.n_nodes):
                 out.append((f"{wname}_{k}", float(m[k]), self.wing_root + beam.x0[k] - beam.x0[beam.root]
@@ -522,7 +523,28 @@ def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source, key):
 
 
 def wing_node_count(aircraft: Aircraft) -> int:
-    return sum(IBeamSystem(wm).n_nodes for _, wm in aircraft.wing_models())
+    return sum(undeformed_beam(wm).n_nodes for _, wm in aircraft.wing_models())
+
+
+#: the i-beam systems of the last few wing models, by content (:func:`undeformed_beam`)
+_BEAMS: dict = {}
+_BEAMS_KEPT = 16
+
+
+def undeformed_beam(model: Model) -> IBeamSystem:
+    """The i-beam system of ``model`` for its nodes' undeformed geometry and masses — read, never driven: the
+    aircraft's mass properties and point masses read it several times a run (4 ms to build). Remembered per model
+    content (:func:`~flexflight.fingerprint.fingerprint`)."""
+    try:
+        key = fingerprint(model)
+    except TypeError:
+        return IBeamSystem(model)
+    beam = _BEAMS.get(key)
+    if beam is None:
+        while len(_BEAMS) >= _BEAMS_KEPT:
+            _BEAMS.pop(next(iter(_BEAMS)))
+        beam = _BEAMS[key] = IBeamSystem(model)
+    return beam
 
 
 __all__ = ["Aircraft", "RigidSurface", "load_aircraft", "mirror_wing", "rigid_aero", "surface_controls"]
