@@ -32,14 +32,17 @@ def git(*args, cwd=ROOT) -> str:
 
 
 def run_process(tree: Path, scenario: Path, cache: str | None = None) -> dict:
-    """One ``flexflight run`` of ``scenario`` with ``tree``'s sources: the whole process's wall time, the time to
-    its first byte of output (stdout or stderr), and its JSON summary's wall_s (trim included) and real-time factor."""
+    """One ``flexflight run`` of ``scenario`` with ``tree``'s sources: the whole process's wall time and the time to
+    its first byte of output (stdout or stderr); warm (``cache`` None), with ``--json``, its summary's wall_s (trim
+    included) and real-time factor too; cold, without it (the progress lines a user sees first)."""
+    json_out = cache is None
     env = {**os.environ, "PYTHONPATH": str(tree / "src")}
     env.pop("PYTHONDONTWRITEBYTECODE", None)  # a user's interpreter writes its bytecode cache
     if cache is not None:
         env["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "flexflight", "run", str(scenario), "--out", os.devnull, "--json"],
+    proc = subprocess.Popen([sys.executable, "-m", "flexflight", "run", str(scenario), "--out", os.devnull]
+                            + (["--json"] if json_out else []),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=tree)
     first, out, err = None, b"", b""
     streams = {proc.stdout.fileno(): "out", proc.stderr.fileno(): "err"}
@@ -59,10 +62,12 @@ def run_process(tree: Path, scenario: Path, cache: str | None = None) -> dict:
     total = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"{tree}: flexflight run exited {proc.returncode}: {err.decode()[-300:]}")
-    summary = json.loads(out.decode().strip().splitlines()[-1])
-    return {"process_s": total, "first_output_s": first if first is not None else total,
-            "wall_s": summary["wall_s"], "with_trim": summary["sim_time_s"] / summary["wall_s"],
-            "real_time_factor": summary["real_time_factor"]}
+    row = {"process_s": total, "first_output_s": first if first is not None else total}
+    if json_out:
+        summary = json.loads(out.decode().strip().splitlines()[-1])
+        row.update(wall_s=summary["wall_s"], with_trim=summary["sim_time_s"] / summary["wall_s"],
+                   real_time_factor=summary["real_time_factor"])
+    return row
 
 
 def measure(base: Path, here: Path, scenario: str, repeat: int, cold: int) -> dict:
@@ -91,7 +96,9 @@ def measure(base: Path, here: Path, scenario: str, repeat: int, cold: int) -> di
     for kind in ("warm", "cold"):
         if kind in out["base"]:
             b, t = out["base"][kind], out["this"][kind]
-            ratios[kind] = {"process": b["process_s"] / t["process_s"], "with_trim": t["with_trim"] / b["with_trim"]}
+            ratios[kind] = {"process": b["process_s"] / t["process_s"]}
+            if "with_trim" in t:
+                ratios[kind]["with_trim"] = t["with_trim"] / b["with_trim"]
     return {"scenario": scenario, "repeat": repeat, "cold": cold, "medians": out, "ratios": ratios,
             "load_average": os.getloadavg()[0]}
 
@@ -122,10 +129,14 @@ def main(argv=None) -> int:
             continue
         for name in ("base", "this"):
             m = res["medians"][name][kind]
-            print(f"  {kind:4s} {name:4s}: process {m['process_s']:6.2f} s, first output {m['first_output_s']:5.2f} s, "
-                  f"run {m['wall_s']:6.3f} s ({m['with_trim']:6.2f}x with trim, {m['real_time_factor']:6.1f}x flight)")
+            line = f"  {kind:4s} {name:4s}: process {m['process_s']:6.2f} s, first output {m['first_output_s']:5.2f} s"
+            if "wall_s" in m:
+                line += (f", run {m['wall_s']:6.3f} s ({m['with_trim']:6.2f}x with trim, "
+                         f"{m['real_time_factor']:6.1f}x flight)")
+            print(line)
         r = res["ratios"][kind]
-        print(f"  {kind:4s} ratios: process {r['process']:.2f}x faster, with-trim real-time factor {r['with_trim']:.2f}x")
+        print(f"  {kind:4s} ratios: process {r['process']:.2f}x faster"
+              + (f", with-trim real-time factor {r['with_trim']:.2f}x" if "with_trim" in r else ""))
     return 0
 
 
