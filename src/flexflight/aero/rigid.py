@@ -17,9 +17,10 @@ import numpy as np
 from numba import njit
 
 from flexflight.aero.gusts import NO_GUST, gust_extent_error, gust_velocity_kernel
-from flexflight.aero.strip import ALL_COLUMNS, StripAero, rigid_difference_kernel, rigid_jacobian_kernel
+from flexflight.aero.strip import (ALL_COLUMNS, StripAero, rigid_difference_kernel, rigid_jacobian_kernel,
+                                   strip_global_kernel)
 from flexflight.packed import Packed
-from flexflight.rotations import cross, exp_so3
+from flexflight.rotations import SERIES, coefficients_at, cross
 
 #: the gust switch of tail_correction's two batch columns: the actual motion with the gust, the tables' without
 _GUST_ON_OFF = np.array([1.0, 0.0])
@@ -107,33 +108,83 @@ class RigidAero:
 
         ``deformation`` (..., na, 12): the strips' small displacement, rotation, velocity and angular velocity
         relative to the body (a Craig–Bampton fuselage carrying the surfaces); a leading batch axis carries
-        through, and ``gust_on`` (B,) of 0/1 switches the gust per batch column."""
+        through, and ``gust_on`` (B,) of 0/1 switches the gust per batch column. One compiled pass
+        (:func:`deformed_loads_kernel`)."""
         st = self.strips
-        frames, pos, x_le, r = self.frames, self.positions, self.leading_edges, self.offsets
-        w, v_rel = np.asarray(omega), 0.0
-        if deformation is not None:
-            d = np.asarray(deformation)
-            moved = False
-            if d[..., 3:6].any():
-                frames = np.einsum("...nij,njk->...nik", exp_so3(d[..., 3:6]), frames)
-                moved = True
-            if d[..., 0:3].any():
-                pos = pos + d[..., 0:3]
-                moved = True
-            if d[..., 9:12].any():
-                w = w + d[..., 9:12]
-            v_rel = d[..., 6:9]
-            if moved:
-                r = pos - self.ref
-                x_le = pos + np.einsum("...ij,...j->...i", frames, st.r_le)
-        v = v_ref + cross(np.asarray(omega), r) + v_rel
-        g_glob = None
-        if gust is not None:
-            g_glob = np.asarray(gust.velocity(t, np.asarray(x_le).reshape(-1, 3)), float).reshape(np.shape(x_le))
-            if gust_on is not None:
-                g_glob = g_glob * np.asarray(gust_on, float)[:, None, None]
-        f, m = st.evaluate_global(frames, v, w, wind, g_glob, controls)
-        return f, m, np.broadcast_to(pos, f.shape)
+        na = st.na
+        d = np.zeros((1, na, 12)) if deformation is None else np.asarray(deformation, float)
+        batch = d.shape[:-2]
+        d = np.ascontiguousarray(d.reshape(-1, na, 12))
+        nb = d.shape[0]
+        on = np.ones(nb) if gust_on is None else np.ascontiguousarray(np.broadcast_to(gust_on, (nb,)), float)
+        g = NO_GUST if gust is None else gust.compiled()
+        geometry, polar, width, _, _, _, rho = st.kernel_data()
+        loads, pos = np.empty((nb, na, 6)), np.empty((nb, na, 3))
+        status = deformed_loads_kernel(self.frames, self.positions, st.r_le, self.ref, np.asarray(v_ref, float),
+                                       np.asarray(omega, float), np.asarray(wind, float), g, float(t), on, d,
+                                       st.deflections(controls), geometry, polar, width, rho, SERIES, loads, pos)
+        if status >= 0:
+            raise gust_extent_error(g, status, t, self.leading_edges)
+        shape = batch if deformation is not None else ()
+        loads, pos = loads.reshape(shape + (na, 6)), pos.reshape(shape + (na, 3))
+        return loads[..., :3], loads[..., 3:], pos
+
+
+@njit(cache=True)
+def deformed_loads_kernel(frames0, pos0, r_le, ref, v_ref, omega, wind, gust, t, gust_on, d, delta, geom, polar, width,
+                          rho, series, out, pos):
+    """:meth:`RigidAero.strip_loads`: per batch column b, the strips moved by ``d[b]`` (na, 12) — positions
+    x = x₀ + u, frames exp(θ~) C₀, velocities v_ref + ω × (x − ref) + u̇ and angular velocities ω + θ̇ — and the
+    gust (switched by ``gust_on[b]``) at their leading edges x + C r_le, then their quasi-steady loads in global
+    axes (:func:`~flexflight.aero.strip.strip_global_kernel`) into ``out`` (nb, na, 6) and the positions into
+    ``pos``. Returns the gust's status (-1: evaluated; else the component beyond its grid)."""
+    nb, na = d.shape[0], d.shape[1]
+    fr = np.empty((nb, na, 3, 3))
+    v = np.empty((nb, na, 3))
+    w = np.empty((nb, na, 3))
+    g = np.zeros((nb, na, 3))
+    x_le = np.empty((na, 3))
+    coef = np.empty(9)
+    q = np.empty((3, 3))
+    status = -1
+    for b in range(nb):
+        for i in range(na):
+            p0, p1, p2 = d[b, i, 3], d[b, i, 4], d[b, i, 5]
+            coefficients_at(p0 * p0 + p1 * p1 + p2 * p2, series, coef)
+            c1, c2 = coef[0], coef[3]
+            # exp(θ~) = I + c1 θ~ + c2 θ~θ~, θ~θ~ = θθᵀ − |θ|² I
+            s = p0 * p0 + p1 * p1 + p2 * p2
+            q[0, 0] = 1.0 + c2 * (p0 * p0 - s)
+            q[1, 1] = 1.0 + c2 * (p1 * p1 - s)
+            q[2, 2] = 1.0 + c2 * (p2 * p2 - s)
+            q[0, 1] = -c1 * p2 + c2 * p0 * p1
+            q[1, 0] = c1 * p2 + c2 * p0 * p1
+            q[0, 2] = c1 * p1 + c2 * p0 * p2
+            q[2, 0] = -c1 * p1 + c2 * p0 * p2
+            q[1, 2] = -c1 * p0 + c2 * p1 * p2
+            q[2, 1] = c1 * p0 + c2 * p1 * p2
+            for r in range(3):
+                for c in range(3):
+                    fr[b, i, r, c] = q[r, 0] * frames0[i, 0, c] + q[r, 1] * frames0[i, 1, c] + q[r, 2] * frames0[i, 2, c]
+            x0, x1, x2 = pos0[i, 0] + d[b, i, 0], pos0[i, 1] + d[b, i, 1], pos0[i, 2] + d[b, i, 2]
+            pos[b, i, 0], pos[b, i, 1], pos[b, i, 2] = x0, x1, x2
+            r0, r1, r2 = x0 - ref[0], x1 - ref[1], x2 - ref[2]
+            v[b, i, 0] = v_ref[0] + (omega[1] * r2 - omega[2] * r1) + d[b, i, 6]
+            v[b, i, 1] = v_ref[1] + (omega[2] * r0 - omega[0] * r2) + d[b, i, 7]
+            v[b, i, 2] = v_ref[2] + (omega[0] * r1 - omega[1] * r0) + d[b, i, 8]
+            for k in range(3):
+                w[b, i, k] = omega[k] + d[b, i, 9 + k]
+                x_le[i, k] = pos[b, i, k] + (fr[b, i, k, 0] * r_le[i, 0] + fr[b, i, k, 1] * r_le[i, 1]
+                                             + fr[b, i, k, 2] * r_le[i, 2])
+        if gust_on[b] != 0.0:
+            st = gust_velocity_kernel(x_le, t, gust, g[b])
+            if st >= 0 and status < 0:
+                status = st
+            for i in range(na):
+                for k in range(3):
+                    g[b, i, k] *= gust_on[b]
+    strip_global_kernel(fr, v, w, wind, g, delta, geom, polar, width, rho, out)
+    return status
 
 
 @njit(cache=True)

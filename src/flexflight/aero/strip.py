@@ -300,7 +300,7 @@ class StripAero:
         (..., na, 3, 3) of the strips' nodes, their velocities ``v`` and angular velocities ``w``
         (..., na, 3), the air velocity ``wind`` (3,) and the gust ``g_glob`` (..., na, 3) or None.
         Returns (forces, moments about the strip points), (..., na, 3) each: C evaluate(C^T ...)
-        (:func:`_strip_global_kernel`), for strips without states (quasi-steady)."""
+        (:func:`strip_global_kernel`), for strips without states (quasi-steady)."""
         if self.n_z:
             raise ValueError("evaluate_global is for quasi-steady strips (no aerodynamic states)")
         na = self.na
@@ -321,7 +321,7 @@ class StripAero:
         gb = np.zeros((1, na, 3), dtype) if g_glob is None else _batched(ins[4], shape, 3, nb, dtype)
         delta = np.zeros(na, dtype) if delta is None else np.ascontiguousarray(delta, dtype=dtype)
         out = np.empty((nb, na, 6), dtype)
-        _strip_global_kernel(fr, vb, wb, np.ascontiguousarray(ins[3], dtype=dtype), gb, delta, self._geometry,
+        strip_global_kernel(fr, vb, wb, np.ascontiguousarray(ins[3], dtype=dtype), gb, delta, self._geometry,
                              self._polar, self._width, self.rho, out)
         out = out.reshape(batch + (na, 6))
         return out[..., :3], out[..., 3:]
@@ -535,7 +535,7 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
 
 
 @njit(cache=True)
-def _strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, out):
+def strip_global_kernel(frames, v, w, wind, g, delta, geom, polar, width, rho, out):
     """:func:`strip_kernel` (quasi-steady) on velocities given in global axes: the strips' (V, Omega)
     and the air's free stream and gust turned into each strip's frame, C^T u, and the loads turned back,
     C l. ``frames`` (1 or nb, na, 3, 3); ``v``, ``w``, ``g`` (nb, na, 3) (``g`` may have 1 column);
@@ -591,7 +591,7 @@ def to_local_kernel(frames, u, out):
 @njit(cache=True)
 def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, polar, width, rho, out):
     """:meth:`StripAero.rigid_motion_totals`: the strips' velocities (v_ref + omega_b x r) + dv_b, the loads
-    (:func:`_strip_global_kernel`) and, per column b, their sums: the force, and the moment about the
+    (:func:`strip_global_kernel`) and, per column b, their sums: the force, and the moment about the
     reference point, r x f + m. ``omega`` (1 or nb, 3): one angular velocity for every column, or one each."""
     nb, na = dv.shape[0], r.shape[0]
     dt = out.dtype
@@ -606,7 +606,7 @@ def _rigid_totals_kernel(frames, r, v_ref, dv, omega, wind, g, delta, geom, pola
             for k in range(3):
                 w[b, i, k] = om[k]
     loads = np.empty((nb, na, 6), dt)
-    _strip_global_kernel(frames.reshape(1, na, 3, 3), v, w, wind, g, delta, geom, polar, width, rho, loads)
+    strip_global_kernel(frames.reshape(1, na, 3, 3), v, w, wind, g, delta, geom, polar, width, rho, loads)
     for b in range(nb):
         for k in range(6):
             out[b, k] = 0.0
