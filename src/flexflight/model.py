@@ -244,6 +244,26 @@ class PointMass:
 
 
 @dataclass(frozen=True, kw_only=True)
+class MountedEngine:
+    """A thrust force mounted on a beam point, riding with that point's section.
+
+    Its thrust, throttle x ``max_thrust`` [N], acts along the unit vector ``direction`` at ``offset`` [m] from the
+    point ``point`` (both in global axes of the undeformed model); both are fixed in the point's section frame, so
+    the thrust line turns and moves with the deformed beam (a follower force, with the moment of its offset). The
+    throttle is the aircraft's in flight; a model file's own analyses (static, modes, aeroelastic) fly none."""
+
+    name: str
+    point: str
+    max_thrust: float
+    direction: np.ndarray
+    offset: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
+
+    def __post_init__(self):
+        object.__setattr__(self, "direction", _frozen_array(self.direction, (3,)))
+        object.__setattr__(self, "offset", _frozen_array(self.offset, (3,)))
+
+
+@dataclass(frozen=True, kw_only=True)
 class SubstructureOptions:
     """How members with formulation ``modal`` are reduced (Craig–Bampton).
 
@@ -367,7 +387,8 @@ class Model:
 
     ``points`` maps names to undeformed positions [m]. Every named point is an
     output point. ``masses``: rigid point masses on beam points (:class:`PointMass`), in every
-    analysis's inertia and weight. ``source`` is the file the model was read from (for messages).
+    analysis's inertia and weight. ``engines``: thrust forces on beam points (:class:`MountedEngine`), acting in
+    flight only. ``source`` is the file the model was read from (for messages).
     """
 
     points: Mapping[str, np.ndarray]
@@ -376,6 +397,7 @@ class Model:
     supports: tuple[Support, ...] = ()
     loads: tuple[Load, ...] = ()
     masses: tuple[PointMass, ...] = ()
+    engines: tuple[MountedEngine, ...] = ()
     gravity: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(3)))
     substructure: SubstructureOptions = field(default_factory=SubstructureOptions)
     static: StaticOptions = field(default_factory=StaticOptions)
@@ -390,6 +412,7 @@ class Model:
         object.__setattr__(self, "supports", tuple(self.supports))
         object.__setattr__(self, "loads", tuple(self.loads))
         object.__setattr__(self, "masses", tuple(self.masses))
+        object.__setattr__(self, "engines", tuple(self.engines))
         object.__setattr__(self, "gravity", _frozen_array(self.gravity, (3,)))
 
     def with_formulation(self, code: str) -> "Model":

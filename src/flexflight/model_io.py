@@ -37,6 +37,7 @@ from flexflight.model import (
     Load,
     Member,
     Model,
+    MountedEngine,
     PointMass,
     Section,
     StaticOptions,
@@ -57,7 +58,8 @@ RADIUS_TOLERANCE = 1e-6
 MAX_ELEMENTS = 2000
 
 _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
-             "substructure", "static", "aero", "masses")
+             "substructure", "static", "aero", "masses",
+             "engines")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
               "controls_deg", "surfaces", "model", "vlm")
 _VLM_KEYS = ("chord_panels", "mirror_y")
@@ -77,6 +79,7 @@ _PRESCRIBED_ONLY_KEYS = ("displacement", "rotation", "motion")
 _MOTION_KEYS = ("frequency_hz", "translation_amplitude", "rotation_amplitude", "phase_deg")
 _LOAD_KEYS = ("type", "point", "member", "value", "follower")
 _MASS_KEYS = ("point", "mass", "offset", "inertia")
+_ENGINE_KEYS = ("point", "max_thrust", "direction", "offset")
 _POINT_LOADS = ("point_force", "point_moment")
 _DISTRIBUTED_LOADS = ("distributed_force", "distributed_moment")
 _LOAD_UNITS = {
@@ -199,6 +202,9 @@ class _Reader(Checks):
         if masses and fe is not None:
             self.fail("masses", "no [masses] with substructure.structure (the linear structure's own mass matrix "
                       "holds its masses)")
+        engines = self.engines(data["engines"], points) if "engines" in data else ()
+        if engines and fe is not None:
+            self.fail("engines", "no [engines] with substructure.structure (engines ride on beam points)")
         static = self.static(data["static"]) if "static" in data else StaticOptions()
         aero = self.aero(data["aero"], members) if "aero" in data else None
 
@@ -209,6 +215,7 @@ class _Reader(Checks):
             supports=tuple(supports),
             loads=tuple(loads),
             masses=tuple(masses),
+            engines=tuple(engines),
             gravity=gravity,
             substructure=substructure,
             static=static,
@@ -704,6 +711,29 @@ class _Reader(Checks):
         offset = self.vector(t["offset"], join(key, "offset"), "m") if "offset" in t else np.zeros(3)
         inertia = self.inertia(t["inertia"], join(key, "inertia"), "kg m^2") if "inertia" in t else np.zeros((3, 3))
         return PointMass(name=name, point=point, mass=m, offset=offset, inertia=inertia)
+
+    # ----------------------------------------------------------------- engines
+
+    def engines(self, value, points: dict) -> list[MountedEngine]:
+        table = self.table(value, "engines", "a table of engines, [engines.NAME]")
+        return [self.engine(name, v, points) for name, v in self.names(table, "engines")]
+
+    def engine(self, name: str, value, points: dict) -> MountedEngine:
+        key = join("engines", name)
+        t = self.table(value, key, f"a table [{key}]")
+        self.check_keys(t, key, _ENGINE_KEYS)
+        point = self.point_ref(t, key, "point", points)
+        kk = join(key, "max_thrust")
+        thrust = self.number(self.require(t, key, "max_thrust", "a thrust >= 0 in N"), kk, "a thrust >= 0 in N")
+        if not thrust >= 0.0:
+            self.fail(kk, "a thrust >= 0 in N", thrust, has_got=True)
+        kd = join(key, "direction")
+        d = self.vector(self.require(t, key, "direction", "a thrust direction [x, y, z]"), kd, "")
+        if not np.linalg.norm(d) > 0.0:
+            self.fail(kd, "a nonzero thrust direction [x, y, z]", list(d), has_got=True)
+        offset = self.vector(t["offset"], join(key, "offset"), "m") if "offset" in t else np.zeros(3)
+        return MountedEngine(name=name, point=point, max_thrust=thrust, direction=d / np.linalg.norm(d),
+                             offset=offset)
 
 
 # --------------------------------------------------------------------------- helpers

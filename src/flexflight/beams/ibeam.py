@@ -119,7 +119,7 @@ class IBeamSystem(BeamTree):
         return vn, fm
 
     def _build_constant_matrices(self):
-        self._has_follower = bool(np.any(self.follower_load))
+        self._has_follower = bool(np.any(self.follower_load) or np.any(self.thrust_load))
         self._has_dead_load = bool(np.any(self.dead_load))
         self.rot_a, self.rot_b = np.ascontiguousarray(self.rot_a), np.ascontiguousarray(self.rot_b)
 

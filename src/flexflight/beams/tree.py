@@ -182,6 +182,17 @@ class BeamTree:
                     follower[n, off:off + 3] += w * self.node_frame0[n].T @ load.value
                 else:
                     dead[n, off:off + 3] += w * load.value
+        #: the engines' thrust at full throttle, a follower load per node (local force; local moment of the offset)
+        thrust = np.zeros((nnode, 6))
+        for eng in model.engines:
+            n = mesh.point_nodes[eng.point]
+            c = self.node_frame0[n]
+            f = c.T @ (eng.max_thrust * eng.direction)
+            thrust[n, :3] += f
+            thrust[n, 3:] += np.cross(c.T @ eng.offset, f)
+        self.thrust_load = thrust
+        self._model_follower = follower.copy()
+        self.throttle = 0.0
         self.follower_load = follower
         self.dead_load = dead
         self.gravity = np.asarray(model.gravity, float)
@@ -222,6 +233,14 @@ class BeamTree:
         ``angular_velocity`` (global; complex for complex-step derivatives), in place of its support's motion: the
         root of a branch on a host structure or of a wing on a flying body (:meth:`root_motion`)."""
         self.root_override = (position, frame, velocity, angular_velocity)
+
+    def set_throttle(self, throttle: float):
+        """The engines' throttle (0 at construction): the follower loads become the model's plus throttle times the
+        engines' thrust (:attr:`thrust_load`), in place (compiled passes holding the array see it)."""
+        throttle = float(throttle)
+        if throttle != self.throttle:
+            self.throttle = throttle
+            np.add(self._model_follower, throttle * self.thrust_load, out=self.follower_load)
 
     def set_gravity(self, gravity):
         """The gravitational acceleration [m/s²] the structure's own weight takes (global)."""

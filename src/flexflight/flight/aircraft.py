@@ -152,6 +152,17 @@ class Aircraft:
                             + beam.node_frame0[k] @ offsets[k]))
         return out
 
+    def wing_engines(self):
+        """(name, max_thrust [N], undeformed location [m], thrust direction) of every engine on the wings
+        (``[engines]`` of the wing model, structural frame): what JSBSim applies while the wings are rigid."""
+        out = []
+        for wname, wm in self.wing_models():
+            root = wm.points[wm.supports[0].point]
+            for e in wm.engines:
+                out.append((f"thrust_{wname}_{e.name}", float(e.max_thrust),
+                            self.wing_root + wm.points[e.point] - root + e.offset, np.array(e.direction)))
+        return out
+
     def symmetric_about_xz(self) -> bool:
         """Whether the aircraft is its own mirror image in y = 0: mirrored wings rooted on the plane; the
         reference point, thrust force, point masses and bodies on it; the engines in mirrored pairs
@@ -218,7 +229,8 @@ def surface_controls(controls: dict | None) -> dict:
 def mirror_wing(model: Model) -> Model:
     """The wing reflected in the x-z plane (y -> -y): points mirrored, the section frame keeps x2, so
     x3 = x1 x x2 flips and so does the surface's lift direction; its flap becomes ``<flap>_left``; its point
-    masses are reflected (offset and inertia). Sections must be symmetric."""
+    masses are reflected (offset and inertia), its engines (offset and thrust direction). Sections must be
+    symmetric."""
     for name, sec in model.sections.items():
         c = sec.stiffness
         coupled = [(i, j) for i in range(6) for j in range(6) if i != j and abs(c[i, j]) > 1e-12 * max(c[i, i], c[j, j])]
@@ -239,7 +251,9 @@ def mirror_wing(model: Model) -> Model:
     flip_y = np.diag([1.0, -1.0, 1.0])
     masses = tuple(dataclasses.replace(pm, offset=flip_y @ pm.offset, inertia=flip_y @ pm.inertia @ flip_y)
                    for pm in model.masses)
-    return dataclasses.replace(model, points=pts, members=members, masses=masses,
+    engines = tuple(dataclasses.replace(e, offset=flip_y @ e.offset, direction=flip_y @ e.direction)
+                    for e in model.engines)
+    return dataclasses.replace(model, points=pts, members=members, masses=masses, engines=engines,
                                aero=dataclasses.replace(model.aero, surfaces=surfaces))
 
 

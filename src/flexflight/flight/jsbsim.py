@@ -66,6 +66,11 @@ class JSBSimModel:
         self._thrust_node = (None if self.n_engines else
                              self._node("external_reactions/thrust/magnitude").set_double_value)
         self._throttle_properties = [f"fcs/throttle-cmd-norm[{i}]" for i in range(self.n_engines)]
+        # the wings' engines as JSBSim forces (set while the wings are rigid, :meth:`carry_wing_thrust`)
+        self._wing_thrust = [(self._node(f"external_reactions/{name}/magnitude").set_double_value, t)
+                             for name, t, _, _ in aircraft.wing_engines()]
+        self._wing_thrust_on = True
+        self._throttle = 0.0
 
     def _node(self, prop):
         """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""
@@ -106,6 +111,19 @@ class JSBSimModel:
                 self.set(prop, throttle)
         else:
             self._thrust_node(float(units.n_to_lbf(throttle * self.aircraft.max_thrust)))
+        on = 1.0 if self._wing_thrust_on else 0.0
+        for setter, max_thrust in self._wing_thrust:
+            setter(float(units.n_to_lbf(on * throttle * max_thrust)))
+        self._throttle = float(throttle)
+
+    def carry_wing_thrust(self, on: bool):
+        """Whether JSBSim applies the wings' engines at their undeformed places (True: the wings are rigid, as at
+        the start) or the flexible wings carry them (False: their thrust comes with the plugin's loads)."""
+        on = bool(on)
+        if on != self._wing_thrust_on:
+            self._wing_thrust_on = on
+            for setter, max_thrust in self._wing_thrust:
+                setter(float(units.n_to_lbf((1.0 if on else 0.0) * self._throttle * max_thrust)))
 
     def initialise(self, *, altitude, speed, alpha, theta=None, controls=None, throttle=0.0):
         """Straight flight at ``speed`` (body x-z plane), angle of attack ``alpha``, pitch ``theta``; the

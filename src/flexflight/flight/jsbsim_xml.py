@@ -134,6 +134,11 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
         loc = units.m_to_in(aircraft.thrust_location if name == "thrust" else aircraft.reference_point)
         lines.append(f'    <force name="{name}" frame="BODY">' + vector_xml("location", loc)
                      + f"<direction><x>{axis[0]}</x><y>{axis[1]}</y><z>{axis[2]}</z></direction></force>")
+    # the wings' engines while the wings are rigid (the flexible wings carry their thrust through the plugin's loads)
+    for name, _, location, direction in aircraft.wing_engines():
+        axis = units.STRUCT_TO_BODY @ direction
+        lines.append(f'    <force name="{name}" frame="BODY">' + vector_xml("location", units.m_to_in(location))
+                     + f"<direction><x>{float(axis[0])!r}</x><y>{float(axis[1])!r}</y><z>{float(axis[2])!r}</z></direction></force>")
     for name, axis in zip(MOMENT_NAMES, ((1, 0, 0), (0, 1, 0), (0, 0, 1))):
         lines.append(f'    <moment name="{name}" frame="BODY"><direction><x>{axis[0]}</x><y>{axis[1]}</y>'
                      f"<z>{axis[2]}</z></direction></moment>")

@@ -73,6 +73,14 @@ class Trim:
     point: TrimPoint | None = None  # the search's end (a memo's value: ``trim(start=...)``)
 
 
+def part_controls(controls: dict | None, throttle: float) -> dict:
+    """What the flexible parts are driven with: the flap deflections of the pilot ``controls``
+    (:func:`surface_controls`) and the ``throttle`` of the engines on the wings."""
+    out = surface_controls(controls)
+    out["throttle"] = float(throttle)
+    return out
+
+
 def wing_parts(aircraft: Aircraft, density: float, *, stiffness_scale: float = 1.0) -> list:
     """The aircraft's flexible wings as parts of the structural step (right, then left if mirrored)."""
     cls = WING_PARTS[aircraft.wing_formulation]
@@ -347,13 +355,14 @@ class FlightSimulation:
         count = [0]
         alt = self.altitude0
         self.jsb.set(WING_AERO_SCALE, 0.0 if flex and self.inertial_coupling else 1.0)
+        self.jsb.carry_wing_thrust(not (flex and self.step is not None))  # (the parts carry it once settled)
 
         def residual(u):
             alpha, elev, thr = u
             count[0] += 1
             self.jsb.initialise(altitude=alt, speed=speed, alpha=alpha, controls={"elevator": elev}, throttle=thr)
             if flex and self.step is not None:
-                self.settle_static({"elevator": elev})
+                self.settle_static({"elevator": elev}, throttle=thr)
                 self.jsb.fdm.run_ic()
             st = self.jsb.state()
             return np.array([st.accel_body[0] / units.G0, st.accel_body[2] / units.G0, st.omega_dot_body[1]])
@@ -380,7 +389,7 @@ class FlightSimulation:
         if self.step is not None and not flex:
             # rigid trim of a flexible aircraft: its parts start at rest in that state
             self.jsb.set(WING_AERO_SCALE, 0.0 if self.inertial_coupling else 1.0)
-            self.settle_static({"elevator": elev})
+            self.settle_static({"elevator": elev}, throttle=thr)
             self.jsb.fdm.run_ic()  # JSBSim's accelerations with the parts' loads (the first step starts from them)
         self.controls = {"elevator": float(elev)}
         self.throttle = float(thr)
@@ -393,15 +402,17 @@ class FlightSimulation:
         self._prime()
         return self.trim_result
 
-    def settle_static(self, controls=None):
+    def settle_static(self, controls=None, *, throttle=None):
         """Every flexible part at rest in the body in its static aeroelastic equilibrium in JSBSim's current
-        state (steady straight flight, no rates) with the ``controls``; their deformed masses and loads to JSBSim
-        (what the flexible trim does at each trial). The last equilibria are the next call's first guesses."""
+        state (steady straight flight, no rates) with the ``controls`` and the wings' engines at ``throttle``
+        (default the simulation's); their deformed masses and loads (the wings' engines' thrust among them) to
+        JSBSim (what the flexible trim does at each trial). The last equilibria are the next call's first
+        guesses."""
         ys = self._static_guess
         st = self.jsb.state()
         v_ref, omega, wind, gravity = st.struct_kinematics(self.aircraft.reference_point)
         v_tab = self._table_velocity(st)
-        ctrl = surface_controls(controls)
+        ctrl = part_controls(controls, self.throttle if throttle is None else throttle)
         drive = rest_drive(self.aircraft.reference_point, v_ref, wind, gravity, controls=ctrl)
         states, outs = [], []
         force, moment, air = np.zeros(3), np.zeros(3), np.zeros(6)
@@ -423,6 +434,7 @@ class FlightSimulation:
         if outs:
             self.jsb.set_point_masses(self._point_masses(outs))
         self.step.reset(states, air if self.inertial_coupling else None)
+        self.jsb.carry_wing_thrust(False)
         self.jsb.set_correction(force, moment)
 
     def _wing_correction(self, outs, v_tab, omega, wind, controls):
@@ -445,7 +457,7 @@ class FlightSimulation:
         if self.step is None:
             return
         st = self.jsb.state()
-        controls = surface_controls(self.controls)
+        controls = part_controls(self.controls, self.throttle)
         gust = self._posed_gust(st, 0.5 * self.dt)
         other = np.concatenate(self._tail_correction(st, controls, 0.0, gust)) if self.inertial_coupling else None
         self.step.prime(self._inputs(st, 0.0, controls, gust, other))
@@ -484,7 +496,7 @@ class FlightSimulation:
                 self.jsb.apply()
                 last = None
             st = self.jsb.state() if last is None else last
-            controls = surface_controls(ctrl)
+            controls = part_controls(ctrl, self.throttle)
             gust = self._posed_gust(st, 0.5 * self.dt)
             # the rigid tail's gust increment: once per structural step at its mid-point, held (coupled: part of the
             # body's balance; a rigid aircraft); with mean-axes wings at every JSBSim step (below)

@@ -179,6 +179,26 @@ def momentum_kernel(v6, mass, frames, pos, nodes, point, out):
 
 
 @njit(cache=True)
+def add_loads_kernel(frames, pos, loads, nodes, scale, point, out):
+    """Adds to ``out`` (6,) ``scale`` times the local ``loads`` (k, 6) on ``nodes`` of ``frames``/``pos`` turned to
+    structural axes: their force and their moment about ``point``."""
+    f = np.empty(3)
+    m = np.empty(3)
+    for i in range(loads.shape[0]):
+        n = nodes[i]
+        for r in range(3):
+            f[r] = scale * (frames[n, r, 0] * loads[i, 0] + frames[n, r, 1] * loads[i, 1] + frames[n, r, 2] * loads[i, 2])
+            m[r] = scale * (frames[n, r, 0] * loads[i, 3] + frames[n, r, 1] * loads[i, 4] + frames[n, r, 2] * loads[i, 5])
+        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
+        out[0] += f[0]
+        out[1] += f[1]
+        out[2] += f[2]
+        out[3] += ry * f[2] - rz * f[1] + m[0]
+        out[4] += rz * f[0] - rx * f[2] + m[1]
+        out[5] += rx * f[1] - ry * f[0] + m[2]
+
+
+@njit(cache=True)
 def loads_and_masses_kernel(frames, pos, loads, strip_nodes, masses, mass_frames, mass_pos, mass_offsets, point, out):
     """A wing's terms [12:31] (module docstring): the strips' local ``loads`` (na, 6) on nodes ``strip_nodes`` of
     ``frames``/``pos`` turned to structural axes and summed about ``point``; the point ``masses`` at their nodes'
@@ -186,20 +206,7 @@ def loads_and_masses_kernel(frames, pos, loads, strip_nodes, masses, mass_frames
     Σ m, Σ m x, Σ m x xᵀ."""
     for k in range(12, 31):
         out[k] = 0.0
-    f = np.empty(3)
-    m = np.empty(3)
-    for i in range(loads.shape[0]):
-        n = strip_nodes[i]
-        for r in range(3):
-            f[r] = frames[n, r, 0] * loads[i, 0] + frames[n, r, 1] * loads[i, 1] + frames[n, r, 2] * loads[i, 2]
-            m[r] = frames[n, r, 0] * loads[i, 3] + frames[n, r, 1] * loads[i, 4] + frames[n, r, 2] * loads[i, 5]
-        rx, ry, rz = pos[n, 0] - point[0], pos[n, 1] - point[1], pos[n, 2] - point[2]
-        out[12] += f[0]
-        out[13] += f[1]
-        out[14] += f[2]
-        out[15] += ry * f[2] - rz * f[1] + m[0]
-        out[16] += rz * f[0] - rx * f[2] + m[1]
-        out[17] += rx * f[1] - ry * f[0] + m[2]
+    add_loads_kernel(frames, pos, loads, strip_nodes, 1.0, point, out[12:18])
     x = np.empty(3)
     for n in range(masses.shape[0]):
         mn = masses[n]

@@ -30,7 +30,8 @@ from flexflight.aero.strip import resultant_kernel
 from flexflight.beams.ibeam import root_balance_kernel
 from flexflight.numerics import SimplifiedNewton, factorise, norm, sparse_factor
 from flexflight.packed import Packed
-from flexflight.structure.body import (loads_and_masses_kernel, momentum_kernel, rigid_field_kernel)
+from flexflight.structure.body import (add_loads_kernel, loads_and_masses_kernel, momentum_kernel,
+                                       rigid_field_kernel)
 from flexflight.structure.motion import Drive
 from flexflight.structure.wing import (WingLayout, WingOutputs, bending_kernel, predicted, scaled_stiffness,
                                       strip_aero_only)
@@ -39,6 +40,11 @@ from flexflight.structure.wing import (WingLayout, WingOutputs, bending_kernel, 
 #: structural zeros (about half the Jacobian's entries at 1e-16 and below, none between 1e-16 and 1e-12 on
 #: aircraft/patil_hale); left out of the factors, they would triple the fill
 _ROUND_OFF = 1e-14
+
+def engine_throttle(controls) -> float:
+    """The engines' throttle (0..1) among a drive's ``controls`` (its ``"throttle"``; none: 0)."""
+    return float((controls or {}).get("throttle", 0.0))
+
 
 class IBeamStep:
     """One step of an :class:`IBeamWing` (its :meth:`~IBeamWing.begin`): the start state ``y_n`` (shifted with
@@ -78,10 +84,13 @@ class IBeamWing:
         e.eliminate_zeros()
         e_csr = (e.indptr.astype(np.int64), e.indices.astype(np.int64), e.data.astype(float))
         frame_args, res_args = system.kernel_arguments()
+        #: the nodes carrying engines and their thrust at full throttle (local, :attr:`IBeamSystem.thrust_load`)
+        self.thrust_nodes = np.nonzero(np.any(beam.thrust_load != 0.0, axis=1))[0].astype(np.int64)
+        thrust = np.ascontiguousarray(beam.thrust_load[self.thrust_nodes], float)
         #: the compiled passes' constants
         self.packed = Packed((e_csr, lay.ref, lay.root, lay.root_frame, frame_args, res_args,
                               (lay.free_nodes, lay.free_mass, free_added, lay.point_masses, lay.mass_offsets),
-                              (int(root_strip[0]) if len(root_strip) else -1,)))
+                              (int(root_strip[0]) if len(root_strip) else -1, self.thrust_nodes, thrust)))
         self._no_residual = np.empty(self.n)  # (the residual's buffer when it is not wanted)
         self._steady_solver = SimplifiedNewton(tol=0.0, max_iterations=5, contraction=None, step_tol=1e-12)
 
@@ -116,8 +125,10 @@ class IBeamWing:
         shift = s_end is not None
         ibeam_begin_kernel(y, self.packed, shift, motion.s_a - s_end if shift else np.zeros(6), ey, terms)
         gust = NO_GUST if motion.gust is None else motion.gust.compiled()
+        throttle = engine_throttle(motion.controls)
+        self.beam.set_throttle(throttle)
         args = (y, ey, motion.h, motion.s_a, motion.gravity, motion.wind, gust, motion.t + 0.5 * motion.h,
-                self.system.strip.deflections(motion.controls))
+                self.system.strip.deflections(motion.controls), throttle)
         return IBeamStep(y, terms[:6].copy(), args, motion, norm(ey) / motion.h, gust)
 
     def guess(self, step: IBeamStep, changes):
@@ -160,6 +171,7 @@ class IBeamWing:
         self.system.drive_root(v, w, wind=drive.wind, gravity=drive.gravity, position=lay.root,
                                frame=lay.root_frame)
         self.system.set_air(gust=drive.gust, controls=drive.controls or {})
+        self.beam.set_throttle(engine_throttle(drive.controls))
 
     def outputs(self, y, drive: Drive) -> WingOutputs:
         """The wing in state ``y`` in the (held) ``drive``: deformed geometry, strip and air loads, tip, bending
@@ -171,7 +183,8 @@ class IBeamWing:
         loads, f = np.empty((na, 6)), np.empty((na, 3))
         sums = np.empty(10 + self.beam.n_elements)
         gust = NO_GUST if drive.gust is None else drive.gust.compiled()
-        status = ibeam_outputs_kernel(np.ascontiguousarray(y, float), np.asarray(v, float), np.asarray(w, float),
+        self.beam.set_throttle(engine_throttle(drive.controls))
+        status = ibeam_outputs_kernel(float(self.beam.throttle), np.ascontiguousarray(y, float), np.asarray(v, float), np.asarray(w, float),
                                       np.asarray(drive.gravity, float),
                              np.ascontiguousarray(drive.wind, float), gust, float(drive.t),
                                       self.system.strip.deflections(drive.controls), self.packed, frames, pos, loads, f,
@@ -268,8 +281,8 @@ def ibeam_step_kernel(x, ds, step, wing, with_terms, with_residual, g, terms):
     change ``ds`` (module docstring; ``step`` the step's arguments, :meth:`IBeamWing.begin`, ``wing`` its
     constants; ``with_residual``, else only the loads), and, ``with_terms``, its 31 terms of the balance at the end
     state; returns (‖g‖, ‖r‖, the gust's status)."""
-    y_n, ey_n, h, s_a, gravity, wind, gust, t, delta = step
-    e_csr, ref, root, c0, frame_args, _, terms_args, _ = wing.args
+    y_n, ey_n, h, s_a, gravity, wind, gust, t, delta, throttle = step
+    e_csr, ref, root, c0, frame_args, _, terms_args, (_, thrust_nodes, thrust) = wing.args
     e_ptr, e_idx, e_val = e_csr
     nv, comp, k0, t0, dsl, sign, rot_par, rot_chi, order, parent_node, parent_elem, series, strip_nodes, r_le = \
         frame_args
@@ -321,6 +334,7 @@ def ibeam_step_kernel(x, ds, step, wing, with_terms, with_residual, g, terms):
         momentum_kernel(dv6, free_added, frames_e[0], pos_e[0], free_nodes, ref, terms[6:12])
         loads_and_masses_kernel(frames[0], pos[0], loads, strip_nodes, masses, frames_e[0], pos_e[0], offsets, ref,
                                 terms)
+        add_loads_kernel(frames[0], pos[0], thrust, thrust_nodes, throttle, ref, terms[12:18])
     return np.sqrt(g2), np.sqrt(r2), status
 
 
@@ -354,13 +368,13 @@ def ibeam_begin_kernel(y, wing, shift, ds_j, ey, terms):
 
 
 @njit(cache=True)
-def ibeam_outputs_kernel(y, v0, w0, gravity, wind, gust, t, delta, wing, frames, pos, loads, f, sums):
+def ibeam_outputs_kernel(throttle, y, v0, w0, gravity, wind, gust, t, delta, wing, frames, pos, loads, f, sums):
     """:meth:`IBeamWing.outputs` in one pass: the residual pass (node frames and positions, the gust at the leading
     edges, the strips' loads), then the strips' global forces ``f`` and ``sums[0:6]`` their total force and moment
     about the reference point; ``sums[6:9]`` the bending part of the moment the wing puts on its root (the root
     node's balance plus its strip's loads, turned to structural axes) and ``sums[9:]`` the bending moments, the
     root's then every element's |(M2, M3)|."""
-    _, ref, root, c0, _, res_args, _, (root_strip,) = wing.args
+    _, ref, root, c0, _, res_args, _, (root_strip, thrust_nodes, thrust) = wing.args
     (root_node, slot, conn, exact, rot_a, rot_b, node_mass, follower, dead, with_follower, with_dead, need_gravity, _,
      _, _, _, _, _, _, n_s) = res_args
     comp, k0, t0, ds = wing.args[4][1], wing.args[4][2], wing.args[4][3], wing.args[4][4]
@@ -378,6 +392,7 @@ def ibeam_outputs_kernel(y, v0, w0, gravity, wind, gust, t, delta, wing, frames,
         sf[i] = frames[0, strip_nodes[i]]
         sp_[i] = pos[0, strip_nodes[i]]
     resultant_kernel(sf, sp_, loads, ref, f, sums[0:6])
+    add_loads_kernel(frames[0], pos[0], thrust, thrust_nodes, throttle, ref, sums[0:6])
     x = y[:n_s]
     bal = np.empty(6)
     root_balance_kernel(x, c0, v0, w0, root_node, slot, conn, comp, k0, t0, ds, exact, rot_a, rot_b, node_mass, follower,

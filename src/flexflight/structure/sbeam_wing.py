@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexflight.errors import InputError
+
 from flexflight.aero.sbeam_system import SBeamAeroelasticSystem
 from flexflight.aero.strip import resultant
 from flexflight.analysis.aeroelastic import equilibrium
@@ -42,6 +44,9 @@ class SBeamWing:
 
     def __init__(self, name, model, *, root, ref, density, unsteady=None, stiffness_scale: float = 1.0):
         strip_aero_only(model)
+        if model.engines:
+            raise InputError(model.source, "engines", "no [engines] on an s-beam wing in flight (they fly on i-beam "
+                             "wings, formulation \"i\")", [e.name for e in model.engines], has_got=True)
         system = SBeamAeroelasticSystem(scaled_stiffness(model, stiffness_scale), speed=0.0, density=density,
                                         gust=None, unsteady=unsteady)
         system.strip.gust_in_air_mass = False
