@@ -24,11 +24,13 @@ def whole_tree(semi):
     members = tuple(dataclasses.replace(m, name=f"{m.name}_left", start=name[m.start], end=name[m.end])
                     for m in left.members)
     masses = tuple(dataclasses.replace(pm, name=f"{pm.name}_left", point=name[pm.point]) for pm in left.masses)
+    engines = tuple(dataclasses.replace(e, name=f"{e.name}_left", point=name[e.point]) for e in left.engines)
     surfaces = tuple(dataclasses.replace(s, name=f"{s.name}_left", members=tuple(f"{m}_left" for m in s.members),
                                          flap=semi.aero.surfaces[k].flap)
                      for k, s in enumerate(left.aero.surfaces))
     points = dict(semi.points) | {name[p]: x for p, x in left.points.items()}
     return dataclasses.replace(semi, points=points, members=semi.members + members, masses=semi.masses + masses,
+                               engines=semi.engines + engines,
                                aero=dataclasses.replace(semi.aero, surfaces=semi.aero.surfaces + surfaces))
 
 
@@ -39,8 +41,8 @@ def helios():
 
 def test_whole_flying_wing_as_one_tree_equals_the_mirrored_pair(helios):
     """Reference: the same structure (the tree's root node carries both halves' root cells and the halves meet
-    clamped there); the flexible trim, 500 lb, within 1e-6 deg and the tip within 1e-6 m, the trims' tolerance
-    (least squares to 1e-12 on the accelerations)."""
+    clamped there; each half's masses and engines); the flexible trim, 500 lb, within 1e-6 deg and the tip within 1e-6 m, the trims' tolerance
+    (1e-13 on the accelerations, flexflight.flight.simulation.TRIM_TOL)."""
     tree = dataclasses.replace(helios, wing_model=whole_tree(helios.wing_model), wing_mirror=False)
     assert len(tree.wing_models()) == 1 and not tree.symmetric_about_xz()
     rig = FlightSimulation(helios, altitude=0.0, flexible=False).trim(SPEED)
