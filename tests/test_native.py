@@ -5,6 +5,7 @@ import hashlib
 import json
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -95,12 +96,17 @@ def test_point_mass_pairs_leave_the_mass_unchanged():
     assert np.allclose(j1, j0, rtol=1e-12, atol=1e-9)
 
 
-def test_user_files_untouched_and_no_scratch_left(tmp_path):
+def test_user_files_untouched_and_no_scratch_left(tmp_path, monkeypatch):
     """A run reads the user's aircraft and script, never writes them (their hashes before and after), and removes
-    every file it generated (no folder left in flexflight's scratch root)."""
+    every file it generated: its scratch root, a private TMPDIR of this test (other processes on the machine make
+    their own scratch folders meanwhile), is empty when the run ends."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    assert scratch_root().parent == tmp
     before = (_tree_hash(JROOT / "aircraft" / "c172x"), hashlib.sha256(SCRIPT.read_bytes()).hexdigest(),
               _tree_hash(OVERLAY.parent))
-    left0 = set(os.listdir(scratch_root()))
     out = tmp_path / "h.csv"
     code = main(["run", "--jsbsim-script", str(SCRIPT), "--overlay", str(OVERLAY), "--out", str(out), "--rigid",
                  "--json"])
@@ -109,7 +115,41 @@ def test_user_files_untouched_and_no_scratch_left(tmp_path):
     after = (_tree_hash(JROOT / "aircraft" / "c172x"), hashlib.sha256(SCRIPT.read_bytes()).hexdigest(),
              _tree_hash(OVERLAY.parent))
     assert before == after
-    assert set(os.listdir(scratch_root())) - left0 == set()
+    assert os.listdir(scratch_root()) == []
+    assert [p.name for p in tmp.iterdir()] == [scratch_root().name]
+
+
+def test_stiff_wings_fly_as_plain_jsbsim_and_the_fcs_runs_once_a_step():
+    """Stiffness x1e3: the increment goes to zero with the deformation, and the history of the whole script (trims,
+    elevator and aileron doublets, the spiral) stays within 1 % of plain JSBSim (the Must-hold of issue 21; relative
+    to max(|value|, 1)), the increment's force below 1e-3 of the weight. JSBSim's FCS runs once a step as it does
+    alone: the elevator (c172x's actuator: 60 /s lag, 0.05 rad hysteresis) follows plain JSBSim's to 1e-4 rad over
+    the elevator doublet (5-7 s; it moves 9e-3 rad a step there: an FCS run twice a step was that far ahead)."""
+    import jsbsim
+
+    f = jsbsim.FGFDMExec(str(JROOT))
+    f.set_debug_level(0)
+    f.load_script(str(SCRIPT))
+    f.disable_output()
+    f.run_ic()
+    ref = []
+    while f.run():
+        ref.append((f["simulation/sim-time-sec"], f["position/h-sl-ft"] * 0.3048, f["attitude/theta-rad"],
+                    f["attitude/phi-rad"], f["velocities/vt-fps"] * 0.3048, f["fcs/elevator-pos-rad"]))
+    ref = np.array(ref)
+    rows, fz = [], []
+    with scratch_dir("jsbsim") as d:
+        flight = NativeFlight(load_overlay(OVERLAY), SCRIPT, scratch=d, stiffness_scale=1e3)
+        flight.run(lambda r: (rows.append((r["t"], r["altitude"], r["theta"], r["phi"], r["airspeed"],
+                                           r["elevator"])), fz.append(abs(r["corr_fz"]))))
+        weight = flight.weight
+    got = np.array(rows)
+    assert got.shape == ref.shape and np.array_equal(got[:, 0], ref[:, 0])
+    rel = np.abs(got[:, 1:5] - ref[:, 1:5]) / np.maximum(np.abs(ref[:, 1:5]), 1.0)
+    assert rel.max() < 0.01
+    assert max(fz) < 1e-3 * weight
+    doublet = (ref[:, 0] >= 5.0) & (ref[:, 0] <= 7.0)
+    assert np.abs(got[doublet, 5] - ref[doublet, 5]).max() < 1e-4
 
 
 def _overlay_copy(tmp_path, **wing):
@@ -139,7 +179,7 @@ def test_bad_overlays_are_one_error_naming_file_and_key(tmp_path, capsys, change
 def test_a_wing_heavier_than_the_aircraft_is_refused(tmp_path):
     p = _overlay_copy(tmp_path)
     w = tmp_path / "c172x_wing.toml"
-    w.write_text(w.read_text().replace("mass_per_length = 9.2", "mass_per_length = 92.0"))
+    w.write_text(w.read_text().replace("mass_per_length = 10.3", "mass_per_length = 103.0"))
     with pytest.raises(InputError) as e:
         load_overlay(p)
     assert e.value.key == "wing.model" and "empty weight" in str(e.value)

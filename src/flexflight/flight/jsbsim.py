@@ -305,7 +305,9 @@ class Exchange:
 
         JSBSim integrates each step with the derivatives of the previous one, so a force set before a
         ``run()`` would act one step late. A run with integration suspended recomputes the mass
-        properties, forces and derivatives at the current time without advancing it."""
+        properties, forces and derivatives at the current time without advancing it. It runs every model,
+        the FCS included: on an aircraft whose FCS has state (actuator lags, rate limits, hysteresis,
+        integrators) those advance once more per call; the generated models' FCS has none (gain and clip)."""
         self.fdm.suspend_integration()
         self.fdm.run()
         self.fdm.resume_integration()

@@ -13,8 +13,14 @@ structural step (JSBSim's step unless the overlay's ``[run] structure_dt``):
 3. **Write the increments**: the wing nodes' point masses at their deformed positions (their undeformed twins,
    of negative weight, cancel the wing's share of the empty weight), and the wings' air loads less the rigid
    strip loads of the same undeformed wings on the same motion (:func:`~flexflight.flight.simulation.wing_increment`)
-   as the external force and moment. JSBSim's own aerodynamics keep the rigid aircraft, so the rigid limit is
-   exactly plain JSBSim.
+   as the external force and moment, both at the structural step's end and the body's velocity there (the state
+   JSBSim's next step takes its derivatives at). JSBSim's own aerodynamics keep the rigid aircraft, so the rigid
+   limit is exactly plain JSBSim.
+4. **Run JSBSim** one step, as it would alone. What the plugin set acts in the derivatives JSBSim computes at the
+   step's end, as a property an FCS sets does. No run with integration suspended is made to make it act sooner
+   (:meth:`~flexflight.flight.jsbsim.Exchange.apply`): that run executes the aircraft's FCS once more, and its
+   stateful components — an actuator's lag, a rate limit, hysteresis, an autopilot's integrator — would advance
+   a second time every step.
 
 **Trims.** When JSBSim's trim has run (a script event ``simulation/do_simple_trim``, or the start), the wings are
 put in their static aeroelastic equilibrium at the trimmed state, their increments handed to JSBSim, and JSBSim's
@@ -43,7 +49,8 @@ from flexflight.flight.native_xml import write_native_aircraft
 from flexflight.flight.overlay import Overlay, check_properties
 from flexflight.flight.simulation import WING_PARTS, wing_increment
 from flexflight.structure.body import MassModel, MeanAxes
-from flexflight.structure.motion import rest_drive
+from flexflight.rotations import cross
+from flexflight.structure.motion import Drive, rest_drive
 from flexflight.structure.step import CoupledStep, StepInputs
 
 #: the trim's fixed point ends when the wings' increments change by less than this fraction of the weight (force)
@@ -150,7 +157,6 @@ class NativeFlight:
         self.step = CoupledStep(self.wings, MassModel((m_r, c_r, j_r), m, x), self.ref, body=MeanAxes())
         self.weight = total * units.G0
         self._settle()
-        self.exchange.apply()
 
     def _controls(self):
         return {name: sign * get() for name, get, sign in self._flap_nodes}
@@ -190,7 +196,6 @@ class NativeFlight:
             df, dm = self._settle()
             if df <= TRIM_TOLERANCE * self.weight and dm <= TRIM_TOLERANCE * self.weight * chord:
                 self.trims.append((t, it, df))
-                self.exchange.apply()
                 return
             self.fdm.do_trim(mode)
         raise NotConvergedError(f"{self.ov.source}: JSBSim's trim at t = {t:.3f} s with the wings at equilibrium did "
@@ -205,10 +210,14 @@ class NativeFlight:
         controls = self._controls()
         res = self.step.step(StepInputs(t=t, h=self.dt, s_n=s_n, sdot=sdot, wind=wind, gravity=gravity,
                                         controls=controls))
-        drive = res.motion.held(res.ds, gust=None, t=t + self.dt)
+        # the wings' end state with the rigid strips on the same motion: the body's velocity at the step's end (the
+        # time JSBSim's next derivatives are taken at), not its mid-point
+        m = res.motion
+        s_end = res.s_end
+        drive = Drive(m.ref, s_end[:3], s_end[3:], m.gravity - m.h * cross(res.s_mid[3:], m.gravity), m.wind,
+                      t_ref=m.t + m.h, t=m.t + m.h, controls=controls)
         outs = [w.outputs(y, drive) for w, y in zip(self.wings, self.step.states)]
         self._hand_over(outs, drive.v, drive.w, drive.wind, controls)
-        self.exchange.apply()
         return res.iterations
 
     def run(self, on_output=None) -> dict:
