@@ -210,3 +210,29 @@ def test_generated_fcs_moves_the_surfaces_by_gain_and_limit():
     jsb.set_controls({"elevator": 0.1}, 0.0)
     jsb.apply()
     assert jsb.get("fcs/elevator-pos-rad") == pytest.approx(0.1, rel=2e-16)
+
+
+def test_the_autopilot_holds_altitude_through_a_gust_with_flexible_wings():
+    """c172x's own altitude hold (c172ap.xml) engaged at 2 s, a vertical 25 ft/s 1-cos gust switched on by a script
+    event at 10 s (scenarios/jsbsim/c172x_gust_altitude_hold.xml; figure in docs/flight.md). Reference: the rigid
+    aircraft in plain JSBSim (--rigid, = plain JSBSim), whose autopilot keeps it within 9.14 m of the set point.
+    With the flexible wings the gust bends them (the tip swings by more than 3 cm) and the autopilot keeps the
+    aircraft within 1 m of that band (the wings change the gust's load factor peaks by about 1 %) and within 0.5 m
+    of the rigid aircraft's altitude at every step."""
+    script = ROOT / "scenarios" / "jsbsim" / "c172x_gust_altitude_hold.xml"
+    set_point = 4000 * 0.3048
+    hist = {}
+    with scratch_dir("jsbsim") as d:
+        for flexible in (False, True):
+            rows = []
+            NativeFlight(load_overlay(OVERLAY), script, scratch=d / str(flexible), flexible=flexible).run(
+                lambda r: rows.append((r["t"], r["altitude"], r["tip"], r["load_factor"])))
+            hist[flexible] = np.array(rows)
+    rigid, flex = hist[False], hist[True]
+    held = rigid[:, 0] > 2.0
+    band = np.abs(rigid[held, 1] - set_point).max()
+    assert 8.0 < band < 10.0  # the reference: plain JSBSim's own hold
+    gust = (flex[:, 0] >= 10.0) & (flex[:, 0] <= 13.0)
+    assert np.ptp(flex[gust, 2]) > 0.03 and flex[gust, 3].max() > 1.5
+    assert np.abs(flex[held, 1] - set_point).max() < band + 1.0
+    assert np.abs(flex[:, 1] - rigid[:, 1]).max() < 0.5

@@ -84,7 +84,7 @@ class NativeFlight:
         os.environ.setdefault("JSBSIM_DEBUG", "0")
         import jsbsim
 
-        script = Path(script)
+        script = Path(script).resolve()  # (JSBSim reads a relative path from its own root)
         if not script.is_file():
             raise InputError(str(script), "<file>", "a JSBSim script (<runscript>)")
         try:
