@@ -236,3 +236,66 @@ def test_the_autopilot_holds_altitude_through_a_gust_with_flexible_wings():
     assert np.ptp(flex[gust, 2]) > 0.03 and flex[gust, 3].max() > 1.5
     assert np.abs(flex[held, 1] - set_point).max() < band + 1.0
     assert np.abs(flex[:, 1] - rigid[:, 1]).max() < 0.5
+
+
+@pytest.fixture(scope="module")
+def hale_export(tmp_path_factory):
+    """aircraft/patil_hale written out by flexflight export-jsbsim (its scripts and overlay with it)."""
+    out = tmp_path_factory.mktemp("hale_export") / "root"
+    assert main(["export-jsbsim", str(ROOT / "aircraft" / "patil_hale"), str(out)]) == 0
+    return out
+
+
+def _plain_in(root, script):
+    import jsbsim
+
+    f = jsbsim.FGFDMExec(str(root))
+    f.set_debug_level(0)
+    f.load_script(str(script))
+    f.disable_output()
+    f.run_ic()
+    rows = []
+    while f.run():
+        rows.append((f["simulation/sim-time-sec"], f["position/h-sl-ft"] * 0.3048, f["attitude/theta-rad"],
+                     f["attitude/phi-rad"], f["velocities/vt-fps"] * 0.3048))
+    return np.array(rows)
+
+
+def _flown(overlay, script, **kw):
+    rows = []
+    with scratch_dir("jsbsim") as d:
+        NativeFlight(load_overlay(overlay), script, scratch=d, **kw).run(
+            lambda r: rows.append((r["t"], r["altitude"], r["theta"], r["phi"], r["airspeed"])))
+    return np.array(rows)
+
+
+def test_hale_export_flies_in_plain_jsbsim_rigid_exactly_and_stiff_within_one_percent(hale_export):
+    """The exported HALE's cruise script (propellers spun up by JSBSim with the airframe frozen, then free from
+    flexflight's rigid trim, an elevator doublet at 35 s) in plain JSBSim: level flight after the release (pitch
+    within 1e-4 rad of the trim's until the doublet: the trim's own residual, 1e-12 g, gives far less; JSBSim's
+    propellers are within 1 % of their steady speed then). flexflight --rigid with the export's overlay: the same
+    history to the bit. Stiffness x1e3: within 1 % of plain JSBSim (issue 21's Must-hold)."""
+    script = hale_export / "scripts" / "patil_hale_cruise.xml"
+    overlay = hale_export / "patil_hale_flex.toml"
+    ref = _plain_in(hale_export, script)
+    assert ref[-1, 0] == pytest.approx(60.0, abs=0.01)
+    theta0 = ref[0, 2]
+    free = (ref[:, 0] > 30.0) & (ref[:, 0] < 35.0)
+    assert np.abs(ref[free, 2] - theta0).max() < 1e-4
+    rigid = _flown(overlay, script, flexible=False)
+    assert np.array_equal(rigid, ref)
+    stiff = _flown(overlay, script, stiffness_scale=1e3)
+    assert stiff.shape == ref.shape
+    rel = np.abs(stiff[:, 1:] - ref[:, 1:]) / np.maximum(np.abs(ref[:, 1:]), 1.0)
+    assert rel.max() < 0.01
+
+
+def test_hale_export_flexible_cruise_holds_its_flexible_trim(hale_export):
+    """The export's flexible cruise script, from flexflight's flexible trim (mean axes: the increment the overlay
+    flies), with the overlay's flexible wings (Wagner strips, 8.1 m tip at 1 g): after the release at 30 s the
+    pitch stays within 1e-4 rad of the trim's until the doublet (the trim's residual and the propellers' last
+    per cent give less; a wing not at the trim's equilibrium, or the rigid trim, leaves it by 0.1 rad in 2 s)."""
+    script = hale_export / "scripts" / "patil_hale_cruise_flexible.xml"
+    h = _flown(hale_export / "patil_hale_flex.toml", script)
+    free = (h[:, 0] > 30.0) & (h[:, 0] < 35.0)
+    assert np.abs(h[free, 2] - h[0, 2]).max() < 1e-4

@@ -48,8 +48,8 @@ from flexflight.flight.jsbsim import Exchange
 from flexflight.flight.native_xml import write_native_aircraft
 from flexflight.flight.overlay import Overlay, check_properties
 from flexflight.flight.simulation import WING_PARTS, wing_increment
-from flexflight.structure.body import MassModel, MeanAxes
 from flexflight.rotations import cross
+from flexflight.structure.body import MassModel, MeanAxes
 from flexflight.structure.motion import Drive, rest_drive
 from flexflight.structure.step import CoupledStep, StepInputs
 

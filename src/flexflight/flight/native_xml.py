@@ -8,7 +8,8 @@ Added to the main XML's text (everything else byte for byte the user's):
   (``flexflight_<wing>_<k>_undeformed``). The aircraft's empty weight already holds the undeformed wing, so the pair
   adds only the change of the mass distribution: nothing when the wing is undeformed. A rigid run adds no pairs.
 - in ``<external_reactions>`` (made if there is none), the plugin's force (:data:`FORCE_NAMES`, body axes) at the
-  overlay's reference point and its moment (:data:`MOMENT_NAMES`).
+  overlay's reference point and its moment (:data:`MOMENT_NAMES`); an aircraft flexflight exported declares them
+  already (at its reference point, the export overlay's) and they are reused.
 
 The user's files are read, never written; the copy lives in a scratch folder (:func:`flexflight.scratch.scratch_dir`)
 removed when the run ends.
@@ -60,6 +61,8 @@ def native_xml(ov: Overlay, *, point_masses: bool = True) -> str:
                          "(flexflight adds the wing's point masses to it)")
     if pm:
         text = text[:ends[0]] + f"  {comment}\n{pm}\n    " + text[ends[0]:]
+    if has_plugin_reactions(text):  # an aircraft flexflight exported: the plugin's reactions are there already
+        return text
     closed = re.search(r"<external_reactions\s*/>", text)
     end = re.search(r"</external_reactions\s*>", text)
     if closed:
@@ -76,6 +79,12 @@ def native_xml(ov: Overlay, *, point_masses: bool = True) -> str:
     return text
 
 
+def has_plugin_reactions(text: str) -> bool:
+    """Whether the aircraft XML ``text`` declares every one of the plugin's external forces and moments (an aircraft
+    ``flexflight export-jsbsim`` wrote: they are reused, not added twice)."""
+    return all(re.search(rf'<(force|moment)\s+name="{re.escape(n)}"', text) for n in FORCE_NAMES + MOMENT_NAMES)
+
+
 def write_native_aircraft(ov: Overlay, directory, *, point_masses: bool = True) -> Path:
     """Copy the aircraft's folder to ``directory/<name>/`` with its main XML replaced by :func:`native_xml`; returns
     ``directory`` (JSBSim's aircraft path for the run)."""
@@ -87,4 +96,4 @@ def write_native_aircraft(ov: Overlay, directory, *, point_masses: bool = True) 
     return directory
 
 
-__all__ = ["native_xml", "write_native_aircraft", "coupling_xml"]
+__all__ = ["native_xml", "write_native_aircraft", "coupling_xml", "has_plugin_reactions"]
