@@ -299,3 +299,17 @@ def test_hale_export_flexible_cruise_holds_its_flexible_trim(hale_export):
     h = _flown(hale_export / "patil_hale_flex.toml", script)
     free = (h[:, 0] > 30.0) & (h[:, 0] < 35.0)
     assert np.abs(h[free, 2] - h[0, 2]).max() < 1e-4
+
+
+def test_script_resets_rebuild_the_wings():
+    """The jsbsim package's c172_cruise_8K.xml resets JSBSim twice (simulation/reset, three runs at three
+    temperatures, the time back to 0 each time): --rigid gives plain JSBSim's every step across the resets (tolerance
+    0), and with stiffness x1e3 — the wings built again in each run's air and put in their equilibrium — the history
+    stays within 1 % of plain JSBSim (issue 21's Must-hold; relative to max(|value|, 1))."""
+    script = JROOT / "scripts" / "c172_cruise_8K.xml"
+    ref = _plain_in(JROOT, script)
+    assert int(np.sum(np.diff(ref[:, 0]) < 0)) == 2
+    assert np.array_equal(_flown(OVERLAY, script, flexible=False), ref)
+    stiff = _flown(OVERLAY, script, stiffness_scale=1e3)
+    assert stiff.shape == ref.shape and np.array_equal(stiff[:, 0], ref[:, 0])
+    assert (np.abs(stiff[:, 1:] - ref[:, 1:]) / np.maximum(np.abs(ref[:, 1:]), 1.0)).max() < 0.01

@@ -22,6 +22,10 @@ structural step (JSBSim's step unless the overlay's ``[run] structure_dt``):
    stateful components — an actuator's lag, a rate limit, hysteresis, an autopilot's integrator — would advance
    a second time every step.
 
+**Resets.** When the script resets JSBSim (``simulation/reset``: its time back to 0, the initial conditions the
+script may have changed through ``ic/*``), the wings are built again in the new air and put in their equilibrium;
+the history follows JSBSim's time, and the position starts again from 0.
+
 **Trims.** When JSBSim's trim has run (a script event ``simulation/do_simple_trim``, or the start), the wings are
 put in their static aeroelastic equilibrium at the trimmed state, their increments handed to JSBSim, and JSBSim's
 trim (``FGTrim``, the same mode) run again, until the increments change by less than :data:`TRIM_TOLERANCE` of the
@@ -115,6 +119,10 @@ class NativeFlight:
         self.exchange = Exchange(fdm, points=range(first, first + self.n_points) if self.flexible else ())
         self._flap_nodes = [(name, pm.get_node(p.lstrip("-")).get_double_value, -1.0 if p.startswith("-") else 1.0)
                             for name, p in ov.flaps.items()]
+        # the history's control columns (0 where the aircraft has no such property: a glider's throttle)
+        self._control_nodes = [(col, None if pm.get_node(prop) is None else pm.get_node(prop).get_double_value)
+                               for col, prop in (("elevator", "fcs/elevator-pos-rad"),
+                                                 ("throttle", "fcs/throttle-pos-norm"))]
         self.jsbsim_dt = fdm.get_delta_t()
         self.substeps = 1 if ov.structure_dt is None else max(1, int(round(ov.structure_dt / self.jsbsim_dt)))
         self.dt = self.substeps * self.jsbsim_dt
@@ -135,10 +143,6 @@ class NativeFlight:
         if not self.flexible:
             return
         st = self.exchange.state()
-        self.density = st.density
-        cls = WING_PARTS[self.ov.wing_formulation]
-        self.wings = [cls(name, model, root=root, ref=self.ref, density=st.density, unsteady=self.ov.unsteady,
-                          stiffness_scale=self.stiffness_scale) for name, model, root in self.ov.wing_roots()]
         # the aircraft as JSBSim carries it at the start, its wing nodes (the pairs undeformed) taken out
         mass = fdm.get_mass_balance()
         total = fdm["inertia/mass-slugs"] * units.SLUG
@@ -154,8 +158,20 @@ class NativeFlight:
         j_r = j - ((m @ np.einsum("ni,ni->n", r, r)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, r, r))
         d = c_r - cg
         j_r = j_r - m_r * (d @ d * np.eye(3) - np.outer(d, d))
-        self.step = CoupledStep(self.wings, MassModel((m_r, c_r, j_r), m, x), self.ref, body=MeanAxes())
+        self._mass = MassModel((m_r, c_r, j_r), m, x)
         self.weight = total * units.G0
+        self._attach()
+
+    def _attach(self):
+        """The wings built in JSBSim's current air (its density), stepped with the body, and put in their static
+        equilibrium: at the start and after the script resets JSBSim (``simulation/reset``)."""
+        st = self.exchange.state()
+        self.density = st.density
+        cls = WING_PARTS[self.ov.wing_formulation]
+        self.wings = [cls(name, model, root=root, ref=self.ref, density=st.density, unsteady=self.ov.unsteady,
+                          stiffness_scale=self.stiffness_scale) for name, model, root in self.ov.wing_roots()]
+        self.step = CoupledStep(self.wings, self._mass, self.ref, body=MeanAxes())
+        self.__dict__.pop("_static_guess", None)
         self._settle()
 
     def _controls(self):
@@ -244,6 +260,10 @@ class NativeFlight:
                 break
             k += 1
             self.position_ned = self.position_ned + self.jsbsim_dt * np.array([v0, v1, v2])
+            if fdm.get_sim_time() < t + 0.5 * self.jsbsim_dt:  # the script reset JSBSim (its time back to 0)
+                self.position_ned = np.zeros(3)
+                if self.flexible:
+                    self._attach()
             if self.flexible and trim_node.get_double_value():
                 mode = self.trim_modes[min(self._trim_index, len(self.trim_modes) - 1)] if self.trim_modes else 1
                 self._trim_index += 1
@@ -264,12 +284,12 @@ class NativeFlight:
                 "trims": [{"t": t, "trims": n, "last_change_n": c} for t, n, c in self.trims], **peaks}
 
     def _record(self, st, its) -> dict:
-        fdm = self.fdm
         f, m = self._increment
         rec = {"t": st.t, "north": self.position_ned[0], "east": self.position_ned[1], "altitude": st.altitude,
                "phi": st.euler[0], "theta": st.euler[1], "psi": st.euler[2], "alpha": st.alpha,
-               "airspeed": st.airspeed, "load_factor": st.load_factor, "elevator": fdm["fcs/elevator-pos-rad"],
-               "throttle": fdm["fcs/throttle-pos-norm"], "q": st.omega_body[1], "tip": 0.0, "root_moment": 0.0}
+               "airspeed": st.airspeed, "load_factor": st.load_factor,
+               **{col: 0.0 if get is None else get() for col, get in self._control_nodes},
+               "q": st.omega_body[1], "tip": 0.0, "root_moment": 0.0}
         if self._wing_out:
             o = self._wing_out[0]
             rec["tip"] = float(o.tip_displacement[2])
