@@ -18,13 +18,15 @@ With it, for flying it at once:
   increment the overlay flies: JSBSim's tables plus the deformed wing's loads less the rigid wing's), the script the
   overlay's flexible aircraft is trimmed in (on the HALE the deformed wing changes the pitching moment by 250 N m).
 - ``<name>_flex.toml`` and the wing's model file: an overlay naming the exported aircraft (``[jsbsim] root = "."``)
-  and its flexible wing as the aircraft file has it (its unsteady model too: quasi-steady strips let the HALE's
+  and its flexible wing as the aircraft file has it (a flexible fuselage stays JSBSim's rigid one; the wing's
+  unsteady model too: quasi-steady strips let the HALE's
   deformed wing flutter at 25 m/s), so ``flexflight run --jsbsim-script scripts/<name>_cruise_flexible.xml --overlay
   <name>_flex.toml`` flies it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from pathlib import Path
@@ -140,9 +142,10 @@ def export_jsbsim(aircraft: Aircraft, out, *, force: bool = False, altitude: flo
     out.mkdir(parents=True, exist_ok=True)
     write_jsbsim_root(aircraft, out)
     (out / "scripts").mkdir(exist_ok=True)
+    # the flexible trim with the wing in mean axes and a flexible fuselage rigid: what the overlay flies
+    wings_only = dataclasses.replace(aircraft, fuselage=None)
     for name, flexible, ic in (("cruise", False, "reset00"), ("cruise_flexible", True, "reset01")):
-        # the flexible trim with the wing in mean axes: the increment the overlay flies
-        trim = FlightSimulation(aircraft, altitude=altitude, flexible=flexible, inertial_coupling=False).trim(speed)
+        trim = FlightSimulation(wings_only, altitude=altitude, flexible=flexible, inertial_coupling=False).trim(speed)
         (out / "aircraft" / aircraft.name / f"{ic}.xml").write_text(reset_xml(altitude=altitude, speed=speed,
                                                                               alpha=trim.alpha, name=ic))
         (out / "scripts" / f"{aircraft.name}_{name}.xml").write_text(cruise_script(
