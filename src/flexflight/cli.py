@@ -19,6 +19,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from flexflight.errors import FlexflightError, InputError, Interrupted
 from flexflight.progress import Progress
@@ -40,6 +41,8 @@ NUMERIC_OPTIONS = {
     "mavlink_sysid": ("integer", 1, None, 255, "a MAVLink system id"),
     "workers": ("integer", 1, None, 1024, "a number of worker processes"),
     "repeat": ("integer", 1, None, 1000, "a number of repetitions"),
+    "web_port": ("integer", 1024, None, 65535, "a TCP port"),
+    "grpc_port": ("integer", 1024, None, 65535, "a TCP port"),
 }
 #: most steps of a gust response (``--t-end`` / ``--dt``)
 MAX_GUST_STEPS = 1_000_000
@@ -74,8 +77,9 @@ def check_numeric_options(args) -> None:
 def _load(path: str, formulation: str | None):
     from flexflight.model import FORMULATION_CODES
     from flexflight.model_io import load_model
+    from flexflight.paths import find_file
 
-    model = load_model(path)
+    model = load_model(find_file(path, "model")[0])
     if formulation is not None:
         if formulation not in FORMULATION_CODES:
             raise InputError("command line", "--formulation", f"one of {', '.join(FORMULATION_CODES)}", formulation)
@@ -173,7 +177,9 @@ def _cmd_sweep(args) -> int:
     if args.workers is not None and args.scheduler is not None:
         raise InputError("command line", "--workers", "no --workers with --scheduler (the cluster has its own)",
                          args.workers)
-    sweep = load_sweep(args.sweep)
+    from flexflight.paths import find_file
+
+    sweep = load_sweep(find_file(args.sweep, "sweep")[0])
     inspect_folder(args.out, sweep)  # a folder that would be refused is refused before anything else
     log = args.progress.stream
     if log is not None:
@@ -421,7 +427,11 @@ def _cmd_run(args) -> int:
 
     from flexflight.outputs import check_output
 
-    sc = load_scenario(args.scenario)
+    from flexflight.paths import find_file
+
+    path, named = find_file(args.scenario, "scenario")
+    # a scenario named (hale_gust) writes its run.output here; one given as a path, beside itself
+    sc = load_scenario(path, output_dir=Path.cwd() if named else None)
     out = None
     if args.out is not None:
         out = check_output(args.out, key="--out", force=args.force)
@@ -467,10 +477,56 @@ def _print_run(args, sc, summary) -> None:
             print(f"  recording: {args.rrd} (flexflight replay {args.rrd})")
 
 
+def _cmd_examples(args) -> int:
+    import shutil
+
+    from flexflight.outputs import check_output
+    from flexflight.paths import example, examples
+
+    if args.name is None:
+        if args.to is not None:
+            raise InputError("command line", "--to", "NAME too (the example to copy)", args.to)
+        every = examples()
+        if args.json:
+            print(json.dumps({"examples": [e.as_dict() for e in every]}))
+        else:
+            for kind in ("scenario", "sweep", "aircraft", "validation"):
+                rows = [e for e in every if e.kind == kind]
+                print(f"{kind} ({len(rows)}):")
+                for e in rows:
+                    print(f"  {e.name:22s} {e.title}")
+            print("run one by name (flexflight run hale_gust); copy one here to edit it: flexflight examples NAME")
+        return 0
+    e = example(args.name)
+    folder = Path(args.to or ".")
+    if not folder.is_dir():
+        raise InputError("command line", "--to", "an existing folder", str(folder))
+    dest = folder / e.path.name
+    if e.kind == "aircraft":  # the whole folder: aircraft.toml and the files it names
+        if dest.exists() and not args.force:
+            raise InputError("command line", "NAME", f"a folder that does not exist yet ({dest} does: --force "
+                             "replaces it)", e.name)
+        if dest.exists():
+            shutil.rmtree(dest) if dest.is_dir() and not dest.is_symlink() else dest.unlink()
+        shutil.copytree(e.path, dest, ignore=shutil.ignore_patterns("__pycache__"))
+    else:
+        dest = check_output(dest, key="NAME", force=args.force)
+        shutil.copyfile(e.path, dest)
+    out = {"kind": e.kind, "name": e.name, "copied": str(dest)}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"copied the {e.kind} {e.name} to {dest}")
+    return 0
+
+
 def _cmd_replay(args) -> int:
     from flexflight.telemetry.rerun_log import replay
 
-    return replay(args.file)
+    if not args.web and (args.web_port is not None or args.grpc_port is not None):
+        raise InputError("command line", "--web-port/--grpc-port", "--web too", args.web_port or args.grpc_port)
+    kw = {k: v for k, v in (("web_port", args.web_port), ("grpc_port", args.grpc_port)) if v is not None}
+    return replay(args.file, web=args.web, **kw)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -500,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--force", action="store_true", help="replace existing output files (default: refuse)")
 
     s = command("static", help="static equilibrium of a model file")
-    s.add_argument("file")
+    s.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
     s.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance, in (0, 0.1] (default 1e-10)")
     s.add_argument("--max-iterations", type=int, default=None,
@@ -511,7 +567,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_static)
 
     m = command("modes", help="natural frequencies about the (loaded) equilibrium")
-    m.add_argument("file")
+    m.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
     m.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     m.add_argument("--count", type=int, default=10, help="number of modes (default 10)")
     m.add_argument("--json", action="store_true")
@@ -524,7 +580,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--json", action="store_true", help="print one JSON object")
 
     f = command("flutter", help="flutter and divergence speed sweep of a clamped wing model")
-    f.add_argument("file")
+    f.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
     f.add_argument("--speeds", type=float, nargs=3, metavar=("FIRST", "LAST", "COUNT"),
                    help="speed sweep in m/s (default: the file's aero.flutter_speeds)")
     f.add_argument("--modes", type=int, default=6, help="modes tracked (default 6)")
@@ -536,13 +592,13 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=_cmd_flutter)
 
     a = command("aerostatic", help="static aeroelastic equilibrium of a wing model")
-    a.add_argument("file")
+    a.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
     a.add_argument("--speed", type=float, help="free-stream speed in m/s (default: the file's aero.speed)")
     aero_opts(a)
     a.set_defaults(func=_cmd_aerostatic)
 
     g = command("gust", help="time response of a wing model to the file's [aero.gust]")
-    g.add_argument("file")
+    g.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
     g.add_argument("--speed", type=float, help="free-stream speed in m/s (default: the file's aero.speed)")
     g.add_argument("--t-end", type=float, default=2.0, help="duration in s (default 2)")
     g.add_argument("--dt", type=float, default=0.005, help="time step in s (default 0.005)")
@@ -552,7 +608,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=_cmd_gust)
 
     r = command("run", help="trim the aircraft and fly a scenario (JSBSim + flexible wings)")
-    r.add_argument("scenario")
+    r.add_argument("scenario", help="a scenario file, or the name of a shipped one (hale_gust; flexflight examples "
+                   "lists them)")
     r.add_argument("--out", help="CSV time history, written as the run goes (default: the scenario's run.output)")
     force_opt(r)
     r.add_argument("--rigid", action="store_true", help="rigid wings: JSBSim alone (plus the gust increment)")
@@ -581,16 +638,31 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     r.set_defaults(func=_cmd_run)
 
-    rp = sub.add_parser("replay", help="open a Rerun recording (flexflight run --rrd FILE) in the viewer")
-    rp.add_argument("file")
+    rp = sub.add_parser("replay", help="open a Rerun recording (flexflight run --rrd FILE) in the viewer, or serve "
+                        "it to a browser (--web)")
+    rp.add_argument("file", help="a Rerun recording (.rrd)")
+    rp.add_argument("--web", action="store_true", help="serve Rerun's web viewer on 127.0.0.1 and print its address "
+                    "(no display needed; Ctrl-C stops it)")
+    rp.add_argument("--web-port", type=int, metavar="PORT", help="the web viewer's HTTP port (default 9090)")
+    rp.add_argument("--grpc-port", type=int, metavar="PORT", help="the port the web viewer reads the recording from "
+                    "(default 9877)")
     rp.set_defaults(func=_cmd_replay)
+
+    ex = command("examples", help="list the shipped scenarios, sweeps, aircraft and validation cases, or copy one "
+                 "into the current folder to edit it")
+    ex.add_argument("name", nargs="?", metavar="NAME", help="the example to copy (default: list them)")
+    ex.add_argument("--to", metavar="FOLDER", help="copy into FOLDER (default: the current folder)")
+    force_opt(ex)
+    ex.add_argument("--json", action="store_true", help="print one JSON object")
+    ex.set_defaults(func=_cmd_examples)
 
     v = command("validate", help="run the validation suite against published and analytic references")
     v.add_argument("--json", action="store_true")
     v.set_defaults(func=_cmd_validate)
 
     w = command("sweep", help="run a sweep of scenarios (gust gradients, speeds, ...) on Dask")
-    w.add_argument("sweep", help="sweep file (docs/sweep-format.md)")
+    w.add_argument("sweep", help="a sweep file (docs/sweep-format.md), or the name of a shipped one "
+                   "(cs25_gust_sweep)")
     w.add_argument("--out", required=True, help="results folder: results.csv, cases/<id>.csv, envelope.png "
                    "(re-running skips the cases already in it)")
     w.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a LocalCluster on 127.0.0.1)")

@@ -260,11 +260,19 @@ def load_sweep(path) -> Sweep:
             r.fail(k, "a string", data[k], has_got=True)
     name = data.get("scenario")
     if not isinstance(name, str) or not name:
-        r.fail("scenario", "the base scenario file, a path relative to the sweep file"
+        r.fail("scenario", "the base scenario: a file, relative to the sweep file, or the name of one"
                + ("" if "scenario" in data else " (required key is missing)"), name, has_got="scenario" in data)
     base = (path.parent / name).resolve()
     if not base.is_file():
-        r.fail("scenario", f"an existing scenario file (looked for {base})", name, has_got=True)
+        from flexflight.paths import find_file
+
+        try:  # a name (hale_gust): looked up as flexflight run looks it up
+            base = find_file(name, "scenario")[0].resolve() if not (path.parent / name).exists() else base
+        except InputError as exc:
+            r.fail("scenario", f"a scenario file relative to the sweep file ({base} is none), or {exc.expected}",
+                   name, has_got=True)
+        if not base.is_file():
+            r.fail("scenario", f"an existing scenario file (looked for {base})", name, has_got=True)
     base_data = read_toml(base)
     base_text = base.read_bytes()
 

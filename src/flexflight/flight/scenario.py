@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from flexflight.outputs import file_output
+from flexflight.paths import AIRCRAFT_PATH_VARIABLE, aircraft_search
 from flexflight.tables import TableReader, read_toml
 
 _TOP = ("title", "description", "aircraft", "flight", "gust", "inputs", "run", "jsbsim")
@@ -73,38 +74,28 @@ class Scenario:
         return out
 
 
-def _aircraft_path(name: str, base: Path) -> Path | None:
-    from flexflight.paths import aircraft_dir
-
-    cands = [base / name, base / name / "aircraft.toml"]
-    try:
-        cands += [aircraft_dir() / name / "aircraft.toml"]
-    except FileNotFoundError:
-        pass
-    for c in cands:
-        if c.is_file():
-            return c
-    return None
-
-
-def load_scenario(path) -> Scenario:
+def load_scenario(path, *, output_dir=None) -> Scenario:
+    """The scenario file at ``path``. Its aircraft is looked up next to it first
+    (:func:`flexflight.paths.aircraft_search`); ``run.output`` is relative to ``output_dir`` (default: the file's
+    folder; the CLI passes the current folder for a scenario given by name)."""
     path = Path(path)
-    return scenario_from_dict(read_toml(path), str(path), path.parent)
+    return scenario_from_dict(read_toml(path), str(path), path.parent, output_dir=output_dir)
 
 
-def scenario_from_dict(data: dict, source: str, base_dir) -> Scenario:
+def scenario_from_dict(data: dict, source: str, base_dir, *, output_dir=None) -> Scenario:
     """A Scenario from a parsed scenario TOML (``data``); ``source`` names it in errors and
-    ``base_dir`` is the folder relative to which the aircraft name is searched and ``run.output`` is placed
-    (the file's folder; the output may not leave it).
+    ``base_dir`` is the folder relative to which the aircraft name is searched first and ``run.output`` is placed
+    (the file's folder; the output may not leave it) unless ``output_dir`` is given.
     Sweeps build their cases with it from a modified copy of the base scenario's table."""
     src = source
     r = TableReader(src)
     r.keys(data, "", _TOP)
     name = r.text(data, "", "aircraft")
-    apath = _aircraft_path(name, Path(base_dir))
+    apath, searched = aircraft_search(name, Path(base_dir))
     if apath is None:
-        r.fail("aircraft", "an aircraft folder with an aircraft.toml (searched next to the scenario and in aircraft/)",
-               name, has_got=True)
+        r.fail("aircraft", f"an aircraft file or folder with an aircraft.toml (searched: "
+               f"{'; '.join(map(str, searched))}; ${AIRCRAFT_PATH_VARIABLE} adds folders to the search; "
+               "flexflight examples lists the shipped aircraft)", name, has_got=True)
 
     flight = r.section(data, "flight")
     r.keys(flight, "flight", _FLIGHT)
@@ -133,7 +124,8 @@ def scenario_from_dict(data: dict, source: str, base_dir) -> Scenario:
     r.keys(run, "run", _RUN)
     output = r.text(run, "run", "output", None)
     if output is not None:
-        output = file_output(output, source=src, key="run.output", base_dir=base_dir)
+        output = file_output(output, source=src, key="run.output",
+                             base_dir=base_dir if output_dir is None else output_dir)
     jdt = r.num(run, "run", "jsbsim_dt", default=1.0 / 60.0, above=0.0, maximum=0.1)
     sdt = r.num(run, "run", "structure_dt", default=jdt, above=0.0, maximum=0.2)
     k = max(1, round(sdt / jdt))

@@ -14,16 +14,20 @@ field at the display rate. Entity paths, units and scales are listed in docs/tel
 from __future__ import annotations
 
 import math
+import os
+import re
 import shutil
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
-from flexflight.errors import InputError
+from flexflight.errors import FlexflightError, InputError
 from flexflight.outputs import OutputFile
 
 #: time series: (entity under ``series/``, record key, factor from the record's SI value, colour)
@@ -72,6 +76,26 @@ def viewer_command(*args: str) -> list[str]:
     return base + ["--bind", "127.0.0.1", *args]
 
 
+def display_problem() -> str | None:
+    """Why a viewer window cannot open here (None: it may): on Linux and the BSDs a window needs an X11 or
+    Wayland display, named by ``$DISPLAY`` or ``$WAYLAND_DISPLAY``."""
+    if sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")) and not (
+            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "no display here ($DISPLAY and $WAYLAND_DISPLAY are unset)"
+    return None
+
+
+def _last_line(log: Path) -> str:
+    """The last line of a viewer's log that says something (Rerun's banner and progress lines are skipped)."""
+    try:
+        lines = log.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    lines = [re.sub(r"\x1b\[[0-9;]*m", "", ln).strip() for ln in lines]
+    errors = [ln for ln in lines if "ERROR" in ln or "rror" in ln or "panicked" in ln]
+    return (errors or [ln for ln in lines if ln] or [""])[-1][:300]
+
+
 def _port_open(port: int) -> bool:
     with socket.socket() as s:
         s.settimeout(0.2)
@@ -80,18 +104,38 @@ def _port_open(port: int) -> bool:
 
 def spawn_viewer(port: int = VIEWER_PORT) -> str:
     """A live viewer on 127.0.0.1:``port`` (reused if one is already listening); its gRPC URL.
-    A viewer that cannot start (no display) or does not listen within 20 s is one InputError."""
+    Without a display (:func:`display_problem`), or a viewer that exits or does not listen within 20 s, it is one
+    InputError naming ``--spawn``."""
     if not _port_open(port):
-        viewer = subprocess.Popen(viewer_command("--port", str(port), "--expect-data-soon"), stdin=subprocess.DEVNULL,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        problem = display_problem()
+        if problem is not None:
+            raise InputError("command line", "--spawn", f"a display for the live viewer ({problem}): record with "
+                             "--rrd FILE and open it with flexflight replay FILE --web (a browser), or stream to a "
+                             "viewer elsewhere with --rerun-url")
+        log = Path(tempfile.mkstemp(prefix="flexflight-viewer-", suffix=".log")[1])
+        with open(log, "wb") as fh:
+            viewer = subprocess.Popen(viewer_command("--port", str(port), "--expect-data-soon"), stdin=subprocess.DEVNULL,
+                                      stdout=fh, stderr=fh, start_new_session=True)
         deadline = time.monotonic() + 20.0
         while not _port_open(port):
             if viewer.poll() is not None or time.monotonic() > deadline:
-                why = "did not listen" if viewer.poll() is None else f"exited with status {viewer.returncode}"
-                raise InputError("command line", "--spawn", f"a Rerun viewer that starts here (it {why}; without a "
-                                 "display, record with --rrd and open it with flexflight replay elsewhere)")
+                why = "did not listen within 20 s" if viewer.poll() is None else \
+                    f"exited with status {viewer.returncode}: {_last_line(log)}"
+                raise InputError("command line", "--spawn", f"a Rerun viewer that starts here (it {why}; record with "
+                                 "--rrd FILE and open it with flexflight replay FILE --web)")
             time.sleep(0.1)
+        log.unlink(missing_ok=True)  # the viewer keeps writing to it, unnamed, while it lives
     return f"rerun+http://127.0.0.1:{port}/proxy"
+
+
+def require_rerun(option: str):
+    """The rerun module, or one InputError naming ``option`` saying how to install it (the ``viewer`` extra)."""
+    try:
+        import rerun
+    except ImportError:
+        raise InputError("command line", option, "rerun-sdk, which Rerun recordings and the viewer need: pip install "
+                         "'flexflight[viewer]'") from None
+    return rerun
 
 
 def blueprint():
@@ -137,8 +181,7 @@ class RerunLogger:
                                     or url.startswith("rerun://")):
             raise InputError("command line", "--rerun-url",
                              "a Rerun gRPC URL such as rerun+http://127.0.0.1:9876/proxy", url)
-        import rerun as rr
-
+        rr = require_rerun("--rrd" if rrd is not None else "--spawn" if spawn else "--rerun-url")
         self.rr = rr
         self.rrd = None if rrd is None else str(rrd)
         self.url = spawn_viewer() if spawn else url  # before the trim: a viewer that cannot start fails now
@@ -310,12 +353,19 @@ class RerunLogger:
         return (origin + a[:, None, None] * fwd + c[None, :, None] * right).reshape(-1, 3)
 
 
-def replay(path) -> int:
-    """``flexflight replay FILE.rrd``: check that FILE is a Rerun recording, then open it in the viewer
-    (bound to 127.0.0.1); returns the viewer's exit status."""
+#: the web viewer's HTTP port and the gRPC port it reads the recording from (``flexflight replay --web``)
+WEB_VIEWER_PORT = 9090
+WEB_GRPC_PORT = 9877
+#: how long ``replay --web`` waits for the viewer's server to listen [s]
+WEB_START_TIMEOUT_S = 60.0
+
+
+def check_recording(path) -> Path:
+    """``path`` as a Rerun recording: one InputError if it is missing or is not one."""
     p = Path(path)
     if not p.is_file():
         raise InputError(str(path), "<file>", "an existing .rrd file (flexflight run SCENARIO --rrd FILE)")
+    require_rerun("replay")
     import rerun.chunk
 
     try:
@@ -323,7 +373,68 @@ def replay(path) -> int:
             raise ValueError("no recording")
     except Exception as exc:  # noqa: BLE001 -- whatever the reader says, the file is not a recording
         raise InputError(str(path), "<file>", f"a Rerun recording (.rrd) ({exc})") from None
-    return subprocess.call(viewer_command(str(p)))
+    return p
 
 
-__all__ = ["RerunLogger", "SERIES", "blueprint", "replay", "spawn_viewer", "viewer_command"]
+def web_viewer_url(web_port: int, grpc_port: int) -> str:
+    """The address that opens Rerun's web viewer on 127.0.0.1:``web_port`` reading 127.0.0.1:``grpc_port``."""
+    return f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/proxy', safe='')}"
+
+
+def replay(path, *, web: bool = False, web_port: int = WEB_VIEWER_PORT, grpc_port: int = WEB_GRPC_PORT,
+           out=None) -> int:
+    """``flexflight replay FILE.rrd``: check that FILE is a Rerun recording, then open it in the viewer shipped
+    with rerun-sdk (bound to 127.0.0.1); returns the viewer's exit status.
+
+    ``web``: serve Rerun's web viewer instead, on 127.0.0.1:``web_port`` (HTTP) reading the recording from
+    127.0.0.1:``grpc_port`` (gRPC), print its address on ``out`` (stdout) once it listens, and serve until the
+    command is interrupted (Ctrl-C). Without ``web`` and without a display (:func:`display_problem`) it is one
+    InputError offering ``--web``. The viewer's own output (Rerun's banner, its log) goes to a log file, named in
+    the one-line error when it fails."""
+    p = check_recording(path)
+    if not web:
+        problem = display_problem()
+        if problem is not None:
+            raise InputError("command line", "replay", f"a display for the viewer's window ({problem}): flexflight "
+                             f"replay {path} --web serves the viewer to a browser at http://127.0.0.1:{web_port}")
+    for name, port in (("--web-port", web_port), ("--grpc-port", grpc_port)) if web else ():
+        if _port_open(port):
+            raise InputError("command line", name, f"a free port on 127.0.0.1 ({port} is in use)", port)
+    fd, log_name = tempfile.mkstemp(prefix="flexflight-viewer-", suffix=".log")
+    log = Path(log_name)
+    args = [str(p)] + (["--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port)] if web else [])
+    with os.fdopen(fd, "wb") as fh:
+        viewer = subprocess.Popen(viewer_command(*args), stdin=subprocess.DEVNULL, stdout=fh, stderr=fh)
+    keep_log = False  # kept when an error names it
+    try:
+        if web:
+            deadline = time.monotonic() + WEB_START_TIMEOUT_S
+            while not (_port_open(web_port) and _port_open(grpc_port)):
+                if viewer.poll() is not None or time.monotonic() > deadline:
+                    why = f"did not listen within {WEB_START_TIMEOUT_S:g} s" if viewer.poll() is None else \
+                        f"exited with status {viewer.returncode}: {_last_line(log) or 'no message'}"
+                    keep_log = True
+                    raise FlexflightError(f"Rerun's web viewer did not start (it {why}; its log: {log})")
+                time.sleep(0.1)
+            print(f"serving {p} in Rerun's web viewer at {web_viewer_url(web_port, grpc_port)} (bound to 127.0.0.1; "
+                  "Ctrl-C stops it)", file=out or sys.stdout, flush=True)
+        status = viewer.wait()
+        if status != 0:
+            keep_log = True
+            raise FlexflightError(f"the Rerun viewer exited with status {status}: {_last_line(log) or 'no message'} "
+                                  f"(its log: {log})")
+    finally:
+        if viewer.poll() is None:  # interrupted (Ctrl-C), or it did not start: the viewer goes too
+            viewer.terminate()
+            try:
+                viewer.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                viewer.kill()
+                viewer.wait()
+        if not keep_log:
+            log.unlink(missing_ok=True)
+    return 0
+
+
+__all__ = ["RerunLogger", "SERIES", "blueprint", "check_recording", "display_problem", "replay", "require_rerun", "spawn_viewer",
+           "viewer_command", "web_viewer_url"]
