@@ -23,7 +23,8 @@ LAYERS = (
     ("flexflight.structure.",),
     ("flexflight.flight.",),
     ("flexflight.telemetry.",),
-    ("flexflight.sweep", "flexflight.validation", "flexflight.bench", "flexflight.cli", "flexflight.__main__",
+    ("flexflight.sweep", "flexflight.validation", "flexflight.bench", "flexflight.plot", "flexflight.cli",
+     "flexflight.__main__",
      "flexflight"),
 )
 

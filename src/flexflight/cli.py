@@ -439,15 +439,25 @@ def _cmd_run(args) -> int:
         out = check_output(sc.output, source=sc.source, key="run.output", force=args.force)
     if args.rrd is not None:
         check_output(args.rrd, key="--rrd", force=args.force)
+    if args.plot is not None:
+        if out is None:
+            raise InputError("command line", "--plot", "a history to draw: --out FILE (the scenario has no "
+                             "run.output)", args.plot)
+        check_output(args.plot, key="--plot", force=args.force)
     flexible = None if not args.rigid else False
     observers = build_observers(rrd=args.rrd, spawn=args.spawn, rerun_url=args.rerun_url,
                                 display_rate=args.display_rate, mavlink=args.mavlink, mavlink_sysid=args.mavlink_sysid,
                                 mavlink_rates=args.mavlink_rate, mavlink_origin=args.mavlink_origin, pilot=args.pilot,
                                 realtime=args.realtime, mavlink_key_file=args.mavlink_key_file,
-                                mavlink_remote=args.mavlink_remote, force=args.force, progress=args.progress)
+                                mavlink_remote=args.mavlink_remote, force=args.force, progress=args.progress,
+                                flightgear=args.flightgear)
     try:
         summary = run_scenario(sc, out=out, force=args.force, flexible=flexible, progress=args.progress,
                                observers=observers)
+        if args.plot is not None:
+            from flexflight.plot import plot_histories
+
+            summary["plot"] = str(plot_histories([out], args.plot, title=sc.title or None, force=args.force))
         _print_run(args, sc, summary)
     finally:
         for o in observers:  # a MAVLink link's heartbeat lasts until here (the ground station keeps its link)
@@ -475,6 +485,19 @@ def _print_run(args, sc, summary) -> None:
             print(f"  history: {out}")
         if args.rrd:
             print(f"  recording: {args.rrd} (flexflight replay {args.rrd})")
+        if summary.get("plot"):
+            print(f"  figure: {summary['plot']}")
+
+
+def _cmd_plot(args) -> int:
+    from flexflight.plot import plot_histories
+
+    path = plot_histories(args.histories, args.out, labels=args.label, title=args.title, force=args.force)
+    if args.json:
+        print(json.dumps({"figure": str(path), "histories": args.histories}))
+    else:
+        print(f"figure: {path}")
+    return 0
 
 
 def _cmd_examples(args) -> int:
@@ -614,6 +637,8 @@ def build_parser() -> argparse.ArgumentParser:
     force_opt(r)
     r.add_argument("--rigid", action="store_true", help="rigid wings: JSBSim alone (plus the gust increment)")
     r.add_argument("--json", action="store_true", help="print one JSON summary")
+    r.add_argument("--plot", metavar="FILE", help="at the end, draw the history into FILE (.png), as flexflight "
+                   "plot does")
     t = r.add_argument_group("telemetry (docs/telemetry.md)")
     t.add_argument("--rrd", metavar="FILE", help="record the run with Rerun to FILE (.rrd)")
     t.add_argument("--spawn", action="store_true", help="show the run live in a Rerun viewer (bound to 127.0.0.1)")
@@ -636,7 +661,21 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--pilot", action="store_true", help="MANUAL_CONTROL / RC_CHANNELS_OVERRIDE from the ground "
                    "station drive elevator, aileron and rudder (needs udpout:HOST:PORT or a signing key)")
     t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
+    t.add_argument("--flightgear", metavar="udp:HOST:PORT", help="stream the flight to FlightGear with JSBSim's "
+                   "FlightGear output (native-fdm), e.g. udp:127.0.0.1:5500; watch with fgfs --fdm=null "
+                   "--native-fdm=socket,in,60,,5500,udp (and --realtime here)")
     r.set_defaults(func=_cmd_run)
+
+    pl = command("plot", help="draw run histories (tip deflection, root moment, load factor, alpha, altitude, the "
+                 "lift at the peak load), several overlaid")
+    pl.add_argument("histories", nargs="+", metavar="HISTORY", help="history CSV files (flexflight run --out)")
+    pl.add_argument("--out", required=True, help="the figure (.png)")
+    pl.add_argument("--label", action="append", help="a legend label per history, in their order (default: the "
+                    "file names)")
+    pl.add_argument("--title", help="the figure's title")
+    force_opt(pl)
+    pl.add_argument("--json", action="store_true", help="print one JSON object")
+    pl.set_defaults(func=_cmd_plot)
 
     rp = sub.add_parser("replay", help="open a Rerun recording (flexflight run --rrd FILE) in the viewer, or serve "
                         "it to a browser (--web)")

@@ -24,9 +24,13 @@ from flexflight.scratch import scratch_dir
 
 class JSBSimModel:
     """The JSBSim side: the aircraft generated from ``aircraft`` (written to a temporary JSBSim root that is
-    removed once JSBSim has read it), loaded once, with SI accessors; ``dt`` JSBSim's step [s]."""
+    removed once JSBSim has read it), loaded once, with SI accessors; ``dt`` JSBSim's step [s].
 
-    def __init__(self, aircraft, *, dt: float = 1.0 / 120.0):
+    ``outputs``: JSBSim output directives (the XML text of one ``<output>`` element each, e.g. a FlightGear
+    native-fdm socket), loaded with the aircraft; they write only when :meth:`send_outputs` says so (once per
+    structural step of a run: not the trim's steps, nor the steps that only evaluate JSBSim's accelerations)."""
+
+    def __init__(self, aircraft, *, dt: float = 1.0 / 120.0, outputs=()):
         os.environ.setdefault("JSBSIM_DEBUG", "0")
         import jsbsim
 
@@ -37,6 +41,14 @@ class JSBSimModel:
             fdm.set_debug_level(0)
             if not fdm.load_model(aircraft.name):
                 raise RuntimeError(f"JSBSim could not load the aircraft generated from {aircraft.source}")
+            for k, text in enumerate(outputs):  # before the first run_ic, which opens their sockets
+                directive = root / f"output_{k}.xml"
+                directive.write_text(text)
+                if not fdm.set_output_directive(str(directive)):
+                    raise RuntimeError(f"JSBSim did not take the output directive {text!r}")
+        self.n_outputs = len(outputs)
+        if outputs:
+            fdm.disable_output()  # none at its own rate: send_outputs
         fdm.set_dt(dt)
         self.fdm = fdm
         for name in ("elevator", "aileron", "rudder"):  # the aero tables read them: create them now
@@ -69,6 +81,12 @@ class JSBSimModel:
         self._thrust_node = (None if self.n_engines else
                              self._node("external_reactions/thrust/magnitude").set_double_value)
         self._throttle_properties = [f"fcs/throttle-cmd-norm[{i}]" for i in range(self.n_engines)]
+
+    def send_outputs(self):
+        """Every one of JSBSim's own outputs (``outputs``) writes the current state now (``simulation/force-output``,
+        JSBSim's FGOutput::ForceOutput)."""
+        for k in range(self.n_outputs):
+            self.fdm.set_property_value("simulation/force-output", k)
 
     def _node(self, prop):
         """JSBSim's property node ``prop`` (cached), or None if it does not exist yet."""

@@ -45,8 +45,9 @@ class Observer(Protocol):
     ``start(sim, scenario)`` once after trim; ``step(rec, sim)`` after every structural step with the
     history's record; ``close(summary)`` once at the end, with the summary (``None`` when the run
     failed), returning a dict for ``summary["telemetry"][name]`` or ``None``. An observer may also
-    have ``name`` and ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
-    added to the scenario's inputs. Observers read the simulation; they never change its state.
+    have ``name``, ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
+    added to the scenario's inputs, and ``jsbsim_output``: a JSBSim output directive (XML text) that JSBSim itself
+    writes when the observer calls ``sim.jsb.send_outputs()`` (FlightGear's native-fdm socket). Observers read the simulation; they never change its state.
     """
 
     def start(self, sim, scenario) -> None: ...
@@ -108,6 +109,7 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
                          "(its modes step with the body and the wings)", False)
     sim = FlightSimulation(aircraft, altitude=sc.altitude, gust=sc.gust, flexible=flex, substeps=sc.substeps,
                            jsbsim_dt=sc.jsbsim_dt,
+                           jsbsim_outputs=[o.jsbsim_output for o in observers if hasattr(o, "jsbsim_output")],
                            stiffness_scale=sc.stiffness_scale if stiffness_scale is None else stiffness_scale,
                            inertial_coupling=sc.inertial_coupling,
                            # a pilot in the loop may move the ailerons or the rudder: both wings then

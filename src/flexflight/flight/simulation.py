@@ -87,11 +87,13 @@ class FlightSimulation:
     (not with a flexible fuselage, whose modes always step with the body). ``symmetric``: the flight stays in the
     plane of symmetry (a mirrored wing pair, a symmetric gust, no aileron or rudder input): the left wing is the
     right one's mirror image and is not computed. ``aerodynamics=False``: no air loads anywhere (structural checks).
+    ``jsbsim_outputs``: JSBSim output directives (:class:`~flexflight.flight.jsbsim.JSBSimModel`'s ``outputs``).
     """
 
     def __init__(self, aircraft: Aircraft, *, altitude: float, gust=None, flexible: bool = True,
                  substeps: int = 3, jsbsim_dt: float = 1.0 / 120.0, stiffness_scale: float = 1.0,
-                 inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True):
+                 inertial_coupling: bool | None = None, symmetric: bool = False, aerodynamics: bool = True,
+                 jsbsim_outputs=()):
         coupled = True if inertial_coupling is None else bool(inertial_coupling)
         if flexible and aircraft.fuselage is not None and not coupled:
             raise InputError(aircraft.source, "inertial_coupling", "true or absent for an aircraft with a flexible "
@@ -99,7 +101,7 @@ class FlightSimulation:
         self.aircraft, self.flexible = aircraft, flexible
         self.inertial_coupling = coupled and flexible
         self.cg0 = aircraft.total_mass_properties()[1]  # the undeformed CG, about which JSBSim's tables turn
-        self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt)
+        self.jsb = JSBSimModel(aircraft, dt=jsbsim_dt, outputs=jsbsim_outputs)
         if self.inertial_coupling:
             self.jsb.set(TRANSLATIONAL_RATE_INTEGRATOR, 1)
             self.jsb.set(WING_AERO_SCALE, 0.0)  # the wings' air loads come whole from the plugin

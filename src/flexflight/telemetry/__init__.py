@@ -4,7 +4,8 @@
   viewer or both) of the deformed aircraft, its loads, the gust field and time series;
 - :mod:`flexflight.telemetry.mavlink_link` -- :class:`MavlinkLink`, a MAVLink 2 vehicle that
   streams the run to a ground station and answers what a ground station asks;
-- :mod:`flexflight.telemetry.realtime` -- :class:`RealtimePacer`, paces the run to the wall clock.
+- :mod:`flexflight.telemetry.realtime` -- :class:`RealtimePacer`, paces the run to the wall clock;
+- :mod:`flexflight.telemetry.flightgear` -- :class:`FlightGearOutput`, JSBSim's own FlightGear (native-fdm) output.
 
 Each is an observer in the sense of :class:`flexflight.flight.run.Observer` and is handed to
 ``run_scenario(..., observers=[...])``. rerun-sdk and pymavlink are imported only when an
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None, mavlink=None, mavlink_sysid=None,
                     mavlink_rates=(), mavlink_origin=None, pilot=False, realtime=False, mavlink_key_file=None,
-                    mavlink_remote=False, force=False, progress=None) -> list:
+                    mavlink_remote=False, force=False, progress=None, flightgear=None) -> list:
     """The observers the ``run`` command's options ask for (none: an empty list). Bad options raise
     InputError before anything is started (and what was built is shut down again); rerun / pymavlink are
     imported only when asked for. ``force``: the recording may replace an existing file."""
@@ -24,6 +25,10 @@ def build_observers(*, rrd=None, spawn=False, rerun_url=None, display_rate=None,
 
     obs, links = [], []
     try:
+        if flightgear is not None:  # first: a bad address is refused before a viewer or a link starts
+            from flexflight.telemetry.flightgear import FlightGearOutput
+
+            obs.append(FlightGearOutput(flightgear))
         _build(obs, links, rrd, spawn, rerun_url, display_rate, mavlink, mavlink_sysid, mavlink_rates,
                mavlink_origin, pilot, realtime, mavlink_key_file, mavlink_remote, force, InputError)
     except BaseException:
