@@ -3,7 +3,9 @@ a run's time history (docs/scenario-format.md), several runs overlaid (a flexibl
 
 Six panels: tip deflection, root bending moment, load factor, angle of attack and altitude against time, and the
 right wing's lift per unit span over its strips at the instant of each run's peak root bending moment (marked with
-a dot on the moment panel). ``flexflight run --plot fig.png`` draws the run's own history when it ends.
+a dot on the moment panel). A rigid run (``--rigid``, JSBSim alone) computes no wing: its history has no lift
+columns and zeros for the tip and the moment, so it is drawn in the load factor, α and altitude panels only (the
+figure says so). ``flexflight run --plot fig.png`` draws the run's own history when it ends.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ PANELS = (("tip", "tip deflection (m)", 1.0),
           ("load_factor", "load factor n", 1.0),
           ("alpha", "angle of attack α (deg)", 180.0 / math.pi),
           ("altitude", "altitude (m)", 1.0))
+#: the columns only a run that computes its wings has (zeros in a rigid run's history)
+WING_COLUMNS = ("tip", "root_moment")
 #: most histories one figure overlays (the colours stay distinguishable)
 MAX_RUNS = 10
 
@@ -41,9 +45,15 @@ class History:
     lift: np.ndarray  # (steps, strips) in N/m; (steps, 0) when the history has none
 
     @property
+    def wings(self) -> bool:
+        """Whether the run computed its wings (a flexible run: lift columns). A rigid run (``--rigid``: JSBSim
+        alone) writes zeros for the tip deflection and the root moment, which the figure leaves out."""
+        return self.lift.shape[1] > 0
+
+    @property
     def peak(self) -> int:
-        """The row of the largest root bending moment."""
-        return int(np.nanargmax(self.columns["root_moment"]))
+        """The row of the largest root bending moment (a rigid run's: of the largest load factor)."""
+        return int(np.nanargmax(self.columns["root_moment" if self.wings else "load_factor"]))
 
 
 def read_history(path, label: str | None = None) -> History:
@@ -122,9 +132,12 @@ def figure_png(histories, *, title: str | None = None) -> bytes:
         colour = f"C{k}"
         t = h.columns["t"]
         for ax, (col, _, factor) in zip(panels, PANELS):
+            if col in WING_COLUMNS and not h.wings:
+                continue
             ax.plot(t, h.columns[col] * factor, color=colour, lw=1.4, label=h.label)
         i = h.peak
-        panels[1].plot(t[i], h.columns["root_moment"][i], "o", color=colour, ms=5)
+        if h.wings:
+            panels[1].plot(t[i], h.columns["root_moment"][i], "o", color=colour, ms=5)
         if h.lift.shape[1]:
             panels[5].plot(np.arange(h.lift.shape[1]), h.lift[i], "o-", color=colour, ms=3, lw=1.4,
                            label=f"{h.label}, t = {t[i]:.2f} s")
@@ -139,11 +152,16 @@ def figure_png(histories, *, title: str | None = None) -> bytes:
     lift_ax.set_title("right wing at the peak root moment", fontsize=9)
     lift_ax.grid(alpha=0.3)
     if not any(h.lift.shape[1] for h in histories):
-        lift_ax.text(0.5, 0.5, "no lift columns in the histories", ha="center", va="center",
+        lift_ax.text(0.5, 0.5, "no wing loads in the histories (rigid runs)", ha="center", va="center",
                      transform=lift_ax.transAxes)
     else:
         lift_ax.legend(fontsize=8)
-    panels[0].legend(fontsize=8)
+    rigid = [h.label for h in histories if not h.wings]
+    if rigid:  # said once, where their curves are missing
+        for ax in panels[:2]:
+            ax.text(0.02, 0.02, f"not computed with rigid wings: {', '.join(rigid)}", fontsize=7, color="0.35",
+                    transform=ax.transAxes)
+    panels[2].legend(fontsize=8)
     fig.suptitle(title or " vs ".join(h.label for h in histories), fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()

@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import shutil
 import socket
 import subprocess
 import sys
@@ -70,9 +69,10 @@ def _panel_triangles(n: int) -> np.ndarray:
 
 
 def viewer_command(*args: str) -> list[str]:
-    """The Rerun viewer shipped with rerun-sdk, bound to 127.0.0.1 (it binds 0.0.0.0 by default)."""
-    exe = shutil.which("rerun")
-    base = [exe] if exe else [sys.executable, "-m", "rerun_cli"]
+    """The Rerun viewer shipped with rerun-sdk (the ``rerun`` beside this Python, as in a virtual environment that is
+    not activated; else ``python -m rerun_cli``), bound to 127.0.0.1 (it binds 0.0.0.0 by default)."""
+    exe = Path(sys.executable).parent / "rerun"
+    base = [str(exe)] if exe.is_file() else [sys.executable, "-m", "rerun_cli"]
     return base + ["--bind", "127.0.0.1", *args]
 
 
@@ -376,6 +376,40 @@ def check_recording(path) -> Path:
     return p
 
 
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except (ProcessLookupError, PermissionError):
+        return False
+    return True
+
+
+def _stop_group(proc, timeout: float = 5.0) -> None:
+    """End ``proc`` (started with ``start_new_session``) and every process of its group: SIGTERM, then SIGKILL to
+    what is left after ``timeout`` seconds."""
+    import signal
+
+    pgid = proc.pid
+    if proc.poll() is None or _group_alive(pgid):
+        try:
+            os.killpg(pgid, signal.SIGTERM)
+        except (ProcessLookupError, PermissionError):
+            pass
+        deadline = time.monotonic() + timeout
+        while _group_alive(pgid) and time.monotonic() < deadline:
+            proc.poll()  # reaps the wrapper, so that its group can empty
+            time.sleep(0.05)
+        if _group_alive(pgid):
+            try:
+                os.killpg(pgid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pass
+
+
 def web_viewer_url(web_port: int, grpc_port: int) -> str:
     """The address that opens Rerun's web viewer on 127.0.0.1:``web_port`` reading 127.0.0.1:``grpc_port``."""
     return f"http://127.0.0.1:{web_port}/?url={quote(f'rerun+http://127.0.0.1:{grpc_port}/proxy', safe='')}"
@@ -404,7 +438,10 @@ def replay(path, *, web: bool = False, web_port: int = WEB_VIEWER_PORT, grpc_por
     log = Path(log_name)
     args = [str(p)] + (["--serve-web", "--web-viewer-port", str(web_port), "--port", str(grpc_port)] if web else [])
     with os.fdopen(fd, "wb") as fh:
-        viewer = subprocess.Popen(viewer_command(*args), stdin=subprocess.DEVNULL, stdout=fh, stderr=fh)
+        # its own process group: rerun-sdk's ``rerun`` is a Python wrapper that starts the viewer's binary as its
+        # child, and stopping the wrapper alone would leave the binary serving
+        viewer = subprocess.Popen(viewer_command(*args), stdin=subprocess.DEVNULL, stdout=fh, stderr=fh,
+                                  start_new_session=True)
     keep_log = False  # kept when an error names it
     try:
         if web:
@@ -424,13 +461,7 @@ def replay(path, *, web: bool = False, web_port: int = WEB_VIEWER_PORT, grpc_por
             raise FlexflightError(f"the Rerun viewer exited with status {status}: {_last_line(log) or 'no message'} "
                                   f"(its log: {log})")
     finally:
-        if viewer.poll() is None:  # interrupted (Ctrl-C), or it did not start: the viewer goes too
-            viewer.terminate()
-            try:
-                viewer.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                viewer.kill()
-                viewer.wait()
+        _stop_group(viewer)  # interrupted (Ctrl-C), or it did not start: the viewer goes too
         if not keep_log:
             log.unlink(missing_ok=True)
     return 0
