@@ -144,3 +144,36 @@ def test_static_solver_option(tmp_path, capsys):
     for extra in (["--formulation", "s", "--solver", "quasi"], ["--solver", "fixed_point"]):
         code, out, err = run(["static", str(validation_file("bend45_dead.toml")), *extra, "--json"], capsys)
         assert code == 2 and out == "" and ("--solver" in err or "static.solver" in err), err
+
+
+def test_a_name_is_the_shipped_file(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing of the checkout here
+    monkeypatch.delenv("FLEXFLIGHT_SCENARIOS", raising=False)
+    code, out, _ = run(["static", "bend45_dead", "--json"], capsys)
+    _, by_path, _ = run(["static", str(validation_file("bend45_dead.toml")), "--json"], capsys)
+    assert code == 0 and json.loads(out)["points"] == json.loads(by_path)["points"]
+
+
+def test_a_name_in_flexflight_scenarios_comes_first(capsys, tmp_path, monkeypatch):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "bend45_dead.toml").write_text("not = [toml")
+    monkeypatch.setenv("FLEXFLIGHT_SCENARIOS", str(mine))
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(["static", "bend45_dead"], capsys)
+    assert code == 2 and str(mine / "bend45_dead.toml") in err  # that file was read, and is bad TOML
+
+
+def test_examples_lists_and_copies_and_refuses_to_overwrite(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(["examples"], capsys)
+    assert code == 0 and "hale_gust" in out and "cs25_gust_sweep" in out and "patil_hale" in out
+    code, out, _ = run(["examples", "hale_gust", "--json"], capsys)
+    assert code == 0 and json.loads(out)["copied"] == str(tmp_path / "hale_gust.toml")
+    from flexflight.paths import scenarios_dir
+
+    assert (tmp_path / "hale_gust.toml").read_bytes() == (scenarios_dir() / "hale_gust.toml").read_bytes()
+    code, _, err = run(["examples", "hale_gust"], capsys)
+    assert code == 2 and "--force" in err
+    code, _, err = run(["examples", "no_such_example"], capsys)
+    assert code == 2 and "hale_gust" in err  # the names it knows

@@ -146,3 +146,33 @@ def test_the_web_viewer_draws_the_aircraft_in_a_headless_browser(chromium, recor
     for port in (web, grpc):  # the viewer went with it
         with socket.socket() as s:
             assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def test_replay_without_a_display_says_so_in_one_line_and_offers_web(recording, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is Linux's and the BSDs' ($DISPLAY / $WAYLAND_DISPLAY)")
+    assert main(["replay", str(recording)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1
+    assert "no display" in err and f"flexflight replay {recording} --web" in err
+
+
+def test_spawn_without_a_display_fails_at_once(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is Linux's and the BSDs' ($DISPLAY / $WAYLAND_DISPLAY)")
+    from flexflight.telemetry.rerun_log import VIEWER_PORT
+
+    with socket.socket() as s:
+        if s.connect_ex(("127.0.0.1", VIEWER_PORT)) == 0:
+            pytest.skip(f"a viewer already listens on 127.0.0.1:{VIEWER_PORT}, which --spawn would reuse")
+    monkeypatch.chdir(tmp_path)
+    t0 = time.monotonic()
+    assert main(["run", "hale_gust", "--spawn"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert time.monotonic() - t0 < 10  # before the trim
+    assert len(err.splitlines()) == 1 and "--spawn" in err and "no display" in err and "--web" in err
+    assert list(tmp_path.iterdir()) == []

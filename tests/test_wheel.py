@@ -3,8 +3,8 @@ its dependencies, as a user's ``pip install`` does) into a fresh virtual environ
 ``validate`` and ``bench --quick`` from an empty folder, with nothing of the checkout on its path, and its errors
 name the places it searched.
 
-About two minutes (the install comes from pip's cache once .ci/run has filled it; numba compiles the kernels of the
-new installation afresh).
+A few minutes: the install comes from pip's cache once .ci/run has filled it (about 30 s), and numba compiles the
+kernels of the new installation afresh (the three commands run side by side, about 2 minutes of CPU).
 """
 
 import json
@@ -55,6 +55,33 @@ def installed(tmp_path_factory):
     return venv / "bin", work, wheel
 
 
+#: the three commands of the issue, started together from the empty folder (they compile the new installation's
+#: kernels side by side: on 2 cores about half the time of one after the other)
+COMMANDS = {"run": ["run", "hale_gust", "--json", "--out", "h.csv", "--quiet"],
+            "validate": ["validate", "--json"],
+            "bench": ["bench", "--quick", "--json"]}
+
+
+@pytest.fixture(scope="module")
+def ran(installed):
+    """name -> (exit status, stdout, stderr) of COMMANDS."""
+    bin_dir, work, _ = installed
+    procs = {name: subprocess.Popen([str(bin_dir / "flexflight"), *args], cwd=work, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True, env=_clean_env())
+             for name, args in COMMANDS.items()}
+    out = {}
+    try:
+        for name, p in procs.items():
+            stdout, stderr = p.communicate(timeout=1200)
+            out[name] = (p.returncode, stdout, stderr)
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return out
+
+
 def _ff(installed, *args, timeout=900):
     bin_dir, work, _ = installed
     return subprocess.run([str(bin_dir / "flexflight"), *args], cwd=work, capture_output=True, text=True,
@@ -84,27 +111,27 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed):
     assert str(ROOT) not in out
 
 
-def test_main_job_by_name_from_an_empty_folder(installed):
-    r = _ff(installed, "run", "hale_gust", "--json", "--out", "h.csv", "--quiet")
-    assert r.returncode == 0, r.stderr[-2000:]
-    s = json.loads(r.stdout)
+def test_main_job_by_name_from_an_empty_folder(installed, ran):
+    status, stdout, stderr = ran["run"]
+    assert status == 0, stderr[-2000:]
+    s = json.loads(stdout)
     assert s["max_tip_deflection_m"] == pytest.approx(MAIN_TIP_M, rel=1e-9)
     assert s["max_root_bending_moment_nm"] == pytest.approx(MAIN_ROOT_MOMENT_NM, rel=1e-7)
     assert (installed[1] / "h.csv").is_file()
     assert s["scenario"].startswith(str(installed[0].parent))  # the shipped scenario, from the wheel
 
 
-def test_validate_from_an_empty_folder(installed):
-    r = _ff(installed, "validate", "--json")
-    assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
-    out = json.loads(r.stdout)
+def test_validate_from_an_empty_folder(ran):
+    status, stdout, stderr = ran["validate"]
+    assert status == 0, stdout[-1500:] + stderr[-1500:]
+    out = json.loads(stdout)
     assert out["passed"] and len(out["cases"]) >= 100
 
 
-def test_bench_quick_from_an_empty_folder(installed):
-    r = _ff(installed, "bench", "--quick", "--json")
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert json.loads(r.stdout)["cases"]
+def test_bench_quick_from_an_empty_folder(ran):
+    status, stdout, stderr = ran["bench"]
+    assert status == 0, stderr[-2000:]
+    assert json.loads(stdout)["cases"]
 
 
 def test_examples_lists_and_copies(installed):

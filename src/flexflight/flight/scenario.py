@@ -7,6 +7,7 @@ file and the dotted key (exit status 2).
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,7 +95,7 @@ def scenario_from_dict(data: dict, source: str, base_dir, *, output_dir=None) ->
     apath, searched = aircraft_search(name, Path(base_dir))
     if apath is None:
         r.fail("aircraft", f"an aircraft file or folder with an aircraft.toml (searched: "
-               f"{'; '.join(map(str, searched))}; ${AIRCRAFT_PATH_VARIABLE} adds folders to the search; "
+               f"{'; '.join(os.path.abspath(p) for p in searched)}; ${AIRCRAFT_PATH_VARIABLE} adds folders to the search; "
                "flexflight examples lists the shipped aircraft)", name, has_got=True)
 
     flight = r.section(data, "flight")
