@@ -44,6 +44,9 @@ NUMERIC_OPTIONS = {
     "web_port": ("integer", 1024, None, 65535, "a TCP port"),
     "grpc_port": ("integer", 1024, None, 65535, "a TCP port"),
 }
+#: what names a model file on the command line (docs/cli.md, "Names and shipped files")
+MODEL_HELP = ("a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART "
+              "(patil_hale/wing)")
 #: most steps of a gust response (``--t-end`` / ``--dt``)
 MAX_GUST_STEPS = 1_000_000
 #: most speeds of a flutter sweep (``--speeds``)
@@ -579,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--force", action="store_true", help="replace existing output files (default: refuse)")
 
     s = command("static", help="static equilibrium of a model file")
-    s.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
+    s.add_argument("file", help=MODEL_HELP)
     s.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     s.add_argument("--tol", type=float, default=1e-10, help="relative residual tolerance, in (0, 0.1] (default 1e-10)")
     s.add_argument("--max-iterations", type=int, default=None,
@@ -590,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_static)
 
     m = command("modes", help="natural frequencies about the (loaded) equilibrium")
-    m.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
+    m.add_argument("file", help=MODEL_HELP)
     m.add_argument("--formulation", help="override every member's formulation: d (displacement-based), s (strain-based) or i (intrinsic)")
     m.add_argument("--count", type=int, default=10, help="number of modes (default 10)")
     m.add_argument("--json", action="store_true")
@@ -603,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--json", action="store_true", help="print one JSON object")
 
     f = command("flutter", help="flutter and divergence speed sweep of a clamped wing model")
-    f.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
+    f.add_argument("file", help=MODEL_HELP)
     f.add_argument("--speeds", type=float, nargs=3, metavar=("FIRST", "LAST", "COUNT"),
                    help="speed sweep in m/s (default: the file's aero.flutter_speeds)")
     f.add_argument("--modes", type=int, default=6, help="modes tracked (default 6)")
@@ -615,13 +618,13 @@ def build_parser() -> argparse.ArgumentParser:
     f.set_defaults(func=_cmd_flutter)
 
     a = command("aerostatic", help="static aeroelastic equilibrium of a wing model")
-    a.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
+    a.add_argument("file", help=MODEL_HELP)
     a.add_argument("--speed", type=float, help="free-stream speed in m/s (default: the file's aero.speed)")
     aero_opts(a)
     a.set_defaults(func=_cmd_aerostatic)
 
     g = command("gust", help="time response of a wing model to the file's [aero.gust]")
-    g.add_argument("file", help="a model file, or the name of a shipped one: a validation case (bend45_dead) or AIRCRAFT/PART (patil_hale/wing)")
+    g.add_argument("file", help=MODEL_HELP)
     g.add_argument("--speed", type=float, help="free-stream speed in m/s (default: the file's aero.speed)")
     g.add_argument("--t-end", type=float, default=2.0, help="duration in s (default 2)")
     g.add_argument("--dt", type=float, default=0.005, help="time step in s (default 0.005)")
@@ -663,7 +666,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     t.add_argument("--flightgear", metavar="udp:HOST:PORT", help="stream the flight to FlightGear with JSBSim's "
                    "FlightGear output (native-fdm), e.g. udp:127.0.0.1:5500; watch with fgfs --fdm=null "
-                   "--native-fdm=socket,in,60,,5500,udp (and --realtime here)")
+                   "--native-fdm=socket,in,20,,5500,udp (and --realtime here)")
     r.set_defaults(func=_cmd_run)
 
     pl = command("plot", help="draw run histories (tip deflection, root moment, load factor, alpha, altitude, the "
