@@ -107,7 +107,10 @@ def _mesh_pixels(png: Path) -> int:
 
 def test_the_web_viewer_draws_the_aircraft_in_a_headless_browser(chromium, recording, tmp_path):
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (a test extra: pip install -e '.[test]')")
-    web, grpc = _free_port(), _free_port()
+    web = _free_port()
+    grpc = _free_port()
+    while grpc == web:
+        grpc = _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "flexflight", "replay", str(recording), "--web", "--web-port",
                              str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, stdin=subprocess.DEVNULL)
