@@ -65,8 +65,9 @@ class Observer(Protocol):
     ``start(sim, scenario)`` once after trim; ``step(rec, sim)`` after every structural step with the
     history's record; ``close(summary)`` once at the end, with the summary (``None`` when the run
     failed), returning a dict for ``summary["telemetry"][name]`` or ``None``. An observer may also
-    have ``name`` and ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
-    added to the scenario's inputs. Observers read the simulation; they never change its state.
+    have ``name``, ``control_input(t) -> dict`` of control increments [rad] (a pilot in the loop),
+    added to the scenario's inputs, and ``jsbsim_output``: a JSBSim output directive (XML text) that JSBSim itself
+    writes when the observer calls ``sim.jsb.send_outputs()`` (FlightGear's native-fdm socket). Observers read the simulation; they never change its state.
     """
 
     def start(self, sim, scenario) -> None: ...
@@ -155,7 +156,8 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
                          "(its modes step with the body and the wings)", False)
     options = simulation_options(sc, aircraft, flexible=flex, stiffness_scale=stiffness_scale,
                                  pilot=any(hasattr(o, "control_input") for o in observers))
-    sim = FlightSimulation(aircraft, gust=sc.gust, **options)
+    sim = FlightSimulation(aircraft, gust=sc.gust, **options,
+                           jsbsim_outputs=[o.jsbsim_output for o in observers if hasattr(o, "jsbsim_output")])
     check_jsbsim_properties(sc, sim.jsb)
     flex_trim = flex and sc.trim == "flexible"
     progress.say(f"trimming the {'flexible' if flex_trim else 'rigid'} aircraft in level flight "
