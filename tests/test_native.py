@@ -1,5 +1,5 @@
 """A JSBSim aircraft flexflight did not generate, flown with flexible wings from an overlay (flexflight.flight.native,
-docs/flight.md "Your own JSBSim aircraft"): the jsbsim package's c172x and its own script c172_elevator_doublet.xml."""
+docs/jsbsim-aircraft.md): the jsbsim package's c172x and its own script c172_elevator_doublet.xml."""
 
 import hashlib
 import json

@@ -74,7 +74,7 @@ def cruise_script(aircraft: Aircraft, *, elevator: float, throttle: float, initi
                      + [f'      <set name="fcs/elevator-cmd-norm" value="{e_cmd:.12g}"/>'])
     release = "\n".join(f'      <set name="simulation/integrator/{k}" value="{v}"/>' for k, v in _INTEGRATORS)
     return f"""<?xml version="1.0"?>
-<!-- written by flexflight export-jsbsim (docs/flight.md, "Your own JSBSim aircraft"): plain JSBSim flies it as is;
+<!-- written by flexflight export-jsbsim (docs/jsbsim-aircraft.md): plain JSBSim flies it as is;
      flexflight run -(-)jsbsim-script THIS -(-)overlay {aircraft.name}_flex.toml flies it with flexible wings. -->
 <runscript name="{aircraft.name}: cruise from flexflight's {trim} trim, propellers spun up, an elevator doublet">
   <use aircraft="{aircraft.name}" initialize="{initialize}"/>

@@ -1,5 +1,5 @@
 """A JSBSim script flown by the user's own JSBSim aircraft with flexible wings (``flexflight run --jsbsim-script
-SCRIPT --overlay OVERLAY``; docs/flight.md, "Your own JSBSim aircraft").
+SCRIPT --overlay OVERLAY``; docs/jsbsim-aircraft.md).
 
 JSBSim loads a generated copy of the aircraft (:mod:`flexflight.flight.native_xml`: the user's files plus the wing's
 point-mass pairs and the plugin's external reactions) and runs the script as it would alone: its initial
