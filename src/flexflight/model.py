@@ -241,6 +241,8 @@ class StaticOptions:
 UNSTEADY_MODELS = ("quasi_steady", "wagner", "peters")
 #: the aerodynamic models of a wing's [aero] table (``model``) and ``--aero``
 AERO_MODELS = ("strip", "vlm")
+#: the strips' stall models: the quasi-static blend to the flat plate, or Leishman-Beddoes dynamic stall
+STALL_MODELS = ("quasi_static", "leishman_beddoes")
 #: section axes a surface's chord and lift directions may name
 SECTION_DIRECTIONS = ("+x2", "-x2", "+x3", "-x3")
 
@@ -295,6 +297,39 @@ class AeroSurface:
 
 
 @dataclass(frozen=True, kw_only=True)
+class LeishmanBeddoes:
+    """The section constants of Leishman-Beddoes dynamic stall (:mod:`flexflight.aero.dynamic_stall`).
+
+    Angles in radians, time constants in semichords travelled (s = U t / b). The static separation point
+    f(alpha) = 1 - 0.3 exp((|alpha - alpha_0| - alpha1)/s1) below ``alpha1``, 0.04 + 0.66 exp((alpha1 -
+    |alpha - alpha_0|)/s2) above; ``t_p`` the leading-edge pressure lag, ``t_f`` the boundary-layer lag of
+    f, ``cn1`` the critical (lagged) normal-force coefficient of leading-edge separation, ``t_v`` the vortex
+    lift's decay, ``t_vl`` the vortex's passage over the chord, ``eta`` the chord-force recovery, ``k0``,
+    ``k1``, ``k2`` the Kirchhoff moment's centre-of-pressure terms. The defaults are the NACA 0012 at
+    M = 0.3 of Leishman & Beddoes (1989), Table 1. The lift slope, zero-lift angle, cd0 and cm0 are the
+    surface's own (``cl_alpha``, ``-cl0/cl_alpha``, ``cd0``, ``cm0``).
+    """
+
+    alpha1: float = float(np.radians(15.25))
+    s1: float = float(np.radians(3.0))
+    s2: float = float(np.radians(2.3))
+    k0: float = 0.0025
+    k1: float = -0.135
+    k2: float = 0.04
+    t_p: float = 1.7
+    t_f: float = 3.0
+    t_v: float = 6.0
+    t_vl: float = 7.0
+    cn1: float = 1.45
+    eta: float = 0.965
+
+    def __post_init__(self):
+        for name in ("alpha1", "s1", "s2", "t_p", "t_f", "t_v", "t_vl", "cn1"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"LeishmanBeddoes.{name} must be positive")
+
+
+@dataclass(frozen=True, kw_only=True)
 class AeroModel:
     """The aerodynamics of a model and the conditions of its wing analyses.
 
@@ -305,7 +340,9 @@ class AeroModel:
     flap deflections [rad] by name. ``model``: "strip" (every strip on its own) or "vlm" (the strips with
     the 3D induced velocity of a vortex lattice on the deformed surfaces, :mod:`flexflight.aero.strip_lattice`:
     ``vlm_chord_panels`` chordwise panels per strip, the lattice mirrored in the plane y = ``vlm_mirror_y``
-    of the model's frame, or not if None).
+    of the model's frame, or not if None). ``stall``: "quasi_static" (each surface's ``alpha_stall`` blend) or
+    "leishman_beddoes" (dynamic stall on every strip with the constants ``leishman_beddoes``; four more
+    states per strip; replaces the blend and ``cd2``).
     """
 
     surfaces: tuple[AeroSurface, ...]
@@ -320,6 +357,8 @@ class AeroModel:
     model: str = "strip"
     vlm_chord_panels: int = 4
     vlm_mirror_y: float | None = None
+    stall: str = "quasi_static"
+    leishman_beddoes: LeishmanBeddoes = field(default_factory=LeishmanBeddoes)
 
     def __post_init__(self):
         object.__setattr__(self, "surfaces", tuple(self.surfaces))

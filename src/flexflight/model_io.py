@@ -27,8 +27,10 @@ from flexflight.model import (
     SECTION_DIRECTIONS,
     STATIC_SOLVERS,
     AERO_MODELS,
+    STALL_MODELS,
     UNSTEADY_MODELS,
     AeroModel,
+    LeishmanBeddoes,
     AeroSurface,
     FORMULATION_CODES,
     LOAD_KINDS,
@@ -58,8 +60,13 @@ MAX_ELEMENTS = 2000
 _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
              "substructure", "static", "aero")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
-              "controls_deg", "surfaces", "model", "vlm")
+              "controls_deg", "surfaces", "model", "vlm", "stall", "leishman_beddoes")
 _VLM_KEYS = ("chord_panels", "mirror_y")
+#: [aero.leishman_beddoes]: key -> (the LeishmanBeddoes field, whether the key is in degrees)
+_LB_KEYS = {"alpha1_deg": ("alpha1", True), "s1_deg": ("s1", True), "s2_deg": ("s2", True), "k0": ("k0", False),
+            "k1": ("k1", False), "k2": ("k2", False), "t_p": ("t_p", False), "t_f": ("t_f", False),
+            "t_v": ("t_v", False), "t_vl": ("t_vl", False), "cn1": ("cn1", False), "eta": ("eta", False)}
+_LB_POSITIVE = ("alpha1_deg", "s1_deg", "s2_deg", "t_p", "t_f", "t_v", "t_vl", "cn1")
 _SURFACE_KEYS = ("members", "chord", "elastic_axis", "aerodynamic_centre", "chord_direction", "lift_direction",
                  "cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg", "flap", "flap_hinge", "cl_delta",
                  "cm_delta")
@@ -269,6 +276,25 @@ class _Reader(Checks):
             opts["model"] = self.string(t["model"], "aero.model", expected)
             if opts["model"] not in AERO_MODELS:
                 self.fail("aero.model", expected, t["model"], has_got=True)
+        if "stall" in t:
+            expected = f"one of {', '.join(map(repr, STALL_MODELS))}"
+            opts["stall"] = self.string(t["stall"], "aero.stall", expected)
+            if opts["stall"] not in STALL_MODELS:
+                self.fail("aero.stall", expected, t["stall"], has_got=True)
+        if "leishman_beddoes" in t:
+            v = self.table(t["leishman_beddoes"], "aero.leishman_beddoes", "a table [aero.leishman_beddoes]")
+            self.check_keys(v, "aero.leishman_beddoes", tuple(_LB_KEYS))
+            lb = {}
+            for k, (name, deg) in _LB_KEYS.items():
+                if k in v:
+                    key = join("aero.leishman_beddoes", k)
+                    expected = ("a positive number" if k in _LB_POSITIVE else "a finite number") + (
+                        " in degrees" if deg else "")
+                    x = self.number(v[k], key, expected)
+                    if k in _LB_POSITIVE and not x > 0:
+                        self.fail(key, expected, v[k], has_got=True)
+                    lb[name] = math.radians(x) if deg else x
+            opts["leishman_beddoes"] = LeishmanBeddoes(**lb)
         if "vlm" in t:
             v = self.table(t["vlm"], "aero.vlm", "a table [aero.vlm]")
             self.check_keys(v, "aero.vlm", _VLM_KEYS)

@@ -41,6 +41,8 @@ from itertools import repeat
 import numpy as np
 from numba import njit
 
+from flexflight.aero import dynamic_stall
+from flexflight.aero.dynamic_stall import lb_kernel
 from flexflight.aero.unsteady import KUSSNER, WAGNER, peters_matrices
 from flexflight.errors import InputError
 from flexflight.rotations import cross
@@ -105,13 +107,17 @@ class StripAero:
     ``n_motion`` circulatory (Wagner 2, Peters N, quasi-steady 0) then ``n_gust`` (Küssner 2).
     """
 
-    def __init__(self, beam, aero, *, density: float | None = None, unsteady: str | None = None):
+    def __init__(self, beam, aero, *, density: float | None = None, unsteady: str | None = None,
+                 stall: str | None = None):
         model = beam.model
         self.beam = beam
         self.rho = aero.density if density is None else float(density)
         #: sample the gust at x - wind t (a clamped wing in a stream); False: at x (the caller's frame)
         self.gust_in_air_mass = True
         self.unsteady = aero.unsteady if unsteady is None else unsteady
+        #: "quasi_static" (the surfaces' alpha_stall blend) or "leishman_beddoes"
+        self.stall = aero.stall if stall is None else stall
+        self.leishman_beddoes = aero.leishman_beddoes
         names = [m.name for m in model.members]
         nn = beam.n_nodes
         width = np.zeros(nn)
@@ -163,7 +169,13 @@ class StripAero:
             self.n_motion, self.n_gust = aero.peters_states, 2
         else:
             self.n_motion, self.n_gust = 0, 0
-        self.n_z = self.n_motion + self.n_gust
+        if self.stall == "leishman_beddoes":
+            self.n_stall = dynamic_stall.N_STATES
+        elif self.stall == "quasi_static":
+            self.n_stall = 0
+        else:
+            raise ValueError(f"stall is 'quasi_static' or 'leishman_beddoes', not {self.stall!r}")
+        self.n_z = self.n_motion + self.n_gust + self.n_stall
         # Theodorsen's apparent mass as a 6x6 matrix per strip (local frame, per unit length x width):
         # pi rho b^2 g g^T + pi rho b^4/8 [0; p][0; p]^T, g = [n; r_mid x n]
         g = np.concatenate([self.n, cross(self.r_mid, self.n)], axis=1)
@@ -182,11 +194,13 @@ class StripAero:
     def concatenate(cls, parts: list["StripAero"]) -> "StripAero":
         """One quasi-steady strip set made of several (same density): one evaluation instead of one
         per part. Its ``nodes`` index the parts' own beams (it has no beam of its own)."""
-        if any(p.unsteady != "quasi_steady" for p in parts) or len({p.rho for p in parts}) != 1:
-            raise ValueError("only quasi-steady strip sets of one density concatenate")
+        if (any(p.unsteady != "quasi_steady" or p.n_stall for p in parts)
+                or len({p.rho for p in parts}) != 1):
+            raise ValueError("only quasi-steady, quasi-static-stall strip sets of one density concatenate")
         out = cls.__new__(cls)
         out.beam, out.rho, out.gust_in_air_mass, out.unsteady = None, parts[0].rho, parts[0].gust_in_air_mass, "quasi_steady"
-        out.n_motion = out.n_gust = out.n_z = 0
+        out.stall, out.leishman_beddoes = "quasi_static", parts[0].leishman_beddoes
+        out.n_motion = out.n_gust = out.n_z = out.n_stall = 0
         for attr in cls._PER_STRIP:
             setattr(out, attr, np.concatenate([getattr(p, attr) for p in parts]))
         out.surface_names = [n for p in parts for n in p.surface_names]
@@ -202,19 +216,23 @@ class StripAero:
     def _prepare(self):
         """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars:
         ``_geometry`` (na, 24) the unit vectors c, n, p and the products r_3/4 x c, r_3/4 x n,
-        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 14) the semichord, polar, stall angle (inf: no
-        stall) and load factors; ``_model`` the unsteady model's code and constants."""
+        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 29) the semichord, polar, stall angle (inf: no
+        stall) and load factors, then the number of dynamic-stall states (0: quasi-static stall) and that
+        model's constants (:func:`flexflight.aero.dynamic_stall.parameter_row`); ``_model`` the unsteady
+        model's code and constants."""
         c, n, p = self.c, self.n, self.p
         self._geometry = np.ascontiguousarray(np.concatenate(
             [c, n, p, cross(self.r_34, c), cross(self.r_34, n), cross(self.r_ac, n), cross(self.r_ac, c),
              cross(self.r_mid, n)], axis=1), dtype=float)
         half = 0.5 * self.rho * self.chord * self.width
         k1 = np.pi * self.rho * self.b ** 2 * self.width
-        stall = ~np.isnan(self.alpha_stall)
-        self._polar = np.ascontiguousarray(np.stack(
+        stall = ~np.isnan(self.alpha_stall) & (self.n_stall == 0)
+        lb = np.stack([dynamic_stall.parameter_row(self.leishman_beddoes, a, c)
+                       for a, c in zip(self.cla, self.cl0)]) if self.na else np.zeros((0, 14))
+        self._polar = np.ascontiguousarray(np.concatenate([np.stack(
             [self.b, self.cl0, self.cla, self.cd0, self.cd2, self.cm0, self.cl_delta, self.cm_delta,
              np.where(stall, self.alpha_stall, np.inf), stall.astype(float), half, half * self.chord, k1,
-             -k1 * self.b * 0.5], axis=1), dtype=float)
+             -k1 * self.b * 0.5, np.full(self.na, float(self.n_stall))], axis=1), lb], axis=1), dtype=float)
         self._width = np.ascontiguousarray(self.width, dtype=float)
         if self.unsteady == "wagner":  # w_eff = direct w + (u_t/b) sum_j A_j beta_j z_j; z_j' = w - beta_j (u_t/b) z_j
             beta = np.array(WAGNER.beta + KUSSNER.beta)
@@ -226,6 +244,15 @@ class StripAero:
             self._model = (2, np.concatenate([pb, pc, kb, np.array(KUSSNER.A) * kb]).astype(float))
         else:
             self._model = (0, np.zeros(0))
+
+    def rest_states(self, alpha=0.0):
+        """(na, n_z) states of strips held at the effective angles ``alpha`` (scalar or (na,)) for ever: zero
+        but for the dynamic-stall states (:func:`flexflight.aero.dynamic_stall.rest_states`)."""
+        z = np.zeros((self.na, self.n_z))
+        if self.n_stall:
+            for i, a in enumerate(np.broadcast_to(np.asarray(alpha, float), (self.na,))):
+                z[i, self.n_z - self.n_stall:] = dynamic_stall.rest_states(a, self._polar[i, 15:])
+        return z
 
     def kernel_data(self):
         """The strips' constant arrays as the compiled strip kernels take them: (geometry (na, 24), polar (na, 14),
@@ -463,8 +490,10 @@ def _common_shape(shapes):
 def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_motion, consts, rho, loads, zdot, extra):
     """The strip loads and state equations of :meth:`StripAero.evaluate`, strip by strip, batch column by
     column. ``geom``/``polar``: :meth:`StripAero._prepare`; ``model`` 0 quasi-steady, 1 Jones/Wagner with
-    ``consts`` = (direct, beta_j, A_j beta_j), 2 Peters with ``consts`` = (b, c, Kussner beta_j, A_j beta_j).
-    Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
+    ``consts`` = (direct, beta_j, A_j beta_j), 2 Peters with ``consts`` = (b, c, Kussner beta_j, A_j beta_j);
+    with ``polar[i, 14]`` > 0 the last that many states are Leishman-Beddoes dynamic stall's
+    (:func:`flexflight.aero.dynamic_stall.lb_kernel`, constants ``polar[i, 15:]``), which then gives cl, cd and
+    cm (the flap's increments added). Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
     length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
     nb, na = vloc.shape[0], vloc.shape[1]
     nz = z.shape[2]
@@ -487,11 +516,12 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
             ut_s = ut if ut.real > U_FLOOR else ut * 0.0 + U_FLOOR
             pl = polar[i]
             ub = ut_s / pl[0]
+            n_ds = int(pl[14])
             if model == 0:
                 weff = w34 + wg
             elif model == 1:
                 acc = ut * 0.0
-                for j in range(nz):
+                for j in range(nz - n_ds):
                     acc += consts[5 + j] * z[bi, i, j]
                     zdot[bi, i, j] = (w34 if j < 2 else wg) - consts[1 + j] * ub * z[bi, i, j]
                 weff = consts[0] * w34 + ub * acc
@@ -507,9 +537,15 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
                     zdot[bi, i, nm + j] = wg - consts[2 * nm + j] * ub * z[bi, i, nm + j]
                 weff = w34 - 0.5 * acc + ub * acc_g
             alpha = np.arctan(weff / ut_s)
-            cl = pl[1] + pl[2] * alpha + pl[6] * delta[i]
-            cm = pl[5] + pl[7] * delta[i]
-            cd = pl[3] + pl[4] * cl * cl
+            if n_ds:
+                cl, cd, cm = lb_kernel(alpha, ub, z[bi, i, nz - n_ds:], zdot[bi, i, nz - n_ds:], pl[15:], pl[3],
+                                       pl[5])
+                cl = cl + pl[6] * delta[i]
+                cm = cm + pl[7] * delta[i]
+            else:
+                cl = pl[1] + pl[2] * alpha + pl[6] * delta[i]
+                cm = pl[5] + pl[7] * delta[i]
+                cd = pl[3] + pl[4] * cl * cl
             if pl[9] != 0.0:  # quasi-static blend to the flat plate past the stall angle
                 mag = np.sqrt(alpha * alpha + 1e-12)
                 sig = 1.0 / (1.0 + np.exp(-(mag - pl[8]) / STALL_BLEND))

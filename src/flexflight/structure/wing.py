@@ -24,11 +24,16 @@ _FRAME_SIGNS = np.outer(_S, [1.0, 1.0, -1.0])  # S C diag(1, 1, -1) = C * _FRAME
 
 
 def strip_aero_only(model):
-    """A wing in flight flies strip theory: a model whose [aero] asks for another model is refused (the vortex
-    lattice's correction runs in the clamped-wing analyses, ``flexflight aerostatic`` and ``gust``)."""
+    """A wing in flight flies strip theory with the quasi-static stall: a model whose [aero] asks for another
+    model or stall is refused (the vortex lattice's correction and dynamic stall run in the clamped-wing
+    analyses, ``flexflight aerostatic`` and ``gust``)."""
     if model.aero is not None and model.aero.model != "strip":
         raise InputError(model.source, "aero.model", "'strip' for a wing in flight (the vortex lattice corrects "
                          "the clamped-wing analyses, aerostatic and gust, only)", model.aero.model)
+    if model.aero is not None and model.aero.stall != "quasi_static":
+        raise InputError(model.source, "aero.stall", "'quasi_static' for a wing in flight (Leishman-Beddoes "
+                         "dynamic stall runs in the clamped-wing analyses, aerostatic, gust and flutter)",
+                         model.aero.stall)
 
 
 def scaled_stiffness(model, scale: float):
