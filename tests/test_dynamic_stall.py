@@ -130,3 +130,34 @@ def test_a_wing_in_flight_refuses_dynamic_stall():
 
     with pytest.raises(InputError, match="aero.stall"):
         strip_aero_only(model_from_dict(_doc(stall="leishman_beddoes"), "wing.toml"))
+
+
+def test_naca0012_through_stall_against_mcalister_frame_10022():
+    """NACA 0012, alpha = 12 + 9.9 sin(w t) deg, k = 0.098 (McAlister et al. 1982, NASA TM 84245, frame 10022;
+    docs/validation/dynamic_stall.md). Reference: the digitised loops' extremes, cl_max = 1.894 at 19.2 deg
+    (upstroke) and the moment stall, cm_min = -0.297 at 19.8 deg. Held: cl_max within 5 % (the digitisation,
+    about +-0.02, plus the report's cycle-to-cycle scatter in deep stall, several hundredths) and its angle
+    within 1.5 deg (the vortex's passage T_vl = 7 semichords is 1.4 deg of pitch here); the moment stall's
+    angle within 1.5 deg, its depth at least half the measured one; the lift loop open (the downstroke's lift
+    at 15 deg at least 0.3 below the upstroke's; measured: 1.2, the model 0.59), and the quasi-static blend
+    (same fit, stall at alpha1) 20 % or more short of the lift overshoot. The moment's depth itself is not
+    held: -0.215 against -0.297 (docs/validation/dynamic_stall.md)."""
+    from flexflight.validation import MCALISTER_10022, naca0012_frame_10022
+
+    a, cl, _, cm = naca0012_frame_10022()
+    a_ref, cl_ref = MCALISTER_10022["cl_max"]
+    am_ref, cm_ref = MCALISTER_10022["cm_min"]
+    i, j = np.argmax(cl), np.argmin(cm)
+    assert abs(cl[i] - cl_ref) <= 0.05 * cl_ref, cl[i]
+    assert abs(a[i] - a_ref) <= 1.5, a[i]
+    assert abs(a[j] - am_ref) <= 1.5, a[j]
+    assert cm[j] <= 0.5 * cm_ref, cm[j]
+    n = len(a) - 1  # the cycle starts at the mean angle pitching up: 15 deg is passed in its first two quarters
+
+    def opening(alpha, c):
+        up, down = slice(0, n // 4 + 1), slice(n // 4, n // 2 + 1)
+        return (np.interp(15.0, alpha[up], c[up]) - np.interp(15.0, alpha[down][::-1], c[down][::-1]))
+
+    assert opening(a, cl) >= 0.3
+    _, clq, _, _ = naca0012_frame_10022(stall="quasi_static", cycles=2)
+    assert clq.max() < 0.8 * cl_ref  # the quasi-static blend misses the overshoot (1.39)

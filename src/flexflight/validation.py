@@ -524,6 +524,41 @@ def hale_trim(model_name: str = "flexible") -> list[Check]:
 
 
 #: every validation case and the formulations it is run with, in the order reported
+#: McAlister, Pucci, McCroskey & Carr (1982), NASA TM 84245, frame 10022: NACA 0012 pitching about the quarter
+#: chord, alpha = 12 + 9.9 sin(w t) deg, k = 0.098, M = 0.301; the loops digitised (as published with AeroBeams.jl's
+#: test data) in docs/figures/data/mcalister1982_frame10022.csv, whose extremes these are: (alpha deg, value)
+MCALISTER_10022 = {"alpha_mean_deg": 12.0, "alpha_amplitude_deg": 9.9, "k": 0.098,
+                   "cl_max": (19.194, 1.8942), "cm_min": (19.801, -0.29657)}
+#: NACA 0012 at M = 0.3, Leishman & Beddoes (1989), Table 1: normal-force slope 0.113 /deg, zero-lift angle
+#: 0.17 deg, cd0 0.005, cm0 -0.0037 (the other constants: flexflight.model.LeishmanBeddoes' defaults)
+NACA0012_M03 = {"cl_alpha": 0.113 * 180.0 / np.pi, "alpha0_deg": 0.17, "cd0": 0.005, "cm0": -0.0037}
+
+
+def naca0012_frame_10022(*, steps_per_cycle: int = 400, cycles: int = 3, stall: str = "leishman_beddoes"):
+    """McAlister et al.'s frame 10022 on one strip: the NACA 0012 section of :data:`NACA0012_M03` (Wagner's
+    attached flow, Leishman-Beddoes dynamic stall, or the quasi-static blend with ``stall="quasi_static"`` at
+    the static stall angle of the same fit, alpha1) pitched about its quarter chord as in
+    :data:`MCALISTER_10022`, from rest at the mean angle, ``cycles`` cycles. Returns the last cycle's
+    (alpha deg, cl, cd, cm about the quarter chord), nose-up positive."""
+    from flexflight.aero.section import RigidSection
+    from flexflight.model import LeishmanBeddoes
+
+    sec = NACA0012_M03
+    cla = sec["cl_alpha"]
+    extra = {"alpha_stall": LeishmanBeddoes().alpha1} if stall == "quasi_static" else {}
+    section = RigidSection(chord=1.0, elastic_axis=0.25, aerodynamic_centre=0.25, speed=1.0, density=1.0,
+                           unsteady="wagner", stall=stall, cl_alpha=cla, cl0=-cla * np.radians(sec["alpha0_deg"]),
+                           cd0=sec["cd0"], cm0=sec["cm0"], **extra)
+    case = MCALISTER_10022
+    w = case["k"] * section.speed / section.b
+    am, aa = np.radians(case["alpha_mean_deg"]), np.radians(case["alpha_amplitude_deg"])
+    t = np.linspace(0.0, cycles * 2 * np.pi / w, cycles * steps_per_cycle + 1)
+    cl, cd, cm = section.pitch_history(t, lambda s: am + aa * np.sin(w * s), lambda s: aa * w * np.cos(w * s),
+                                       lambda s: -aa * w * w * np.sin(w * s))
+    last = slice((cycles - 1) * steps_per_cycle, None)
+    return np.degrees(am + aa * np.sin(w * t[last])), cl[last], cd[last], cm[last]
+
+
 CASES = (
     (bend45_dead, ("d", "i", "s")),
     (bend45_follower, ("i", "s")),

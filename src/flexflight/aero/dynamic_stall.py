@@ -15,15 +15,15 @@ time constants (semichords travelled) to seconds.
   :math:`c_n^f = c_{n\alpha}(\alpha_e - \alpha_0)\,K_N`, :math:`K_N = \big((1 + \sqrt{f''})/2\big)^2`,
   chord force :math:`c_c = \eta\,c_{n\alpha}(\alpha_e - \alpha_0)^2\sqrt{f''}`, moment about the
   aerodynamic centre :math:`c_m^f = c_{m0} + c_n^f\,(K_0 + K_1(1 - f'') + K_2\sin(\pi f''^2))`.
-* **Leading-edge vortex**: the lift the separation removes, :math:`C_v = c_{n\alpha}(\alpha' - \alpha_0)
+* **Leading-edge vortex**: the lift the separation removes, :math:`C_v = c_{n\alpha}(\alpha_e - \alpha_0)
   (1 - K_N)`, feeds the vortex lift :math:`\dot c_{nv} = g\,\dot C_v - \dot s\,c_{nv}/T_v'` while the
   leading edge is separated (:math:`|c_n'| > C_{N1}`) and the vortex is on the chord (vortex time
   :math:`\tau_v < T_{vl}`, :math:`\dot\tau_v = \dot s` while separated, relaxing to 0 over one semichord
   after, with a slow leak :data:`TAU_LEAK`); past the trailing edge it decays twice as fast (:math:`T_v' = T_v/2`). Its centre of pressure
   travels aft: :math:`c_{mv} = -0.2\,(1 - \cos(\pi\min(\tau_v, T_{vl})/T_{vl}))\,c_{nv}`.
-  :math:`C_v` is taken at the pressure-lagged angle :math:`\alpha'` (Leishman & Beddoes take the
-  circulatory normal force at :math:`\alpha_e`), so that :math:`\dot C_v` follows from the state
-  equations alone and never from the section's acceleration; :math:`T_p` is a fraction of :math:`T_v`.
+  Written for the state :math:`y = c_{nv} - g\,C_v`, :math:`\dot y = -\dot s\,c_{nv}/T_v' - \dot g\,C_v`:
+  the rate of :math:`C_v` (which would need the section's acceleration through :math:`\dot\alpha_e`)
+  never appears, and :math:`\dot g` follows from the state equations.
   The switches are logistic blends (widths :data:`CN_BLEND`, :data:`TAU_BLEND`) so the Newton iteration
   and the complex-step Jacobians see smooth functions.
 
@@ -32,8 +32,9 @@ static curve is Kirchhoff's with the static f (:meth:`flexflight.aero.section.Ri
 effective angle: :math:`c_l = c_n\cos\alpha_e + c_c\sin\alpha_e`,
 :math:`c_d = c_{d0} + c_n\sin\alpha_e - c_c\cos\alpha_e`.
 
-States per strip, in order: :math:`\alpha'`, :math:`f''`, :math:`c_{nv}`, :math:`\tau_v`
-(:data:`N_STATES`); at rest :math:`(\alpha_e, f(\alpha_e), 0, 0)` (:func:`rest_states`).
+States per strip, in order: :math:`\alpha'`, :math:`f''`, :math:`y = c_{nv} - g\,C_v` (the vortex lift
+less its feed, :math:`g` the feeding gate), :math:`\tau_v` (:data:`N_STATES`); their steady values at an angle:
+:func:`rest_states`.
 """
 
 from __future__ import annotations
@@ -86,27 +87,33 @@ def lb_kernel(alpha, ub, z, zdot, row, cd0, cm0):
     cna, a0 = row[0], row[1]
     alpha1, s1, s2, k0, k1, k2 = row[2], row[3], row[4], row[5], row[6], row[7]
     t_p, t_f, t_v, t_vl, cn1, eta = row[8], row[9], row[10], row[11], row[12], row[13]
-    ap, ff, cnv, tau = z[0], z[1], z[2], z[3]
+    ap, ff, yv, tau = z[0], z[1], z[2], z[3]
     ff_s = ff if ff.real > 1e-6 else ff * 0.0 + 1e-6
     sq = np.sqrt(ff_s)
     kn = 0.25 * (1.0 + sq) ** 2
     # lags: pressure (alpha'), boundary layer (f'')
     dap = ub * (alpha - ap) / t_p
     dff = ub * (separation_point(ap, a0, alpha1, s1, s2) - ff) / t_f
-    # leading-edge vortex: fed by the rate of the Kirchhoff deficit at alpha' while the leading edge is
-    # separated and the vortex on the chord
+    # leading-edge vortex: the lift the separation removes, C_v = cn_alpha (alpha_e - alpha_0)(1 - K_N), fed
+    # while the leading edge is separated and the vortex on the chord (gate g); c_nv = y + g C_v with
+    # y' = -(u_t/b) c_nv / T_v' - g' C_v, so that c_nv' = g C_v' - (u_t/b) c_nv / T_v'
+    x = alpha - a0
     cnp = cna * (ap - a0)
-    cnp_mag = cnp if cnp.real >= 0 else -cnp
-    sep = logistic((cnp_mag - cn1) / CN_BLEND)
+    sgn = 1.0 if cnp.real >= 0 else -1.0
+    sep = logistic((sgn * cnp - cn1) / CN_BLEND)
     on_chord = logistic((t_vl - tau) / TAU_BLEND)
-    dcv = cna * ((1.0 - kn) * dap - (ap - a0) * (1.0 + sq) / (4.0 * sq) * dff)
+    dtau = ub * (sep - (1.0 - sep + TAU_LEAK) * tau)
+    gate = sep * on_chord
+    dgate = (sep * (1.0 - sep) / CN_BLEND * sgn * cna * dap * on_chord
+             - sep * on_chord * (1.0 - on_chord) / TAU_BLEND * dtau)
+    cv = cna * x * (1.0 - kn)
+    cnv = yv + gate * cv
     t_dec = t_v * (0.5 + 0.5 * on_chord)
     zdot[0] = dap
     zdot[1] = dff
-    zdot[2] = sep * on_chord * dcv - ub * cnv / t_dec
-    zdot[3] = ub * (sep - (1.0 - sep + TAU_LEAK) * tau)
+    zdot[2] = -ub * cnv / t_dec - dgate * cv
+    zdot[3] = dtau
     # loads: Kirchhoff normal and chord force, moment, plus the vortex
-    x = alpha - a0
     cnf = cna * x * kn
     cc = eta * cna * x * x * sq
     tau_c = tau if tau.real < t_vl else tau * 0.0 + t_vl
@@ -117,6 +124,25 @@ def lb_kernel(alpha, ub, z, zdot, row, cd0, cm0):
     return cn * ca + cc * sa, cd0 + cn * sa - cc * ca, cm
 
 
-def rest_states(alpha, row) -> np.ndarray:
-    """The states (:data:`N_STATES`) of a section held at effective angle ``alpha`` for ever."""
-    return np.array([alpha, separation_point(float(alpha), row[1], row[2], row[3], row[4]), 0.0, 0.0])
+def rest_states(alpha, row, *, tol=1e-13) -> np.ndarray:
+    """The states (:data:`N_STATES`) of a section held at effective angle ``alpha`` for ever: the steady
+    solution of :func:`lb_kernel`'s state equations, by Newton (complex-step Jacobian) from
+    (alpha, f(alpha), 0, 0)."""
+    row = np.asarray(row, float)
+    z = np.array([alpha, separation_point(float(alpha), row[1], row[2], row[3], row[4]), 0.0, 0.0])
+    h = 1e-30
+    zd = np.zeros(N_STATES)
+    zc = np.zeros(N_STATES, complex)
+    for _ in range(60):
+        lb_kernel(alpha, 1.0, z, zd, row, 0.0, 0.0)
+        jac = np.empty((N_STATES, N_STATES))
+        for j in range(N_STATES):
+            zp = z.astype(complex)
+            zp[j] += 1j * h
+            lb_kernel(complex(alpha), 1.0 + 0j, zp, zc, row, 0.0, 0.0)
+            jac[:, j] = zc.imag / h
+        step = np.linalg.solve(jac, zd)
+        z = z - step
+        if np.all(np.abs(step) <= tol * (1.0 + np.abs(z))):
+            return z
+    raise RuntimeError(f"dynamic stall: no steady state at alpha = {alpha}")
