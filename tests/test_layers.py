@@ -15,7 +15,7 @@ LAYERS = (
     ("flexflight.errors", "flexflight.rotations", "flexflight.packed", "flexflight.tables", "flexflight.numerics",
      "flexflight.interrupts", "flexflight.outputs", "flexflight.scratch", "flexflight.progress"),
     ("flexflight.aero.atmosphere", "flexflight.aero.gusts", "flexflight.aero.gust_io"),
-    ("flexflight.model", "flexflight.model_io", "flexflight.fe_io", "flexflight.paths"),
+    ("flexflight.model", "flexflight.model_io", "flexflight.fe_io", "flexflight.polar_io", "flexflight.paths"),
     ("flexflight.beams.",),
     ("flexflight.formulations",),
     ("flexflight.aero.",),

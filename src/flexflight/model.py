@@ -258,7 +258,8 @@ class AeroSurface:
     (positive lift at positive angle of attack). Polar: cl = cl0 + cl_alpha alpha
     + cl_delta delta, cd = cd0 + cd2 cl^2, cm (about the aerodynamic centre, nose up)
     = cm0 + cm_delta delta; ``alpha_stall`` [rad] turns on a quasi-static stall blend
-    to the flat plate. A flap hinged at ``flap_hinge`` (chord fraction) gets thin-airfoil
+    to the flat plate. A ``polar`` (a :class:`Polar` table) replaces cl0, cl_alpha, cd0, cd2, cm0 (and, if
+    it has a flap axis, the flap's effectiveness). A flap hinged at ``flap_hinge`` (chord fraction) gets thin-airfoil
     effectiveness unless ``cl_delta`` / ``cm_delta`` are given; its deflection is the
     control ``flap`` (name) of the analysis.
     """
@@ -280,6 +281,7 @@ class AeroSurface:
     flap_hinge: float | None = None
     cl_delta: float | None = None
     cm_delta: float | None = None
+    polar: Polar | None = None
 
     def flap_effectiveness(self) -> tuple[float, float]:
         """(cl_delta, cm_delta) per radian: given values, else thin-airfoil theory for the hinge.
@@ -294,6 +296,33 @@ class AeroSurface:
         cm_d = -0.5 * np.sin(th) * (1.0 - np.cos(th))
         return (cl_d if self.cl_delta is None else self.cl_delta,
                 cm_d if self.cm_delta is None else self.cm_delta)
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Polar:
+    """An aerofoil section's coefficients on a grid (a polar file, docs/model-format.md#polar-files).
+
+    ``alpha`` (n_a,) [rad] strictly increasing; ``reynolds`` (n_re,) strictly increasing, empty for one
+    Reynolds number; ``flap`` (n_fl,) [rad] strictly increasing, empty for no flap axis; ``cl``, ``cd``,
+    ``cm`` (max(n_fl, 1), max(n_re, 1), n_a): lift, drag and the moment about the surface's aerodynamic
+    centre (nose up). ``source`` names the file (for messages).
+    """
+
+    alpha: np.ndarray
+    cl: np.ndarray
+    cd: np.ndarray
+    cm: np.ndarray
+    reynolds: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(0)))
+    flap: np.ndarray = field(default_factory=lambda: _frozen_array(np.zeros(0)))
+    source: str = "<polar>"
+
+    def __post_init__(self):
+        for name in ("alpha", "cl", "cd", "cm", "reynolds", "flap"):
+            object.__setattr__(self, name, _frozen_array(np.asarray(getattr(self, name), float)))
+        shape = (max(len(self.flap), 1), max(len(self.reynolds), 1), len(self.alpha))
+        for name in ("cl", "cd", "cm"):
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"Polar.{name} has shape {getattr(self, name).shape}, not {shape}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -342,7 +371,8 @@ class AeroModel:
     ``vlm_chord_panels`` chordwise panels per strip, the lattice mirrored in the plane y = ``vlm_mirror_y``
     of the model's frame, or not if None). ``stall``: "quasi_static" (each surface's ``alpha_stall`` blend) or
     "leishman_beddoes" (dynamic stall on every strip with the constants ``leishman_beddoes``; four more
-    states per strip; replaces the blend and ``cd2``).
+    states per strip; replaces the blend and ``cd2``). ``viscosity`` [Pa s] (dynamic; default ISA sea level)
+    gives the strips' Reynolds number rho U chord / viscosity where a surface's polar has a Reynolds axis.
     """
 
     surfaces: tuple[AeroSurface, ...]
@@ -359,6 +389,7 @@ class AeroModel:
     vlm_mirror_y: float | None = None
     stall: str = "quasi_static"
     leishman_beddoes: LeishmanBeddoes = field(default_factory=LeishmanBeddoes)
+    viscosity: float = 1.7894e-5
 
     def __post_init__(self):
         object.__setattr__(self, "surfaces", tuple(self.surfaces))

@@ -60,7 +60,7 @@ MAX_ELEMENTS = 2000
 _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members", "supports", "loads",
              "substructure", "static", "aero")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
-              "controls_deg", "surfaces", "model", "vlm", "stall", "leishman_beddoes")
+              "controls_deg", "surfaces", "model", "vlm", "stall", "leishman_beddoes", "viscosity")
 _VLM_KEYS = ("chord_panels", "mirror_y")
 #: [aero.leishman_beddoes]: key -> (the LeishmanBeddoes field, whether the key is in degrees)
 _LB_KEYS = {"alpha1_deg": ("alpha1", True), "s1_deg": ("s1", True), "s2_deg": ("s2", True), "k0": ("k0", False),
@@ -69,7 +69,7 @@ _LB_KEYS = {"alpha1_deg": ("alpha1", True), "s1_deg": ("s1", True), "s2_deg": ("
 _LB_POSITIVE = ("alpha1_deg", "s1_deg", "s2_deg", "t_p", "t_f", "t_v", "t_vl", "cn1")
 _SURFACE_KEYS = ("members", "chord", "elastic_axis", "aerodynamic_centre", "chord_direction", "lift_direction",
                  "cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg", "flap", "flap_hinge", "cl_delta",
-                 "cm_delta")
+                 "cm_delta", "polar")
 _SUBSTRUCTURE_KEYS = ("modes", "load_vectors", "structure")
 _STATIC_KEYS = ("solver",)
 _SHORTHAND_KEYS = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
@@ -260,6 +260,10 @@ class _Reader(Checks):
         t = self.table(value, "aero", "a table [aero]")
         self.check_keys(t, "aero", _AERO_KEYS)
         opts = {}
+        if "viscosity" in t:
+            opts["viscosity"] = self.number(t["viscosity"], "aero.viscosity", "a positive dynamic viscosity in Pa s")
+            if not opts["viscosity"] > 0:
+                self.fail("aero.viscosity", "a positive dynamic viscosity in Pa s", t["viscosity"], has_got=True)
         for k in ("density", "speed"):
             if k in t:
                 opts[k] = self.number(t[k], join("aero", k), "a number >= 0")
@@ -344,6 +348,12 @@ class _Reader(Checks):
                 flaps.add(surf.flap)
         if not surfaces:
             self.fail("aero.surfaces", "at least one surface [aero.surfaces.NAME]")
+        if opts.get("stall") == "leishman_beddoes":
+            for surf in surfaces:
+                if surf.polar is not None:
+                    self.fail(join("aero.surfaces", surf.name, "polar"), "no polar table with [aero] stall = "
+                              "'leishman_beddoes' (its static curve is the [aero.leishman_beddoes] fit on the "
+                              "surface's cl_alpha and cl0)")
         if "controls_deg" in t:
             ct = self.table(t["controls_deg"], "aero.controls_deg", "a table of flap deflections in degrees")
             controls = {}
@@ -394,6 +404,21 @@ class _Reader(Checks):
             if not 0 < a <= 45:
                 self.fail(join(key, "alpha_stall_deg"), "a stall angle in degrees, 0..45", a, has_got=True)
             opts["alpha_stall"] = math.radians(a)
+        if "polar" in t:
+            from pathlib import Path
+
+            from flexflight.polar_io import read_polar
+
+            kk = join(key, "polar")
+            fname = self.string(t["polar"], kk, "the name of a polar file (docs/model-format.md#polar-files)")
+            file = Path(self.source).parent / fname
+            if not file.is_file():
+                self.fail(kk, f"a polar file next to the model file ({file} does not exist)", fname, has_got=True)
+            given = [k for k in ("cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg") if k in t]
+            if given:
+                self.fail(join(key, given[0]), "no linear-polar or stall key beside a polar table (the table gives "
+                          "cl, cd and cm)")
+            opts["polar"] = read_polar(file)
         if "flap" in t:
             opts["flap"] = self.string(t["flap"], join(key, "flap"), "the name of the flap's control")
             if "flap_hinge" not in opts and "cl_delta" not in opts:

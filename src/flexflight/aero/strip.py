@@ -43,6 +43,7 @@ from numba import njit
 
 from flexflight.aero import dynamic_stall
 from flexflight.aero.dynamic_stall import lb_kernel
+from flexflight.aero.polar import table_lookup, table_row
 from flexflight.aero.unsteady import KUSSNER, WAGNER, peters_matrices
 from flexflight.errors import InputError
 from flexflight.rotations import cross
@@ -156,6 +157,9 @@ class StripAero:
         self.cl0, self.cla, self.cd0 = pick("cl0"), pick("cl_alpha"), pick("cd0")
         self.cd2, self.cm0 = pick("cd2"), pick("cm0")
         self.alpha_stall = np.array([np.nan if surfs[i].alpha_stall is None else surfs[i].alpha_stall for i in own])
+        #: each strip's section polar table (a flexflight.model.Polar) or None (the linear polar)
+        self.polar_tables = np.array([surfs[i].polar for i in own] + [None], dtype=object)[:-1]
+        self.viscosity = np.full(len(own), float(aero.viscosity))
         eff = np.array([surfs[i].flap_effectiveness() for i in own])
         self.cl_delta, self.cm_delta = eff[:, 0], eff[:, 1]
         self.flap_names = flap_names
@@ -188,7 +192,8 @@ class StripAero:
         self._prepare()
 
     _PER_STRIP = ("nodes", "strip_surface", "width", "chord", "b", "c", "n", "p", "r_ac", "r_34", "r_mid", "r_le",
-                  "cl0", "cla", "cd0", "cd2", "cm0", "alpha_stall", "cl_delta", "cm_delta", "added_mass", "g34")
+                  "cl0", "cla", "cd0", "cd2", "cm0", "alpha_stall", "cl_delta", "cm_delta", "added_mass", "g34",
+                  "polar_tables", "viscosity")
 
     @classmethod
     def concatenate(cls, parts: list["StripAero"]) -> "StripAero":
@@ -216,10 +221,11 @@ class StripAero:
     def _prepare(self):
         """Constant per-strip arrays of :meth:`evaluate`, derived once from the geometry and polars:
         ``_geometry`` (na, 24) the unit vectors c, n, p and the products r_3/4 x c, r_3/4 x n,
-        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 29) the semichord, polar, stall angle (inf: no
-        stall) and load factors, then the number of dynamic-stall states (0: quasi-static stall) and that
-        model's constants (:func:`flexflight.aero.dynamic_stall.parameter_row`); ``_model`` the unsteady
-        model's code and constants."""
+        r_ac x n, r_ac x c, r_mid x n; ``_polar`` (na, 33 or more) the semichord, polar, stall angle (inf:
+        no stall) and load factors, then the number of dynamic-stall states (0: quasi-static stall) and that
+        model's constants (:func:`flexflight.aero.dynamic_stall.parameter_row`), then the strip's section
+        table (:func:`flexflight.aero.polar.table_row`, zeros for none; rows padded to the longest);
+        ``_model`` the unsteady model's code and constants."""
         c, n, p = self.c, self.n, self.p
         self._geometry = np.ascontiguousarray(np.concatenate(
             [c, n, p, cross(self.r_34, c), cross(self.r_34, n), cross(self.r_ac, n), cross(self.r_ac, c),
@@ -229,10 +235,15 @@ class StripAero:
         stall = ~np.isnan(self.alpha_stall) & (self.n_stall == 0)
         lb = np.stack([dynamic_stall.parameter_row(self.leishman_beddoes, a, c)
                        for a, c in zip(self.cla, self.cl0)]) if self.na else np.zeros((0, 14))
+        tables = [table_row(t, v) for t, v in zip(self.polar_tables, self.viscosity)]
+        width = max((len(t) for t in tables), default=0)
+        tab = np.zeros((self.na, width))
+        for i, t in enumerate(tables):
+            tab[i, : len(t)] = t
         self._polar = np.ascontiguousarray(np.concatenate([np.stack(
             [self.b, self.cl0, self.cla, self.cd0, self.cd2, self.cm0, self.cl_delta, self.cm_delta,
              np.where(stall, self.alpha_stall, np.inf), stall.astype(float), half, half * self.chord, k1,
-             -k1 * self.b * 0.5, np.full(self.na, float(self.n_stall))], axis=1), lb], axis=1), dtype=float)
+             -k1 * self.b * 0.5, np.full(self.na, float(self.n_stall))], axis=1), lb, tab], axis=1), dtype=float)
         self._width = np.ascontiguousarray(self.width, dtype=float)
         if self.unsteady == "wagner":  # w_eff = direct w + (u_t/b) sum_j A_j beta_j z_j; z_j' = w - beta_j (u_t/b) z_j
             beta = np.array(WAGNER.beta + KUSSNER.beta)
@@ -251,7 +262,7 @@ class StripAero:
         z = np.zeros((self.na, self.n_z))
         if self.n_stall:
             for i, a in enumerate(np.broadcast_to(np.asarray(alpha, float), (self.na,))):
-                z[i, self.n_z - self.n_stall:] = dynamic_stall.rest_states(a, self._polar[i, 15:])
+                z[i, self.n_z - self.n_stall:] = dynamic_stall.rest_states(a, self._polar[i, 15:29])
         return z
 
     def kernel_data(self):
@@ -492,8 +503,10 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
     column. ``geom``/``polar``: :meth:`StripAero._prepare`; ``model`` 0 quasi-steady, 1 Jones/Wagner with
     ``consts`` = (direct, beta_j, A_j beta_j), 2 Peters with ``consts`` = (b, c, Kussner beta_j, A_j beta_j);
     with ``polar[i, 14]`` > 0 the last that many states are Leishman-Beddoes dynamic stall's
-    (:func:`flexflight.aero.dynamic_stall.lb_kernel`, constants ``polar[i, 15:]``), which then gives cl, cd and
-    cm (the flap's increments added). Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
+    (:func:`flexflight.aero.dynamic_stall.lb_kernel`, constants ``polar[i, 15:29]``), which then gives cl, cd
+    and cm (the flap's increments added); else with ``polar[i, 29]`` > 0 the strip's section table
+    (:func:`flexflight.aero.polar.table_lookup`, from ``polar[i, 29:]``) gives them, the flap's increments
+    added unless the table has a flap axis. Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
     length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
     nb, na = vloc.shape[0], vloc.shape[1]
     nz = z.shape[2]
@@ -538,10 +551,16 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
                 weff = w34 - 0.5 * acc + ub * acc_g
             alpha = np.arctan(weff / ut_s)
             if n_ds:
-                cl, cd, cm = lb_kernel(alpha, ub, z[bi, i, nz - n_ds:], zdot[bi, i, nz - n_ds:], pl[15:], pl[3],
+                cl, cd, cm = lb_kernel(alpha, ub, z[bi, i, nz - n_ds:], zdot[bi, i, nz - n_ds:], pl[15:29], pl[3],
                                        pl[5])
                 cl = cl + pl[6] * delta[i]
                 cm = cm + pl[7] * delta[i]
+            elif pl.shape[0] > 29 and pl[29] > 0:
+                cl, cd, cm = table_lookup(pl[29:], alpha, np.sqrt(ut * ut + weff * weff), 2.0 * pl[0], rho,
+                                          delta[i])
+                if pl[31] < 2:
+                    cl = cl + pl[6] * delta[i]
+                    cm = cm + pl[7] * delta[i]
             else:
                 cl = pl[1] + pl[2] * alpha + pl[6] * delta[i]
                 cm = pl[5] + pl[7] * delta[i]
