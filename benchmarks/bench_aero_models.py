@@ -1,4 +1,5 @@
-"""Cost of the aerodynamic models side by side: strip theory against the vortex-lattice correction (--aero vlm).
+"""Cost of the aerodynamic models side by side: strip theory, the vortex-lattice correction (--aero vlm),
+Leishman-Beddoes dynamic stall ([aero] stall) and a tabulated section polar ([aero.surfaces.*] polar).
 
 Run: python benchmarks/bench_aero_models.py [--repeat N] [--json]
 
@@ -12,6 +13,9 @@ mirrored, 4 chordwise panels: 68 panels, 136 with the image) at 25 m/s and 2 deg
 3. the gust response (``flexflight gust``: 1 s of the file's 1-cos gust at 5 ms, Jones/Wagner), each model: time
    per step and the real-time factor (simulated over wall time).
 
+The rows: ``strip``, ``vlm``, ``strip_dynamic_stall`` (the strips with Leishman-Beddoes, NACA 0012 constants:
+four more states per strip) and ``strip_polar`` (the strips looking up aircraft/polars/naca0012_re1e6.toml).
+
 The main job (``flexflight run``) flies strips only: its real-time factor is bench_flight.py's.
 Medians of N (default 5) after one warm-up run (numba's compilation).
 """
@@ -23,12 +27,15 @@ import json
 import statistics
 import time
 
+import dataclasses
+
 import numpy as np
 
 from flexflight.aero.system import AeroelasticSystem
 from flexflight.analysis.aeroelastic import equilibrium, gust_response
 from flexflight.model_io import load_model
 from flexflight.paths import aircraft_dir
+from flexflight.polar_io import read_polar
 
 WING = aircraft_dir() / "patil_hale" / "wing.toml"
 SPEED, ANGLE = 25.0, np.radians(2.0)
@@ -49,9 +56,14 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    model = load_model(WING)
+    base = load_model(WING)
+    stall = dataclasses.replace(base, aero=dataclasses.replace(base.aero, stall="leishman_beddoes"))
+    polar = read_polar(aircraft_dir() / "polars" / "naca0012_re1e6.toml")
+    tabled = dataclasses.replace(base, aero=dataclasses.replace(base.aero, surfaces=tuple(
+        dataclasses.replace(s, polar=polar) for s in base.aero.surfaces)))
     rows = {}
-    for aero in ("strip", "vlm"):
+    for name, model, aero in (("strip", base, "strip"), ("vlm", base, "vlm"),
+                              ("strip_dynamic_stall", stall, "strip"), ("strip_polar", tabled, "strip")):
         def static():
             s = AeroelasticSystem(model, speed=SPEED, root_angle=ANGLE, gust=None, aero_model=aero)
             return s, equilibrium(s)
@@ -72,8 +84,9 @@ def main():
         steps = len(res.t) - 1
         row.update({"gust_step_ms": 1e3 * t_gust / steps, "gust_real_time_factor": 1.0 / t_gust,
                     "gust_peak_root_moment_nm": float(np.abs(res.root_load[:, 3]).max())})
-        rows[aero] = row
-    rows["ratio_vlm_over_strip"] = {k: rows["vlm"][k] / rows["strip"][k] for k in ("static_s", "gust_step_ms")}
+        rows[name] = row
+    for name in ("vlm", "strip_dynamic_stall", "strip_polar"):
+        rows[f"ratio_{name}_over_strip"] = {k: rows[name][k] / rows["strip"][k] for k in ("static_s", "gust_step_ms")}
     if args.json:
         print(json.dumps(rows))
         return
