@@ -161,3 +161,53 @@ def test_naca0012_through_stall_against_mcalister_frame_10022():
     assert opening(a, cl) >= 0.3
     _, clq, _, _ = naca0012_frame_10022(stall="quasi_static", cycles=2)
     assert clq.max() < 0.8 * cl_ref  # the quasi-static blend misses the overshoot (1.39)
+
+
+@pytest.mark.parametrize("formulation", ["i", "s"])
+def test_monolithic_jacobian_is_exact_with_dynamic_stall(formulation):
+    """The dynamic-stall states in the monolithic system: the Jacobian of r(y) (i-beam wing) and of the
+    mid-point step residual (s-beam wing) against central differences, on the HALE wing (8 elements) at
+    12 deg root angle at its equilibrium perturbed by 2 %, the dynamic-stall states set across their switches:
+    the lagged angle about the leading-edge separation threshold (c_n' = C_N1 at 13.2 deg on this flat plate),
+    the vortex lift and its time across the chord. Tolerance 1e-6 of each row's largest entry: central
+    differences of step 1e-5 |y| carry about 1e-7 of it here (1e-7 |y|, test_sbeam_aero.py's step, leaves
+    1e-5 of round-off in the beam rows at this state)."""
+    import dataclasses
+
+    from flexflight.aero.sbeam_system import SBeamAeroelasticSystem
+    from flexflight.aero.system import AeroelasticSystem
+    from flexflight.model_io import load_model
+    from flexflight.paths import aircraft_file
+
+    m = load_model(aircraft_file("patil_hale", "wing.toml"))
+    m = dataclasses.replace(m, members=tuple(dataclasses.replace(x, elements=8) for x in m.members),
+                            aero=dataclasses.replace(m.aero, stall="leishman_beddoes"))
+    kw = dict(speed=25.0, root_angle=math.radians(12.0), gust=None)
+    s = AeroelasticSystem(m, **kw) if formulation == "i" else SBeamAeroelasticSystem(m.with_formulation("s"), **kw)
+    from flexflight.analysis.aeroelastic import equilibrium
+
+    rng = np.random.default_rng(3)
+    na, nz = s.strip.na, s.n_z
+    y = equilibrium(s).y
+    y = y + 0.02 * rng.standard_normal(s.n_state) * np.maximum(np.abs(y), 1e-3)
+    y[s.velocity_dofs] = 0.0
+    z = y[s.n_state - na * nz:].reshape(na, nz)
+    z[:, nz - 4] = np.radians(12.5 + 1.5 * rng.random(na))  # alpha' across the separation switch (13.2 deg)
+    z[:, nz - 2] = 0.3 * rng.random(na)  # vortex lift less its feed
+    z[:, nz - 1] = 7.0 * rng.random(na)  # vortex time across the chord
+    y[s.n_state - na * nz:] = z.ravel()
+
+    def res(v):
+        return s.rhs(v, 0.0, jacobian=False)[0] if formulation == "i" else s.step_residual(y, v, 0.0, 0.01,
+                                                                                            jacobian=False)[0]
+    jac = s.rhs(y, 0.0)[1].toarray() if formulation == "i" else s.step_residual(y, y, 0.0, 0.01)[1]
+    jac = np.asarray(jac.toarray() if hasattr(jac, "toarray") else jac)
+    fd = np.zeros_like(jac)
+    for j in range(len(y)):
+        d = 1e-5 * max(abs(y[j]), 1e-3)
+        yp, ym = y.copy(), y.copy()
+        yp[j] += d
+        ym[j] -= d
+        fd[:, j] = (res(yp) - res(ym)) / (2 * d)
+    row = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-12)
+    assert (np.abs(jac - fd) / row).max() < 1e-6
