@@ -161,3 +161,38 @@ def test_bad_polar_keys_in_the_wing_file(tmp_path):
     (tmp_path / "b" / "p.toml").write_text((tmp_path / "p.toml").read_text())
     with pytest.raises(InputError, match=r"aero\.surfaces\.\w+\.cl_alpha"):
         _hale_with(tmp_path / "b", "p.toml", cl_alpha=6.0)
+
+
+def test_neuralfoil_remakes_the_shipped_table():
+    """The shipped NACA 0012 table is what its header says made it: neuralfoil_polar('naca0012') at Re = 1e6
+    on -25..25 deg (to the 10 digits the file keeps), and the symmetric section's polar is odd in cl and cm,
+    even in cd (NeuralFoil's own symmetry, to 1e-6)."""
+    pytest.importorskip("neuralfoil")
+    from flexflight.aero.polar import neuralfoil_polar
+
+    shipped = read_polar(NACA0012)
+    made = neuralfoil_polar("naca0012", alpha_deg=np.degrees(shipped.alpha), reynolds=(1e6,))
+    for k in ("cl", "cd", "cm"):
+        assert np.allclose(getattr(made, k), getattr(shipped, k), rtol=1e-8, atol=1e-9), k
+    cl, cd, cm = made.cl[0, 0], made.cd[0, 0], made.cm[0, 0]
+    assert np.abs(cl + cl[::-1]).max() < 1e-6 and np.abs(cm + cm[::-1]).max() < 1e-6
+    assert np.abs(cd - cd[::-1]).max() < 1e-6
+
+
+def test_a_bad_polar_file_is_exit_2_naming_file_and_key(tmp_path, capsys):
+    """`flexflight aerostatic` on a wing whose polar file has a bad table: exit 2, one error line naming the
+    polar file and the key."""
+    from flexflight.cli import main
+
+    (tmp_path / "bad.toml").write_text("alpha_deg = [0.0, 10.0]\ncl = [0.0, 1.0]\ncd = [0.0]\ncm = [0.0, 0.0]\n")
+    _hale_with(tmp_path, None)  # the wing file first, then the polar line
+    text = (tmp_path / "wing.toml").read_text()
+    (tmp_path / "wing.toml").write_text("\n".join(
+        line for line in text.splitlines()
+        if line.split("=")[0].strip() not in ("cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg"))
+        .replace("[aero.surfaces.wing]", '[aero.surfaces.wing]\npolar = "bad.toml"') + "\n")
+    status = main(["aerostatic", str(tmp_path / "wing.toml")])
+    err = capsys.readouterr().err
+    errors = [ln for ln in err.splitlines() if ln.startswith("flexflight: error: ")]
+    assert status == 2 and len(errors) == 1, err
+    assert "bad.toml" in errors[0] and "cd" in errors[0], errors[0]
