@@ -135,9 +135,9 @@ def test_a_wing_in_flight_refuses_dynamic_stall():
 def test_naca0012_through_stall_against_mcalister_frame_10022():
     """NACA 0012, alpha = 12 + 9.9 sin(w t) deg, k = 0.098 (McAlister et al. 1982, NASA TM 84245, frame 10022;
     docs/validation/dynamic_stall.md). Reference: the digitised loops' extremes, cl_max = 1.894 at 19.2 deg
-    (upstroke) and the moment stall, cm_min = -0.297 at 19.8 deg. Held: cl_max within 5 % (the digitisation,
-    about +-0.02, plus the report's cycle-to-cycle scatter in deep stall, several hundredths) and its angle
-    within 1.5 deg (the vortex's passage T_vl = 7 semichords is 1.4 deg of pitch here); the moment stall's
+    (upstroke) and the moment stall, cm_min = -0.297 at 19.8 deg. Held: cl_max within 5 % (the digitisation is
+    about +-0.02, 1 %; the rest is our allowance for an engineering model -- the report's cycle-to-cycle scatter
+    is not in the digitised average, so it cannot set the tolerance) and its angle within 1.5 deg (the vortex's passage T_vl = 7 semichords is 1.4 deg of pitch here); the moment stall's
     angle within 1.5 deg, its depth at least half the measured one; the lift loop open (the downstroke's lift
     at 15 deg at least 0.3 below the upstroke's; measured: 1.2, the model 0.59), and the quasi-static blend
     (same fit, stall at alpha1) 20 % or more short of the lift overshoot. The moment's depth itself is not
