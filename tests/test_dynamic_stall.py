@@ -26,7 +26,10 @@ def _kirchhoff_static(alpha, lb, cl_alpha, cl0, cd0, cm0):
     a0 = -cl0 / cl_alpha
     x = alpha - a0
     m = abs(x)
-    f = 1 - 0.3 * math.exp((m - lb.alpha1) / lb.s1) if m <= lb.alpha1 else 0.04 + 0.66 * math.exp((lb.alpha1 - m) / lb.s2)
+    if m <= lb.alpha1:
+        f = 1 - 0.3 * math.exp((m - lb.alpha1) / lb.s1)
+    else:
+        f = 0.04 + 0.66 * math.exp((lb.alpha1 - m) / lb.s2)
     cn = cl_alpha * x * ((1 + math.sqrt(f)) / 2) ** 2
     cc = lb.eta * cl_alpha * x * x * math.sqrt(f)
     cm = cm0 + cn * (lb.k0 + lb.k1 * (1 - f) + lb.k2 * math.sin(math.pi * f * f))
@@ -137,7 +140,8 @@ def test_naca0012_through_stall_against_mcalister_frame_10022():
     docs/validation/dynamic_stall.md). Reference: the digitised loops' extremes, cl_max = 1.894 at 19.2 deg
     (upstroke) and the moment stall, cm_min = -0.297 at 19.8 deg. Held: cl_max within 5 % (the digitisation is
     about +-0.02, 1 %; the rest is our allowance for an engineering model -- the report's cycle-to-cycle scatter
-    is not in the digitised average, so it cannot set the tolerance) and its angle within 1.5 deg (the vortex's passage T_vl = 7 semichords is 1.4 deg of pitch here); the moment stall's
+    is not in the digitised average, so it cannot set the tolerance) and its angle within 1.5 deg (the
+    vortex's passage T_vl = 7 semichords is 1.4 deg of pitch here); the moment stall's
     angle within 1.5 deg, its depth at least half the measured one; the lift loop open (the downstroke's lift
     at 15 deg at least 0.3 below the upstroke's; measured: 1.2, the model 0.59), and the quasi-static blend
     (same fit, stall at alpha1) 20 % or more short of the lift overshoot. The moment's depth itself is not

@@ -19,8 +19,9 @@ time constants (semichords travelled) to seconds.
   (1 - K_N)`, feeds the vortex lift :math:`\dot c_{nv} = g\,\dot C_v - \dot s\,c_{nv}/T_v'` while the
   leading edge is separated (:math:`|c_n'| > C_{N1}`) and the vortex is on the chord (vortex time
   :math:`\tau_v < T_{vl}`, :math:`\dot\tau_v = \dot s` while separated, relaxing to 0 over one semichord
-  after, with a slow leak :data:`TAU_LEAK`); past the trailing edge it decays twice as fast (:math:`T_v' = T_v/2`). Its centre of pressure
-  travels aft: :math:`c_{mv} = -0.2\,(1 - \cos(\pi\min(\tau_v, T_{vl})/T_{vl}))\,c_{nv}`.
+  after, with a slow leak :data:`TAU_LEAK`); past the trailing edge it decays twice as fast
+  (:math:`T_v' = T_v/2`). Its centre of pressure travels aft:
+  :math:`c_{mv} = -0.2\,(1 - \cos(\pi\min(\tau_v, T_{vl})/T_{vl}))\,c_{nv}`.
   Written for the state :math:`y = c_{nv} - g\,C_v`, :math:`\dot y = -\dot s\,c_{nv}/T_v' - \dot g\,C_v`:
   the rate of :math:`C_v` (which would need the section's acceleration through :math:`\dot\alpha_e`)
   never appears, and :math:`\dot g` follows from the state equations.
@@ -28,8 +29,8 @@ time constants (semichords travelled) to seconds.
   and the complex-step Jacobians see smooth functions.
 
 Steady (every rate zero): :math:`\alpha' = \alpha_e`, :math:`f'' = f(\alpha_e)`, :math:`c_{nv} = 0`, so the
-static curve is Kirchhoff's with the static f (:meth:`flexflight.aero.section.RigidSection.steady`). Lift and drag along the
-effective angle: :math:`c_l = c_n\cos\alpha_e + c_c\sin\alpha_e`,
+static curve is Kirchhoff's with the static f (:meth:`flexflight.aero.section.RigidSection.steady`). Lift
+and drag along the effective angle: :math:`c_l = c_n\cos\alpha_e + c_c\sin\alpha_e`,
 :math:`c_d = c_{d0} + c_n\sin\alpha_e - c_c\cos\alpha_e`.
 
 States per strip, in order: :math:`\alpha'`, :math:`f''`, :math:`y = c_{nv} - g\,C_v` (the vortex lift
@@ -49,9 +50,9 @@ CN_BLEND = 0.02
 #: logistic width of the vortex-on-chord switch [semichords]
 TAU_BLEND = 0.2
 #: the vortex time's slow leak [1/semichord]: keeps its steady value finite past leading-edge separation
-#: (1/TAU_LEAK) at the cost of a relative 0.05 % on the vortex's passage time T_vl = 7
+#: (1/TAU_LEAK) at the cost of a relative 0.35 % on the vortex's passage time T_vl = 7 (tau = s (1 - TAU_LEAK s/2))
 TAU_LEAK = 1e-3
-#: the constants' order in the strip's polar row (after the surface's cl_alpha, alpha_0, cd0, cm0)
+#: the constants' order in :func:`parameter_row` (after the surface's lift slope and zero-lift angle)
 PARAMETERS = ("alpha1", "s1", "s2", "k0", "k1", "k2", "t_p", "t_f", "t_v", "t_vl", "cn1", "eta")
 
 

@@ -506,8 +506,8 @@ def strip_kernel(vloc, a_loc, g_loc, z, delta, geom, polar, width, model, n_moti
     (:func:`flexflight.aero.dynamic_stall.lb_kernel`, constants ``polar[i, 15:29]``), which then gives cl, cd
     and cm (the flap's increments added); else with ``polar[i, 29]`` > 0 the strip's section table
     (:func:`flexflight.aero.polar.table_lookup`, from ``polar[i, 29:]``) gives them, the flap's increments
-    added unless the table has a flap axis. Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra`` (nb, na, 5): alpha, cl, lift per
-    length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
+    added unless the table has a flap axis. Writes ``loads`` (nb, na, 6), ``zdot`` (nb, na, nz) and ``extra``
+    (nb, na, 5): alpha, cl, lift per length, u_t, w_eff. Complex inputs (complex step) run through the same arithmetic."""
     nb, na = vloc.shape[0], vloc.shape[1]
     nz = z.shape[2]
     for bi in range(nb):
