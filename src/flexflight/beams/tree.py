@@ -34,7 +34,9 @@ class BeamTree:
     root, parent_elem, parent_node, elem_child, elem_sign : the tree from the support
     node_frame0 : (n_nodes, 3, 3) master frame of each node in the reference state
     rot_a, rot_b : constant rotations element-end frame -> node master frame
-    node_mass : (n_nodes, 6, 6) lumped sectional mass of each node's dual cell (local frame)
+    node_mass : (n_nodes, 6, 6) lumped sectional mass of each node's dual cell plus the point masses on the node
+        (local frame)
+    attached_mass : (n_nodes, 6, 6) the model's point masses (``[masses]``) about their nodes (local frame)
     follower_load, dead_load : (n_nodes, 6) loads per node (local, global)
     """
 
@@ -151,7 +153,8 @@ class BeamTree:
             r6[:, :3, :3] = rot
             r6[:, 3:, 3:] = rot
             np.add.at(node_mass, idx, 0.5 * ds[:, None, None] * (r6 @ smass @ np.swapaxes(r6, -1, -2)))
-        self.node_mass = node_mass
+        self.attached_mass = attached_masses(model, mesh.point_nodes, node_frame)
+        self.node_mass = node_mass + self.attached_mass
         self._pairs = {}
         #: (x0, C0, v0, w0) imposed on the root by a host structure (coupled models); None: the support's
         self.root_override = None
@@ -179,6 +182,17 @@ class BeamTree:
                     follower[n, off:off + 3] += w * self.node_frame0[n].T @ load.value
                 else:
                     dead[n, off:off + 3] += w * load.value
+        #: the engines' thrust at full throttle, a follower load per node (local force; local moment of the offset)
+        thrust = np.zeros((nnode, 6))
+        for eng in model.engines:
+            n = mesh.point_nodes[eng.point]
+            c = self.node_frame0[n]
+            f = c.T @ (eng.max_thrust * eng.direction)
+            thrust[n, :3] += f
+            thrust[n, 3:] += np.cross(c.T @ eng.offset, f)
+        self.thrust_load = thrust
+        self._model_follower = follower.copy()
+        self.throttle = 0.0
         self.follower_load = follower
         self.dead_load = dead
         self.gravity = np.asarray(model.gravity, float)
@@ -219,6 +233,14 @@ class BeamTree:
         ``angular_velocity`` (global; complex for complex-step derivatives), in place of its support's motion: the
         root of a branch on a host structure or of a wing on a flying body (:meth:`root_motion`)."""
         self.root_override = (position, frame, velocity, angular_velocity)
+
+    def set_throttle(self, throttle: float):
+        """The engines' throttle (0 at construction): the follower loads become the model's plus throttle times the
+        engines' thrust (:attr:`thrust_load`), in place (compiled passes holding the array see it)."""
+        throttle = float(throttle)
+        if throttle != self.throttle:
+            self.throttle = throttle
+            np.add(self._model_follower, throttle * self.thrust_load, out=self.follower_load)
 
     def set_gravity(self, gravity):
         """The gravitational acceleration [m/s²] the structure's own weight takes (global)."""
@@ -265,6 +287,31 @@ class BeamTree:
                     k = self.parent_node[k]
             self._pairs[loaded] = (np.array(pairs_node, dtype=int), np.array(pairs_elem, dtype=int))
         return self._pairs[loaded]
+
+
+def mass_centres(node_mass):
+    """(masses (n,), local offsets of their centres from the nodes (n, 3), rotary inertias about those centres
+    (n, 3, 3), local) of lumped nodal masses (n, 6, 6) [[m I, -m r~], [m r~, J]]: r from the first moment
+    m r = (M[5, 1], M[3, 2], M[4, 0]), J_c = J + m r~ r~ (zero offset where m = 0)."""
+    from flexflight.rotations import skew
+
+    m = node_mass[:, 0, 0]
+    first = np.stack([node_mass[:, 5, 1], node_mass[:, 3, 2], node_mass[:, 4, 0]], axis=1)
+    r = np.divide(first, m[:, None], out=np.zeros_like(first), where=m[:, None] > 0)
+    rs = skew(r)
+    return m, r, node_mass[:, 3:, 3:] + m[:, None, None] * rs @ rs
+
+
+def attached_masses(model: Model, point_nodes, node_frames) -> np.ndarray:
+    """(n_nodes, 6, 6): the model's point masses as rigid-body masses about their nodes, in each node's frame
+    ``node_frames`` (n_nodes, 3, 3) (:meth:`flexflight.model.PointMass.mass_matrix`); ``point_nodes`` maps point
+    names to nodes. Being a part of the node's lumped mass, a point mass enters the inertia, the weight and the
+    momentum of every formulation that lumps its mass at the nodes."""
+    out = np.zeros((len(node_frames), 6, 6))
+    for pm in model.masses:
+        n = point_nodes[pm.point]
+        out[n] += pm.mass_matrix(node_frames[n])
+    return out
 
 
 @njit(cache=True)

@@ -21,7 +21,9 @@ from flexflight.aero.rigid import RigidAero
 from flexflight.aero.strip import StripAero
 from flexflight.beams.ibeam import IBeamSystem
 from flexflight.beams.substructure import beam_structure
+from flexflight.beams.tree import mass_centres
 from flexflight.errors import InputError
+from flexflight.fingerprint import fingerprint
 from flexflight.flight.propulsion import Engine, engines_symmetric_about_xz, read_engines
 from flexflight.model import (UNSTEADY_MODELS, AeroModel, AeroSurface, LinearStructure, Member, Model, Section, Support,
                               rigid_body_fields)
@@ -117,15 +119,15 @@ class Aircraft:
 
     def rigid_mass_properties(self):
         """Mass [kg], CG [m] and inertia about that CG [kg m^2] (structural axes) of the rigid parts:
-        point masses, bodies, rigid surfaces, and the wings' sectional rotary inertia."""
+        point masses, bodies, rigid surfaces, and the wings' nodes' rotary inertia about their mass centres."""
         items = [(m, x) for _, m, x in self.masses] + self.structure_points()  # (mass, position)
         extra = np.zeros((3, 3))
         for _, wm in self.wing_models():
-            beam = IBeamSystem(wm)
+            beam = undeformed_beam(wm)
             frames = beam.node_frame0
+            rotary = mass_centres(beam.node_mass)[2]
             for k in range(beam.n_nodes):
-                j = beam.node_mass[k, 3:, 3:]
-                extra += frames[k] @ j @ frames[k].T
+                extra += frames[k] @ rotary[k] @ frames[k].T
         mass = sum(m for m, _ in items)
         cg = sum(m * x for m, x in items) / mass
         inertia = extra.copy()
@@ -140,13 +142,26 @@ class Aircraft:
         return structure_points(self.bodies, self.surfaces)
 
     def wing_point_masses(self):
-        """(name, mass [kg], undeformed position [m]) of every wing node (structural frame)."""
+        """(name, mass [kg], undeformed position [m]) of every wing node's mass (structural frame), at its mass centre
+        (a section's CG offset or a point mass's from the node, :func:`~flexflight.beams.tree.mass_centres`)."""
         out = []
         for wname, wm in self.wing_models():
-            beam = IBeamSystem(wm)
+            beam = undeformed_beam(wm)
+            m, offsets, _ = mass_centres(beam.node_mass)
             for k in range(beam.n_nodes):
-                out.append((f"{wname}_{k}", float(beam.node_mass[k, 0, 0]), self.wing_root + beam.x0[k]
-                            - beam.x0[beam.root]))
+                out.append((f"{wname}_{k}", float(m[k]), self.wing_root + beam.x0[k] - beam.x0[beam.root]
+                            + beam.node_frame0[k] @ offsets[k]))
+        return out
+
+    def wing_engines(self):
+        """(name, max_thrust [N], undeformed location [m], thrust direction) of every engine on the wings
+        (``[engines]`` of the wing model, structural frame): what JSBSim applies while the wings are rigid."""
+        out = []
+        for wname, wm in self.wing_models():
+            root = wm.points[wm.supports[0].point]
+            for e in wm.engines:
+                out.append((f"thrust_{wname}_{e.name}", float(e.max_thrust),
+                            self.wing_root + wm.points[e.point] - root + e.offset, np.array(e.direction)))
         return out
 
     def symmetric_about_xz(self) -> bool:
@@ -214,8 +229,9 @@ def surface_controls(controls: dict | None) -> dict:
 
 def mirror_wing(model: Model) -> Model:
     """The wing reflected in the x-z plane (y -> -y): points mirrored, the section frame keeps x2, so
-    x3 = x1 x x2 flips and so does the surface's lift direction; its flap becomes ``<flap>_left``.
-    Sections must be symmetric."""
+    x3 = x1 x x2 flips and so does the surface's lift direction; its flap becomes ``<flap>_left``; its point
+    masses are reflected (offset and inertia), its engines (offset and thrust direction). Sections must be
+    symmetric."""
     for name, sec in model.sections.items():
         c = sec.stiffness
         coupled = [(i, j) for i in range(6) for j in range(6) if i != j and abs(c[i, j]) > 1e-12 * max(c[i, i], c[j, j])]
@@ -233,7 +249,12 @@ def mirror_wing(model: Model) -> Model:
     if model.loads:
         raise InputError(model.source, "loads", "no applied loads on a wing that is mirrored (its loads come from "
                          "the aerodynamics and gravity)")
-    return dataclasses.replace(model, points=pts, members=members,
+    flip_y = np.diag([1.0, -1.0, 1.0])
+    masses = tuple(dataclasses.replace(pm, offset=flip_y @ pm.offset, inertia=flip_y @ pm.inertia @ flip_y)
+                   for pm in model.masses)
+    engines = tuple(dataclasses.replace(e, offset=flip_y @ e.offset, direction=flip_y @ e.direction)
+                    for e in model.engines)
+    return dataclasses.replace(model, points=pts, members=members, masses=masses, engines=engines,
                                aero=dataclasses.replace(model.aero, surfaces=surfaces))
 
 
@@ -314,27 +335,7 @@ def load_aircraft(path) -> Aircraft:
     r.keys(ref, "reference", _REF)
     wing = r.section(data, "wing")
     r.keys(wing, "wing", _WING)
-    wfile, wm = _part_model(r, wing, "wing", path)
-    if wm.aero is None:
-        raise InputError(str(wfile), "aero", "a wing model with an [aero] surface")
-    if "formulation" in wing:
-        wm = wm.with_formulation(r.text(wing, "wing", "formulation", choices=WING_FORMULATIONS))
-    codes = [m.formulation for m in wm.members]
-    for m in wm.members:
-        if m.formulation not in WING_FORMULATIONS or m.formulation != codes[0]:
-            raise InputError(str(wfile), f"members.{m.name}.formulation", "'i' or 's' for every member of a flight "
-                             f"wing (one formulation for the whole wing; the first member is '{codes[0]}'), or "
-                             "[wing] formulation in the aircraft file", m.formulation)
-    if "elements" in wing:
-        ne = r.int_at_least(wing, "wing", "elements", 1)
-        wm = dataclasses.replace(wm, members=tuple(dataclasses.replace(m, elements=ne) for m in wm.members))
-    polar = {k: r.num(wing, "wing", k, 0.0) for k in ("cd0", "cd2") if k in wing}
-    if polar:
-        wm = dataclasses.replace(wm, aero=dataclasses.replace(
-            wm.aero, surfaces=tuple(dataclasses.replace(s, **polar) for s in wm.aero.surfaces)))
-    unsteady = r.text(wing, "wing", "unsteady", wm.aero.unsteady, choices=UNSTEADY_MODELS)
-    wm = dataclasses.replace(wm, aero=dataclasses.replace(wm.aero, unsteady=unsteady, gust=None), gravity=np.zeros(3),
-                             loads=())
+    wm, unsteady = read_wing_model(r, wing, "wing", path)
     surfaces = []
     for name, t in r.section(data, "surfaces", required=False).items():
         key = f"surfaces.{name}"
@@ -415,6 +416,34 @@ def load_aircraft(path) -> Aircraft:
         bending_moment_limit=r.num(wing, "wing", "bending_moment_limit", 1e-12, default=None), fuselage=fuselage,
         engines=engines)
 
+
+
+def read_wing_model(r: TableReader, wing: dict, key: str, path: Path):
+    """(model, unsteady) of a flight wing from its table ``wing`` (at ``key``) in the file ``path``: its ``model``
+    file (an i- or s-beam wing with an [aero] surface, next to ``path``) with the table's ``formulation``,
+    ``elements``, ``cd0``, ``cd2`` and ``unsteady``; no gravity, loads or gust of its own (the flight gives them)."""
+    wfile, wm = _part_model(r, wing, key, path)
+    if wm.aero is None:
+        raise InputError(str(wfile), "aero", "a wing model with an [aero] surface")
+    if "formulation" in wing:
+        wm = wm.with_formulation(r.text(wing, key, "formulation", choices=WING_FORMULATIONS))
+    codes = [m.formulation for m in wm.members]
+    for m in wm.members:
+        if m.formulation not in WING_FORMULATIONS or m.formulation != codes[0]:
+            raise InputError(str(wfile), f"members.{m.name}.formulation", "'i' or 's' for every member of a flight "
+                             f"wing (one formulation for the whole wing; the first member is '{codes[0]}'), or "
+                             f"[{key}] formulation in the file that names it", m.formulation)
+    if "elements" in wing:
+        ne = r.int_at_least(wing, key, "elements", 1)
+        wm = dataclasses.replace(wm, members=tuple(dataclasses.replace(m, elements=ne) for m in wm.members))
+    polar = {k: r.num(wing, key, k, 0.0) for k in ("cd0", "cd2") if k in wing}
+    if polar:
+        wm = dataclasses.replace(wm, aero=dataclasses.replace(
+            wm.aero, surfaces=tuple(dataclasses.replace(s, **polar) for s in wm.aero.surfaces)))
+    unsteady = r.text(wing, key, "unsteady", wm.aero.unsteady, choices=UNSTEADY_MODELS)
+    wm = dataclasses.replace(wm, aero=dataclasses.replace(wm.aero, unsteady=unsteady, gust=None), gravity=np.zeros(3),
+                             loads=())
+    return wm, unsteady
 
 def _read_extended(path: Path, _seen: tuple = ()) -> dict:
     """The aircraft file's tables, on top of those of the aircraft its ``extends`` names (a folder with an
@@ -508,7 +537,28 @@ def _check_fuselage_mass(spec: FuselageSpec, bodies, surfaces, source, key):
 
 
 def wing_node_count(aircraft: Aircraft) -> int:
-    return sum(IBeamSystem(wm).n_nodes for _, wm in aircraft.wing_models())
+    return sum(undeformed_beam(wm).n_nodes for _, wm in aircraft.wing_models())
+
+
+#: the i-beam systems of the last few wing models, by content (:func:`undeformed_beam`)
+_BEAMS: dict = {}
+_BEAMS_KEPT = 16
+
+
+def undeformed_beam(model: Model) -> IBeamSystem:
+    """The i-beam system of ``model`` for its nodes' undeformed geometry and masses — read, never driven: the
+    aircraft's mass properties and point masses read it several times a run (4 ms to build). Remembered per model
+    content (:func:`~flexflight.fingerprint.fingerprint`)."""
+    try:
+        key = fingerprint(model)
+    except TypeError:
+        return IBeamSystem(model)
+    beam = _BEAMS.get(key)
+    if beam is None:
+        while len(_BEAMS) >= _BEAMS_KEPT:
+            _BEAMS.pop(next(iter(_BEAMS)))
+        beam = _BEAMS[key] = IBeamSystem(model)
+    return beam
 
 
 __all__ = ["Aircraft", "RigidSurface", "load_aircraft", "mirror_wing", "rigid_aero", "surface_controls"]

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexflight.errors import InputError
+
 from flexflight.aero.sbeam_system import SBeamAeroelasticSystem
 from flexflight.aero.strip import resultant
 from flexflight.analysis.aeroelastic import equilibrium
@@ -42,6 +44,9 @@ class SBeamWing:
 
     def __init__(self, name, model, *, root, ref, density, unsteady=None, stiffness_scale: float = 1.0):
         strip_aero_only(model)
+        if model.engines:
+            raise InputError(model.source, "engines", "no [engines] on an s-beam wing in flight (they fly on i-beam "
+                             "wings, formulation \"i\")", [e.name for e in model.engines], has_got=True)
         system = SBeamAeroelasticSystem(scaled_stiffness(model, stiffness_scale), speed=0.0, density=density,
                                         gust=None, unsteady=unsteady)
         system.strip.gust_in_air_mass = False
@@ -96,15 +101,16 @@ class SBeamWing:
                             lay.free_nodes, lay.ref, out[6:12])
             out[6:12] *= h
             loads, nodes = np.ascontiguousarray(ev["loads"]), lay.strip_nodes
-        loads_and_masses_kernel(frames_m, pos_m, loads, nodes, lay.point_masses, np.ascontiguousarray(pos), lay.ref,
-                                out)
+        loads_and_masses_kernel(frames_m, pos_m, loads, nodes, lay.point_masses, np.ascontiguousarray(frames),
+                                np.ascontiguousarray(pos), lay.mass_offsets, lay.ref, out)
         return out
 
     def mass_terms(self, y):
         frames, pos = self.system.kinematics(y)
         out = np.zeros(31)
         loads_and_masses_kernel(frames, pos, np.zeros((0, 6)), self.layout.strip_nodes[:0], self.layout.point_masses,
-                                np.ascontiguousarray(pos), self.layout.ref, out)
+                                np.ascontiguousarray(frames), np.ascontiguousarray(pos), self.layout.mass_offsets,
+                                self.layout.ref, out)
         return out
 
     def momentum(self, y, s, h=None):
