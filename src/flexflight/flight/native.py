@@ -13,8 +13,18 @@ structural step (JSBSim's step unless the overlay's ``[run] structure_dt``):
 3. **Write the increments**: the wing nodes' point masses at their deformed positions (their undeformed twins,
    of negative weight, cancel the wing's share of the empty weight), and the wings' air loads less the rigid
    strip loads of the same undeformed wings on the same motion (:func:`~flexflight.flight.simulation.wing_increment`)
-   as the external force and moment. JSBSim's own aerodynamics keep the rigid aircraft, so the rigid limit is
-   exactly plain JSBSim.
+   as the external force and moment, both at the structural step's end and the body's velocity there (the state
+   JSBSim's next step takes its derivatives at). JSBSim's own aerodynamics keep the rigid aircraft, so the rigid
+   limit is exactly plain JSBSim.
+4. **Run JSBSim** one step, as it would alone. What the plugin set acts in the derivatives JSBSim computes at the
+   step's end, as a property an FCS sets does. No run with integration suspended is made to make it act sooner
+   (:meth:`~flexflight.flight.jsbsim.Exchange.apply`): that run executes the aircraft's FCS once more, and its
+   stateful components — an actuator's lag, a rate limit, hysteresis, an autopilot's integrator — would advance
+   a second time every step.
+
+**Resets.** When the script resets JSBSim (``simulation/reset``: its time back to 0, the initial conditions the
+script may have changed through ``ic/*``), the wings are built again in the new air and put in their equilibrium;
+the history follows JSBSim's time, and the position starts again from 0.
 
 **Trims.** When JSBSim's trim has run (a script event ``simulation/do_simple_trim``, or the start), the wings are
 put in their static aeroelastic equilibrium at the trimmed state, their increments handed to JSBSim, and JSBSim's
@@ -42,8 +52,9 @@ from flexflight.flight.jsbsim import Exchange
 from flexflight.flight.native_xml import write_native_aircraft
 from flexflight.flight.overlay import Overlay, check_properties
 from flexflight.flight.simulation import WING_PARTS, wing_increment
+from flexflight.rotations import cross
 from flexflight.structure.body import MassModel, MeanAxes
-from flexflight.structure.motion import rest_drive
+from flexflight.structure.motion import Drive, rest_drive
 from flexflight.structure.step import CoupledStep, StepInputs
 
 #: the trim's fixed point ends when the wings' increments change by less than this fraction of the weight (force)
@@ -77,7 +88,7 @@ class NativeFlight:
         os.environ.setdefault("JSBSIM_DEBUG", "0")
         import jsbsim
 
-        script = Path(script)
+        script = Path(script).resolve()  # (JSBSim reads a relative path from its own root)
         if not script.is_file():
             raise InputError(str(script), "<file>", "a JSBSim script (<runscript>)")
         try:
@@ -108,6 +119,10 @@ class NativeFlight:
         self.exchange = Exchange(fdm, points=range(first, first + self.n_points) if self.flexible else ())
         self._flap_nodes = [(name, pm.get_node(p.lstrip("-")).get_double_value, -1.0 if p.startswith("-") else 1.0)
                             for name, p in ov.flaps.items()]
+        # the history's control columns (0 where the aircraft has no such property: a glider's throttle)
+        self._control_nodes = [(col, None if pm.get_node(prop) is None else pm.get_node(prop).get_double_value)
+                               for col, prop in (("elevator", "fcs/elevator-pos-rad"),
+                                                 ("throttle", "fcs/throttle-pos-norm"))]
         self.jsbsim_dt = fdm.get_delta_t()
         self.substeps = 1 if ov.structure_dt is None else max(1, int(round(ov.structure_dt / self.jsbsim_dt)))
         self.dt = self.substeps * self.jsbsim_dt
@@ -128,10 +143,6 @@ class NativeFlight:
         if not self.flexible:
             return
         st = self.exchange.state()
-        self.density = st.density
-        cls = WING_PARTS[self.ov.wing_formulation]
-        self.wings = [cls(name, model, root=root, ref=self.ref, density=st.density, unsteady=self.ov.unsteady,
-                          stiffness_scale=self.stiffness_scale) for name, model, root in self.ov.wing_roots()]
         # the aircraft as JSBSim carries it at the start, its wing nodes (the pairs undeformed) taken out
         mass = fdm.get_mass_balance()
         total = fdm["inertia/mass-slugs"] * units.SLUG
@@ -147,10 +158,21 @@ class NativeFlight:
         j_r = j - ((m @ np.einsum("ni,ni->n", r, r)) * np.eye(3) - np.einsum("n,ni,nj->ij", m, r, r))
         d = c_r - cg
         j_r = j_r - m_r * (d @ d * np.eye(3) - np.outer(d, d))
-        self.step = CoupledStep(self.wings, MassModel((m_r, c_r, j_r), m, x), self.ref, body=MeanAxes())
+        self._mass = MassModel((m_r, c_r, j_r), m, x)
         self.weight = total * units.G0
+        self._attach()
+
+    def _attach(self):
+        """The wings built in JSBSim's current air (its density), stepped with the body, and put in their static
+        equilibrium: at the start and after the script resets JSBSim (``simulation/reset``)."""
+        st = self.exchange.state()
+        self.density = st.density
+        cls = WING_PARTS[self.ov.wing_formulation]
+        self.wings = [cls(name, model, root=root, ref=self.ref, density=st.density, unsteady=self.ov.unsteady,
+                          stiffness_scale=self.stiffness_scale) for name, model, root in self.ov.wing_roots()]
+        self.step = CoupledStep(self.wings, self._mass, self.ref, body=MeanAxes())
+        self.__dict__.pop("_static_guess", None)
         self._settle()
-        self.exchange.apply()
 
     def _controls(self):
         return {name: sign * get() for name, get, sign in self._flap_nodes}
@@ -190,7 +212,6 @@ class NativeFlight:
             df, dm = self._settle()
             if df <= TRIM_TOLERANCE * self.weight and dm <= TRIM_TOLERANCE * self.weight * chord:
                 self.trims.append((t, it, df))
-                self.exchange.apply()
                 return
             self.fdm.do_trim(mode)
         raise NotConvergedError(f"{self.ov.source}: JSBSim's trim at t = {t:.3f} s with the wings at equilibrium did "
@@ -205,10 +226,14 @@ class NativeFlight:
         controls = self._controls()
         res = self.step.step(StepInputs(t=t, h=self.dt, s_n=s_n, sdot=sdot, wind=wind, gravity=gravity,
                                         controls=controls))
-        drive = res.motion.held(res.ds, gust=None, t=t + self.dt)
+        # the wings' end state with the rigid strips on the same motion: the body's velocity at the step's end (the
+        # time JSBSim's next derivatives are taken at), not its mid-point
+        m = res.motion
+        s_end = res.s_end
+        drive = Drive(m.ref, s_end[:3], s_end[3:], m.gravity - m.h * cross(res.s_mid[3:], m.gravity), m.wind,
+                      t_ref=m.t + m.h, t=m.t + m.h, controls=controls)
         outs = [w.outputs(y, drive) for w, y in zip(self.wings, self.step.states)]
         self._hand_over(outs, drive.v, drive.w, drive.wind, controls)
-        self.exchange.apply()
         return res.iterations
 
     def run(self, on_output=None) -> dict:
@@ -235,6 +260,10 @@ class NativeFlight:
                 break
             k += 1
             self.position_ned = self.position_ned + self.jsbsim_dt * np.array([v0, v1, v2])
+            if fdm.get_sim_time() < t + 0.5 * self.jsbsim_dt:  # the script reset JSBSim (its time back to 0)
+                self.position_ned = np.zeros(3)
+                if self.flexible:
+                    self._attach()
             if self.flexible and trim_node.get_double_value():
                 mode = self.trim_modes[min(self._trim_index, len(self.trim_modes) - 1)] if self.trim_modes else 1
                 self._trim_index += 1
@@ -255,12 +284,12 @@ class NativeFlight:
                 "trims": [{"t": t, "trims": n, "last_change_n": c} for t, n, c in self.trims], **peaks}
 
     def _record(self, st, its) -> dict:
-        fdm = self.fdm
         f, m = self._increment
         rec = {"t": st.t, "north": self.position_ned[0], "east": self.position_ned[1], "altitude": st.altitude,
                "phi": st.euler[0], "theta": st.euler[1], "psi": st.euler[2], "alpha": st.alpha,
-               "airspeed": st.airspeed, "load_factor": st.load_factor, "elevator": fdm["fcs/elevator-pos-rad"],
-               "throttle": fdm["fcs/throttle-pos-norm"], "q": st.omega_body[1], "tip": 0.0, "root_moment": 0.0}
+               "airspeed": st.airspeed, "load_factor": st.load_factor,
+               **{col: 0.0 if get is None else get() for col, get in self._control_nodes},
+               "q": st.omega_body[1], "tip": 0.0, "root_moment": 0.0}
         if self._wing_out:
             o = self._wing_out[0]
             rec["tip"] = float(o.tip_displacement[2])
