@@ -27,8 +27,10 @@ from flexflight.model import (
     SECTION_DIRECTIONS,
     STATIC_SOLVERS,
     AERO_MODELS,
+    STALL_MODELS,
     UNSTEADY_MODELS,
     AeroModel,
+    LeishmanBeddoes,
     AeroSurface,
     FORMULATION_CODES,
     LOAD_KINDS,
@@ -61,11 +63,16 @@ _TOP_KEYS = ("title", "description", "gravity", "points", "sections", "members",
              "substructure", "static", "aero", "masses",
              "engines")
 _AERO_KEYS = ("density", "unsteady", "peters_states", "speed", "root_angle_deg", "flutter_speeds", "gust",
-              "controls_deg", "surfaces", "model", "vlm")
+              "controls_deg", "surfaces", "model", "vlm", "stall", "leishman_beddoes", "viscosity")
 _VLM_KEYS = ("chord_panels", "mirror_y")
+#: [aero.leishman_beddoes]: key -> (the LeishmanBeddoes field, whether the key is in degrees)
+_LB_KEYS = {"alpha1_deg": ("alpha1", True), "s1_deg": ("s1", True), "s2_deg": ("s2", True), "k0": ("k0", False),
+            "k1": ("k1", False), "k2": ("k2", False), "t_p": ("t_p", False), "t_f": ("t_f", False),
+            "t_v": ("t_v", False), "t_vl": ("t_vl", False), "cn1": ("cn1", False), "eta": ("eta", False)}
+_LB_POSITIVE = ("alpha1_deg", "s1_deg", "s2_deg", "t_p", "t_f", "t_v", "t_vl", "cn1")
 _SURFACE_KEYS = ("members", "chord", "elastic_axis", "aerodynamic_centre", "chord_direction", "lift_direction",
                  "cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg", "flap", "flap_hinge", "cl_delta",
-                 "cm_delta")
+                 "cm_delta", "polar")
 _SUBSTRUCTURE_KEYS = ("modes", "load_vectors", "structure")
 _STATIC_KEYS = ("solver",)
 _SHORTHAND_KEYS = ("EA", "GA2", "GA3", "GJ", "EI2", "EI3")
@@ -267,6 +274,10 @@ class _Reader(Checks):
         t = self.table(value, "aero", "a table [aero]")
         self.check_keys(t, "aero", _AERO_KEYS)
         opts = {}
+        if "viscosity" in t:
+            opts["viscosity"] = self.number(t["viscosity"], "aero.viscosity", "a positive dynamic viscosity in Pa s")
+            if not opts["viscosity"] > 0:
+                self.fail("aero.viscosity", "a positive dynamic viscosity in Pa s", t["viscosity"], has_got=True)
         for k in ("density", "speed"):
             if k in t:
                 opts[k] = self.number(t[k], join("aero", k), "a number >= 0")
@@ -283,6 +294,25 @@ class _Reader(Checks):
             opts["model"] = self.string(t["model"], "aero.model", expected)
             if opts["model"] not in AERO_MODELS:
                 self.fail("aero.model", expected, t["model"], has_got=True)
+        if "stall" in t:
+            expected = f"one of {', '.join(map(repr, STALL_MODELS))}"
+            opts["stall"] = self.string(t["stall"], "aero.stall", expected)
+            if opts["stall"] not in STALL_MODELS:
+                self.fail("aero.stall", expected, t["stall"], has_got=True)
+        if "leishman_beddoes" in t:
+            v = self.table(t["leishman_beddoes"], "aero.leishman_beddoes", "a table [aero.leishman_beddoes]")
+            self.check_keys(v, "aero.leishman_beddoes", tuple(_LB_KEYS))
+            lb = {}
+            for k, (name, deg) in _LB_KEYS.items():
+                if k in v:
+                    key = join("aero.leishman_beddoes", k)
+                    expected = ("a positive number" if k in _LB_POSITIVE else "a finite number") + (
+                        " in degrees" if deg else "")
+                    x = self.number(v[k], key, expected)
+                    if k in _LB_POSITIVE and not x > 0:
+                        self.fail(key, expected, v[k], has_got=True)
+                    lb[name] = math.radians(x) if deg else x
+            opts["leishman_beddoes"] = LeishmanBeddoes(**lb)
         if "vlm" in t:
             v = self.table(t["vlm"], "aero.vlm", "a table [aero.vlm]")
             self.check_keys(v, "aero.vlm", _VLM_KEYS)
@@ -332,6 +362,12 @@ class _Reader(Checks):
                 flaps.add(surf.flap)
         if not surfaces:
             self.fail("aero.surfaces", "at least one surface [aero.surfaces.NAME]")
+        if opts.get("stall") == "leishman_beddoes":
+            for surf in surfaces:
+                if surf.polar is not None:
+                    self.fail(join("aero.surfaces", surf.name, "polar"), "no polar table with [aero] stall = "
+                              "'leishman_beddoes' (its static curve is the [aero.leishman_beddoes] fit on the "
+                              "surface's cl_alpha and cl0)")
         if "controls_deg" in t:
             ct = self.table(t["controls_deg"], "aero.controls_deg", "a table of flap deflections in degrees")
             controls = {}
@@ -382,6 +418,21 @@ class _Reader(Checks):
             if not 0 < a <= 45:
                 self.fail(join(key, "alpha_stall_deg"), "a stall angle in degrees, 0..45", a, has_got=True)
             opts["alpha_stall"] = math.radians(a)
+        if "polar" in t:
+            from pathlib import Path
+
+            from flexflight.polar_io import read_polar
+
+            kk = join(key, "polar")
+            fname = self.string(t["polar"], kk, "the name of a polar file (docs/model-format.md#polar-files)")
+            file = Path(self.source).parent / fname
+            if not file.is_file():
+                self.fail(kk, f"a polar file next to the model file ({file} does not exist)", fname, has_got=True)
+            given = [k for k in ("cl0", "cl_alpha", "cd0", "cd2", "cm0", "alpha_stall_deg") if k in t]
+            if given:
+                self.fail(join(key, given[0]), "no linear-polar or stall key beside a polar table (the table gives "
+                          "cl, cd and cm)")
+            opts["polar"] = read_polar(file)
         if "flap" in t:
             opts["flap"] = self.string(t["flap"], join(key, "flap"), "the name of the flap's control")
             if "flap_hinge" not in opts and "cl_delta" not in opts:
