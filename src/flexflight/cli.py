@@ -476,6 +476,37 @@ def _cmd_export_jsbsim(args) -> int:
     return 0
 
 
+def _cmd_stability(args) -> int:
+    from flexflight.flight.stability import stability_report
+
+    speeds = None
+    if args.speed is not None and args.speeds is not None:
+        raise InputError("<command line>", "--speed/--speeds", "one of --speed V and --speeds A:B:N")
+    if args.speed is not None:
+        speeds = [args.speed]
+    elif args.speeds is not None:
+        try:
+            a, b, n = args.speeds.split(":")
+            speeds = [float(a) + (float(b) - float(a)) * k / max(int(n) - 1, 1) for k in range(int(n))]
+        except ValueError:
+            raise InputError("<command line>", "--speeds", "FIRST:LAST:COUNT, e.g. 20:35:4", args.speeds) from None
+    res = stability_report(args.target, speeds=speeds, altitude=args.altitude, rigid=args.rigid, npz=args.npz)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        for e in res.get("speeds", [res]):
+            t = e["trim"]
+            print(f"{e['speed_m_s']:g} m/s, {t['altitude_m']:g} m: alpha {t['alpha_deg']:.4f} deg, elevator "
+                  f"{t['elevator_deg']:.4f} deg, throttle {t['throttle']:.4f} ({'rigid' if res['rigid'] else 'flexible'})")
+            for m in e["modes"]:
+                re_, im = m["eigenvalue"]
+                print(f"  {m['name']:<20} {re_:+.5f} {im:+.5f}j 1/s  {m['frequency_hz']:.4f} Hz  zeta "
+                      f"{m['damping_ratio']:+.4f}")
+        for ins in res.get("instabilities", []):
+            print(f"unstable: {ins['mode']} from {ins['speed_m_s']:g} m/s")
+    return 0
+
+
 def _cmd_run(args) -> int:
     from flexflight.flight.run import run_scenario
     from flexflight.flight.scenario import load_scenario
@@ -680,6 +711,16 @@ def build_parser() -> argparse.ArgumentParser:
                    "station drive elevator, aileron and rudder (needs udpout:HOST:PORT or a signing key)")
     t.add_argument("--realtime", action="store_true", help="pace the run to the wall clock")
     r.set_defaults(func=_cmd_run)
+
+    st = command("stability", help="modes of the trimmed free-flying aircraft (flexible, or --rigid): its linearisation")
+    st.add_argument("target", metavar="SCENARIO_OR_AIRCRAFT")
+    st.add_argument("--speed", type=float, help="speed in m/s (default: the scenario's, or 25)")
+    st.add_argument("--speeds", metavar="A:B:N", help="a speed sweep: N speeds from A to B m/s")
+    st.add_argument("--altitude", type=float, help="altitude in m (default: the scenario's, or 20000)")
+    st.add_argument("--rigid", action="store_true", help="the rigid aircraft (JSBSim's model alone)")
+    st.add_argument("--npz", metavar="FILE", help="write A, B and the state and input names (numpy .npz)")
+    st.add_argument("--json", action="store_true", help="print one JSON object")
+    st.set_defaults(func=_cmd_stability)
 
     e = command("export-jsbsim", help="write a flexflight aircraft as an ordinary JSBSim root that plain JSBSim "
                 "flies rigidly")
