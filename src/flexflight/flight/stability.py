@@ -112,7 +112,15 @@ def linearise(sim: FlightSimulation, speed: float, *, rigid: bool = False) -> St
         if jsb.n_engines:
             jsb.settle_propellers()
         if flexible:
+            # the wings' static equilibrium in the state without its rates (settle_static's increment is the
+            # deformed wings' loads at rest in the body less the undeformed ones' in JSBSim's motion: with rates
+            # it would take the undeformed wings' rate damping back out of JSBSim's tables), then the rates back
+            rates = np.array(x, float)
+            rates[3:6] = 0.0
+            _set_state(fdm, rates)
+            fdm.run_ic()
             sim.settle_static(controls)
+            _set_state(fdm, x)
             fdm.run_ic()
         return np.array([fdm[p] * f for p, f in _DERIV])
 
