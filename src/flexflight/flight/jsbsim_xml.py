@@ -193,6 +193,9 @@ def jsbsim_xml(aircraft: Aircraft) -> str:
 
 #: the pilot controls, each a channel of the generated flight control system
 CONTROLS = ("elevator", "aileron", "rudder")
+#: JSBSim's trim command of each control (FGFCS's, summed with the pilot's command as in any JSBSim FCS)
+TRIM_COMMANDS = {"elevator": "fcs/pitch-trim-cmd-norm", "aileron": "fcs/roll-trim-cmd-norm",
+                 "rudder": "fcs/yaw-trim-cmd-norm"}
 
 
 def control_gain(aircraft: Aircraft, name: str) -> float:
@@ -201,16 +204,20 @@ def control_gain(aircraft: Aircraft, name: str) -> float:
 
 
 def flight_control_xml(aircraft: Aircraft) -> list[str]:
-    """The generated ``<flight_control>``: per control a channel taking JSBSim's command ``fcs/<name>-cmd-norm``
-    (-1 .. 1) times the control's limit to its position ``fcs/<name>-pos-rad``, clipped to the limit (a control
-    without a limit: 1 rad per unit command, unclipped)."""
+    """The generated ``<flight_control>``: per control a channel summing JSBSim's command ``fcs/<name>-cmd-norm``
+    (-1 .. 1) and its trim command (:data:`TRIM_COMMANDS`, ``fcs/pitch-trim-cmd-norm`` …: what JSBSim's
+    ``do_trim`` moves; 0 in flexflight's own runs) into ``fcs/<name>-sum``, times the control's limit to its
+    position ``fcs/<name>-pos-rad``, clipped to the limit (a control without a limit: 1 rad per unit command,
+    unclipped)."""
     out = ['  <flight_control name="flexflight">']
     for name in CONTROLS:
         gain = control_gain(aircraft, name)
         clip = (f"<clipto><min>{-gain:.17g}</min><max>{gain:.17g}</max></clipto>"
                 if name in aircraft.control_limits else "")
         out += [f'    <channel name="{name}">',
-                f'      <pure_gain name="fcs/{name}-position"><input>fcs/{name}-cmd-norm</input>'
+                f'      <summer name="fcs/{name}-sum"><input>fcs/{name}-cmd-norm</input>'
+                f"<input>{TRIM_COMMANDS[name]}</input></summer>",
+                f'      <pure_gain name="fcs/{name}-position"><input>fcs/{name}-sum</input>'
                 f"<gain>{gain:.17g}</gain>{clip}<output>fcs/{name}-pos-rad</output></pure_gain>",
                 "    </channel>"]
     return out + ["  </flight_control>"]

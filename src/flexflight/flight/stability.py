@@ -261,3 +261,29 @@ def stability_report(path, *, speeds=None, altitude=None, rigid: bool = False, s
                 first[m["name"]] = e["speed_m_s"]
     return {"rigid": rigid, "speeds": entries,
             "instabilities": [{"mode": n, "speed_m_s": s} for n, s in first.items()]}
+
+
+def fit_oscillation(t, y, guess) -> complex:
+    """The eigenvalue σ + iω of the damped oscillation in the history ``y(t)``: a least-squares fit of
+    c₀ + c₁ e^{r t} + e^{σ t} (a cos ωt + b sin ωt) (variable projection: the c, a, b linear, σ, ω, r by
+    ``scipy.optimize.least_squares``), the real exponential taking up a slower or faster aperiodic mode.
+    ``guess``: a first σ + iω (e.g. the linearised one). Recovers the linear model's own phugoid from its
+    simulated history within 1e-9 (tests/test_stability.py)."""
+    from scipy.optimize import least_squares
+
+    t = np.asarray(t, float) - float(t[0])
+    y = np.asarray(y, float)
+
+    def basis(p):
+        s, w, r = p
+        return np.array([np.ones_like(t), np.exp(r * t), np.exp(s * t) * np.cos(w * t),
+                         np.exp(s * t) * np.sin(w * t)]).T
+
+    def residual(p):
+        m = basis(p)
+        c, *_ = np.linalg.lstsq(m, y, rcond=None)
+        return m @ c - y
+
+    g = complex(guess)
+    s, w, _ = least_squares(residual, [g.real, abs(g.imag), -0.02]).x
+    return complex(s, abs(w))
