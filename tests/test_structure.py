@@ -110,28 +110,46 @@ def test_a_wing_moving_with_the_body_has_no_relative_momentum(name):
     np.testing.assert_allclose(part.momentum(y, s), rigid, rtol=0, atol=1e-11 * np.abs(rigid).max())
 
 
-def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0, jsbsim_hz=120):
+def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0, jsbsim_hz=120, throttle=0.0):
     """The aircraft without air loads, released at 25 m/s from its flexible parts' 1 g sag (the HALE's wings:
     2.9 m at the tip): the wings spring up and swing about the body. Returns the histories of the total momentum
     less its start and the weight's and Earth's Coriolis impulse, and of the angular momentum about the CG less its
     start (earth axes), the largest relative momentum of the wings, and how far JSBSim's pitch rate ends each step
-    from the step's end (rad/s). JSBSim steps at ``jsbsim_hz``."""
+    from the step's end (rad/s). JSBSim steps at ``jsbsim_hz``. At a ``throttle`` the thrust's impulse (force, and
+    moment about the CG, earth axes) is part of the expected change: the body's engine at its location and the
+    wings' along their deformed thrust lines (the nodes' frames and positions the step ends with)."""
     sim = FlightSimulation(aircraft, altitude=20000.0, symmetric=True, aerodynamics=False,
                            substeps=int(round(structure_dt * jsbsim_hz)), jsbsim_dt=1.0 / jsbsim_hz,
                            inertial_coupling=coupled)
-    sim.jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.0)
+    sim.throttle = throttle
+    sim.jsb.initialise(altitude=20000.0, speed=25.0, alpha=0.0, throttle=throttle)
     sim.settle_static()
     sim.jsb.fdm.run_ic()
     mass = aircraft.total_mass_properties()[0]
     rows = []
     follow = [0.0]
+    body_thrust = np.array([-throttle * aircraft.max_thrust, 0.0, 0.0])  # forward: structural x is aft
+    thrust_nodes = [(w.thrust_nodes, throttle * w.beam.thrust_load[w.thrust_nodes]) if hasattr(w, "thrust_nodes")
+                    else ((), ()) for w in sim.wings]  # (an s-beam wing carries no engines)
+
+    def thrust(st):
+        """The engines' force and moment about JSBSim's CG, earth axes."""
+        f, m = body_thrust.copy(), np.cross(aircraft.thrust_location - st.cg_struct, body_thrust)
+        outs = sim.last_wing_outputs
+        for k, out in enumerate(outs):
+            nodes, loads = thrust_nodes[min(k, len(thrust_nodes) - 1)]
+            for n, load in zip(nodes, loads):
+                fn = out.frames[n] @ load[:3]
+                f += fn
+                m += np.cross(out.positions[n] - st.cg_struct, fn) + out.frames[n] @ load[3:]
+        return st.rot_se @ f, st.rot_se @ m
 
     def sample(_rec=None):
         p, h = sim.momentum()
         st = sim.jsb.state()
         s = np.concatenate([units.body_to_struct(st.v_cg_body), units.body_to_struct(st.omega_body)])
         rel = np.linalg.norm(sim.step.momentum(s, st.cg_struct)[0] - mass * s[:3])
-        rows.append((st.t, p, h, st.gravity_ned, st.latitude, rel))
+        rows.append((st.t, p, h, st.gravity_ned, st.latitude, rel) + thrust(st))
         if _rec is not None and coupled:
             follow[0] = max(follow[0], abs(s[4] - sim.step.last.s_end[4]))  # pitch (the plane of symmetry)
 
@@ -141,9 +159,13 @@ def _free_fall(aircraft, structure_dt, coupled=True, duration=2.0, jsbsim_hz=120
     p, h, g = (np.array([r[k] for r in rows]) for k in (1, 2, 3))
     lat = np.array([r[4] for r in rows])
     om = units.EARTH_RATE * np.stack([np.cos(lat), 0 * lat, -np.sin(lat)], axis=1)  # NED components
-    force = mass * g - 2.0 * np.cross(om, p)  # Earth-relative momentum: the weight and the Coriolis force
-    impulse = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (force[1:] + force[:-1]) * np.diff(t)[:, None], axis=0)])
-    return p - p[0] - impulse, h - h[0], max(r[5] for r in rows), follow[0]
+    f_thrust, m_thrust = (np.array([r[k] for r in rows]) for k in (6, 7))
+    force = mass * g - 2.0 * np.cross(om, p) + f_thrust  # Earth-relative momentum: weight, Coriolis force, thrust
+
+    def impulse(f):  # the trapezoidal rule over the steps
+        return np.concatenate([[np.zeros(3)], np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(t)[:, None], axis=0)])
+
+    return p - p[0] - impulse(force), h - h[0] - impulse(m_thrust), max(r[5] for r in rows), follow[0]
 
 
 @pytest.mark.parametrize("name", ["patil_hale", "patil_hale_sbeam"])
@@ -198,6 +220,54 @@ def test_free_fall_with_point_masses_conserves_momentum():
     assert np.abs(dh[:, 1]).max() < 1.2 * np.abs(dh0[:, 1]).max()
     err_mean_axes, _, _, _ = _free_fall(ac, 0.025, coupled=False)
     assert np.abs(err_mean_axes[:, 2]).max() > 0.5 * rel
+
+
+def _without_wing_engines(ac):
+    import dataclasses
+
+    return dataclasses.replace(ac, wing_model=dataclasses.replace(ac.wing_model, engines=()))
+
+
+def test_free_fall_with_the_body_engine_at_full_throttle_conserves_momentum():
+    """The Helios with its payload in free fall as above, its centre propeller (JSBSim's force on the body, 120 N,
+    at the spar 5.3 m above the sagging aircraft's CG) at full throttle, the wings' engines removed: the momentum
+    changes by the weight's, the Coriolis force's and the thrust's impulse (:func:`_free_fall`). Reference: exact.
+    Without the thrust's impulse in the balance the error would be 240 N s.
+
+    The thrust's moment pitches the aircraft (about 1 rad/s² … 0.3 rad/s in 2 s), and JSBSim's rectangular Euler
+    steps take the rotating axes' terms at each of their starts: measured 33.6 N s at 120 Hz, 17.1 at 240 Hz,
+    first order in JSBSim's step (ratio 1.6 to 2.4 accepted, as for the T-tail); what is left at a zero JSBSim
+    step, 2 e(240 Hz) − e(120 Hz) = 0.5 N s, is the structural step's own: bound 1e-3 of the relative momentum,
+    the test without thrust's. The pitch angular momentum less the thrust moment's impulse drifts by 78 N m s
+    (56 at 240 Hz; 555 without the moment's impulse): not asserted, open (issue 27)."""
+    ac = _without_wing_engines(load_aircraft(aircraft_file("helios_payload", "aircraft.toml")))
+    out = {}
+    for hz in (120, 240):
+        err, _, rel, follow = _free_fall(ac, 0.025, jsbsim_hz=hz, throttle=1.0)
+        assert rel > 5000.0 and follow < 1e-8
+        out[hz] = np.abs(err[:, [0, 2]]).max()
+    assert 1.6 < out[120] / out[240] < 2.4, out
+    assert abs(2.0 * out[240] - out[120]) < 1e-3 * rel, out
+
+
+@pytest.mark.xfail(strict=True, reason="the wings' engines: the momentum is off by 40 N s (vertical) in the first "
+                                       "step at full throttle, halving with JSBSim's step (open, issue 27)")
+def test_free_fall_with_the_wing_engines_at_full_throttle_conserves_momentum():
+    """The Helios with its payload in free fall, its four wing propellers (follower forces at the joints, 120 N
+    each) at full throttle, the centre one off: the momentum changes by the weight's, the Coriolis force's and
+    the thrusts' impulse along the deformed thrust lines. Reference: exact; the bounds of the test without
+    thrust. Measured (0.2 s, 25 ms step): 40.8 N s vertical in the first step at JSBSim's 120 Hz, 21.0 at 240 Hz
+    (77 and 39 without the payload), linear in the throttle; 18 at an 8.3 ms step. The centre engine alone, a
+    JSBSim force, has 1.5 N s in that step: the wings' thrust enters JSBSim's rectangular Euler steps through
+    a path the step's balance does not model (open: compare the plugin's correction with the balance's loads
+    over the first step)."""
+    import dataclasses
+
+    ac = load_aircraft(aircraft_file("helios_payload", "aircraft.toml"))
+    ac = dataclasses.replace(ac, max_thrust=0.0)
+    err, dh, rel, follow = _free_fall(ac, 0.025, throttle=1.0)
+    assert rel > 5000.0 and follow < 1e-8
+    assert np.abs(err[:, [0, 2]]).max() < 1e-3 * rel
 
 
 def test_fuselage_in_the_step_free_fall_conserves_momentum():
