@@ -171,8 +171,10 @@ def test_sweep_records_every_case_once_and_resumes(tmp_path, capsys):
 def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path, capsys):
     """SIGKILL the worker process running a case of `flexflight sweep --scheduler`: the scheduler reruns
     it elsewhere, every case is in results.csv exactly once, with the serial run's peaks."""
-    path = _sweep_file(tmp_path, '[set]\n"run.duration" = 1.0\n[vary]\n"flight.speed" = [24.0, 25.0, 26.0]\n')
-    sweep = load_sweep(path)  # flexible: ~3 s a case, long enough to be caught running
+    # flexible, 120 s of flight: about 1 s a case on an idle machine (a trim and a 2 s flight take 0.2 s now),
+    # long enough to be caught running
+    path = _sweep_file(tmp_path, '[set]\n"run.duration" = 120.0\n[vary]\n"flight.speed" = [24.0, 25.0, 26.0]\n')
+    sweep = load_sweep(path)
     out = tmp_path / "out"
     with dask_client(workers=2) as client:
         # the workers import this checkout (PYTHONPATH is inherited by the worker processes)
@@ -190,7 +192,7 @@ def test_worker_killed_mid_case_is_retried_and_recorded_once(tmp_path, capsys):
             for addr, keys in running.items():
                 if keys:
                     pid = client.run(os.getpid, workers=[addr])[addr]
-                    time.sleep(0.5)  # well inside the case (trim alone takes ~2 s)
+                    time.sleep(0.1)  # inside the case (its flight alone takes most of a second)
                     os.kill(pid, signal.SIGKILL)
                     killed = (addr, keys[0].split("-")[2])
                     break
