@@ -430,10 +430,15 @@ class IBeamSystem(BeamTree):
         free = self.free_dofs
         res = -r[rows]
         j = -jac[rows][:, free]
-        # d r / d lam: the loads at lam = 1 (loads are linear in lam)
-        r1, _ = self.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=1.0)
+        # d r / d lam: the loads are linear in lam, r(lam) = r(0) + lam (r(1) - r(0)): one more evaluation
         r0, _ = self.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=0.0)
-        dr = -(r1 - r0)[rows]
+        if lam == 1.0:
+            dr = -(r - r0)[rows]
+        elif lam != 0.0:
+            dr = -((r - r0) / lam)[rows]
+        else:
+            r1, _ = self.rhs(x, 0.0, jacobian=False, include_inertia=False, load_scale=1.0)
+            dr = -(r1 - r0)[rows]
         floor = 1e3 * np.finfo(float).eps * max(np.abs(x).max(initial=0.0), 1.0) * max(1.0, np.abs(self.k0).max())
         return res, j.tocsc(), dr, floor
 
