@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import flexflight.flight.run as run_module
-from flexflight.fingerprint import fingerprint
+from flexflight.fingerprint import ContentMemo, fingerprint
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.run import run_scenario
 from flexflight.flight.scenario import load_scenario
@@ -28,6 +28,22 @@ def test_fingerprints_see_every_field_to_the_bit():
     assert fingerprint(np.zeros((2, 3))) != fingerprint(np.zeros((3, 2)))
     with pytest.raises(TypeError, match="no fingerprint of a builtins.object"):
         fingerprint((ac, object()))
+
+
+def test_the_memo_keeps_the_most_recently_used_and_never_an_unseen_value():
+    memo, made = ContentMemo(2), []
+
+    def make(v):
+        made.append(v)
+        return v * 10
+
+    assert [memo.get(v, lambda v=v: make(v)) for v in (1, 2, 1, 3, 1, 2)] == [10, 20, 10, 30, 10, 20]
+    assert made == [1, 2, 3, 2]  # 2, the least recently used when 3 came, was dropped; 1 stayed
+    assert len(memo) == 2
+    odd = object()
+    assert memo.get(odd, lambda: "made") == "made" and len(memo) == 2  # no fingerprint: made, not remembered
+    memo.clear()
+    assert len(memo) == 0
 
 
 def test_the_trim_converges_to_its_tolerance_in_few_evaluations():
@@ -64,7 +80,7 @@ def test_runs_of_one_process_share_the_trim_and_fly_the_same_history(monkeypatch
         return real(self, speed, **kw)
 
     monkeypatch.setattr(FlightSimulation, "trim", counting)
-    monkeypatch.setattr(run_module, "_TRIMS", type(run_module._TRIMS)())
+    monkeypatch.setattr(run_module, "TRIM_MEMO", ContentMemo(64))
     sc = _scenario()
     first, second = io.StringIO(), io.StringIO()
     a = run_scenario(sc, out=first)

@@ -1,4 +1,4 @@
-"""Content fingerprints of values: :func:`fingerprint`.
+"""Content fingerprints of values (:func:`fingerprint`) and the one memo keyed on them (:class:`ContentMemo`).
 
 Two values with the same fingerprint are equal field by field, to the bit: dataclasses (by class and fields),
 tuples, lists, dicts and mapping proxies (in order), NumPy arrays (dtype, shape and bytes), sparse matrices, and
@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import types
+from collections import OrderedDict
 
 import numpy as np
 
@@ -23,6 +24,36 @@ def fingerprint(value) -> str:
     h = hashlib.blake2b(digest_size=20)
     _feed(h, value)
     return h.hexdigest()
+
+
+class ContentMemo:
+    """A process's memo of ``make()`` by the content of a value: at most ``size`` results, the least recently used
+    dropped first. :meth:`get` returns the remembered result for a value of the same :func:`fingerprint`, else
+    makes it (and does not remember it when the value cannot be fingerprinted). The results are shared: the
+    caller treats them as read-only."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self._items: OrderedDict = OrderedDict()
+
+    def get(self, value, make):
+        try:
+            key = fingerprint(value)
+        except TypeError:
+            return make()
+        if key in self._items:
+            self._items.move_to_end(key)
+            return self._items[key]
+        result = self._items[key] = make()
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return result
+
+    def clear(self) -> None:
+        self._items.clear()
+
+    def __len__(self) -> int:
+        return len(self._items)
 
 
 def _feed(h, v) -> None:

@@ -23,7 +23,7 @@ from flexflight.beams.ibeam import IBeamSystem
 from flexflight.beams.substructure import beam_structure
 from flexflight.beams.tree import mass_centres
 from flexflight.errors import InputError
-from flexflight.fingerprint import fingerprint
+from flexflight.fingerprint import ContentMemo
 from flexflight.flight.propulsion import Engine, engines_symmetric_about_xz, read_engines
 from flexflight.model import (UNSTEADY_MODELS, AeroModel, AeroSurface, LinearStructure, Member, Model, Section, Support,
                               rigid_body_fields)
@@ -541,24 +541,14 @@ def wing_node_count(aircraft: Aircraft) -> int:
 
 
 #: the i-beam systems of the last few wing models, by content (:func:`undeformed_beam`)
-_BEAMS: dict = {}
-_BEAMS_KEPT = 16
+_BEAMS = ContentMemo(16)
 
 
 def undeformed_beam(model: Model) -> IBeamSystem:
     """The i-beam system of ``model`` for its nodes' undeformed geometry and masses — read, never driven: the
     aircraft's mass properties and point masses read it several times a run (4 ms to build). Remembered per model
-    content (:func:`~flexflight.fingerprint.fingerprint`)."""
-    try:
-        key = fingerprint(model)
-    except TypeError:
-        return IBeamSystem(model)
-    beam = _BEAMS.get(key)
-    if beam is None:
-        while len(_BEAMS) >= _BEAMS_KEPT:
-            _BEAMS.pop(next(iter(_BEAMS)))
-        beam = _BEAMS[key] = IBeamSystem(model)
-    return beam
+    content."""
+    return _BEAMS.get(model, lambda: IBeamSystem(model))
 
 
 __all__ = ["Aircraft", "RigidSurface", "load_aircraft", "mirror_wing", "rigid_aero", "surface_controls"]

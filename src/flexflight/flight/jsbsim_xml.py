@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexflight.fingerprint import fingerprint
+from flexflight.fingerprint import ContentMemo
 from flexflight.flight import units
 from flexflight.flight.aircraft import Aircraft, rigid_aero, surface_controls
 from flexflight.flight.propulsion import engine_files, propulsion_xml
@@ -224,26 +224,18 @@ def flight_control_xml(aircraft: Aircraft) -> list[str]:
 
 
 #: the generated files of the last few aircraft (by content): every run of a sweep's case loads the same one
-_FILES: dict = {}
-_FILES_KEPT = 8
+_FILES = ContentMemo(8)
 
 
 def jsbsim_files(aircraft: Aircraft) -> dict[str, str]:
     """The generated JSBSim root's files, path (relative to the root) -> text; remembered per aircraft content
-    (:func:`flexflight.fingerprint.fingerprint`: the aerodynamic tables take 60 ms to compute)."""
-    try:
-        key = fingerprint(aircraft)
-    except TypeError:
-        key = None
-    files = _FILES.get(key)
-    if files is None:
+    (the aerodynamic tables take 60 ms to compute)."""
+    def make():
         files = {f"aircraft/{aircraft.name}/{aircraft.name}.xml": jsbsim_xml(aircraft)}
         files.update({f"engine/{name}.xml": text for name, text in engine_files(aircraft.engines).items()})
-        if key is not None:
-            while len(_FILES) >= _FILES_KEPT:
-                _FILES.pop(next(iter(_FILES)))
-            _FILES[key] = files
-    return files
+        return files
+
+    return _FILES.get(aircraft, make)
 
 
 def write_jsbsim_root(aircraft: Aircraft, directory) -> Path:

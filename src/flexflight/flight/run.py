@@ -10,7 +10,6 @@ from __future__ import annotations
 import csv
 import sys
 import time
-from collections import OrderedDict
 from contextlib import nullcontext
 from typing import Protocol
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from flexflight.aero.gusts import symmetric_about_xz
 from flexflight.errors import InputError
-from flexflight.fingerprint import fingerprint
+from flexflight.fingerprint import ContentMemo
 from flexflight.flight.aircraft import load_aircraft
 from flexflight.flight.scenario import Scenario
 from flexflight.flight.simulation import FlightSimulation
@@ -108,20 +107,16 @@ def simulation_options(sc: Scenario, aircraft, *, flexible: bool | None = None, 
             "inertial_coupling": sc.inertial_coupling, "symmetric": is_symmetric(sc, aircraft) and not pilot}
 
 
-#: how many trims a process keeps (:func:`_trim_key`), the least recently used dropped first
-TRIM_MEMO_SIZE = 64
-_TRIMS: OrderedDict = OrderedDict()
+#: the trims of this process (:func:`_trim_key` gives what they depend on), 64 kept
+TRIM_MEMO = ContentMemo(64)
 
 
-def _trim_key(aircraft, options: dict, sc: Scenario) -> str | None:
-    """What a run's trim depends on, fingerprinted: the aircraft's content, the simulation's options (everything
-    but the gust, which comes after the trim) and the trim's speed and kind. Runs of one process with the same
-    key (the cases of a sweep on one worker) share the trim: the first one searches, the others start where it
-    ended (:meth:`FlightSimulation.trim` ``start``). None (no memo) for what cannot be fingerprinted."""
-    try:
-        return fingerprint((aircraft, sorted(options.items()), float(sc.speed), sc.trim))
-    except TypeError:
-        return None
+def _trim_key(aircraft, options: dict, sc: Scenario) -> tuple:
+    """What a run's trim depends on: the aircraft's content, the simulation's options (everything but the gust,
+    which comes after the trim) and the trim's speed and kind. Runs of one process with the same content (the cases
+    of a sweep on one worker) share the trim: the first one searches, the others start where it ended
+    (:meth:`FlightSimulation.trim` ``start``)."""
+    return aircraft, sorted(options.items()), float(sc.speed), sc.trim
 
 
 def _history(out, force):
@@ -162,24 +157,17 @@ def _run(sc, hist, flexible, progress, stiffness_scale, observers) -> dict:
     flex_trim = flex and sc.trim == "flexible"
     progress.say(f"trimming the {'flexible' if flex_trim else 'rigid'} aircraft in level flight "
                  f"at {sc.speed:g} m/s, {sc.altitude:g} m")
-    key = _trim_key(aircraft, options, sc)
-    known = _TRIMS.get(key)
-    if known is None:
-        # the search runs on a simulation of its own (JSBSim's propellers start each evaluation from the last
-        # one's speeds): the run's own then starts from the search's end exactly as a memo's later runs do, so
-        # that a case flown alone and in a sweep give the same history to the bit. The rigid aircraft's trim is
-        # the flexible one's first guess.
+
+    def search():
+        # on a simulation of its own (JSBSim's propellers start each evaluation from the last one's speeds): the
+        # run's own then starts from the search's end exactly as the memo's later runs do, so that a case flown
+        # alone and in a sweep give the same history to the bit. The rigid aircraft's trim is the first guess.
         guess = FlightSimulation(aircraft, altitude=sc.altitude, flexible=False).trim(sc.speed) if flex_trim else None
-        search = FlightSimulation(aircraft, **options).trim(
+        found = FlightSimulation(aircraft, **options).trim(
             sc.speed, flexible=flex_trim, x0=None if guess is None else [guess.alpha, guess.elevator, guess.throttle])
-        known = (guess, search.point)
-        if key is not None:
-            _TRIMS[key] = known
-            while len(_TRIMS) > TRIM_MEMO_SIZE:
-                _TRIMS.popitem(last=False)
-    else:
-        _TRIMS.move_to_end(key)
-    guess, point = known
+        return guess, found.point
+
+    guess, point = TRIM_MEMO.get(_trim_key(aircraft, options, sc), search)
     trim = sim.trim(sc.speed, flexible=flex_trim, start=point)
     for prop, value in sc.jsbsim_properties:  # JSBSim's own gust, turbulence, ... from the trimmed state on
         sim.jsb.set(prop, value)
